@@ -1,0 +1,1 @@
+//! Hardware mode (issue 6).

@@ -1,0 +1,1 @@
+//! wgpu renderer (issue 3).
