@@ -1,0 +1,164 @@
+//! Library side of `srcbot hw probe` and `srcbot hw stop`.
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use super::codec::{
+    Feedback, MAX_MOTOR_ID, MIN_MOTOR_ID, Protocol, Reply, Request, Status1, decode_reply,
+    encode_request,
+};
+use super::emulator::Emulator;
+use super::transport::{EmulatorTransport, Transport, TransportError};
+
+/// Motor IDs of the emulator opened by the `emulator` spec.
+pub const EMULATOR_DEFAULT_IDS: [u8; 3] = [1, 2, 3];
+/// How long [`probe`] listens for replies.
+pub const DEFAULT_PROBE_TIMEOUT: Duration = Duration::from_millis(100);
+
+/// A motor that answered a probe.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProbedMotor {
+    /// Motor ID (1..=32).
+    pub id: u8,
+    /// Protocol judged from its reply ID.
+    pub protocol: Protocol,
+    /// The reply ID seen.
+    pub reply_id: u16,
+    /// Its status 2 (temperature, current, speed, position), if it answered 0x9C.
+    pub feedback: Option<Feedback>,
+    /// Its status 1 (voltage, errors), if it answered 0x9A.
+    pub status: Option<Status1>,
+}
+
+/// Asks every ID 1..=32 for status 2 and status 1 and lists the motors that
+/// answer within [`DEFAULT_PROBE_TIMEOUT`], sorted by ID. Reading only: no
+/// motor moves. With `hint`, only motors of that protocol are listed.
+pub fn probe(
+    transport: &mut dyn Transport,
+    hint: Option<Protocol>,
+) -> Result<Vec<ProbedMotor>, TransportError> {
+    probe_ids(
+        transport,
+        hint,
+        MIN_MOTOR_ID..=MAX_MOTOR_ID,
+        DEFAULT_PROBE_TIMEOUT,
+    )
+}
+
+/// [`probe`] over chosen IDs with a chosen listening time.
+pub fn probe_ids(
+    transport: &mut dyn Transport,
+    hint: Option<Protocol>,
+    ids: std::ops::RangeInclusive<u8>,
+    timeout: Duration,
+) -> Result<Vec<ProbedMotor>, TransportError> {
+    for id in ids.clone() {
+        for req in [Request::ReadStatus2, Request::ReadStatus1] {
+            // The request ID is the same in both protocols.
+            if let Ok(f) = encode_request(Protocol::V1_62, id, req) {
+                transport.send(&f)?;
+            }
+        }
+    }
+    let mut found: Vec<ProbedMotor> = Vec::new();
+    let deadline = Instant::now() + timeout;
+    // Bounded by the deadline (real transports) and by a frame budget (an
+    // emulator on a fake clock answers without wall time passing).
+    let budget = 4 * 32 * 2;
+    for _ in 0..budget {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let Some(frame) = transport.recv_timeout(left)? else {
+            break;
+        };
+        let Some((protocol, id)) = Protocol::classify_reply_id(frame.id) else {
+            continue;
+        };
+        if !ids.contains(&id) || hint.is_some_and(|h| h != protocol) {
+            continue;
+        }
+        let Ok((_, reply)) = decode_reply(protocol, &frame) else {
+            continue;
+        };
+        let entry = match found
+            .iter_mut()
+            .find(|m| m.id == id && m.protocol == protocol)
+        {
+            Some(e) => e,
+            None => {
+                found.push(ProbedMotor {
+                    id,
+                    protocol,
+                    reply_id: frame.id,
+                    feedback: None,
+                    status: None,
+                });
+                let last = found.len() - 1;
+                &mut found[last]
+            }
+        };
+        match reply {
+            Reply::Status2(fb) | Reply::Torque(fb) => entry.feedback = Some(fb),
+            Reply::Status1(s) => entry.status = Some(s),
+            _ => {}
+        }
+    }
+    found.sort_by_key(|m| (m.id, m.reply_id));
+    Ok(found)
+}
+
+/// Sends 0x80 (motor off) to every ID in `ids`. Protocol-independent (same
+/// request ID and byte in both). Tries every ID even if one send fails and
+/// returns the first error.
+pub fn stop_all(transport: &mut dyn Transport, ids: &[u8]) -> Result<(), TransportError> {
+    let mut first_err = None;
+    for &id in ids {
+        let Ok(frame) = encode_request(Protocol::V1_62, id, Request::MotorOff) else {
+            continue;
+        };
+        if let Err(e) = transport.send(&frame)
+            && first_err.is_none()
+        {
+            first_err = Some(e);
+        }
+    }
+    first_err.map_or(Ok(()), Err)
+}
+
+/// Opens a transport from a spec: `emulator` (V1.62 motors 1, 2, 3 on the
+/// wall clock), `emulator:v1_62`, `emulator:v3_5`, or a CAN interface name
+/// such as `can0` (SocketCAN, Linux only).
+pub fn open_transport(spec: &str) -> Result<Box<dyn Transport>, TransportError> {
+    let spec = spec.trim();
+    if let Some(rest) = spec.strip_prefix("emulator") {
+        let protocol = match rest {
+            "" => Protocol::V1_62,
+            r => r
+                .strip_prefix(':')
+                .and_then(|p| p.parse::<Protocol>().ok())
+                .ok_or_else(|| TransportError::BadSpec(spec.to_owned()))?,
+        };
+        let emu = Arc::new(Mutex::new(Emulator::new(protocol, &EMULATOR_DEFAULT_IDS)));
+        return Ok(Box::new(EmulatorTransport::realtime(emu)));
+    }
+    let valid_iface = !spec.is_empty()
+        && spec.len() < 16
+        && spec
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.');
+    if !valid_iface {
+        return Err(TransportError::BadSpec(spec.to_owned()));
+    }
+    open_socketcan(spec)
+}
+
+#[cfg(target_os = "linux")]
+fn open_socketcan(iface: &str) -> Result<Box<dyn Transport>, TransportError> {
+    Ok(Box::new(super::transport::SocketCanTransport::open(iface)?))
+}
+
+#[cfg(not(target_os = "linux"))]
+fn open_socketcan(iface: &str) -> Result<Box<dyn Transport>, TransportError> {
+    Err(TransportError::Unsupported(format!(
+        "SocketCAN interface `{iface}` needs Linux; use `emulator`"
+    )))
+}
