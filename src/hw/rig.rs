@@ -17,6 +17,9 @@ pub struct EmulatorRig {
     pub bridge: Bridge<EmulatorTransport>,
     /// Current time of both.
     pub now: Duration,
+    /// When set, every [`EmulatorRig::step`] first sends these forces, N,
+    /// like a UI that refreshes its sliders every frame.
+    pub hold_forces: Option<[f64; 3]>,
 }
 
 impl EmulatorRig {
@@ -28,6 +31,7 @@ impl EmulatorRig {
             emu,
             bridge,
             now: Duration::ZERO,
+            hold_forces: None,
         })
     }
 
@@ -41,6 +45,9 @@ impl EmulatorRig {
     pub fn step(&mut self) {
         self.now += self.bridge.config().cycle_period();
         let now = self.now;
+        if let Some(f) = self.hold_forces {
+            self.bridge.set_forces(f, now);
+        }
         self.emu().advance_to(now);
         self.bridge.cycle(now);
     }
