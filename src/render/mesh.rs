@@ -420,7 +420,7 @@ impl SceneMeshes {
         if total <= 1e-9 {
             return;
         }
-        let (color, spec) = if scene.locked {
+        let (color, spec) = if scene.locked || c.locked {
             (scene.style.chamber_color_locked, 0.8)
         } else {
             (scene.style.chamber_color, 0.25)
@@ -466,7 +466,7 @@ impl SceneMeshes {
         // Saturation from tension: slack cables fade towards grey.
         let full = rgb8(cable_color(c.index));
         let s = if st.cable_tension_full > 0.0 {
-            (0.35 + 0.65 * t / st.cable_tension_full).min(1.0)
+            (0.55 + 0.45 * t / st.cable_tension_full).min(1.0)
         } else {
             1.0
         };

@@ -178,6 +178,9 @@ pub struct ChamberVis {
     pub ripple_depth: f32,
     /// Number of corrugations along this chamber.
     pub corrugations: u32,
+    /// This chamber is locked (drawn in the locked colour even when
+    /// [`Scene::locked`] is false, e.g. while the locks engage one by one).
+    pub locked: bool,
 }
 
 impl ChamberVis {
@@ -188,6 +191,7 @@ impl ChamberVis {
             outer_radius: 0.014,
             ripple_depth: 0.003,
             corrugations: 8,
+            locked: false,
         }
     }
 }

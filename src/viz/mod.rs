@@ -1,1 +1,439 @@
-//! Glue between the sim and the renderer: scene building and the `snapshot` command (issue 3).
+//! Glue between the sim and the renderer: building a [`render::Scene`] from a
+//! sim observation, and the `srcbot snapshot` command.
+//!
+//! The sim never draws and the renderer never imports the sim; this module is
+//! the only place that knows both. Conversion is f64 (sim) to f32 (GPU).
+
+use std::path::{Path, PathBuf};
+
+use glam::{Mat3, Quat, Vec3};
+
+use crate::render::{
+    self, CableVis, ChamberVis, Color, ForceArrow, Ghost, GuiderVis, OrbitCamera, Polyline, Pose,
+    Scene,
+};
+use crate::sim::kinematics::{CABLE_ANGLES, hole, segment_point};
+use crate::sim::{Inputs, Model, Observation, Scenario, SimError};
+
+/// Guider disc radius as drawn (m): the paper gives none; Jφ = m R²/2 with
+/// Table I's values gives about 25 mm.
+pub const GUIDER_RADIUS: f32 = 0.025;
+/// Guider thickness as drawn (m).
+pub const GUIDER_THICKNESS: f32 = 0.004;
+
+/// What to add to a scene besides the robot itself.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneOptions {
+    /// Drawing scale of external-force arrows (m per N).
+    pub force_scale: f32,
+    /// Colour of external-force arrows.
+    pub force_color: Color,
+    /// Highlight this guider (1-based, as in scenario files); guiders carrying
+    /// an external force are highlighted anyway.
+    pub highlighted_guider: Option<usize>,
+    /// Centreline samples per chamber.
+    pub chamber_samples: usize,
+    /// How far below the base the cables are drawn from (m).
+    pub cable_tail: f32,
+}
+
+impl Default for SceneOptions {
+    fn default() -> Self {
+        Self {
+            force_scale: 0.03,
+            force_color: [0.95, 0.55, 0.05, 1.0],
+            highlighted_guider: None,
+            chamber_samples: 16,
+            cable_tail: 0.03,
+        }
+    }
+}
+
+fn vec3(v: &nalgebra::Vector3<f64>) -> Vec3 {
+    Vec3::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+fn pose(p: &crate::sim::Pose) -> Pose {
+    let r = &p.rotation;
+    // nalgebra is column-major like glam: build from columns.
+    let m = Mat3::from_cols(
+        Vec3::new(r[(0, 0)] as f32, r[(1, 0)] as f32, r[(2, 0)] as f32),
+        Vec3::new(r[(0, 1)] as f32, r[(1, 1)] as f32, r[(2, 1)] as f32),
+        Vec3::new(r[(0, 2)] as f32, r[(1, 2)] as f32, r[(2, 2)] as f32),
+    );
+    Pose::from_rotation_matrix(vec3(&p.translation), m)
+}
+
+/// `world_from_guider` of guider `i` (0 = the base, 1..=n the guiders).
+fn guider_pose(obs: &Observation, i: usize) -> Pose {
+    if i == 0 {
+        Pose::IDENTITY
+    } else {
+        pose(&obs.world_from_guider[i - 1])
+    }
+}
+
+/// Centreline frames of segment `i` (0-based: between guider i and i+1,
+/// guider 0 = base) in world coordinates, trimmed by `trim_start`/`trim_end`
+/// metres of arc at the ends (the guider half-thickness).
+///
+/// The segment's constant-curvature sub-arcs are placed from its lower guider;
+/// any mismatch with the observed upper guider (formulations other than
+/// multibody) is spread linearly along the arc so the tube always ends on
+/// the guider.
+pub fn segment_frames(
+    obs: &Observation,
+    i: usize,
+    samples: usize,
+    trim_start: f32,
+    trim_end: f32,
+) -> Vec<Pose> {
+    let seg = &obs.segments[i];
+    let q = [seg.bend[0], seg.bend[1], seg.psi, seg.chord];
+    let lower = guider_pose(obs, i);
+    let upper = guider_pose(obs, i + 1);
+    let (r1, p1) = segment_point(q, 1.0);
+    let end = lower.to_mat4() * Pose::from_rotation_matrix(vec3(&p1), mat3(&r1)).to_mat4();
+    let (_, end_rot, end_pos) = end.to_scale_rotation_translation();
+    let pos_err = upper.position - end_pos;
+    let rot_err = (upper.rotation * end_rot.inverse()).normalize();
+    let length = (seg.length as f32).max(1e-6);
+    let s0 = (trim_start / length).clamp(0.0, 0.45);
+    let s1 = 1.0 - (trim_end / length).clamp(0.0, 0.45);
+    let n = samples.max(2);
+    (0..=n)
+        .map(|k| {
+            let sigma = s0 + (s1 - s0) * k as f32 / n as f32;
+            let (r, p) = segment_point(q, sigma as f64);
+            let local = Pose::from_rotation_matrix(vec3(&p), mat3(&r));
+            let world_pos = lower.transform_point(local.position) + pos_err * sigma;
+            let world_rot = Quat::IDENTITY.slerp(rot_err, sigma) * lower.rotation * local.rotation;
+            Pose::new(world_pos, world_rot.normalize())
+        })
+        .collect()
+}
+
+fn mat3(r: &nalgebra::Matrix3<f64>) -> Mat3 {
+    Mat3::from_cols(
+        Vec3::new(r[(0, 0)] as f32, r[(1, 0)] as f32, r[(2, 0)] as f32),
+        Vec3::new(r[(0, 1)] as f32, r[(1, 1)] as f32, r[(2, 1)] as f32),
+        Vec3::new(r[(0, 2)] as f32, r[(1, 2)] as f32, r[(2, 2)] as f32),
+    )
+}
+
+/// Builds the scene of one observation of `model` under `inputs` (the
+/// inputs give the external-force arrows and the lock command).
+pub fn build_scene(
+    model: &Model,
+    obs: &Observation,
+    inputs: &Inputs,
+    options: &SceneOptions,
+) -> Scene {
+    let params = model.params();
+    let hole_r = params.cable_circle_diameter / 2.0;
+    let n = obs.world_from_guider.len();
+    let mut scene = Scene::default();
+    scene.base.hole_circle_radius = hole_r as f32;
+    scene.base.hole_angles = CABLE_ANGLES.iter().map(|&a| a as f32).collect();
+
+    let loaded: Vec<usize> = inputs.external.iter().map(|e| e.guider).collect();
+    for i in 1..=n {
+        let mut g = GuiderVis::new(i - 1, guider_pose(obs, i));
+        g.radius = GUIDER_RADIUS;
+        g.thickness = GUIDER_THICKNESS;
+        g.hole_circle_radius = hole_r as f32;
+        g.hole_angles = scene.base.hole_angles.clone();
+        g.highlighted = loaded.contains(&i) || options.highlighted_guider == Some(i);
+        scene.guiders.push(g);
+    }
+
+    let half = GUIDER_THICKNESS * 0.5;
+    for i in 0..obs.segments.len().min(n) {
+        let trim_start = if i == 0 { 0.0 } else { half };
+        let frames = segment_frames(obs, i, options.chamber_samples, trim_start, half);
+        let mut c = ChamberVis::new(frames);
+        c.locked = obs.locked.get(i).copied().unwrap_or(false);
+        scene.chambers.push(c);
+    }
+    scene.locked = !obs.locked.is_empty() && obs.locked.iter().all(|&l| l);
+
+    for j in 0..3 {
+        let h = vec3(&hole(hole_r, j));
+        let mut pts = vec![h - Vec3::Z * options.cable_tail, h];
+        pts.extend((1..=n).map(|i| guider_pose(obs, i).transform_point(h)));
+        scene.cables.push(CableVis {
+            points_in_world: pts,
+            tension: obs.cable_tension_top[j] as f32,
+            index: j,
+        });
+    }
+
+    for e in &inputs.external {
+        if e.guider >= 1 && e.guider <= n {
+            scene.arrows.push(ForceArrow {
+                origin: guider_pose(obs, e.guider).position,
+                force: Vec3::new(e.force[0] as f32, e.force[1] as f32, e.force[2] as f32),
+                scale: options.force_scale,
+                color: options.force_color,
+            });
+        }
+    }
+    scene
+}
+
+/// A translucent ghost of an observation (guider discs and backbone).
+pub fn ghost(obs: &Observation, color: Color) -> Ghost {
+    let n = obs.world_from_guider.len();
+    let guiders = (1..=n)
+        .map(|i| {
+            let mut g = GuiderVis::new(i - 1, guider_pose(obs, i));
+            g.radius = GUIDER_RADIUS;
+            g.thickness = GUIDER_THICKNESS;
+            g
+        })
+        .collect();
+    let mut backbone_in_world = vec![Vec3::ZERO];
+    for i in 0..obs.segments.len().min(n) {
+        backbone_in_world.extend(
+            segment_frames(obs, i, 6, 0.0, 0.0)
+                .into_iter()
+                .skip(1)
+                .map(|f| f.position),
+        );
+    }
+    Ghost {
+        guiders,
+        backbone_in_world,
+        color,
+    }
+}
+
+/// The tip (top guider centre) path through a sequence of observations.
+pub fn tip_trajectory(observations: &[Observation], color: Color) -> Polyline {
+    Polyline {
+        points_in_world: observations
+            .iter()
+            .map(|o| vec3(&o.tip_in_world()))
+            .collect(),
+        radius: 0.0012,
+        color,
+    }
+}
+
+/// A camera given on the command line: `yaw,pitch,distance` in degrees,
+/// degrees and metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraArg {
+    /// Azimuth (degrees, from +x towards +y).
+    pub yaw_deg: f32,
+    /// Elevation (degrees).
+    pub pitch_deg: f32,
+    /// Distance to the target (m).
+    pub distance: f32,
+}
+
+/// Parses `WxH`, e.g. `640x480` (usable as a clap `value_parser`).
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("size {s:?}: expected WIDTHxHEIGHT, e.g. 640x480"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .map_err(|e| format!("size {s:?}: width: {e}"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .map_err(|e| format!("size {s:?}: height: {e}"))?;
+    if w == 0 || h == 0 || w > 8192 || h > 8192 {
+        return Err(format!("size {s:?}: each side must be 1..=8192"));
+    }
+    Ok((w, h))
+}
+
+/// Parses `yaw,pitch,distance` (degrees, degrees, metres), e.g. `-120,20,0.5`
+/// (usable as a clap `value_parser`).
+pub fn parse_camera(s: &str) -> Result<CameraArg, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [yaw, pitch, distance] = parts.as_slice() else {
+        return Err(format!(
+            "camera {s:?}: expected yaw,pitch,distance (degrees, degrees, metres)"
+        ));
+    };
+    let num = |what: &str, v: &str| {
+        v.parse::<f32>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| format!("camera {s:?}: {what} {v:?} is not a number"))
+    };
+    let cam = CameraArg {
+        yaw_deg: num("yaw", yaw)?,
+        pitch_deg: num("pitch", pitch)?,
+        distance: num("distance", distance)?,
+    };
+    if cam.distance <= 0.0 {
+        return Err(format!("camera {s:?}: distance must be > 0 m"));
+    }
+    if cam.pitch_deg.abs() >= 89.0 {
+        return Err(format!("camera {s:?}: pitch must be within ±89°"));
+    }
+    Ok(cam)
+}
+
+/// The camera for a scene: the default three-quarter view aimed at the
+/// robot's bounding box, or the given yaw/pitch/distance aimed at it.
+pub fn camera_for(scene: &Scene, arg: Option<CameraArg>) -> OrbitCamera {
+    let (lo, hi) = scene.robot_bounds();
+    let centre = (lo + hi) * 0.5;
+    let default = OrbitCamera::default();
+    match arg {
+        Some(a) => OrbitCamera {
+            yaw: a.yaw_deg.to_radians(),
+            pitch: a.pitch_deg.to_radians(),
+            distance: a.distance,
+            target: centre,
+            fov_y: default.fov_y,
+        },
+        None => {
+            let framed = OrbitCamera::framing(lo, hi, default.yaw, default.pitch);
+            OrbitCamera {
+                distance: framed.distance.max(default.distance),
+                ..framed
+            }
+        }
+    }
+}
+
+/// Errors of `srcbot snapshot`.
+#[derive(Debug, thiserror::Error)]
+pub enum SnapshotError {
+    /// The scenario name/file cannot be used.
+    #[error(transparent)]
+    Scenario(#[from] crate::sim::ScenarioError),
+    /// The scenario's robot parameters are invalid.
+    #[error(transparent)]
+    Params(#[from] crate::sim::ParamError),
+    /// The simulation failed.
+    #[error("simulation failed: {0}")]
+    Sim(#[from] SimError),
+    /// Rendering failed.
+    #[error(transparent)]
+    Render(#[from] render::RenderError),
+    /// Writing the PNG failed.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The output path.
+        path: PathBuf,
+        /// The image error.
+        source: image::ImageError,
+    },
+    /// An argument is out of range.
+    #[error("{0}")]
+    Argument(String),
+}
+
+/// What [`snapshot`] did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SnapshotReport {
+    /// The scenario's name.
+    pub scenario: String,
+    /// Simulated time of the image (s).
+    pub time: f64,
+    /// Where the PNG went.
+    pub out: PathBuf,
+    /// Image size (px).
+    pub size: (u32, u32),
+    /// The adapter that rendered.
+    pub adapter: String,
+}
+
+/// Simulates `scenario` (a built-in name or a TOML file) to time `time` (s)
+/// and returns the observation there with the inputs in force, plus the tip
+/// path sampled every 10 ms.
+pub fn simulate_to(
+    scenario: &Scenario,
+    time: f64,
+) -> Result<(Model, Observation, Inputs, Vec<Observation>), SnapshotError> {
+    if !(time.is_finite() && time >= 0.0) {
+        return Err(SnapshotError::Argument(format!(
+            "time {time} s: must be ≥ 0"
+        )));
+    }
+    let model = scenario.model()?;
+    let mut s = scenario.clone();
+    s.sim.duration = time;
+    let dt = model.integration().dt;
+    let every = ((0.01 / dt).round() as u64).max(1);
+    let result = crate::sim::run::run(&model, &s, every)?;
+    let mut observations = result.observations;
+    let last = observations
+        .last()
+        .cloned()
+        .ok_or_else(|| SnapshotError::Argument("the run produced no observation".into()))?;
+    let inputs = scenario.inputs_at(last.t);
+    // The run observes with the inputs that follow; re-observe with these.
+    let mut ws = model.workspace();
+    let obs = model.observe(&result.final_state, &inputs, &mut ws)?;
+    if let Some(l) = observations.last_mut() {
+        *l = obs.clone();
+    }
+    Ok((model, obs, inputs, observations))
+}
+
+/// The scene `srcbot snapshot` draws: the robot at the end of `observations`
+/// plus the tip trajectory.
+pub fn snapshot_scene(
+    model: &Model,
+    obs: &Observation,
+    inputs: &Inputs,
+    observations: &[Observation],
+) -> Scene {
+    let mut scene = build_scene(model, obs, inputs, &SceneOptions::default());
+    if observations.len() > 1 {
+        scene
+            .trajectories
+            .push(tip_trajectory(observations, [0.55, 0.1, 0.6, 1.0]));
+    }
+    scene
+}
+
+/// `srcbot snapshot <scenario|file> --time T --out frame.png [--size WxH]
+/// [--camera yaw,pitch,distance]`: simulates to `time` seconds, renders
+/// headless and writes a PNG. `size` defaults to 800x600 (see
+/// [`parse_size`]), `camera` to the default view framing the robot (see
+/// [`parse_camera`]).
+pub fn snapshot(
+    scenario: &str,
+    time: f64,
+    out: &Path,
+    size: Option<(u32, u32)>,
+    camera: Option<CameraArg>,
+) -> Result<SnapshotReport, SnapshotError> {
+    let sc = Scenario::resolve(scenario)?;
+    let (model, obs, inputs, observations) = simulate_to(&sc, time)?;
+    let scene = snapshot_scene(&model, &obs, &inputs, &observations);
+    let cam = camera_for(&scene, camera);
+    let (w, h) = size.unwrap_or((800, 600));
+    let mut off = render::Offscreen::new()?;
+    let img = off.render(&scene, &cam, w, h)?;
+    if let Some(dir) = out.parent()
+        && !dir.as_os_str().is_empty()
+    {
+        let _ = std::fs::create_dir_all(dir);
+    }
+    img.save(out).map_err(|source| SnapshotError::Write {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    Ok(SnapshotReport {
+        scenario: if sc.name.is_empty() {
+            scenario.to_string()
+        } else {
+            sc.name.clone()
+        },
+        time: obs.t,
+        out: out.to_path_buf(),
+        size: (w, h),
+        adapter: off.adapter_description().to_string(),
+    })
+}
