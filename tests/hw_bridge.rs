@@ -179,8 +179,8 @@ fn slew_limit_is_exact_per_cycle() {
         r.set_forces(targets);
         r.step();
         let s = r.snapshot();
-        for i in 0..3 {
-            let want = (k as f64).min(targets[i]);
+        for (i, target) in targets.iter().enumerate() {
+            let want = (k as f64).min(*target);
             let got = s.motors[i].commanded_force_n;
             assert!(
                 (got - want).abs() < 1e-9,
@@ -485,7 +485,8 @@ fn wrong_reply_ids_are_counted_and_lose_the_motor() {
 /// (1/10 Hz = 100 ms) plus two cycles, with the bit named.
 #[test]
 fn error_bits_disarm_with_a_reason() {
-    let cases: [(Protocol, &str, fn(&mut srcbot::hw::codec::MotorErrors)); 6] = [
+    type SetBit = fn(&mut srcbot::hw::codec::MotorErrors);
+    let cases: [(Protocol, &str, SetBit); 6] = [
         (Protocol::V1_62, "low voltage", |e| e.low_voltage = true),
         (Protocol::V1_62, "over-temperature", |e| {
             e.over_temperature = true
@@ -580,6 +581,12 @@ fn protocol_mismatch_is_detected_from_the_first_reply() {
         r.steps(100);
         assert!(received(&r, CMD_TORQUE, Duration::ZERO).is_empty());
         assert_eq!(r.snapshot().state, BridgeState::Disconnected);
+        // One 0x80 per motor when detected, then silence: the bridge must not
+        // answer every mismatched echo with more frames.
+        assert_eq!(received(&r, CMD_MOTOR_OFF, Duration::ZERO).len(), 3);
+        let after = r.now;
+        r.steps(10);
+        assert!(r.emu().received().all(|(t, _)| *t <= after));
     }
 }
 

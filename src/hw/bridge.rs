@@ -444,7 +444,11 @@ impl<T: Transport> Bridge<T> {
                     | Reply::CommTimeout { .. } => {}
                 }
             }
-            Err(e @ DecodeError::ProtocolMismatch { .. }) if !self.protocol_confirmed => {
+            // Only the first mismatch acts: answering every mismatched reply
+            // with 0x80 would flood the bus (each 0x80 is answered again).
+            Err(e @ DecodeError::ProtocolMismatch { .. })
+                if !self.protocol_confirmed && self.fatal.is_none() =>
+            {
                 let reason = e.to_string();
                 self.fatal = Some(e);
                 self.send_off_all();
@@ -554,8 +558,8 @@ impl<T: Transport> Bridge<T> {
                 self.next_poll_at = now + interval;
             }
         }
-        for i in 0..CABLES {
-            if !polled[i] && self.motors[i].status.is_none() {
+        for (i, was_polled) in polled.into_iter().enumerate() {
+            if !was_polled && self.motors[i].status.is_none() {
                 self.send_request(i, Request::ReadStatus1);
             }
         }
