@@ -61,4 +61,37 @@ fn main() {
             .collect();
         report(&format!("render 1280x720 + readback: {name}"), samples);
     }
+
+    // Scene building from a sim state (observation + inputs), the per-frame
+    // cost the app pays before rendering.
+    let scenario = srcbot::sim::scenario::builtin("load_30deg_top").expect("built-in scenario");
+    let (model, obs, inputs, observations) =
+        srcbot::viz::simulate_to(&scenario, 4.0).expect("simulate");
+    let options = srcbot::viz::SceneOptions::default();
+    let samples = (0..200)
+        .map(|_| {
+            let t = Instant::now();
+            let scene = srcbot::viz::build_scene(&model, &obs, &inputs, &options);
+            std::hint::black_box(scene);
+            t.elapsed()
+        })
+        .collect();
+    report("build_scene (load_30deg_top at 4 s)", samples);
+    let scene = srcbot::viz::snapshot_scene(&model, &obs, &inputs, &observations);
+    let camera = srcbot::viz::camera_for(&scene, None);
+    offscreen
+        .render(&scene, &camera, 1280, 720)
+        .expect("render");
+    let samples = (0..20)
+        .map(|_| {
+            let t = Instant::now();
+            std::hint::black_box(
+                offscreen
+                    .render(&scene, &camera, 1280, 720)
+                    .expect("render"),
+            );
+            t.elapsed()
+        })
+        .collect();
+    report("render 1280x720 + readback: sim scene + trail", samples);
 }

@@ -276,7 +276,10 @@ impl SceneMeshes {
             } else {
                 &mut self.opaque
             };
-            mesh.polyline_tube(&t.points_in_world, t.radius, 8, &m);
+            // Trajectories have many short segments: plain cylinders, no joints.
+            for w in t.points_in_world.windows(2) {
+                mesh.cylinder(w[0], w[1], t.radius, 6, &m);
+            }
         }
         for ghost in &scene.ghosts {
             let m = Material::lit(ghost.color, 0.1);
