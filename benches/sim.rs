@@ -1,1 +1,79 @@
-fn main() {}
+//! `cargo bench --bench sim`: real-time factor of the Fig 6(b) scenario (15 s
+//! at dt = 1 ms) for each fixed-step integrator, and the cost of one step as
+//! the number of guiders grows. Prints figures; asserts nothing (time is noisy
+//! here: targets live in the report, not in tests).
+
+use srcbot::sim::scenario::builtin;
+use srcbot::sim::{
+    Inputs, IntegratorKind, Model, RobotParams, SimSettings, State, Workspace, step,
+};
+use std::time::Instant;
+
+fn time_steps(m: &Model, s: &mut State, ws: &mut Workspace, inp: &Inputs, steps: usize) -> f64 {
+    let t = Instant::now();
+    for _ in 0..steps {
+        step(m, s, inp, ws).expect("step");
+    }
+    t.elapsed().as_secs_f64()
+}
+
+fn main() {
+    let sc = builtin("fig6b").expect("fig6b");
+    println!("Fig 6(b), 15 s at dt = 1 ms (paper's SIMULINK: ~0.8 s, real-time factor ~19):");
+    for integ in [IntegratorKind::Ros2, IntegratorKind::Ros2x] {
+        let m = sc.model().unwrap().with_integration(1e-3, integ).unwrap();
+        let mut best = f64::INFINITY;
+        for _ in 0..5 {
+            let mut ws = m.workspace();
+            let mut s = m.initial_state(sc.sim.initial, &sc.inputs_at(0.0)).unwrap();
+            let t = Instant::now();
+            for _ in 0..15_000 {
+                let inp = sc.inputs_at(s.t);
+                step(&m, &mut s, &inp, &mut ws).expect("step");
+            }
+            best = best.min(t.elapsed().as_secs_f64());
+        }
+        println!(
+            "  {:<6} {:>8.2} ms wall (best of 5), real-time factor {:>7.0}, {:.2} µs per step",
+            integ.name(),
+            best * 1e3,
+            15.0 / best,
+            best / 15_000.0 * 1e6
+        );
+    }
+    println!("Cost of one ROS2 step vs number of guiders (cable forces + tip load, mid-motion):");
+    let mut base = 0.0;
+    for n in [5usize, 10, 20, 50, 100] {
+        let p = RobotParams {
+            guiders: n,
+            ..RobotParams::default()
+        };
+        let m = Model::new(p, Default::default(), &SimSettings::default()).unwrap();
+        let mut ws = m.workspace();
+        let mut s = m.straight_state();
+        let inp = Inputs {
+            motor_forces: [3.0, 1.0, 0.5],
+            external: vec![srcbot::sim::ExternalForce {
+                guider: n,
+                force: [0.1, 0.05, 0.0],
+            }],
+            lock: false,
+        };
+        time_steps(&m, &mut s, &mut ws, &inp, 200);
+        let steps = 20_000 / n * 5;
+        let mut best = f64::INFINITY;
+        for _ in 0..3 {
+            best = best.min(time_steps(&m, &mut s, &mut ws, &inp, steps) / steps as f64);
+        }
+        if n == 5 {
+            base = best;
+        }
+        println!(
+            "  n = {n:>3}: {:>8.2} µs per step, {:.2} µs per guider, {:>5.1}x the n = 5 cost ({:.1}x the guiders)",
+            best * 1e6,
+            best * 1e6 / n as f64,
+            best / base,
+            n as f64 / 5.0
+        );
+    }
+}

@@ -1,1 +1,27 @@
-//! Dynamic model of the SRC-Bot.
+//! The dynamic model of the SRC-Bot (paper eqs 1-38, read as `notes/model.md`
+//! says), stepped at a fixed dt, deterministic.
+//!
+//! Shape: an immutable, validated [`Model`], a plain-data [`State`], per-step
+//! [`Inputs`], and one entry point [`step`]`(&Model, &mut State, &Inputs,
+//! &mut Workspace)`. Scratch memory ([`Workspace`]) is not part of the state.
+//! This module knows nothing of rendering, UI or files other than its own
+//! scenario format.
+//!
+//! Units: SI throughout (m, kg, N, s, rad).
+
+pub mod integrate;
+pub mod kinematics;
+pub mod math;
+pub mod model;
+pub mod multibody;
+pub mod paper;
+pub mod params;
+pub mod run;
+pub mod scenario;
+
+pub use model::{
+    Energy, ExternalForce, Inputs, Model, Observation, ParamError, Pose, SegmentObs, SimError,
+    State, Workspace, step,
+};
+pub use params::{Formulation, InitialCondition, IntegratorKind, RobotParams, SimSettings};
+pub use scenario::{Scenario, ScenarioError};

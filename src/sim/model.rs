@@ -1,0 +1,998 @@
+//! The immutable [`Model`], the plain-data [`State`], the per-step [`Inputs`],
+//! and the one entry point [`step`], in the shape of MuJoCo's
+//! `mj_step(const mjModel*, mjData*)`. Scratch memory lives in a [`Workspace`]
+//! that is not part of the state.
+
+use super::integrate::{self, Buffers, Dopri5, System};
+use super::kinematics::{self, DOF_PER_SEGMENT};
+use super::multibody::{JointConsts, Loads, MbConsts, MbWorkspace};
+use super::paper::{PaperConsts, PaperWorkspace};
+use super::params::{Formulation, InitialCondition, IntegratorKind, RobotParams, SimSettings};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Invalid parameters.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("invalid parameter `{key}` = {value}: expected {expected}")]
+pub struct ParamError {
+    /// The file key of the parameter (e.g. `robot.guider_mass`).
+    pub key: String,
+    /// The offending value, as text.
+    pub value: String,
+    /// What was expected.
+    pub expected: String,
+}
+
+/// Failures of a simulation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// A quantity became NaN or infinite.
+    #[error("non-finite {quantity} of guider {guider} at t = {t:.6} s")]
+    NonFinite {
+        t: f64,
+        guider: usize,
+        quantity: &'static str,
+    },
+    /// The state left the physically meaningful range (the integration blew up).
+    #[error(
+        "state diverged at t = {t:.6} s: {quantity} of guider {guider} = {value:.6e} ({limit})"
+    )]
+    Diverged {
+        t: f64,
+        guider: usize,
+        quantity: &'static str,
+        value: f64,
+        limit: &'static str,
+    },
+    /// The static equilibrium solve did not converge.
+    #[error(
+        "static equilibrium did not converge after {iterations} Newton iterations (residual {residual:.3e})"
+    )]
+    Equilibrium { iterations: usize, residual: f64 },
+    /// The adaptive solver failed.
+    #[error(transparent)]
+    Adaptive(#[from] integrate::AdaptiveError),
+    /// Inputs that do not fit the model.
+    #[error("bad input: {0}")]
+    Input(String),
+}
+
+/// A force on one guider's centre, world frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExternalForce {
+    /// Guider index, 1 = bottom .. n = top.
+    pub guider: usize,
+    /// Force, N, world frame.
+    pub force: [f64; 3],
+}
+
+/// Everything commanded from outside during one step (held constant over it).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Inputs {
+    /// Motor forces F1..F3 pulling cables 1..3, N. Cables only pull: negative
+    /// values act as 0.
+    pub motor_forces: [f64; 3],
+    /// External forces on guiders.
+    pub external: Vec<ExternalForce>,
+    /// Lock command: when true, each segment whose chord has closed to
+    /// C0 - lock_gap locks at its current pose; when false all locks release.
+    pub lock: bool,
+}
+
+/// The mutable state: plain data, cloneable, comparable, serialisable.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct State {
+    /// Simulation time, s.
+    pub t: f64,
+    /// Number of steps taken.
+    pub step: u64,
+    /// Generalised coordinates, segment by segment. Multibody: `[u_x, u_y, ψ, C]`
+    /// (rad, rad, rad, m); paper: `[θ, φ, L]` (rad, rad, m).
+    pub q: Vec<f64>,
+    /// Their rates (rad/s, m/s).
+    pub v: Vec<f64>,
+    /// For each segment, the coordinates it is locked to, if its lock is engaged.
+    pub locks: Vec<Option<Vec<f64>>>,
+}
+
+/// Integration settings the model was compiled with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Integration {
+    /// Step, s.
+    pub dt: f64,
+    pub integrator: IntegratorKind,
+    pub rtol: f64,
+    pub atol: f64,
+}
+
+/// The compiled, validated, immutable model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Model {
+    params: RobotParams,
+    formulation: Formulation,
+    integration: Integration,
+    mb: MbConsts,
+    paper: PaperConsts,
+}
+
+/// Scratch memory of [`step`]; create with [`Model::workspace`].
+#[derive(Clone, Debug)]
+pub struct Workspace {
+    mb: MbWorkspace,
+    paper: PaperWorkspace,
+    buf: Buffers,
+    tau: Vec<f64>,
+    dopri: Option<Dopri5>,
+    loads: Loads,
+    kblk: Vec<nalgebra::Matrix4<f64>>,
+}
+
+fn check(key: &str, v: f64, ok: bool, expected: &str) -> Result<(), ParamError> {
+    if ok && v.is_finite() {
+        Ok(())
+    } else {
+        Err(ParamError {
+            key: key.into(),
+            value: format!("{v}"),
+            expected: expected.into(),
+        })
+    }
+}
+
+/// Largest number of guiders accepted (keeps a typo from allocating gigabytes).
+pub const MAX_GUIDERS: usize = 10_000;
+
+/// Validate robot parameters; the error names the file key.
+pub fn validate_robot(p: &RobotParams) -> Result<(), ParamError> {
+    if p.guiders < 1 || p.guiders > MAX_GUIDERS {
+        return Err(ParamError {
+            key: "robot.guiders".into(),
+            value: p.guiders.to_string(),
+            expected: format!("an integer from 1 to {MAX_GUIDERS}"),
+        });
+    }
+    let pos = "a positive number";
+    check(
+        "robot.segment_length",
+        p.segment_length,
+        p.segment_length > 0.0,
+        "a positive length in m",
+    )?;
+    check(
+        "robot.cable_circle_diameter",
+        p.cable_circle_diameter,
+        p.cable_circle_diameter > 0.0,
+        "a positive diameter in m",
+    )?;
+    check(
+        "robot.guider_mass",
+        p.guider_mass,
+        p.guider_mass > 0.0,
+        "a positive mass in kg",
+    )?;
+    check(
+        "robot.inertia_bending",
+        p.inertia_bending,
+        p.inertia_bending > 0.0,
+        pos,
+    )?;
+    check(
+        "robot.inertia_rotation",
+        p.inertia_rotation,
+        p.inertia_rotation > 0.0,
+        pos,
+    )?;
+    check(
+        "robot.bending_stiffness",
+        p.bending_stiffness,
+        p.bending_stiffness > 0.0,
+        pos,
+    )?;
+    check(
+        "robot.torsional_stiffness",
+        p.torsional_stiffness,
+        p.torsional_stiffness > 0.0,
+        pos,
+    )?;
+    check(
+        "robot.linear_stiffness",
+        p.linear_stiffness,
+        p.linear_stiffness > 0.0,
+        pos,
+    )?;
+    let nonneg = "a number ≥ 0";
+    check(
+        "robot.damping_bending",
+        p.damping_bending,
+        p.damping_bending >= 0.0,
+        nonneg,
+    )?;
+    check(
+        "robot.damping_rotation",
+        p.damping_rotation,
+        p.damping_rotation >= 0.0,
+        nonneg,
+    )?;
+    check(
+        "robot.damping_linear",
+        p.damping_linear,
+        p.damping_linear >= 0.0,
+        nonneg,
+    )?;
+    check(
+        "robot.friction",
+        p.friction,
+        (0.0..1.0).contains(&p.friction),
+        "a coefficient in [0, 1)",
+    )?;
+    for g in p.gravity {
+        check("robot.gravity", g, true, "a finite 3-vector in m/s²")?;
+    }
+    check(
+        "robot.lock_gap",
+        p.lock_gap,
+        p.lock_gap >= 0.0 && p.lock_gap < p.segment_length,
+        "a gap in m, ≥ 0 and below segment_length",
+    )?;
+    check(
+        "robot.lock_stiffness_factor",
+        p.lock_stiffness_factor,
+        p.lock_stiffness_factor >= 0.0,
+        nonneg,
+    )?;
+    Ok(())
+}
+
+/// Validate integration settings; the error names the file key.
+pub fn validate_settings(s: &SimSettings) -> Result<(), ParamError> {
+    check(
+        "sim.dt",
+        s.dt,
+        s.dt > 0.0 && s.dt <= 0.1,
+        "a step in s, in (0, 0.1]",
+    )?;
+    check(
+        "sim.duration",
+        s.duration,
+        s.duration >= 0.0,
+        "a duration in s, ≥ 0",
+    )?;
+    check(
+        "sim.rtol",
+        s.rtol,
+        s.rtol > 0.0 && s.rtol < 1.0,
+        "a tolerance in (0, 1)",
+    )?;
+    check("sim.atol", s.atol, s.atol > 0.0, "a positive tolerance")?;
+    Ok(())
+}
+
+impl Model {
+    /// Compile and validate a model.
+    pub fn new(
+        params: RobotParams,
+        formulation: Formulation,
+        settings: &SimSettings,
+    ) -> Result<Self, ParamError> {
+        validate_robot(&params)?;
+        validate_settings(settings)?;
+        let p = &params;
+        let l0 = p.segment_length;
+        let mb = MbConsts {
+            n: p.guiders,
+            mass: p.guider_mass,
+            inertia: Matrix3::from_diagonal(&Vector3::new(
+                p.inertia_bending,
+                p.inertia_bending,
+                p.inertia_rotation,
+            )),
+            joint: JointConsts {
+                k: [
+                    p.bending_stiffness / l0,
+                    p.bending_stiffness / l0,
+                    p.torsional_stiffness / l0,
+                    p.linear_stiffness,
+                ],
+                d: [
+                    p.damping_bending,
+                    p.damping_bending,
+                    p.damping_rotation,
+                    p.damping_linear,
+                ],
+                q0: [0.0, 0.0, 0.0, l0],
+            },
+            hole_radius: p.cable_circle_diameter / 2.0,
+            friction: p.friction,
+            gravity: Vector3::from(p.gravity),
+            lock_factor: p.lock_stiffness_factor,
+        };
+        let paper = PaperConsts::new(p);
+        Ok(Self {
+            params,
+            formulation,
+            integration: Integration {
+                dt: settings.dt,
+                integrator: settings.integrator,
+                rtol: settings.rtol,
+                atol: settings.atol,
+            },
+            mb,
+            paper,
+        })
+    }
+
+    /// Default robot, multibody formulation, default settings.
+    pub fn default_robot() -> Self {
+        Self::new(
+            RobotParams::default(),
+            Formulation::Multibody,
+            &SimSettings::default(),
+        )
+        .expect("defaults are valid")
+    }
+
+    pub fn params(&self) -> &RobotParams {
+        &self.params
+    }
+    pub fn formulation(&self) -> Formulation {
+        self.formulation
+    }
+    pub fn integration(&self) -> Integration {
+        self.integration
+    }
+    /// Number of guiders n.
+    pub fn guiders(&self) -> usize {
+        self.params.guiders
+    }
+    /// Coordinates per segment: 4 (multibody) or 3 (paper).
+    pub fn dof_per_segment(&self) -> usize {
+        match self.formulation {
+            Formulation::Multibody => DOF_PER_SEGMENT,
+            Formulation::Paper => 3,
+        }
+    }
+    /// Total number of generalised coordinates.
+    pub fn nq(&self) -> usize {
+        self.dof_per_segment() * self.guiders()
+    }
+
+    /// A copy of this model with another step and integrator.
+    pub fn with_integration(
+        &self,
+        dt: f64,
+        integrator: IntegratorKind,
+    ) -> Result<Self, ParamError> {
+        let s = SimSettings {
+            dt,
+            integrator,
+            rtol: self.integration.rtol,
+            atol: self.integration.atol,
+            ..SimSettings::default()
+        };
+        validate_settings(&s)?;
+        let mut m = self.clone();
+        m.integration = Integration {
+            dt,
+            integrator,
+            ..m.integration
+        };
+        Ok(m)
+    }
+
+    /// A copy with other adaptive tolerances.
+    pub fn with_tolerances(&self, rtol: f64, atol: f64) -> Self {
+        let mut m = self.clone();
+        m.integration.rtol = rtol;
+        m.integration.atol = atol;
+        m
+    }
+
+    /// Fresh scratch memory for [`step`].
+    pub fn workspace(&self) -> Workspace {
+        let n = self.guiders();
+        let nq = self.nq();
+        Workspace {
+            mb: MbWorkspace::new(n),
+            paper: PaperWorkspace::new(n),
+            buf: Buffers::new(nq),
+            tau: vec![0.0; nq],
+            dopri: None,
+            kblk: vec![nalgebra::Matrix4::zeros(); n],
+            loads: Loads {
+                motor: [0.0; 3],
+                external: vec![Vector3::zeros(); n],
+                locks: vec![None; n],
+            },
+        }
+    }
+
+    /// Straight, natural length, at rest, t = 0.
+    pub fn straight_state(&self) -> State {
+        let n = self.guiders();
+        let mut q = vec![0.0; self.nq()];
+        let dof = self.dof_per_segment();
+        for i in 0..n {
+            q[dof * i + dof - 1] = self.params.segment_length;
+        }
+        State {
+            t: 0.0,
+            step: 0,
+            v: vec![0.0; q.len()],
+            q,
+            locks: vec![None; n],
+        }
+    }
+
+    /// The initial state of a run: see [`InitialCondition`].
+    pub fn initial_state(
+        &self,
+        initial: InitialCondition,
+        first_inputs: &Inputs,
+    ) -> Result<State, SimError> {
+        match initial {
+            InitialCondition::Straight => Ok(self.straight_state()),
+            InitialCondition::Gravity => self.equilibrium(&Inputs::default()),
+            InitialCondition::FirstInputs => self.equilibrium(first_inputs),
+        }
+    }
+
+    /// Resolve inputs into loads (checks guider indices).
+    fn resolve(&self, state: &State, inputs: &Inputs, loads: &mut Loads) -> Result<(), SimError> {
+        let n = self.guiders();
+        loads.motor = inputs
+            .motor_forces
+            .map(|f| if f.is_finite() { f.max(0.0) } else { 0.0 });
+        if inputs.motor_forces.iter().any(|f| !f.is_finite()) {
+            return Err(SimError::Input(format!(
+                "non-finite motor force {:?}",
+                inputs.motor_forces
+            )));
+        }
+        loads
+            .external
+            .iter_mut()
+            .for_each(|f| *f = Vector3::zeros());
+        for e in &inputs.external {
+            if e.guider < 1 || e.guider > n {
+                return Err(SimError::Input(format!(
+                    "external force on guider {} but the robot has guiders 1..{n}",
+                    e.guider
+                )));
+            }
+            if e.force.iter().any(|f| !f.is_finite()) {
+                return Err(SimError::Input(format!(
+                    "non-finite external force {:?}",
+                    e.force
+                )));
+            }
+            loads.external[e.guider - 1] += Vector3::from(e.force);
+        }
+        let dof = self.dof_per_segment();
+        for (i, l) in loads.locks.iter_mut().enumerate() {
+            *l = state.locks.get(i).cloned().flatten().map(|v| {
+                let mut a = [0.0; 4];
+                a[..dof].copy_from_slice(&v[..dof]);
+                a
+            });
+        }
+        Ok(())
+    }
+
+    /// Chord of segment i in the state (m).
+    pub fn chord(&self, q: &[f64], i: usize) -> f64 {
+        match self.formulation {
+            Formulation::Multibody => q[DOF_PER_SEGMENT * i + 3],
+            Formulation::Paper => {
+                let th = q[3 * i];
+                q[3 * i + 2] / super::math::arc_over_chord(th)
+            }
+        }
+    }
+
+    /// Engage or release locks at a step boundary (no coordinate moves).
+    fn update_locks(&self, state: &mut State, lock: bool) {
+        let dof = self.dof_per_segment();
+        let l0 = self.params.segment_length;
+        for i in 0..self.guiders() {
+            if !lock {
+                state.locks[i] = None;
+            } else if state.locks[i].is_none()
+                && self.chord(&state.q, i) <= l0 - self.params.lock_gap
+            {
+                state.locks[i] = Some(state.q[dof * i..dof * i + dof].to_vec());
+            }
+        }
+    }
+
+    /// Static equilibrium at rest under gravity and the given inputs (cable
+    /// forces, external forces; locks are ignored): Newton's method on the
+    /// generalised force balance, from the straight pose.
+    pub fn equilibrium(&self, inputs: &Inputs) -> Result<State, SimError> {
+        let start = self.straight_state();
+        self.equilibrium_from(&start, inputs)
+    }
+
+    /// Static equilibrium starting the Newton iteration from `start`
+    /// (its locks are kept and act as springs).
+    pub fn equilibrium_from(&self, start: &State, inputs: &Inputs) -> Result<State, SimError> {
+        let mut ws = self.workspace();
+        let mut state = start.clone();
+        state.v.iter_mut().for_each(|x| *x = 0.0);
+        let nq = self.nq();
+        let mut loads = ws.loads.clone();
+        self.resolve(&state, inputs, &mut loads)?;
+        let mut r = vec![0.0; nq];
+        let mut rp = vec![0.0; nq];
+        let mut rm = vec![0.0; nq];
+        let scale = self.static_scale();
+        let max_iter = 60;
+        let mut last = f64::INFINITY;
+        for _ in 0..max_iter {
+            self.static_residual(&mut ws, &state.q, &loads, &mut r);
+            let norm = weighted_norm(&r, &scale);
+            last = norm;
+            if norm < 1e-13 {
+                return Ok(state);
+            }
+            // Jacobian by central differences.
+            let mut jac = DMatrix::zeros(nq, nq);
+            let mut qp = state.q.clone();
+            for k in 0..nq {
+                let h = 1e-6
+                    * (if k % self.dof_per_segment() == self.dof_per_segment() - 1 {
+                        self.params.segment_length
+                    } else {
+                        1.0
+                    });
+                let orig = qp[k];
+                qp[k] = orig + h;
+                self.static_residual(&mut ws, &qp, &loads, &mut rp);
+                qp[k] = orig - h;
+                self.static_residual(&mut ws, &qp, &loads, &mut rm);
+                qp[k] = orig;
+                for i in 0..nq {
+                    jac[(i, k)] = (rp[i] - rm[i]) / (2.0 * h);
+                }
+            }
+            let rhs = DVector::from_column_slice(&r);
+            let Some(dx) = jac.lu().solve(&rhs) else {
+                return Err(SimError::Equilibrium {
+                    iterations: 0,
+                    residual: norm,
+                });
+            };
+            // Backtracking line search on the residual norm.
+            let mut alpha = 1.0;
+            let base = state.q.clone();
+            loop {
+                for k in 0..nq {
+                    state.q[k] = base[k] - alpha * dx[k];
+                }
+                self.static_residual(&mut ws, &state.q, &loads, &mut rp);
+                if weighted_norm(&rp, &scale) < norm || alpha < 1e-3 {
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if dx.amax() * alpha < 1e-15 {
+                return Ok(state);
+            }
+        }
+        if last < 1e-9 {
+            return Ok(state);
+        }
+        Err(SimError::Equilibrium {
+            iterations: max_iter,
+            residual: last,
+        })
+    }
+
+    /// Per-coordinate force scale for the residual norm (N·m or N per unit).
+    fn static_scale(&self) -> Vec<f64> {
+        let dof = self.dof_per_segment();
+        (0..self.nq())
+            .map(|k| {
+                if k % dof == dof - 1 {
+                    self.params.linear_stiffness * self.params.segment_length
+                } else {
+                    self.params.bending_stiffness / self.params.segment_length
+                }
+            })
+            .collect()
+    }
+
+    /// Generalised force balance at rest: internal + cable + gravity + external.
+    fn static_residual(&self, ws: &mut Workspace, q: &[f64], loads: &Loads, r: &mut [f64]) {
+        r.iter_mut().for_each(|x| *x = 0.0);
+        let zero = vec![0.0; q.len()];
+        match self.formulation {
+            Formulation::Multibody => {
+                ws.mb.kinematics(q, &zero);
+                ws.mb.internal_static(&self.mb, q, loads, r);
+                ws.mb.static_loads(&self.mb, &loads.external, r);
+            }
+            Formulation::Paper => {
+                ws.paper.static_residual(&self.paper, q, loads, r);
+            }
+        }
+    }
+
+    /// Everything worth reporting about a state.
+    pub fn observe(
+        &self,
+        state: &State,
+        inputs: &Inputs,
+        ws: &mut Workspace,
+    ) -> Result<Observation, SimError> {
+        let mut loads = ws.loads.clone();
+        self.resolve(state, inputs, &mut loads)?;
+        let n = self.guiders();
+        let mut o = Observation {
+            t: state.t,
+            world_from_guider: Vec::with_capacity(n),
+            segments: Vec::with_capacity(n),
+            cable_tension_top: [0.0; 3],
+            cable_length: [0.0; 3],
+            energy: Energy::default(),
+            locked: state.locks.iter().map(|l| l.is_some()).collect(),
+        };
+        match self.formulation {
+            Formulation::Multibody => {
+                let mut qdd = vec![0.0; self.nq()];
+                let mut tau = vec![0.0; self.nq()];
+                ws.mb
+                    .accel(&self.mb, &state.q, &state.v, &loads, &mut tau, &mut qdd);
+                let mut grav = 0.0;
+                let mut cl = [0.0; 3];
+                for i in 0..n {
+                    let (r, p) = ws.mb.pose(i);
+                    grav -= self.mb.mass * self.mb.gravity.dot(&p);
+                    o.world_from_guider.push(Pose {
+                        rotation: r,
+                        translation: p,
+                    });
+                    let q = &state.q[4 * i..4 * i + 4];
+                    let (th, ph) = kinematics::bend_angle_plane(q[0], q[1]);
+                    o.segments.push(SegmentObs {
+                        theta: th,
+                        phi: ph,
+                        psi: q[2],
+                        length: kinematics::arc_length(q[3], th),
+                        chord: q[3],
+                        bend: [q[0], q[1]],
+                    });
+                    let (t, l) = ws.mb.spans(i);
+                    for j in 0..3 {
+                        cl[j] += l[j];
+                    }
+                    if i == n - 1 {
+                        o.cable_tension_top = t;
+                    }
+                }
+                o.cable_length = cl;
+                o.energy = Energy {
+                    kinetic: ws.mb.kinetic_energy(&self.mb),
+                    elastic: self.elastic_energy(state),
+                    gravity: grav,
+                };
+            }
+            Formulation::Paper => {
+                ws.paper.observe(&self.paper, state, &loads, &mut o);
+                o.energy.elastic = self.elastic_energy(state);
+            }
+        }
+        Ok(o)
+    }
+
+    /// Elastic energy of the chambers (and engaged locks), J.
+    pub fn elastic_energy(&self, state: &State) -> f64 {
+        let dof = self.dof_per_segment();
+        let j = &self.mb.joint;
+        let mut e = 0.0;
+        for i in 0..self.guiders() {
+            let q = &state.q[dof * i..dof * i + dof];
+            match self.formulation {
+                Formulation::Multibody => {
+                    for k in 0..4 {
+                        e += 0.5 * j.k[k] * (q[k] - j.q0[k]).powi(2);
+                        if let Some(l) = &state.locks[i] {
+                            e += 0.5 * self.mb.lock_factor * j.k[k] * (q[k] - l[k]).powi(2);
+                        }
+                    }
+                }
+                Formulation::Paper => {
+                    e += self
+                        .paper
+                        .elastic_energy_segment(q, state.locks[i].as_deref());
+                }
+            }
+        }
+        e
+    }
+}
+
+fn weighted_norm(r: &[f64], scale: &[f64]) -> f64 {
+    r.iter()
+        .zip(scale)
+        .map(|(x, s)| (x / s).abs())
+        .fold(0.0, f64::max)
+}
+
+/// A rigid transform: `world_from_guider` maps guider coordinates to world.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    pub rotation: Matrix3<f64>,
+    /// m
+    pub translation: Vector3<f64>,
+}
+
+/// One segment's shape.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SegmentObs {
+    /// Bending angle θ, rad.
+    pub theta: f64,
+    /// Bending-plane direction φ, rad.
+    pub phi: f64,
+    /// Twist ψ, rad.
+    pub psi: f64,
+    /// Arc length L, m.
+    pub length: f64,
+    /// Chord C, m.
+    pub chord: f64,
+    /// Bending vector (u_x, u_y), rad (paper: θ cos φ, θ sin φ).
+    pub bend: [f64; 2],
+}
+
+/// Energy, J.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Energy {
+    pub kinetic: f64,
+    pub elastic: f64,
+    pub gravity: f64,
+}
+
+impl Energy {
+    /// Kinetic + elastic + gravitational, J.
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.elastic + self.gravity
+    }
+}
+
+/// What a state shows: poses, shapes, cables, energy.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Observation {
+    /// s
+    pub t: f64,
+    /// Guider 1..n poses (index 0 = guider 1).
+    pub world_from_guider: Vec<Pose>,
+    pub segments: Vec<SegmentObs>,
+    /// Tension of each cable in its top span, N.
+    pub cable_tension_top: [f64; 3],
+    /// Length of each cable from the base plate to the top guider, m.
+    pub cable_length: [f64; 3],
+    pub energy: Energy,
+    /// Which segments are locked.
+    pub locked: Vec<bool>,
+}
+
+impl Observation {
+    /// Position of the top guider's centre, m, world frame.
+    pub fn tip_in_world(&self) -> Vector3<f64> {
+        self.world_from_guider
+            .last()
+            .map(|p| p.translation)
+            .unwrap_or_default()
+    }
+}
+
+/// The multibody system as the integrators see it.
+struct MbSystem<'a> {
+    c: &'a MbConsts,
+    loads: &'a Loads,
+    ws: &'a mut MbWorkspace,
+    tau: &'a mut Vec<f64>,
+    /// Per-segment stiffness in the W matrix: springs and locks.
+    kblk: &'a mut Vec<nalgebra::Matrix4<f64>>,
+}
+
+impl System for MbSystem<'_> {
+    fn dim(&self) -> usize {
+        self.tau.len()
+    }
+    fn accel(&mut self, q: &[f64], v: &[f64], a: &mut [f64]) {
+        self.ws.accel(self.c, q, v, self.loads, self.tau, a);
+    }
+    fn factor_w(&mut self, gh: f64) {
+        let n = self.c.n;
+        let mut arm = vec![nalgebra::Matrix4::zeros(); n];
+        for (i, a) in arm.iter_mut().enumerate() {
+            let (k, d) = self.c.rates(&self.loads.locks[i]);
+            // Springs and locks only: the cable's geometric stiffness was tried
+            // here and left out (no accuracy gain on Fig 6(b), 60% more cost).
+            let mut kb = nalgebra::Matrix4::zeros();
+            for j in 0..4 {
+                kb[(j, j)] += k[j];
+            }
+            self.kblk[i] = kb;
+            *a = kb * (gh * gh);
+            for j in 0..4 {
+                a[(j, j)] += gh * d[j];
+            }
+        }
+        self.ws.factor_w(self.c, &arm);
+    }
+    fn solve_w(&mut self, rhs: &mut [f64]) {
+        self.ws.solve_w(rhs);
+    }
+    fn apply_kd(&self, gh: f64, rx: &[f64], rv: &[f64], out: &mut [f64]) {
+        for i in 0..self.c.n {
+            let (_, d) = self.c.rates(&self.loads.locks[i]);
+            let kb = &self.kblk[i];
+            for j in 0..4 {
+                let idx = 4 * i + j;
+                let mut acc = d[j] * rv[idx];
+                for l in 0..4 {
+                    acc += kb[(j, l)] * (rx[4 * i + l] + gh * rv[4 * i + l]);
+                }
+                out[idx] = acc;
+            }
+        }
+    }
+}
+
+/// Advance the state by one step of the model's dt under `inputs` (held over
+/// the step). Locks engage or release at the step's start. Errors when the
+/// inputs do not fit or the state becomes non-finite or explodes.
+pub fn step(
+    model: &Model,
+    state: &mut State,
+    inputs: &Inputs,
+    ws: &mut Workspace,
+) -> Result<(), SimError> {
+    model.update_locks(state, inputs.lock);
+    let mut loads = std::mem::take(&mut ws.loads);
+    let res = model.resolve(state, inputs, &mut loads);
+    if let Err(e) = res {
+        ws.loads = loads;
+        return Err(e);
+    }
+    let h = model.integration.dt;
+    let (q, v) = (&mut state.q, &mut state.v);
+    let result = match model.formulation {
+        Formulation::Multibody => {
+            let mut sys = MbSystem {
+                c: &model.mb,
+                loads: &loads,
+                ws: &mut ws.mb,
+                tau: &mut ws.tau,
+                kblk: &mut ws.kblk,
+            };
+            advance(
+                model,
+                &mut sys,
+                q,
+                v,
+                state.t,
+                h,
+                &mut ws.buf,
+                &mut ws.dopri,
+            )
+        }
+        Formulation::Paper => {
+            let mut sys = ws.paper.system(&model.paper, &loads);
+            advance(
+                model,
+                &mut sys,
+                q,
+                v,
+                state.t,
+                h,
+                &mut ws.buf,
+                &mut ws.dopri,
+            )
+        }
+    };
+    ws.loads = loads;
+    result?;
+    state.step += 1;
+    state.t += h;
+    check_state(model, state)
+}
+
+fn gamma(model: &Model) -> f64 {
+    match model.formulation {
+        Formulation::Multibody => integrate::ROS2_GAMMA,
+        Formulation::Paper => integrate::ROS2_GAMMA_ROBUST,
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn advance<S: System>(
+    model: &Model,
+    sys: &mut S,
+    q: &mut [f64],
+    v: &mut [f64],
+    t: f64,
+    h: f64,
+    buf: &mut Buffers,
+    dopri: &mut Option<Dopri5>,
+) -> Result<(), SimError> {
+    match model.integration.integrator {
+        IntegratorKind::Ros2 => integrate::ros2_step(sys, q, v, h, gamma(model), buf),
+        IntegratorKind::Ros2x => integrate::ros2x_step(sys, q, v, h, gamma(model), buf),
+        IntegratorKind::Rk4 => integrate::rk4_step(sys, q, v, h, buf),
+        IntegratorKind::Dopri5 => {
+            let d = dopri.get_or_insert_with(|| {
+                Dopri5::new(model.integration.rtol, model.integration.atol, 1e-5)
+            });
+            d.advance(sys, q, v, t, h, buf)?;
+        }
+    }
+    Ok(())
+}
+
+const Q_NAMES_MB: [&str; 4] = ["bending u_x", "bending u_y", "twist ψ", "chord C"];
+const Q_NAMES_PAPER: [&str; 3] = ["bending θ", "rotation φ", "length L"];
+
+fn check_state(model: &Model, state: &State) -> Result<(), SimError> {
+    let dof = model.dof_per_segment();
+    let l0 = model.params.segment_length;
+    let names: &[&'static str] = match model.formulation {
+        Formulation::Multibody => &Q_NAMES_MB,
+        Formulation::Paper => &Q_NAMES_PAPER,
+    };
+    for i in 0..model.guiders() {
+        for k in 0..dof {
+            let idx = dof * i + k;
+            if !state.q[idx].is_finite() {
+                return Err(SimError::NonFinite {
+                    t: state.t,
+                    guider: i + 1,
+                    quantity: names[k],
+                });
+            }
+            if !state.v[idx].is_finite() {
+                return Err(SimError::NonFinite {
+                    t: state.t,
+                    guider: i + 1,
+                    quantity: "rate",
+                });
+            }
+            if state.v[idx].abs() > 1e4 {
+                return Err(SimError::Diverged {
+                    t: state.t,
+                    guider: i + 1,
+                    quantity: names[k],
+                    value: state.v[idx],
+                    limit: "rate above 1e4 per second",
+                });
+            }
+        }
+        let len = state.q[dof * i + dof - 1];
+        if len < 0.05 * l0 || len > 5.0 * l0 {
+            return Err(SimError::Diverged {
+                t: state.t,
+                guider: i + 1,
+                quantity: names[dof - 1],
+                value: len,
+                limit: "length outside 0.05-5 times segment_length",
+            });
+        }
+        let bend = match model.formulation {
+            Formulation::Multibody => {
+                (state.q[dof * i].powi(2) + state.q[dof * i + 1].powi(2)).sqrt()
+            }
+            Formulation::Paper => state.q[dof * i].abs(),
+        };
+        if bend > std::f64::consts::PI {
+            return Err(SimError::Diverged {
+                t: state.t,
+                guider: i + 1,
+                quantity: names[0],
+                value: bend,
+                limit: "segment bent beyond 180°",
+            });
+        }
+    }
+    Ok(())
+}

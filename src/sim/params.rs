@@ -1,0 +1,189 @@
+//! Robot parameters: the paper's Table I, the identified stiffness of §6.2, and
+//! the values the paper does not give (documented as our assumptions).
+//!
+//! Every quantity is SI: metres, kilograms, newtons, seconds, radians.
+
+use serde::{Deserialize, Serialize};
+
+/// Physical parameters of one SRC-Bot. Plain data; [`crate::sim::Model::new`]
+/// validates it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotParams {
+    /// Number of guiders above the base, n ≥ 1 (default 5). Segment i is the
+    /// chamber between guider i-1 and guider i; guider 0 is the fixed base.
+    pub guiders: usize,
+    /// Natural length L0 of each chamber, m (default 0.057, Table I).
+    pub segment_length: f64,
+    /// Diameter D_c of the circle of cable holes, m (default 0.04). The paper
+    /// does not give it: 0.04 m is our assumption (Jφ = m R²/2 gives a guider
+    /// radius of about 25 mm).
+    pub cable_circle_diameter: f64,
+    /// Mass m of each guider, kg (default 0.042, Table I).
+    pub guider_mass: f64,
+    /// Moment of inertia Jθ of a guider about an axis in its plane through its
+    /// centre, kg·m² (default 7.4e-6, Table I).
+    pub inertia_bending: f64,
+    /// Moment of inertia Jφ of a guider about its own axis, kg·m² (default
+    /// 13.1e-6, Table I).
+    pub inertia_rotation: f64,
+    /// Equivalent bending stiffness EI, N·m² (default 0.1006, §6.2). A segment's
+    /// bending spring is EI/L0 in N·m/rad.
+    pub bending_stiffness: f64,
+    /// Equivalent torsional stiffness GA, N·m² (default 0.2106, §6.2): a torsional
+    /// stiffness per unit length; the twist spring is GA/L0 in N·m/rad.
+    pub torsional_stiffness: f64,
+    /// Linear (axial) stiffness K of a chamber along its chord, N/m (default 5136).
+    pub linear_stiffness: f64,
+    /// Bending damping dθ, N·m·s/rad (default 0.03, Table I).
+    pub damping_bending: f64,
+    /// Twist damping dφ, N·m·s/rad (default 0.03, Table I).
+    pub damping_rotation: f64,
+    /// Axial damping dL, N·s/m (default 0.03, Table I).
+    pub damping_linear: f64,
+    /// Cable/guider friction coefficient η of eqs 36-37, dimensionless
+    /// (default 0: the paper does not give it).
+    pub friction: f64,
+    /// Gravity vector in the world frame, m/s² (default [0, 0, -9.81]).
+    pub gravity: [f64; 3],
+    /// Compression of a chamber's chord, m, at which adjacent guiders' skewed
+    /// slots engage when the lock is commanded (default 0.004; not in the paper,
+    /// our assumption).
+    pub lock_gap: f64,
+    /// Stiffness and damping of an engaged lock relative to the chamber's own,
+    /// dimensionless factor (default 100). A locked segment is held to the pose
+    /// it had when it engaged by springs this many times stiffer than the
+    /// chamber, so switching moves no guider discontinuously.
+    pub lock_stiffness_factor: f64,
+}
+
+impl Default for RobotParams {
+    fn default() -> Self {
+        Self {
+            guiders: 5,
+            segment_length: 0.057,
+            cable_circle_diameter: 0.04,
+            guider_mass: 0.042,
+            inertia_bending: 7.4e-6,
+            inertia_rotation: 13.1e-6,
+            bending_stiffness: 0.1006,
+            torsional_stiffness: 0.2106,
+            linear_stiffness: 5136.0,
+            damping_bending: 0.03,
+            damping_rotation: 0.03,
+            damping_linear: 0.03,
+            friction: 0.0,
+            gravity: [0.0, 0.0, -9.81],
+            lock_gap: 0.004,
+            lock_stiffness_factor: 100.0,
+        }
+    }
+}
+
+/// Which equations of motion to integrate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Formulation {
+    /// Energy-consistent Lagrangian chain (`notes/model.md`): four coordinates
+    /// per segment (bending vector u_x, u_y, twist ψ, chord C), solved in O(n)
+    /// by the articulated-body algorithm.
+    #[default]
+    Multibody,
+    /// The paper's eqs 21/22, 28 and 33 read as `notes/model.md` says, with
+    /// three coordinates per segment (θ, φ, L), for comparison with the paper's
+    /// SIMULINK model.
+    Paper,
+}
+
+impl Formulation {
+    /// The name used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Formulation::Multibody => "multibody",
+            Formulation::Paper => "paper",
+        }
+    }
+}
+
+/// Which integrator advances the state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum IntegratorKind {
+    /// Two-stage linearly implicit Rosenbrock-W method ROS2 (Verwer et al. 1999):
+    /// second order, L-stable, with the elastic and damping terms (and engaged
+    /// locks) in its matrix. Stable at dt = 1-5 ms. The real-time default.
+    #[default]
+    Ros2,
+    /// ROS2 with Richardson extrapolation (two half steps and a full step):
+    /// third order, same stability, three times the cost. Keeps the lightly
+    /// damped axial ringing in phase at dt = 1 ms (0.013 mm at the tip over
+    /// Fig 6(b)). Not robust: it diverges with engaged locks at 1 ms and at
+    /// 5 ms; use it for smooth runs without locks.
+    Ros2x,
+    /// Classical explicit Runge-Kutta 4. Needs dt below about 0.2 ms with the
+    /// default damping.
+    Rk4,
+    /// Adaptive Dormand-Prince 5(4) with error control (what ode45 was to the
+    /// paper); steps between output samples are chosen from `rtol`/`atol`.
+    Dopri5,
+}
+
+impl IntegratorKind {
+    /// The name used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            IntegratorKind::Ros2 => "ros2",
+            IntegratorKind::Ros2x => "ros2x",
+            IntegratorKind::Rk4 => "rk4",
+            IntegratorKind::Dopri5 => "dopri5",
+        }
+    }
+}
+
+/// Where a run starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialCondition {
+    /// At rest in the static equilibrium under gravity alone (solved); the
+    /// inputs of t = 0 then act as a step. The default.
+    #[default]
+    Gravity,
+    /// At rest in the static equilibrium under gravity and the inputs in force
+    /// at t = 0 (cable forces, external forces).
+    FirstInputs,
+    /// Straight, every chamber at its natural length, at rest (not an
+    /// equilibrium under gravity).
+    Straight,
+}
+
+/// Integration settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimSettings {
+    /// Fixed step (ROS2, RK4) or output interval (DOPRI5), s (default 0.001).
+    pub dt: f64,
+    /// Length of a scripted run, s (default 15).
+    pub duration: f64,
+    /// Integrator (default `ros2`).
+    pub integrator: IntegratorKind,
+    /// Relative tolerance of the adaptive solver (default 1e-8).
+    pub rtol: f64,
+    /// Absolute tolerance of the adaptive solver, in the state's units
+    /// (default 1e-10).
+    pub atol: f64,
+    /// Initial condition (default `gravity`).
+    pub initial: InitialCondition,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        Self {
+            dt: 1e-3,
+            duration: 15.0,
+            integrator: IntegratorKind::Ros2,
+            rtol: 1e-8,
+            atol: 1e-10,
+            initial: InitialCondition::Gravity,
+        }
+    }
+}

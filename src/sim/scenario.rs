@@ -1,0 +1,604 @@
+//! Robot + scenario files (TOML) and the built-in scenarios.
+//!
+//! A scenario is a robot, a formulation, integration settings, and three
+//! schedules: motor forces (held until the next entry), external forces on
+//! guiders over time windows, and lock commands. See the README for the keys.
+
+use super::model::{ExternalForce, Inputs, Model, ParamError, validate_robot, validate_settings};
+use super::params::{Formulation, InitialCondition, RobotParams, SimSettings};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// One entry of the motor-force schedule.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Actuation {
+    /// Time from which these forces act, s.
+    pub t: f64,
+    /// Motor forces F1..F3, N, each ≥ 0 (cables only pull).
+    pub forces: [f64; 3],
+}
+
+/// An external force on one guider over a time window.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct External {
+    /// Start of the window, s (inclusive).
+    pub t_start: f64,
+    /// End of the window, s (exclusive).
+    pub t_end: f64,
+    /// Guider, 1 = bottom .. n = top.
+    pub guider: usize,
+    /// Force at the guider's centre, N, world frame.
+    pub force: [f64; 3],
+}
+
+/// A lock command.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Lock {
+    /// Time of the command, s.
+    pub t: f64,
+    /// true: lock (rigid); false: unlock (continuum).
+    pub locked: bool,
+}
+
+/// The `[model]` table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelSection {
+    /// `multibody` (default) or `paper`.
+    pub formulation: Formulation,
+}
+
+/// A complete scenario, as in a file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name.
+    #[serde(default)]
+    pub name: String,
+    /// One line on what it shows.
+    #[serde(default)]
+    pub description: String,
+    #[serde(default)]
+    pub robot: RobotParams,
+    #[serde(default)]
+    pub model: ModelSection,
+    #[serde(default)]
+    pub sim: SimSettings,
+    #[serde(default)]
+    pub actuation: Vec<Actuation>,
+    #[serde(default)]
+    pub external: Vec<External>,
+    #[serde(default)]
+    pub lock: Vec<Lock>,
+}
+
+/// A scenario file that cannot be used: where and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}{}: {message}", location(*line, *column))]
+pub struct ScenarioError {
+    /// The file (or `builtin:<name>`).
+    pub file: String,
+    /// 1-based line, when known.
+    pub line: Option<usize>,
+    /// 1-based column, when known.
+    pub column: Option<usize>,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+fn location(line: Option<usize>, col: Option<usize>) -> String {
+    match (line, col) {
+        (Some(l), Some(c)) => format!(":{l}:{c}"),
+        (Some(l), None) => format!(":{l}"),
+        _ => String::new(),
+    }
+}
+
+/// 1-based (line, column) of a byte offset.
+fn line_col(src: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(src.len());
+    let before = &src[..offset];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rfind('\n').map_or(offset, |p| offset - p - 1) + 1;
+    (line, col)
+}
+
+/// Find the line of `key` in table `section` (the `index`-th occurrence for
+/// arrays of tables; "" for top-level keys). A plain scan that understands
+/// `[table]` and `[[array]]` headers, enough to point at a value.
+fn find_key_line(src: &str, section: &str, index: usize, key: &str) -> Option<usize> {
+    let mut current = String::new();
+    let mut counts: std::collections::HashMap<String, usize> = Default::default();
+    let mut occurrence = 0usize;
+    let mut header_line = None;
+    for (no, raw) in src.lines().enumerate() {
+        let line = raw.trim();
+        if let Some(h) = line.strip_prefix("[[").and_then(|l| l.split("]]").next()) {
+            current = h.trim().to_string();
+            let c = counts.entry(current.clone()).or_insert(0);
+            occurrence = *c;
+            *c += 1;
+            if current == section && occurrence == index {
+                header_line = Some(no + 1);
+            }
+            continue;
+        }
+        if let Some(h) = line.strip_prefix('[').and_then(|l| l.split(']').next()) {
+            current = h.trim().to_string();
+            occurrence = 0;
+            if current == section {
+                header_line = Some(no + 1);
+            }
+            continue;
+        }
+        if current == section && occurrence == index {
+            if let Some(rest) = line.strip_prefix(key) {
+                if rest.trim_start().starts_with('=') {
+                    return Some(no + 1);
+                }
+            }
+        }
+    }
+    header_line
+}
+
+impl Scenario {
+    /// An empty scenario: default robot, nothing commanded.
+    pub fn empty(name: &str) -> Self {
+        Self {
+            name: name.into(),
+            description: String::new(),
+            robot: RobotParams::default(),
+            model: ModelSection::default(),
+            sim: SimSettings::default(),
+            actuation: Vec::new(),
+            external: Vec::new(),
+            lock: Vec::new(),
+        }
+    }
+
+    /// Parse and validate a scenario from TOML text; `file` names it in errors.
+    pub fn from_toml(src: &str, file: &str) -> Result<Self, ScenarioError> {
+        let sc: Scenario = toml::from_str(src).map_err(|e| {
+            let (line, column) = match e.span() {
+                Some(s) => {
+                    let (l, c) = line_col(src, s.start);
+                    (Some(l), Some(c))
+                }
+                None => (None, None),
+            };
+            ScenarioError {
+                file: file.into(),
+                line,
+                column,
+                message: e.message().trim().to_string(),
+            }
+        })?;
+        sc.validate()
+            .map_err(|(section, index, key, message)| ScenarioError {
+                file: file.into(),
+                line: find_key_line(src, &section, index, &key),
+                column: None,
+                message,
+            })?;
+        Ok(sc)
+    }
+
+    /// Read a scenario file.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let file = path.display().to_string();
+        let src = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: file.clone(),
+            line: None,
+            column: None,
+            message: format!("cannot read the file: {e}"),
+        })?;
+        Self::from_toml(&src, &file)
+    }
+
+    /// A built-in scenario by name, or a file path.
+    pub fn resolve(name_or_path: &str) -> Result<Self, ScenarioError> {
+        if let Some(s) = builtin(name_or_path) {
+            return Ok(s);
+        }
+        let p = Path::new(name_or_path);
+        if p.exists() {
+            return Self::load(p);
+        }
+        Err(ScenarioError {
+            file: name_or_path.into(),
+            line: None,
+            column: None,
+            message: format!(
+                "no such file, and not a built-in scenario (built-ins: {})",
+                builtin_names().join(", ")
+            ),
+        })
+    }
+
+    /// Serialise to TOML (every key written).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    /// Check the values; on error (section, index, key, message).
+    fn validate(&self) -> Result<(), (String, usize, String, String)> {
+        let param = |e: ParamError| {
+            let (sec, key) = e.key.split_once('.').unwrap_or(("", &e.key));
+            (
+                sec.to_string(),
+                0,
+                key.to_string(),
+                format!("`{}` = {}: expected {}", e.key, e.value, e.expected),
+            )
+        };
+        validate_robot(&self.robot).map_err(param)?;
+        validate_settings(&self.sim).map_err(param)?;
+        let n = self.robot.guiders;
+        let err = |sec: &str, i: usize, key: &str, msg: String| {
+            Err((sec.to_string(), i, key.to_string(), msg))
+        };
+        let mut last = f64::NEG_INFINITY;
+        for (i, a) in self.actuation.iter().enumerate() {
+            if !(a.t.is_finite() && a.t >= 0.0) {
+                return err(
+                    "actuation",
+                    i,
+                    "t",
+                    format!(
+                        "actuation entry {}: t = {}: expected a time ≥ 0 in s",
+                        i + 1,
+                        a.t
+                    ),
+                );
+            }
+            if a.t < last {
+                return err(
+                    "actuation",
+                    i,
+                    "t",
+                    format!(
+                        "actuation entry {}: t = {} is before the previous entry's {}: expected times in increasing order",
+                        i + 1,
+                        a.t,
+                        last
+                    ),
+                );
+            }
+            last = a.t;
+            if let Some(f) = a.forces.iter().find(|f| !(f.is_finite() && **f >= 0.0)) {
+                return err(
+                    "actuation",
+                    i,
+                    "forces",
+                    format!(
+                        "actuation entry {}: force {f}: expected forces ≥ 0 N (cables only pull)",
+                        i + 1
+                    ),
+                );
+            }
+        }
+        for (i, e) in self.external.iter().enumerate() {
+            if !(e.t_start.is_finite() && e.t_start >= 0.0) {
+                return err(
+                    "external",
+                    i,
+                    "t_start",
+                    format!(
+                        "external entry {}: t_start = {}: expected a time ≥ 0 in s",
+                        i + 1,
+                        e.t_start
+                    ),
+                );
+            }
+            if !(e.t_end.is_finite() && e.t_end > e.t_start) {
+                return err(
+                    "external",
+                    i,
+                    "t_end",
+                    format!(
+                        "external entry {}: t_end = {}: expected a time after t_start = {}",
+                        i + 1,
+                        e.t_end,
+                        e.t_start
+                    ),
+                );
+            }
+            if e.guider < 1 || e.guider > n {
+                return err(
+                    "external",
+                    i,
+                    "guider",
+                    format!(
+                        "external entry {}: guider = {}: expected a guider from 1 (bottom) to {n} (top)",
+                        i + 1,
+                        e.guider
+                    ),
+                );
+            }
+            if e.force.iter().any(|f| !f.is_finite()) {
+                return err(
+                    "external",
+                    i,
+                    "force",
+                    format!("external entry {}: expected a finite force in N", i + 1),
+                );
+            }
+        }
+        let mut last = f64::NEG_INFINITY;
+        for (i, l) in self.lock.iter().enumerate() {
+            if !(l.t.is_finite() && l.t >= 0.0 && l.t >= last) {
+                return err(
+                    "lock",
+                    i,
+                    "t",
+                    format!(
+                        "lock entry {}: t = {}: expected a time ≥ 0 s, in increasing order",
+                        i + 1,
+                        l.t
+                    ),
+                );
+            }
+            last = l.t;
+        }
+        Ok(())
+    }
+
+    /// The compiled model of this scenario.
+    pub fn model(&self) -> Result<Model, ParamError> {
+        Model::new(self.robot.clone(), self.model.formulation, &self.sim)
+    }
+
+    /// The inputs in force at time t (s): the last actuation and lock entries
+    /// at or before t, and every external window containing t.
+    pub fn inputs_at(&self, t: f64) -> Inputs {
+        // Entries apply from their time on; the tolerance absorbs the rounding
+        // of t accumulated over many steps.
+        let eps = 1e-9;
+        let motor_forces = self
+            .actuation
+            .iter()
+            .rev()
+            .find(|a| a.t <= t + eps)
+            .map(|a| a.forces)
+            .unwrap_or([0.0; 3]);
+        let lock = self
+            .lock
+            .iter()
+            .rev()
+            .find(|l| l.t <= t + eps)
+            .map(|l| l.locked)
+            .unwrap_or(false);
+        let external = self
+            .external
+            .iter()
+            .filter(|e| e.t_start <= t + eps && t + eps < e.t_end)
+            .map(|e| ExternalForce {
+                guider: e.guider,
+                force: e.force,
+            })
+            .collect();
+        Inputs {
+            motor_forces,
+            external,
+            lock,
+        }
+    }
+
+    /// Times at which the inputs change, s, sorted.
+    pub fn event_times(&self) -> Vec<f64> {
+        let mut t: Vec<f64> = self.actuation.iter().map(|a| a.t).collect();
+        t.extend(self.lock.iter().map(|l| l.t));
+        for e in &self.external {
+            t.push(e.t_start);
+            t.push(e.t_end);
+        }
+        t.sort_by(f64::total_cmp);
+        t.dedup();
+        t
+    }
+}
+
+/// Names of the built-in scenarios, in the order `srcbot scenarios` lists them.
+pub fn builtin_names() -> Vec<&'static str> {
+    BUILTINS.iter().map(|b| b.0).collect()
+}
+
+type Builder = fn() -> Scenario;
+
+const BUILTINS: &[(&str, Builder)] = &[
+    ("default", default_scenario),
+    ("fig6b", fig6b),
+    ("inplane_a", || {
+        inplane(
+            "inplane_a",
+            "§6.3 Fig 9(a): in-plane, vertical to a large negative bend, back to a small one",
+            &[(1.0, [0.0, 10.0, 10.0]), (6.0, [0.0, 4.0, 4.0])],
+        )
+    }),
+    ("inplane_b", || {
+        inplane(
+            "inplane_b",
+            "§6.3 Fig 9(b): in-plane, bent negative, then positive",
+            &[(1.0, [0.0, 8.0, 8.0]), (5.0, [8.0, 0.0, 0.0])],
+        )
+    }),
+    ("spatial_a", || {
+        inplane(
+            "spatial_a",
+            "§6.3 Fig 9(c): spatial, cables 1, 2, 3 act in turn from cable 1",
+            &[
+                (1.0, [8.0, 0.0, 0.0]),
+                (4.0, [12.0, 6.0, 0.0]),
+                (7.0, [14.0, 6.0, 3.0]),
+            ],
+        )
+    }),
+    ("spatial_b", || {
+        inplane(
+            "spatial_b",
+            "§6.3 Fig 9(d): spatial, cables act in turn from cable 2",
+            &[
+                (1.0, [0.0, 8.0, 0.0]),
+                (4.0, [0.0, 12.0, 6.0]),
+                (7.0, [3.0, 14.0, 6.0]),
+            ],
+        )
+    }),
+    ("load_0deg_top", || {
+        load("load_0deg_top", 0.0, true, [-1.0, 0.0, 0.0])
+    }),
+    ("load_30deg_top", || {
+        load("load_30deg_top", 30.0, true, [-2.0, 0.0, 0.0])
+    }),
+    ("load_60deg_top", || {
+        load("load_60deg_top", 60.0, true, [-2.0, 0.0, 0.0])
+    }),
+    ("load_0deg_mid", || {
+        load("load_0deg_mid", 0.0, false, [1.0, 0.0, 0.0])
+    }),
+    ("load_30deg_mid", || {
+        load("load_30deg_mid", 30.0, false, [1.0, 0.0, 0.0])
+    }),
+    ("load_60deg_mid", || {
+        load("load_60deg_mid", 60.0, false, [1.0, 0.0, 0.0])
+    }),
+    ("load_30deg_top_y", || {
+        load("load_30deg_top_y", 30.0, true, [0.0, 1.0, 0.0])
+    }),
+    ("load_60deg_top_y", || {
+        load("load_60deg_top_y", 60.0, true, [0.0, 1.0, 0.0])
+    }),
+    ("lock_demo", lock_demo),
+];
+
+/// A built-in scenario by name.
+pub fn builtin(name: &str) -> Option<Scenario> {
+    BUILTINS.iter().find(|b| b.0 == name).map(|b| (b.1)())
+}
+
+/// The app's default: the robot standing under gravity, nothing commanded.
+fn default_scenario() -> Scenario {
+    let mut s = Scenario::empty("default");
+    s.description = "The robot standing under gravity, nothing commanded (5 s)".into();
+    s.sim.duration = 5.0;
+    s
+}
+
+/// The paper's Fig 6(b): 7 N on cable 1 from 0 s, 15 N on cables 2 and 3 from
+/// 5 s, 5 N along +x on the top guider from 8 s; 15 s.
+pub fn fig6b() -> Scenario {
+    let mut s = Scenario::empty("fig6b");
+    s.description = "Paper Fig 6(b): cable 1 at 7 N from 0 s, cables 2 and 3 at 15 N from 5 s, 5 N along +x on the top guider from 8 s".into();
+    s.actuation = vec![
+        Actuation {
+            t: 0.0,
+            forces: [7.0, 0.0, 0.0],
+        },
+        Actuation {
+            t: 5.0,
+            forces: [7.0, 15.0, 15.0],
+        },
+    ];
+    s.external = vec![External {
+        t_start: 8.0,
+        t_end: 15.0,
+        guider: 5,
+        force: [5.0, 0.0, 0.0],
+    }];
+    s
+}
+
+fn inplane(name: &str, desc: &str, steps: &[(f64, [f64; 3])]) -> Scenario {
+    let mut s = Scenario::empty(name);
+    s.description = desc.into();
+    s.sim.duration = 10.0;
+    s.actuation = steps
+        .iter()
+        .map(|&(t, forces)| Actuation { t, forces })
+        .collect();
+    s
+}
+
+/// Cable-1 force (N) that bends the default robot by about `deg` degrees in
+/// all: θ_total ≈ n r F L0 / EI.
+fn force_for_bend(deg: f64) -> f64 {
+    let p = RobotParams::default();
+    let per = deg.to_radians() / p.guiders as f64;
+    per * p.bending_stiffness / (p.segment_length * p.cable_circle_diameter / 2.0)
+}
+
+/// §6.4: the robot bent by `deg` with cable 1, starting in that equilibrium,
+/// then `force` on the top or middle guider from 1 s to 6 s; 8 s.
+fn load(name: &str, deg: f64, top: bool, force: [f64; 3]) -> Scenario {
+    let mut s = Scenario::empty(name);
+    let p = s.robot.guiders;
+    let guider = if top { p } else { p.div_ceil(2) };
+    s.description = format!(
+        "§6.4: {deg}° initial bend (cable 1), {} N on the {} guider from 1 s to 6 s",
+        (force[0].powi(2) + force[1].powi(2) + force[2].powi(2)).sqrt(),
+        if top { "top" } else { "middle" }
+    );
+    s.sim.duration = 8.0;
+    s.sim.initial = InitialCondition::FirstInputs;
+    if deg > 0.0 {
+        s.actuation = vec![Actuation {
+            t: 0.0,
+            forces: [force_for_bend(deg), 0.0, 0.0],
+        }];
+    }
+    s.external = vec![External {
+        t_start: 1.0,
+        t_end: 6.0,
+        guider,
+        force,
+    }];
+    s
+}
+
+/// Lock and unlock: the three cables compress the chambers past the lock gap,
+/// the lock engages, the cables release (the robot stays rigid), a 1 N tip
+/// load barely moves it; after unlocking the same load bends it.
+fn lock_demo() -> Scenario {
+    let mut s = Scenario::empty("lock_demo");
+    s.description = "Compress with all cables, lock at 1 s, release cables at 2 s, 1 N tip load 3-5 s, unlock at 6 s, 1 N tip load 7-9 s".into();
+    s.sim.duration = 10.0;
+    s.actuation = vec![
+        Actuation {
+            t: 0.0,
+            forces: [10.0, 10.0, 10.0],
+        },
+        Actuation {
+            t: 2.0,
+            forces: [0.0, 0.0, 0.0],
+        },
+    ];
+    s.lock = vec![
+        Lock {
+            t: 1.0,
+            locked: true,
+        },
+        Lock {
+            t: 6.0,
+            locked: false,
+        },
+    ];
+    s.external = vec![
+        External {
+            t_start: 3.0,
+            t_end: 5.0,
+            guider: 5,
+            force: [1.0, 0.0, 0.0],
+        },
+        External {
+            t_start: 7.0,
+            t_end: 9.0,
+            guider: 5,
+            force: [1.0, 0.0, 0.0],
+        },
+    ];
+    s
+}
