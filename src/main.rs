@@ -45,6 +45,28 @@ enum Command {
     },
     /// List the built-in scenarios.
     Scenarios,
+    /// Simulate to a time and render the robot offscreen to a PNG.
+    Snapshot {
+        /// Built-in scenario name or a TOML file.
+        scenario: String,
+        /// Simulated time of the image, s.
+        #[arg(long, default_value_t = 0.0)]
+        time: f64,
+        /// Output PNG.
+        #[arg(long)]
+        out: PathBuf,
+        /// Image size WIDTHxHEIGHT in pixels (default 800x600).
+        #[arg(long, value_parser = srcbot::viz::parse_size)]
+        size: Option<(u32, u32)>,
+        /// Camera yaw,pitch,distance (degrees, degrees, metres).
+        #[arg(long, value_parser = srcbot::viz::parse_camera, allow_hyphen_values = true)]
+        camera: Option<srcbot::viz::CameraArg>,
+    },
+    /// Hardware mode: the RMD-X8 motors on the CAN bus.
+    Hw {
+        #[command(subcommand)]
+        command: HwCommand,
+    },
     /// Validate a scenario file (or built-in) and print what it would run.
     Check {
         /// Scenario file or built-in name.
@@ -53,6 +75,39 @@ enum Command {
         #[arg(long)]
         print: bool,
     },
+}
+
+#[derive(Subcommand)]
+enum HwCommand {
+    /// List the motors that answer and their protocol (reads only; nothing moves).
+    Probe {
+        /// SocketCAN interface, e.g. can0.
+        #[arg(long, conflicts_with = "emulator")]
+        can: Option<String>,
+        /// Probe the in-process motor emulator instead of a bus.
+        #[arg(long)]
+        emulator: bool,
+    },
+    /// Send motor off (0x80) to every motor: the command-line emergency stop.
+    Stop {
+        /// SocketCAN interface, e.g. can0.
+        #[arg(long, conflicts_with = "emulator")]
+        can: Option<String>,
+        /// Stop the in-process emulator's motors instead.
+        #[arg(long)]
+        emulator: bool,
+        /// Hardware config file whose motor IDs to stop (default: IDs 1..=32).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+}
+
+fn transport_spec(can: Option<String>, emulator: bool) -> Result<String> {
+    match (can, emulator) {
+        (Some(c), false) => Ok(c),
+        (None, true) => Ok("emulator".into()),
+        _ => bail!("name a bus with --can <interface> (e.g. can0) or use --emulator"),
+    }
 }
 
 fn parse_formulation(s: &str) -> Result<Formulation, String> {
@@ -102,6 +157,68 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Some(Command::Snapshot {
+            scenario,
+            time,
+            out,
+            size,
+            camera,
+        }) => {
+            let r = srcbot::viz::snapshot(&scenario, time, &out, size, camera)?;
+            println!(
+                "{}: t = {} s, {}x{} px, wrote {} (adapter: {})",
+                r.scenario,
+                r.time,
+                r.size.0,
+                r.size.1,
+                r.out.display(),
+                r.adapter
+            );
+            Ok(())
+        }
+        Some(Command::Hw { command }) => match command {
+            HwCommand::Probe { can, emulator } => {
+                let spec = transport_spec(can, emulator)?;
+                let mut t = srcbot::hw::cli::open_transport(&spec)
+                    .with_context(|| format!("opening {spec}"))?;
+                let motors = srcbot::hw::cli::probe(t.as_mut(), None)
+                    .with_context(|| format!("probing {spec}"))?;
+                if motors.is_empty() {
+                    println!("{spec}: no motor answered");
+                }
+                for m in motors {
+                    let temp = m
+                        .feedback
+                        .as_ref()
+                        .map(|f| format!(", {} °C", f.temperature_c))
+                        .unwrap_or_default();
+                    println!(
+                        "motor {:>2}: protocol {}, reply ID 0x{:03X}{temp}",
+                        m.id, m.protocol, m.reply_id
+                    );
+                }
+                Ok(())
+            }
+            HwCommand::Stop {
+                can,
+                emulator,
+                config,
+            } => {
+                let spec = transport_spec(can, emulator)?;
+                let ids: Vec<u8> = match config {
+                    Some(path) => srcbot::hw::config::HardwareConfig::load(&path)?
+                        .motor_ids
+                        .to_vec(),
+                    None => (1..=32).collect(),
+                };
+                let mut t = srcbot::hw::cli::open_transport(&spec)
+                    .with_context(|| format!("opening {spec}"))?;
+                srcbot::hw::cli::stop_all(t.as_mut(), &ids)
+                    .with_context(|| format!("stopping motors on {spec}"))?;
+                println!("{spec}: sent motor off (0x80) to motors {ids:?}");
+                Ok(())
+            }
+        },
         Some(Command::Check { file, print }) => {
             let s = Scenario::resolve(&file)?;
             let model = s
