@@ -138,8 +138,10 @@ fn render_comparison_catches_missing_cable() {
 fn render_comparison_catches_tension_change() {
     let mut o = offscreen();
     let cam = OrbitCamera::default();
-    let mut slack = ArcRobot::default();
-    slack.tensions = [0.0; 3];
+    let slack = ArcRobot {
+        tensions: [0.0; 3],
+        ..ArcRobot::default()
+    };
     let mut taut = slack;
     taut.tensions = [5.0; 3];
     let a = o.render(&slack.scene(), &cam, WIDTH, HEIGHT).unwrap();

@@ -403,7 +403,7 @@ mod tests {
     /// several angles (truncation error ~1e-10 with step 1e-5).
     #[test]
     fn dk_is_derivative_of_k() {
-        for s in [1e-4, 5e-3, 0.02, 0.5, 2.0] {
+        for s in [1e-4f64, 5e-3, 0.02, 0.5, 2.0] {
             let e = 1e-5 * s.max(1e-3);
             let fd = (angle_fns(s + e).k - angle_fns(s - e).k) / (2.0 * e);
             assert!((fd - angle_fns(s).dk).abs() < 1e-8, "s={s}");

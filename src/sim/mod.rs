@@ -9,6 +9,10 @@
 //!
 //! Units: SI throughout (m, kg, N, s, rad).
 
+// Numeric kernels index several arrays with one loop variable (row i of a
+// matrix, coordinate k of a segment); iterator chains would hide the maths.
+#![allow(clippy::needless_range_loop)]
+
 pub mod integrate;
 pub mod kinematics;
 pub mod math;

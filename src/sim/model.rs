@@ -125,6 +125,7 @@ pub struct Workspace {
     dopri: Option<Dopri5>,
     loads: Loads,
     kblk: Vec<nalgebra::Matrix4<f64>>,
+    arm: Vec<nalgebra::Matrix4<f64>>,
 }
 
 fn check(key: &str, v: f64, ok: bool, expected: &str) -> Result<(), ParamError> {
@@ -398,6 +399,7 @@ impl Model {
             tau: vec![0.0; nq],
             dopri: None,
             kblk: vec![nalgebra::Matrix4::zeros(); n],
+            arm: vec![nalgebra::Matrix4::zeros(); n],
             loads: Loads {
                 motor: [0.0; 3],
                 external: vec![Vector3::zeros(); n],
@@ -793,6 +795,8 @@ struct MbSystem<'a> {
     tau: &'a mut Vec<f64>,
     /// Per-segment stiffness in the W matrix: springs and locks.
     kblk: &'a mut Vec<nalgebra::Matrix4<f64>>,
+    /// Per-segment armature γhD + (γh)²K of the W matrix.
+    arm: &'a mut Vec<nalgebra::Matrix4<f64>>,
 }
 
 impl System for MbSystem<'_> {
@@ -803,9 +807,7 @@ impl System for MbSystem<'_> {
         self.ws.accel(self.c, q, v, self.loads, self.tau, a);
     }
     fn factor_w(&mut self, gh: f64) {
-        let n = self.c.n;
-        let mut arm = vec![nalgebra::Matrix4::zeros(); n];
-        for (i, a) in arm.iter_mut().enumerate() {
+        for (i, a) in self.arm.iter_mut().enumerate() {
             let (k, d) = self.c.rates(&self.loads.locks[i]);
             // Springs and locks only: the cable's geometric stiffness was tried
             // here and left out (no accuracy gain on Fig 6(b), 60% more cost).
@@ -819,7 +821,7 @@ impl System for MbSystem<'_> {
                 a[(j, j)] += gh * d[j];
             }
         }
-        self.ws.factor_w(self.c, &arm);
+        self.ws.factor_w(self.c, self.arm);
     }
     fn solve_w(&mut self, rhs: &mut [f64]) {
         self.ws.solve_w(rhs);
@@ -866,6 +868,7 @@ pub fn step(
                 ws: &mut ws.mb,
                 tau: &mut ws.tau,
                 kblk: &mut ws.kblk,
+                arm: &mut ws.arm,
             };
             advance(
                 model,

@@ -134,12 +134,12 @@ fn find_key_line(src: &str, section: &str, index: usize, key: &str) -> Option<us
             }
             continue;
         }
-        if current == section && occurrence == index {
-            if let Some(rest) = line.strip_prefix(key) {
-                if rest.trim_start().starts_with('=') {
-                    return Some(no + 1);
-                }
-            }
+        if current == section
+            && occurrence == index
+            && let Some(rest) = line.strip_prefix(key)
+            && rest.trim_start().starts_with('=')
+        {
+            return Some(no + 1);
         }
     }
     header_line
