@@ -1,4 +1,20 @@
 //! srcbot: simulator and teleop app for the switchable rigid-continuum robot.
+//!
+//! ```
+//! use srcbot::sim::{Inputs, Model, step};
+//!
+//! let model = Model::default_robot();
+//! let mut ws = model.workspace();
+//! // At rest in the static equilibrium under gravity.
+//! let mut state = model.equilibrium(&Inputs::default()).unwrap();
+//! // Pull cable 1 (at 0°) with 7 N for 0.1 s.
+//! let pull = Inputs { motor_forces: [7.0, 0.0, 0.0], ..Inputs::default() };
+//! for _ in 0..100 {
+//!     step(&model, &mut state, &pull, &mut ws).unwrap();
+//! }
+//! let tip = model.observe(&state, &pull, &mut ws).unwrap().tip_in_world();
+//! assert!(tip.x > 0.01, "cable 1 bends the robot toward +x");
+//! ```
 pub mod hw;
 pub mod render;
 pub mod sim;
