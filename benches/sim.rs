@@ -9,12 +9,18 @@ use srcbot::sim::{
 };
 use std::time::Instant;
 
-fn time_steps(m: &Model, s: &mut State, ws: &mut Workspace, inp: &Inputs, steps: usize) -> f64 {
+fn time_steps(
+    m: &Model,
+    s: &mut State,
+    ws: &mut Workspace,
+    inp: &Inputs,
+    steps: usize,
+) -> Result<f64, srcbot::sim::SimError> {
     let t = Instant::now();
     for _ in 0..steps {
-        step(m, s, inp, ws).expect("step");
+        step(m, s, inp, ws)?;
     }
-    t.elapsed().as_secs_f64()
+    Ok(t.elapsed().as_secs_f64())
 }
 
 fn main() {
@@ -41,29 +47,52 @@ fn main() {
             best / 15_000.0 * 1e6
         );
     }
-    println!("Cost of one ROS2 step vs number of guiders (cable forces + tip load, mid-motion):");
+    println!(
+        "Cost of one ROS2 step vs number of guiders (gravity off, released from a bend, cables pulling):"
+    );
     let mut base = 0.0;
     for n in [5usize, 10, 20, 50, 100] {
+        // Gravity off (a 5.7 m column would fall over), released from a gentle
+        // bend with a light cable pull: the cost of a step does not depend on
+        // the pose, and the motion stays moderate for every n.
         let p = RobotParams {
             guiders: n,
+            gravity: [0.0; 3],
             ..RobotParams::default()
         };
-        let m = Model::new(p, Default::default(), &SimSettings::default()).unwrap();
+        // dt = 0.1 ms: ROS2 at 1 ms loses stability on chains of 50+ guiders
+        // (README, known limits); the cost of a step does not depend on dt.
+        let settings = SimSettings {
+            dt: 1e-4,
+            ..SimSettings::default()
+        };
+        let m = Model::new(p, Default::default(), &settings).unwrap();
         let mut ws = m.workspace();
         let mut s = m.straight_state();
+        for i in 0..n {
+            s.q[4 * i] = 0.02;
+            s.q[4 * i + 1] = -0.01;
+        }
         let inp = Inputs {
-            motor_forces: [3.0, 1.0, 0.5],
-            external: vec![srcbot::sim::ExternalForce {
-                guider: n,
-                force: [0.1, 0.05, 0.0],
-            }],
+            motor_forces: [0.5, 0.2, 0.1],
+            external: Vec::new(),
             lock: false,
         };
-        time_steps(&m, &mut s, &mut ws, &inp, 200);
         let steps = 20_000 / n * 5;
         let mut best = f64::INFINITY;
+        let mut failed = None;
         for _ in 0..3 {
-            best = best.min(time_steps(&m, &mut s, &mut ws, &inp, steps) / steps as f64);
+            match time_steps(&m, &mut s, &mut ws, &inp, steps) {
+                Ok(t) => best = best.min(t / steps as f64),
+                Err(e) => {
+                    failed = Some(e);
+                    break;
+                }
+            }
+        }
+        if let Some(e) = failed {
+            println!("  n = {n:>3}: the run failed ({e}); no timing");
+            continue;
         }
         if n == 5 {
             base = best;
