@@ -317,26 +317,20 @@ impl MbWorkspace {
             b.pa = cross_f(&b.vel, &c.inertia_mul(&b.vel)) - join(Vector3::zeros(), fext);
             b.ia = i6;
         }
-        self.backward(tau, None, true);
-        self.forward(qdd, true);
+        self.backward(tau);
+        self.forward(qdd);
     }
 
-    /// ABA backward pass. `arm`: per-joint diagonal armature added to D_i.
-    /// `with_bias`: include velocity-product and applied forces (else a pure
-    /// linear solve with zero bias, p already zero).
-    fn backward(&mut self, tau: &[f64], arm: Option<&[[f64; 4]]>, with_bias: bool) {
+    /// ABA backward pass: articulated inertias and bias forces, with the
+    /// velocity-product terms.
+    fn backward(&mut self, tau: &[f64]) {
         let n = self.bodies.len();
         for i in (0..n).rev() {
             let (lower, upper) = self.bodies.split_at_mut(i);
             let b = &mut upper[0];
             let ti = Vector4::new(tau[D * i], tau[D * i + 1], tau[D * i + 2], tau[D * i + 3]);
             let u = b.ia * b.s;
-            let mut d = b.s.transpose() * u;
-            if let Some(a) = arm {
-                for k in 0..D {
-                    d[(k, k)] += a[i][k];
-                }
-            }
+            let d = b.s.transpose() * u;
             let dinv = d.try_inverse().unwrap_or_else(Matrix4::zeros);
             let uu = ti - b.s.transpose() * b.pa;
             b.u = u;
@@ -344,10 +338,7 @@ impl MbWorkspace {
             b.uu = uu;
             if i > 0 {
                 let ia = b.ia - u * dinv * u.transpose();
-                let mut pa = b.pa + u * (dinv * uu);
-                if with_bias {
-                    pa += ia * b.c;
-                }
+                let pa = b.pa + u * (dinv * uu) + ia * b.c;
                 let xt = b.x.transpose();
                 let parent = &mut lower[i - 1];
                 parent.ia += xt * ia * b.x;
@@ -357,13 +348,10 @@ impl MbWorkspace {
     }
 
     /// ABA forward pass: joint accelerations into `qdd`.
-    fn forward(&mut self, qdd: &mut [f64], with_bias: bool) {
+    fn forward(&mut self, qdd: &mut [f64]) {
         let mut parent_acc = Vector6::zeros();
         for (i, b) in self.bodies.iter_mut().enumerate() {
-            let mut a = b.x * parent_acc;
-            if with_bias {
-                a += b.c;
-            }
+            let a = b.x * parent_acc + b.c;
             let x = b.dinv * (b.uu - b.u.transpose() * a);
             for k in 0..D {
                 qdd[D * i + k] = x[k];

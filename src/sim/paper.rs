@@ -204,7 +204,7 @@ impl PaperWorkspace {
         }
     }
 
-    fn kinematics(&mut self, c: &PaperConsts, q: &[f64], v: &[f64]) {
+    fn kinematics(&mut self, q: &[f64], v: &[f64]) {
         let n = self.n;
         let m = 3 * n;
         let (rot, pos) = chain(q, n);
@@ -232,7 +232,6 @@ impl PaperWorkspace {
         for j in 0..n {
             self.jdot_qd[j] = [ph[j][0].c, ph[j][1].c, ph[j][2].c];
         }
-        let _ = c;
     }
 
     /// Unit direction of eq 25 for guider i: the chord above it, or segment n's
@@ -259,7 +258,7 @@ impl PaperWorkspace {
     /// Build A q̈ = b at (q, v). With `inertia = false` only b at rest (statics).
     fn build(&mut self, c: &PaperConsts, q: &[f64], v: &[f64], loads: &Loads, inertia: bool) {
         let n = self.n;
-        self.kinematics(c, q, v);
+        self.kinematics(q, v);
         self.a.fill(0.0);
         self.b.fill(0.0);
         let g = c.gravity;
@@ -394,7 +393,7 @@ impl PaperWorkspace {
     ) {
         let n = self.n;
         let (q, v) = (&state.q, &state.v);
-        self.kinematics(c, q, v);
+        self.kinematics(q, v);
         let mut ke = 0.0;
         let mut grav = 0.0;
         let (mut wt, mut wp) = (0.0, 0.0);
