@@ -19,6 +19,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The desktop app (the default with no subcommand): drive the robot with
+    /// force sliders and mouse drags, plot its state, record and replay.
+    App(AppArgs),
     /// Simulate a built-in scenario or a scenario file and write a trajectory CSV.
     Simulate {
         /// Built-in scenario name (see `srcbot scenarios`) or a TOML file.
@@ -77,6 +80,46 @@ enum Command {
     },
 }
 
+#[derive(clap::Args, Default)]
+struct AppArgs {
+    /// Built-in scenario name or a TOML file; its schedules play as a preset.
+    #[arg(default_value = "default")]
+    scenario: String,
+    /// Run without a window (the UI runs on an offscreen context; for scripts and tests).
+    #[arg(long)]
+    headless: bool,
+    /// Scripted actions (TOML: drags, forces, locks, screenshots, quit at sim times).
+    #[arg(long)]
+    script: Option<PathBuf>,
+    /// Quit when sim time reaches this, s.
+    #[arg(long)]
+    exit_after: Option<f64>,
+    /// On exit, write the plotted samples (t, tip xyz, tensions, energy) as CSV.
+    #[arg(long)]
+    trajectory_out: Option<PathBuf>,
+    /// On exit, save the recorded session (every input, by step) as TOML.
+    #[arg(long)]
+    session_out: Option<PathBuf>,
+    /// Replay a recorded session file.
+    #[arg(long)]
+    replay: Option<PathBuf>,
+    /// Start paused.
+    #[arg(long)]
+    paused: bool,
+    /// Speed, sim s per wall s (0.1 .. 10; 0 = as fast as possible).
+    #[arg(long)]
+    speed: Option<f64>,
+    /// Window size WIDTHxHEIGHT in pixels.
+    #[arg(long, value_parser = srcbot::viz::parse_size, default_value = "1400x900")]
+    size: (u32, u32),
+    /// Upper end of the force sliders, N.
+    #[arg(long, default_value_t = 30.0)]
+    max_force: f64,
+    /// Hardware config file for the hardware panel (default: built-in values).
+    #[arg(long)]
+    hardware_config: Option<PathBuf>,
+}
+
 #[derive(Subcommand)]
 enum HwCommand {
     /// List the motors that answer and their protocol (reads only; nothing moves).
@@ -130,6 +173,25 @@ fn parse_integrator(s: &str) -> Result<IntegratorKind, String> {
     }
 }
 
+fn run_app(a: AppArgs) -> Result<()> {
+    let opts = srcbot::app::AppOptions {
+        scenario: a.scenario,
+        headless: a.headless,
+        script: a.script,
+        exit_after: a.exit_after,
+        trajectory_out: a.trajectory_out,
+        session_out: a.session_out,
+        replay: a.replay,
+        paused: a.paused,
+        speed: a.speed,
+        size: [a.size.0, a.size.1],
+        max_force: a.max_force,
+        hardware_config: a.hardware_config,
+    };
+    srcbot::app::run(&opts)?;
+    Ok(())
+}
+
 fn main() {
     let cli = Cli::parse();
     if let Err(e) = run(cli) {
@@ -140,7 +202,13 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        None => simulate("default".into(), None, None, None, None, None, 1),
+        None => run_app(AppArgs {
+            scenario: "default".into(),
+            size: (1400, 900),
+            max_force: 30.0,
+            ..AppArgs::default()
+        }),
+        Some(Command::App(args)) => run_app(args),
         Some(Command::Simulate {
             scenario,
             out,

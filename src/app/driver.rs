@@ -1,0 +1,571 @@
+//! The deterministic core of the app's simulation: a [`Driver`] owns the
+//! model and state, applies [`Command`]s at step boundaries, logs every one of
+//! them with the step index it took effect at, and can replay such a log bit
+//! for bit. It knows nothing of threads, clocks or the UI: the sim thread
+//! ([`super::sim_thread`]) wraps it with pacing, the tests drive it directly.
+
+use serde::{Deserialize, Serialize};
+
+use crate::sim::{
+    ExternalForce, Inputs, Model, Observation, RobotParams, Scenario, SimError, State, Workspace,
+    step,
+};
+
+/// Default stiffness of the mouse-drag spring, N/m.
+pub const DRAG_STIFFNESS: f64 = 40.0;
+/// Default cap on the mouse-drag force, N.
+pub const DRAG_MAX_FORCE: f64 = 5.0;
+
+/// A spring that pulls one guider toward a fixed point in the world: the
+/// force law of a mouse drag (live or pinned).
+///
+/// `F = k (anchor − p)` with `p` the guider's centre, clamped to
+/// `|F| ≤ max_force`. It is evaluated from the state at the start of each
+/// step and held over the step, like every other input.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Spring {
+    /// Guider, 1 = bottom .. n = top.
+    pub guider: usize,
+    /// The point the guider is pulled toward, m, world frame.
+    pub anchor_in_world: [f64; 3],
+    /// Spring stiffness k, N/m.
+    pub stiffness: f64,
+    /// Largest force magnitude, N.
+    pub max_force: f64,
+}
+
+impl Spring {
+    /// The force on the guider at `p` (m, world), N, world frame.
+    pub fn force_at(&self, p: [f64; 3]) -> [f64; 3] {
+        let mut f = [0.0; 3];
+        for k in 0..3 {
+            f[k] = self.stiffness * (self.anchor_in_world[k] - p[k]);
+        }
+        let mag = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+        if mag > self.max_force && mag > 0.0 {
+            let s = self.max_force / mag;
+            for v in &mut f {
+                *v *= s;
+            }
+        }
+        f
+    }
+}
+
+/// A repeatable external load from the force editor.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Load {
+    /// Guider, 1 = bottom .. n = top.
+    pub guider: usize,
+    /// Force, N, world frame.
+    pub force: [f64; 3],
+    /// Whether it acts.
+    pub enabled: bool,
+}
+
+/// Everything that changes the simulated trajectory. Commands are applied at
+/// step boundaries and recorded with the step index they took effect at.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Command {
+    /// Motor forces F1..F3, N (cables only pull: negative values act as 0).
+    Forces { forces: [f64; 3] },
+    /// Lock (rigid) or unlock (continuum).
+    Lock { locked: bool },
+    /// Replace the external-force editor's loads.
+    Loads { loads: Vec<Load> },
+    /// The live mouse-drag spring (None: released).
+    Drag { spring: Option<Spring> },
+    /// Replace the pinned drag springs.
+    Pins { springs: Vec<Spring> },
+    /// New robot parameters. Applied live when the coordinate layout is the
+    /// same (same number of guiders); otherwise the state is reset.
+    Params { robot: Box<RobotParams> },
+    /// Back to the initial equilibrium of the current parameters; inputs keep
+    /// their values.
+    Reset,
+}
+
+/// A command and the step index at which it took effect.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// Steps taken before it was applied.
+    pub step: u64,
+    /// The sim time it was applied at, s (informative; `step` is exact).
+    pub t: f64,
+    /// What was commanded.
+    #[serde(flatten)]
+    pub command: Command,
+}
+
+/// A recorded session: the scenario it started from and every command.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Session {
+    /// File format version.
+    pub version: u32,
+    /// The starting point: robot, model, sim settings (its actuation, load
+    /// and lock schedules are already expanded into `events`).
+    pub scenario: Scenario,
+    /// Steps the session ran for.
+    pub end_step: u64,
+    /// The commands, in order.
+    #[serde(default)]
+    pub events: Vec<Event>,
+}
+
+/// Errors of the driver and of session files.
+#[derive(Debug, thiserror::Error)]
+pub enum DriverError {
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error("invalid parameters: {0}")]
+    Params(String),
+    #[error("guider {guider} does not exist (the robot has {n} guiders, numbered 1..={n})")]
+    Guider { guider: usize, n: usize },
+    #[error("{0}")]
+    Session(String),
+}
+
+/// The session file format version written by this build.
+pub const SESSION_VERSION: u32 = 1;
+
+impl Session {
+    /// The scenario's own schedules (actuation, external loads, locks) as
+    /// commands at the steps where `srcbot simulate` would apply them.
+    pub fn from_scenario(scenario: &Scenario) -> Result<Session, DriverError> {
+        let model = scenario
+            .model()
+            .map_err(|e| DriverError::Params(e.to_string()))?;
+        let dt = model.integration().dt;
+        let end_step = crate::sim::run::step_count(scenario.sim.duration, dt);
+        let mut base = scenario.clone();
+        base.actuation.clear();
+        base.external.clear();
+        base.lock.clear();
+        let mut events = Vec::new();
+        let mut last = Inputs::default();
+        let mut first = true;
+        // Inputs are held over each step; `simulate` evaluates them at the
+        // step's start time.
+        for k in 0..end_step {
+            let t = k as f64 * dt;
+            let inputs = scenario.inputs_at(t);
+            if first || inputs.motor_forces != last.motor_forces {
+                events.push(Event {
+                    step: k,
+                    t,
+                    command: Command::Forces {
+                        forces: inputs.motor_forces,
+                    },
+                });
+            }
+            if first || inputs.lock != last.lock {
+                events.push(Event {
+                    step: k,
+                    t,
+                    command: Command::Lock {
+                        locked: inputs.lock,
+                    },
+                });
+            }
+            if first || inputs.external != last.external {
+                let loads = inputs
+                    .external
+                    .iter()
+                    .map(|e| Load {
+                        guider: e.guider,
+                        force: e.force,
+                        enabled: true,
+                    })
+                    .collect();
+                events.push(Event {
+                    step: k,
+                    t,
+                    command: Command::Loads { loads },
+                });
+            }
+            first = false;
+            last = inputs;
+        }
+        Ok(Session {
+            version: SESSION_VERSION,
+            scenario: base,
+            end_step,
+            events,
+        })
+    }
+
+    /// Reads a session file (TOML).
+    pub fn load(path: &std::path::Path) -> Result<Session, DriverError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| DriverError::Session(format!("{}: cannot read: {e}", path.display())))?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    /// Parses a session from TOML text; `file` names it in errors.
+    pub fn from_toml(text: &str, file: &str) -> Result<Session, DriverError> {
+        let s: Session = toml::from_str(text).map_err(|e| {
+            let (line, col) = e
+                .span()
+                .map(|sp| line_col(text, sp.start))
+                .unwrap_or((0, 0));
+            DriverError::Session(format!("{file}:{line}:{col}: {}", e.message().trim_end()))
+        })?;
+        if s.version != SESSION_VERSION {
+            return Err(DriverError::Session(format!(
+                "{file}: session version {} is not supported (expected {SESSION_VERSION})",
+                s.version
+            )));
+        }
+        if s.events.windows(2).any(|w| w[1].step < w[0].step) {
+            return Err(DriverError::Session(format!(
+                "{file}: events must be in step order"
+            )));
+        }
+        Ok(s)
+    }
+
+    /// The session as TOML text (floats round-trip exactly).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialise session: {e}\n"))
+    }
+}
+
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before
+        .rfind('\n')
+        .map_or(before.len(), |i| before.len() - i - 1)
+        + 1;
+    (line, col)
+}
+
+/// The commanded inputs, as the controls set them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Controls {
+    /// Motor forces, N.
+    pub forces: [f64; 3],
+    /// Lock commanded.
+    pub lock: bool,
+    /// Editor loads.
+    pub loads: Vec<Load>,
+    /// Live drag.
+    pub drag: Option<Spring>,
+    /// Pinned drags.
+    pub pins: Vec<Spring>,
+}
+
+/// Owns a model and its state; applies commands and steps.
+pub struct Driver {
+    /// The scenario the run started from (what a session replays from).
+    start: Scenario,
+    /// The current robot, model and sim settings (parameter edits change it).
+    base: Scenario,
+    model: Model,
+    state: State,
+    ws: Workspace,
+    controls: Controls,
+    log: Vec<Event>,
+    /// Scheduled events still to apply (a replay or a preset), in order.
+    pending: std::collections::VecDeque<Event>,
+    /// Guider positions at the current state, cached for the springs.
+    positions: Option<Vec<[f64; 3]>>,
+}
+
+impl Driver {
+    /// Starts from `scenario`'s robot, model and sim settings at its initial
+    /// condition (by default the equilibrium under gravity alone). The
+    /// scenario's schedules are ignored here: see [`Driver::from_session`].
+    pub fn new(scenario: &Scenario) -> Result<Driver, DriverError> {
+        let model = scenario
+            .model()
+            .map_err(|e| DriverError::Params(e.to_string()))?;
+        let state = model.initial_state(scenario.sim.initial, &scenario.inputs_at(0.0))?;
+        let ws = model.workspace();
+        Ok(Driver {
+            start: scenario.clone(),
+            base: scenario.clone(),
+            model,
+            state,
+            ws,
+            controls: Controls::default(),
+            log: Vec::new(),
+            pending: Default::default(),
+            positions: None,
+        })
+    }
+
+    /// A driver that will replay `session` as it steps.
+    pub fn from_session(session: &Session) -> Result<Driver, DriverError> {
+        let mut d = Driver::new(&session.scenario)?;
+        d.pending = session.events.iter().cloned().collect();
+        Ok(d)
+    }
+
+    /// A driver that plays a scenario's schedules (a preset).
+    pub fn from_scenario(scenario: &Scenario) -> Result<Driver, DriverError> {
+        Self::from_session(&Session::from_scenario(scenario)?)
+    }
+
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+    pub fn controls(&self) -> &Controls {
+        &self.controls
+    }
+    /// Every command applied so far, with its step.
+    pub fn log(&self) -> &[Event] {
+        &self.log
+    }
+    /// Scheduled events not applied yet.
+    pub fn pending(&self) -> usize {
+        self.pending.len()
+    }
+    /// The scenario this driver started from.
+    pub fn base(&self) -> &Scenario {
+        &self.base
+    }
+
+    /// The session recorded so far (replaying it reproduces this run).
+    pub fn session(&self) -> Session {
+        let mut scenario = self.start.clone();
+        scenario.actuation.clear();
+        scenario.external.clear();
+        scenario.lock.clear();
+        Session {
+            version: SESSION_VERSION,
+            scenario,
+            end_step: self.state.step,
+            events: self.log.clone(),
+        }
+    }
+
+    /// Applies `command` now (at the current step boundary) and logs it.
+    pub fn apply(&mut self, command: Command) -> Result<(), DriverError> {
+        let n = self.model.guiders();
+        let check = |g: usize| {
+            if g >= 1 && g <= n {
+                Ok(())
+            } else {
+                Err(DriverError::Guider { guider: g, n })
+            }
+        };
+        match &command {
+            Command::Forces { forces } => {
+                if forces.iter().any(|f| !f.is_finite()) {
+                    return Err(DriverError::Params(format!(
+                        "motor forces must be finite, got {forces:?}"
+                    )));
+                }
+                self.controls.forces = *forces;
+            }
+            Command::Lock { locked } => self.controls.lock = *locked,
+            Command::Loads { loads } => {
+                for l in loads {
+                    check(l.guider)?;
+                }
+                self.controls.loads = loads.clone();
+            }
+            Command::Drag { spring } => {
+                if let Some(s) = spring {
+                    check(s.guider)?;
+                }
+                self.controls.drag = *spring;
+            }
+            Command::Pins { springs } => {
+                for s in springs {
+                    check(s.guider)?;
+                }
+                self.controls.pins = springs.clone();
+            }
+            Command::Params { robot } => {
+                let mut sc = self.base.clone();
+                sc.robot = (**robot).clone();
+                let model = sc.model().map_err(|e| DriverError::Params(e.to_string()))?;
+                let same_layout = model.nq() == self.model.nq();
+                self.model = model;
+                self.base = sc;
+                self.ws = self.model.workspace();
+                if !same_layout {
+                    self.reset_state()?;
+                    self.controls.loads.retain(|l| l.guider <= robot.guiders);
+                    self.controls.pins.retain(|s| s.guider <= robot.guiders);
+                    self.controls.drag = None;
+                }
+                self.positions = None;
+            }
+            Command::Reset => self.reset_state()?,
+        }
+        self.log.push(Event {
+            step: self.state.step,
+            t: self.state.t,
+            command,
+        });
+        Ok(())
+    }
+
+    fn reset_state(&mut self) -> Result<(), DriverError> {
+        let s = self
+            .model
+            .initial_state(self.base.sim.initial, &self.inputs_without_springs())?;
+        // Keep the step counter and clock running: the log stays in order.
+        let (t, k) = (self.state.t, self.state.step);
+        self.state = s;
+        self.state.t = t;
+        self.state.step = k;
+        self.positions = None;
+        Ok(())
+    }
+
+    fn inputs_without_springs(&self) -> Inputs {
+        Inputs {
+            motor_forces: self.controls.forces,
+            external: self
+                .controls
+                .loads
+                .iter()
+                .filter(|l| l.enabled)
+                .map(|l| ExternalForce {
+                    guider: l.guider,
+                    force: l.force,
+                })
+                .collect(),
+            lock: self.controls.lock,
+        }
+    }
+
+    /// The inputs the next step uses: controls plus the springs evaluated at
+    /// the current guider positions.
+    pub fn inputs(&mut self) -> Result<Inputs, DriverError> {
+        let mut inputs = self.inputs_without_springs();
+        let springs: Vec<Spring> = self
+            .controls
+            .drag
+            .iter()
+            .chain(self.controls.pins.iter())
+            .copied()
+            .collect();
+        if !springs.is_empty() {
+            let pos = self.positions()?;
+            for s in springs {
+                inputs.external.push(ExternalForce {
+                    guider: s.guider,
+                    force: s.force_at(pos[s.guider - 1]),
+                });
+            }
+        }
+        Ok(inputs)
+    }
+
+    /// Guider centres at the current state, m, world.
+    pub fn positions(&mut self) -> Result<Vec<[f64; 3]>, DriverError> {
+        if self.positions.is_none() {
+            let o = self
+                .model
+                .observe(&self.state, &Inputs::default(), &mut self.ws)?;
+            self.positions = Some(
+                o.world_from_guider
+                    .iter()
+                    .map(|p| [p.translation.x, p.translation.y, p.translation.z])
+                    .collect(),
+            );
+        }
+        Ok(self.positions.clone().unwrap_or_default())
+    }
+
+    /// Applies the scheduled events due at the current step, then takes one
+    /// step.
+    pub fn step(&mut self) -> Result<(), DriverError> {
+        while self
+            .pending
+            .front()
+            .is_some_and(|e| e.step <= self.state.step)
+        {
+            if let Some(e) = self.pending.pop_front() {
+                self.apply(e.command)?;
+            }
+        }
+        let inputs = self.inputs()?;
+        step(&self.model, &mut self.state, &inputs, &mut self.ws)?;
+        self.positions = None;
+        Ok(())
+    }
+
+    /// Runs until `state.step == target` (no-op when already there).
+    pub fn run_to(&mut self, target: u64) -> Result<(), DriverError> {
+        while self.state.step < target {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// What the UI shows of the current state.
+    pub fn observe(&mut self) -> Result<(Observation, Inputs), DriverError> {
+        let inputs = self.inputs()?;
+        let o = self.model.observe(&self.state, &inputs, &mut self.ws)?;
+        Ok((o, inputs))
+    }
+
+    /// Drops the scheduled events (the user takes over a replay).
+    pub fn cancel_schedule(&mut self) {
+        self.pending.clear();
+    }
+
+    /// Restarts from `session` and fast-forwards to `step`, then replaces the
+    /// robot parameters with `params` (if given) and keeps the session's later
+    /// events scheduled: "re-run from here with changed parameters".
+    pub fn rerun_from(
+        session: &Session,
+        step: u64,
+        params: Option<RobotParams>,
+    ) -> Result<Driver, DriverError> {
+        let mut d = Driver::from_session(session)?;
+        d.run_to(step.min(session.end_step))?;
+        if let Some(p) = params
+            && p != d.base.robot
+        {
+            d.apply(Command::Params { robot: Box::new(p) })?;
+        }
+        Ok(d)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spring_force_is_linear_then_clamped() {
+        // Reference: F = k (anchor - p), |F| <= max. Exact arithmetic.
+        let s = Spring {
+            guider: 5,
+            anchor_in_world: [0.1, 0.0, 0.3],
+            stiffness: 40.0,
+            max_force: 5.0,
+        };
+        let f = s.force_at([0.0, 0.0, 0.3]);
+        assert!((f[0] - 4.0).abs() < 1e-12 && f[1] == 0.0 && f[2] == 0.0);
+        let f = s.force_at([-0.1, 0.0, 0.3]);
+        assert!((f[0] - 5.0).abs() < 1e-12, "clamped to 5 N, got {f:?}");
+        assert_eq!(s.force_at([0.1, 0.0, 0.3]), [0.0; 3]);
+    }
+
+    #[test]
+    fn bad_guider_is_an_error_not_a_panic() {
+        let mut d = Driver::new(&crate::sim::scenario::builtin("default").unwrap()).unwrap();
+        let e = d
+            .apply(Command::Loads {
+                loads: vec![Load {
+                    guider: 9,
+                    force: [1.0, 0.0, 0.0],
+                    enabled: true,
+                }],
+            })
+            .unwrap_err();
+        assert!(e.to_string().contains("guider 9"), "{e}");
+    }
+}

@@ -1,0 +1,540 @@
+//! The sim thread: a [`Driver`] stepped at its fixed dt, paced to the wall
+//! clock at a chosen speed. It never waits on the UI: commands arrive over a
+//! channel and are applied at step boundaries; the latest state leaves
+//! through a latest-value slot ([`Latest`]) and plot samples through a
+//! bounded channel that drops samples rather than block.
+
+use std::sync::mpsc::{self, Receiver, Sender, SyncSender, TryRecvError};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use super::driver::{Command, Controls, Driver, DriverError, Session};
+use crate::sim::{Inputs, Observation, RobotParams, Scenario};
+
+/// How fast sim time runs against the wall clock.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Speed {
+    /// Sim seconds per wall second (0.1 to 10).
+    Factor(f64),
+    /// No pacing: step as fast as the CPU allows.
+    AsFastAsPossible,
+}
+
+impl Default for Speed {
+    fn default() -> Self {
+        Speed::Factor(1.0)
+    }
+}
+
+/// Messages to the sim thread.
+#[derive(Clone, Debug)]
+pub enum SimMessage {
+    /// A trajectory-changing command, applied and recorded at the next step boundary.
+    Command(Command),
+    /// Pause or resume.
+    Pause(bool),
+    /// One step while paused.
+    SingleStep,
+    /// Pacing.
+    Speed(Speed),
+    /// Start over from a scenario, playing its schedules (a preset).
+    LoadScenario(Box<Scenario>),
+    /// Start over from a session: replay it from the start to `step` (as fast
+    /// as possible), then optionally swap in new parameters, then keep
+    /// replaying its later events in real time.
+    Replay {
+        session: Box<Session>,
+        step: u64,
+        params: Option<Box<RobotParams>>,
+    },
+    /// Send the recorded session back on the given channel.
+    TakeSession(SyncSender<Session>),
+    /// Stop the thread.
+    Shutdown,
+}
+
+/// Plot sample, taken every `sample_every` of sim time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sample {
+    /// Sim time, s.
+    pub t: f64,
+    /// Bending angle θ of each segment, rad.
+    pub theta: Vec<f64>,
+    /// Tip position, m, world.
+    pub tip_in_world: [f64; 3],
+    /// Cable tensions at the top guider, N.
+    pub tension: [f64; 3],
+    /// Total energy, J.
+    pub energy: f64,
+}
+
+/// What the sim thread publishes (a snapshot of its latest state).
+#[derive(Clone, Debug)]
+pub struct Published {
+    /// The model's view of the state.
+    pub observation: Observation,
+    /// The inputs of the next step (controls plus evaluated drag springs).
+    pub inputs: Inputs,
+    /// Commanded controls.
+    pub controls: Controls,
+    /// Current robot parameters.
+    pub robot: RobotParams,
+    /// The model as it is being stepped (for scene building).
+    pub model: crate::sim::Model,
+    /// Steps taken.
+    pub step: u64,
+    /// Fixed step, s.
+    pub dt: f64,
+    /// Measured real-time factor over the last ~0.5 s (sim s per wall s).
+    pub real_time_factor: f64,
+    /// Mean wall time of one step over the last ~0.5 s, s.
+    pub step_cost: f64,
+    /// How far sim time lags the paced target, s (0 when keeping up).
+    pub behind: f64,
+    /// True when the sim could not keep up with the requested speed in the last window.
+    pub falling_behind: bool,
+    /// Paused.
+    pub paused: bool,
+    /// Requested speed.
+    pub speed: Speed,
+    /// Scheduled events left (replay / preset).
+    pub pending: usize,
+    /// Commands recorded.
+    pub recorded: usize,
+    /// The last error (a bad command, a failed step), in words.
+    pub error: Option<String>,
+}
+
+/// A latest-value slot: the writer replaces, readers clone the newest.
+/// Neither side waits longer than a pointer swap.
+pub struct Latest<T> {
+    inner: Mutex<Option<Arc<T>>>,
+}
+
+impl<T> Default for Latest<T> {
+    fn default() -> Self {
+        Self {
+            inner: Mutex::new(None),
+        }
+    }
+}
+
+impl<T> Latest<T> {
+    /// Replace the value.
+    pub fn publish(&self, value: T) {
+        let v = Arc::new(value);
+        match self.inner.lock() {
+            Ok(mut g) => *g = Some(v),
+            Err(p) => *p.into_inner() = Some(v),
+        }
+    }
+    /// The newest value, if any.
+    pub fn get(&self) -> Option<Arc<T>> {
+        match self.inner.lock() {
+            Ok(g) => g.clone(),
+            Err(p) => p.into_inner().clone(),
+        }
+    }
+}
+
+/// The UI's end of the sim thread.
+pub struct SimHandle {
+    tx: Sender<SimMessage>,
+    latest: Arc<Latest<Published>>,
+    samples: Receiver<Sample>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+/// Options of the sim thread.
+#[derive(Clone, Debug)]
+pub struct SimOptions {
+    /// Start paused.
+    pub paused: bool,
+    /// Initial speed.
+    pub speed: Speed,
+    /// Plot sample period, s of sim time.
+    pub sample_every: f64,
+    /// Publish period, s of wall time.
+    pub publish_every: Duration,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        Self {
+            paused: false,
+            speed: Speed::default(),
+            sample_every: 0.01,
+            publish_every: Duration::from_millis(8),
+        }
+    }
+}
+
+impl SimHandle {
+    /// Starts the sim thread on `scenario` (its schedules play as a preset).
+    pub fn spawn(scenario: &Scenario, options: SimOptions) -> Result<SimHandle, DriverError> {
+        let driver = Driver::from_scenario(scenario)?;
+        let (tx, rx) = mpsc::channel();
+        let (stx, srx) = mpsc::sync_channel(65_536);
+        let latest = Arc::new(Latest::default());
+        let l2 = latest.clone();
+        let thread = std::thread::Builder::new()
+            .name("srcbot-sim".into())
+            .spawn(move || SimLoop::new(driver, rx, l2, stx, options).run())
+            .map_err(|e| DriverError::Session(format!("cannot start the sim thread: {e}")))?;
+        let h = SimHandle {
+            tx,
+            latest,
+            samples: srx,
+            thread: Some(thread),
+        };
+        Ok(h)
+    }
+
+    /// A handle with no thread behind it: what it is sent can be read from
+    /// the returned receiver (for UI tests).
+    pub fn detached() -> (SimHandle, Receiver<SimMessage>, Arc<Latest<Published>>) {
+        let (tx, rx) = mpsc::channel();
+        let (_stx, srx) = mpsc::sync_channel(1);
+        let latest = Arc::new(Latest::default());
+        (
+            SimHandle {
+                tx,
+                latest: latest.clone(),
+                samples: srx,
+                thread: None,
+            },
+            rx,
+            latest,
+        )
+    }
+
+    /// Sends a message (a dead sim thread is reported by `latest().error`).
+    pub fn send(&self, m: SimMessage) {
+        let _ = self.tx.send(m);
+    }
+    /// Sends a command.
+    pub fn command(&self, c: Command) {
+        self.send(SimMessage::Command(c));
+    }
+    /// The newest published state.
+    pub fn latest(&self) -> Option<Arc<Published>> {
+        self.latest.get()
+    }
+    /// Plot samples produced since the last call.
+    pub fn drain_samples(&self) -> Vec<Sample> {
+        self.samples.try_iter().collect()
+    }
+    /// The recorded session (waits up to `timeout` for the sim thread).
+    pub fn take_session(&self, timeout: Duration) -> Option<Session> {
+        let (tx, rx) = mpsc::sync_channel(1);
+        self.send(SimMessage::TakeSession(tx));
+        rx.recv_timeout(timeout).ok()
+    }
+    /// True while the thread runs.
+    pub fn is_running(&self) -> bool {
+        self.thread.as_ref().is_some_and(|t| !t.is_finished())
+    }
+    /// Stops the thread and waits for it.
+    pub fn shutdown(&mut self) {
+        self.send(SimMessage::Shutdown);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for SimHandle {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+/// Sim time may lag the paced target by this much before the lag is
+/// dropped (the sim says it is behind instead of spiralling), s of wall.
+const MAX_LAG: f64 = 0.1;
+/// Longest burst of stepping between looks at the channel, wall.
+const BURST: Duration = Duration::from_millis(4);
+
+struct SimLoop {
+    driver: Driver,
+    rx: Receiver<SimMessage>,
+    latest: Arc<Latest<Published>>,
+    samples: SyncSender<Sample>,
+    options: SimOptions,
+    paused: bool,
+    speed: Speed,
+    /// Pacing anchor: (wall instant, sim time at it).
+    anchor: (Instant, f64),
+    next_sample: f64,
+    last_publish: Instant,
+    window: Window,
+    error: Option<String>,
+    falling_behind_until: Option<Instant>,
+    behind: f64,
+}
+
+/// Sliding measurement of real-time factor and step cost.
+struct Window {
+    start: Instant,
+    sim_start: f64,
+    steps: u64,
+    step_time: Duration,
+    rtf: f64,
+    cost: f64,
+}
+
+impl SimLoop {
+    fn new(
+        driver: Driver,
+        rx: Receiver<SimMessage>,
+        latest: Arc<Latest<Published>>,
+        samples: SyncSender<Sample>,
+        options: SimOptions,
+    ) -> Self {
+        let now = Instant::now();
+        let t = driver.state().t;
+        SimLoop {
+            driver,
+            rx,
+            latest,
+            samples,
+            paused: options.paused,
+            speed: options.speed,
+            options,
+            anchor: (now, t),
+            next_sample: t,
+            last_publish: now - Duration::from_secs(1),
+            window: Window {
+                start: now,
+                sim_start: t,
+                steps: 0,
+                step_time: Duration::ZERO,
+                rtf: 0.0,
+                cost: 0.0,
+            },
+            error: None,
+            falling_behind_until: None,
+            behind: 0.0,
+        }
+    }
+
+    fn reanchor(&mut self) {
+        self.anchor = (Instant::now(), self.driver.state().t);
+    }
+
+    fn replace_driver(&mut self, d: Driver) {
+        self.driver = d;
+        self.next_sample = self.driver.state().t;
+        self.error = None;
+        self.reanchor();
+        self.last_publish = Instant::now() - Duration::from_secs(1);
+    }
+
+    /// Handles one message; false on shutdown.
+    fn handle(&mut self, m: SimMessage) -> bool {
+        match m {
+            SimMessage::Command(c) => {
+                if let Err(e) = self.driver.apply(c) {
+                    self.error = Some(e.to_string());
+                }
+            }
+            SimMessage::Pause(p) => {
+                self.paused = p;
+                self.reanchor();
+            }
+            SimMessage::SingleStep => {
+                if self.paused {
+                    self.step_once();
+                }
+            }
+            SimMessage::Speed(s) => {
+                self.speed = s;
+                self.reanchor();
+            }
+            SimMessage::LoadScenario(sc) => match Driver::from_scenario(&sc) {
+                Ok(d) => self.replace_driver(d),
+                Err(e) => self.error = Some(format!("cannot load {}: {e}", sc.name)),
+            },
+            SimMessage::Replay {
+                session,
+                step,
+                params,
+            } => match Driver::rerun_from(&session, step, params.map(|p| *p)) {
+                Ok(d) => self.replace_driver(d),
+                Err(e) => self.error = Some(format!("replay failed: {e}")),
+            },
+            SimMessage::TakeSession(tx) => {
+                let _ = tx.try_send(self.driver.session());
+            }
+            SimMessage::Shutdown => return false,
+        }
+        self.last_publish = Instant::now() - Duration::from_secs(1);
+        true
+    }
+
+    fn step_once(&mut self) -> bool {
+        let t0 = Instant::now();
+        let r = self.driver.step();
+        self.window.step_time += t0.elapsed();
+        self.window.steps += 1;
+        match r {
+            Ok(()) => {
+                let t = self.driver.state().t;
+                if t + 1e-12 >= self.next_sample {
+                    self.sample();
+                    self.next_sample = t + self.options.sample_every;
+                }
+                true
+            }
+            Err(e) => {
+                self.error = Some(format!("the simulation stopped: {e}"));
+                self.paused = true;
+                false
+            }
+        }
+    }
+
+    fn sample(&mut self) {
+        if let Ok((o, _)) = self.driver.observe() {
+            let tip = o.tip_in_world();
+            let _ = self.samples.try_send(Sample {
+                t: o.t,
+                theta: o.segments.iter().map(|s| s.theta).collect(),
+                tip_in_world: [tip.x, tip.y, tip.z],
+                tension: o.cable_tension_top,
+                energy: o.energy.total(),
+            });
+        }
+    }
+
+    fn publish(&mut self) {
+        let now = Instant::now();
+        let el = now.duration_since(self.window.start).as_secs_f64();
+        if el >= 0.5 {
+            let t = self.driver.state().t;
+            self.window.rtf = (t - self.window.sim_start) / el;
+            self.window.cost = if self.window.steps > 0 {
+                self.window.step_time.as_secs_f64() / self.window.steps as f64
+            } else {
+                self.window.cost
+            };
+            self.window = Window {
+                start: now,
+                sim_start: t,
+                steps: 0,
+                step_time: Duration::ZERO,
+                ..self.window
+            };
+        }
+        let (observation, inputs) = match self.driver.observe() {
+            Ok(x) => x,
+            Err(e) => {
+                self.error = Some(e.to_string());
+                return;
+            }
+        };
+        let model = self.driver.model().clone();
+        self.latest.publish(Published {
+            observation,
+            inputs,
+            controls: self.driver.controls().clone(),
+            robot: model.params().clone(),
+            dt: model.integration().dt,
+            model,
+            step: self.driver.state().step,
+            real_time_factor: self.window.rtf,
+            step_cost: self.window.cost,
+            behind: self.behind,
+            falling_behind: self.falling_behind_until.is_some_and(|u| u > now),
+            paused: self.paused,
+            speed: self.speed,
+            pending: self.driver.pending(),
+            recorded: self.driver.log().len(),
+            error: self.error.clone(),
+        });
+        self.last_publish = now;
+    }
+
+    fn run(mut self) {
+        loop {
+            // Commands first, at this step boundary.
+            loop {
+                match self.rx.try_recv() {
+                    Ok(m) => {
+                        if !self.handle(m) {
+                            return;
+                        }
+                    }
+                    Err(TryRecvError::Empty) => break,
+                    Err(TryRecvError::Disconnected) => return,
+                }
+            }
+            if self.last_publish.elapsed() >= self.options.publish_every {
+                self.publish();
+            }
+            if self.paused {
+                self.behind = 0.0;
+                match self.rx.recv_timeout(Duration::from_millis(20)) {
+                    Ok(m) => {
+                        if !self.handle(m) {
+                            return;
+                        }
+                    }
+                    Err(mpsc::RecvTimeoutError::Timeout) => {}
+                    Err(mpsc::RecvTimeoutError::Disconnected) => return,
+                }
+                continue;
+            }
+            let dt = self.driver.model().integration().dt;
+            let burst_start = Instant::now();
+            match self.speed {
+                Speed::AsFastAsPossible => {
+                    self.behind = 0.0;
+                    while burst_start.elapsed() < BURST {
+                        if !self.step_once() {
+                            break;
+                        }
+                    }
+                    self.reanchor();
+                }
+                Speed::Factor(f) => {
+                    let f = f.clamp(0.01, 100.0);
+                    let target =
+                        self.anchor.1 + f * burst_start.duration_since(self.anchor.0).as_secs_f64();
+                    let lag = target - self.driver.state().t;
+                    if lag > MAX_LAG * f {
+                        // Cannot keep up: drop the lag, say so.
+                        self.behind = lag;
+                        self.falling_behind_until = Some(burst_start + Duration::from_secs(1));
+                        self.reanchor();
+                    } else {
+                        self.behind = lag.max(0.0);
+                    }
+                    let mut stepped = false;
+                    while self.driver.state().t + dt <= target + 1e-12
+                        && burst_start.elapsed() < BURST
+                    {
+                        stepped = true;
+                        if !self.step_once() {
+                            break;
+                        }
+                    }
+                    if !stepped {
+                        // Sleep until the next step is due (or a command comes).
+                        let due = (self.driver.state().t + dt - target) / f;
+                        let wait = Duration::from_secs_f64(due.clamp(0.0, 0.005));
+                        match self.rx.recv_timeout(wait) {
+                            Ok(m) => {
+                                if !self.handle(m) {
+                                    return;
+                                }
+                            }
+                            Err(mpsc::RecvTimeoutError::Timeout) => {}
+                            Err(mpsc::RecvTimeoutError::Disconnected) => return,
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

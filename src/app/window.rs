@@ -1,0 +1,309 @@
+//! The window layer: winit event loop, a wgpu surface through egui-wgpu's
+//! painter, the 3D scene rendered by [`Renderer`] into a texture that the UI
+//! shows as its viewport, and in-app screenshots of the composed frame.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use egui::ViewportId;
+use winit::application::ApplicationHandler;
+use winit::event::WindowEvent;
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::window::{Window, WindowId};
+
+use super::script::Script;
+use super::ui::AppUi;
+use super::{AppError, Finish};
+use crate::render::Renderer;
+
+/// Colour format of the scene texture the viewport shows.
+const SCENE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+/// Frame period when idle (~60 Hz).
+const FRAME: Duration = Duration::from_millis(16);
+
+struct SceneTarget {
+    size: [u32; 2],
+    _texture: wgpu::Texture,
+    view: wgpu::TextureView,
+    id: egui::TextureId,
+}
+
+struct Gfx {
+    window: Arc<Window>,
+    egui_state: egui_winit::State,
+    painter: egui_wgpu::winit::Painter,
+    renderer: Option<Renderer>,
+    target: Option<SceneTarget>,
+    adapter: String,
+}
+
+struct WindowApp {
+    ui: AppUi,
+    ctx: egui::Context,
+    gfx: Option<Gfx>,
+    script: Script,
+    finish: Finish,
+    error: Option<AppError>,
+    next_frame: Instant,
+    size: [u32; 2],
+}
+
+/// Opens the window and runs until it closes (or the script / exit time ends it).
+pub fn run_window(
+    ui: AppUi,
+    script: Script,
+    finish: Finish,
+    size: [u32; 2],
+) -> Result<AppUi, AppError> {
+    let event_loop = EventLoop::new().map_err(|e| AppError::Display(e.to_string()))?;
+    let mut app = WindowApp {
+        ui,
+        ctx: egui::Context::default(),
+        gfx: None,
+        script,
+        finish,
+        error: None,
+        next_frame: Instant::now(),
+        size,
+    };
+    event_loop
+        .run_app(&mut app)
+        .map_err(|e| AppError::Display(e.to_string()))?;
+    if let Some(e) = app.error.take() {
+        return Err(e);
+    }
+    if let Some(mut g) = app.gfx.take() {
+        g.painter.destroy();
+    }
+    Ok(app.ui)
+}
+
+impl WindowApp {
+    fn init(&mut self, el: &ActiveEventLoop) -> Result<Gfx, AppError> {
+        let attrs = Window::default_attributes()
+            .with_title("srcbot — SRC-Bot simulator")
+            .with_inner_size(winit::dpi::PhysicalSize::new(self.size[0], self.size[1]));
+        let window = Arc::new(
+            el.create_window(attrs)
+                .map_err(|e| AppError::Display(format!("cannot create a window: {e}")))?,
+        );
+        let config = egui_wgpu::WgpuConfiguration {
+            wgpu_setup: egui_wgpu::WgpuSetup::from_display_handle(el.owned_display_handle()),
+            ..Default::default()
+        };
+        let mut painter = pollster::block_on(egui_wgpu::winit::Painter::new(
+            self.ctx.clone(),
+            config,
+            false,
+            egui_wgpu::RendererOptions::default(),
+        ));
+        pollster::block_on(painter.set_window(ViewportId::ROOT, Some(window.clone())))
+            .map_err(|e| AppError::Gpu(e.to_string()))?;
+        let rs = painter
+            .render_state()
+            .ok_or_else(|| AppError::Gpu("no render state after opening the surface".into()))?;
+        let adapter = crate::render::offscreen::describe_adapter(&rs.adapter.get_info());
+        eprintln!("srcbot: drawing with {adapter}");
+        let egui_state = egui_winit::State::new(
+            self.ctx.clone(),
+            ViewportId::ROOT,
+            &window,
+            Some(window.scale_factor() as f32),
+            None,
+            painter.max_texture_side(),
+        );
+        Ok(Gfx {
+            window,
+            egui_state,
+            painter,
+            renderer: None,
+            target: None,
+            adapter,
+        })
+    }
+
+    fn redraw(&mut self, el: &ActiveEventLoop) {
+        let Some(g) = self.gfx.as_mut() else {
+            return;
+        };
+        let Some(rs) = g.painter.render_state() else {
+            return;
+        };
+        // 1. The 3D scene into its texture, at last frame's viewport size.
+        let want = self.ui.viewport_px;
+        if let Some(scene) = self.ui.scene() {
+            let renderer = g.renderer.get_or_insert_with(|| {
+                let samples = Renderer::best_sample_count(&rs.adapter, SCENE_FORMAT);
+                Renderer::new(
+                    &rs.device,
+                    &rs.queue,
+                    SCENE_FORMAT,
+                    samples,
+                    want[0],
+                    want[1],
+                )
+            });
+            if g.target.as_ref().is_none_or(|t| t.size != want) {
+                let texture = rs.device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("srcbot viewport"),
+                    size: wgpu::Extent3d {
+                        width: want[0],
+                        height: want[1],
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: SCENE_FORMAT,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                        | wgpu::TextureUsages::TEXTURE_BINDING,
+                    view_formats: &[],
+                });
+                let view = texture.create_view(&Default::default());
+                let mut er = rs.renderer.write();
+                let id = match &g.target {
+                    Some(old) => {
+                        er.update_egui_texture_from_wgpu_texture(
+                            &rs.device,
+                            &view,
+                            wgpu::FilterMode::Linear,
+                            old.id,
+                        );
+                        old.id
+                    }
+                    None => er.register_native_texture(&rs.device, &view, wgpu::FilterMode::Linear),
+                };
+                g.target = Some(SceneTarget {
+                    size: want,
+                    _texture: texture,
+                    view,
+                    id,
+                });
+                renderer.resize(&rs.device, want[0], want[1]);
+            }
+            if let Some(t) = &g.target {
+                renderer.render(&rs.device, &rs.queue, &t.view, &scene, &self.ui.camera);
+            }
+        }
+
+        // 2. Script actions due at the current sim time.
+        let t = self.ui.latest.as_ref().map_or(0.0, |p| p.observation.t);
+        let tick = self.script.tick(t, &mut self.ui);
+        if tick.quit || self.finish.due(t) {
+            self.ui.hardware.disconnect();
+            el.exit();
+        }
+
+        // 3. The UI.
+        let raw = g.egui_state.take_egui_input(&g.window);
+        let tex = g.target.as_ref().map(|t| t.id);
+        let ui = &mut self.ui;
+        if let Some(path) = ui.screenshot_request.take() {
+            let adapter = g.adapter.clone();
+            self.ctx
+                .request_screenshot(move |img| match save_color_image(&img, &path) {
+                    Ok(()) => eprintln!(
+                        "srcbot: screenshot {} ({}x{}, drawn with {adapter})",
+                        path.display(),
+                        img.size[0],
+                        img.size[1]
+                    ),
+                    Err(e) => eprintln!("srcbot: cannot save screenshot {}: {e}", path.display()),
+                });
+        }
+        let mut out = self.ctx.run_ui(raw, |eui| ui.show(eui, tex));
+        g.egui_state
+            .handle_platform_output(&g.window, std::mem::take(&mut out.platform_output));
+        let mut captures = Vec::new();
+        if let Some(vo) = out.viewport_output.get_mut(&ViewportId::ROOT) {
+            for c in std::mem::take(&mut vo.commands) {
+                if let egui::ViewportCommand::Screenshot(cb) = c {
+                    captures.push(cb);
+                }
+            }
+        }
+        let prims = self.ctx.tessellate(out.shapes, out.pixels_per_point);
+        g.painter.paint_and_update_textures(
+            ViewportId::ROOT,
+            out.pixels_per_point,
+            [0.1, 0.1, 0.1, 1.0],
+            &prims,
+            &mut out.textures_delta,
+            captures,
+            &g.window,
+        );
+    }
+}
+
+/// Writes an egui screenshot as PNG.
+pub fn save_color_image(img: &egui::ColorImage, path: &std::path::Path) -> Result<(), String> {
+    let [w, h] = img.size;
+    let mut buf = Vec::with_capacity(w * h * 4);
+    for c in &img.pixels {
+        buf.extend_from_slice(&c.to_srgba_unmultiplied());
+    }
+    let im = image::RgbaImage::from_raw(w as u32, h as u32, buf)
+        .ok_or_else(|| "screenshot has the wrong size".to_string())?;
+    im.save(path).map_err(|e| e.to_string())
+}
+
+impl ApplicationHandler for WindowApp {
+    fn resumed(&mut self, el: &ActiveEventLoop) {
+        if self.gfx.is_some() {
+            return;
+        }
+        match self.init(el) {
+            Ok(g) => {
+                g.window.request_redraw();
+                self.gfx = Some(g);
+            }
+            Err(e) => {
+                self.error = Some(e);
+                el.exit();
+            }
+        }
+    }
+
+    fn window_event(&mut self, el: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let Some(g) = self.gfx.as_mut() else {
+            return;
+        };
+        let response = g.egui_state.on_window_event(&g.window, &event);
+        match event {
+            WindowEvent::CloseRequested => {
+                self.ui.hardware.disconnect();
+                el.exit();
+            }
+            WindowEvent::Resized(size) => {
+                if let (Some(w), Some(h)) = (
+                    std::num::NonZeroU32::new(size.width),
+                    std::num::NonZeroU32::new(size.height),
+                ) {
+                    g.painter.on_window_resized(ViewportId::ROOT, w, h);
+                }
+            }
+            WindowEvent::RedrawRequested => {
+                self.next_frame = Instant::now() + FRAME;
+                self.redraw(el);
+            }
+            _ => {}
+        }
+        if response.repaint
+            && let Some(g) = &self.gfx
+        {
+            g.window.request_redraw();
+        }
+    }
+
+    fn about_to_wait(&mut self, el: &ActiveEventLoop) {
+        // The sim runs on its own: redraw at ~60 Hz to show it.
+        let now = Instant::now();
+        if now >= self.next_frame {
+            if let Some(g) = &self.gfx {
+                g.window.request_redraw();
+            }
+            self.next_frame = now + FRAME;
+        }
+        el.set_control_flow(ControlFlow::WaitUntil(self.next_frame));
+    }
+}
