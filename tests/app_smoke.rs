@@ -185,3 +185,20 @@ fn a_bad_scenario_file_is_a_clear_error() {
     assert!(!out.status.success());
     assert!(stderr.contains("s.toml:3:"), "{stderr}");
 }
+
+#[test]
+fn no_gpu_driver_is_a_clear_error_not_a_panic() {
+    // Only Vulkan, with no driver to load: the app must say what to install.
+    let out = Command::new("xvfb-run")
+        .args(["-a", bin(), "app", "--exit-after", "0.1"])
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .env("WGPU_BACKEND", "vulkan")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(stderr.contains("cannot draw"), "{stderr}");
+    assert!(stderr.contains("mesa-vulkan-drivers"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
