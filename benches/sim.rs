@@ -26,7 +26,11 @@ fn time_steps(
 fn main() {
     let sc = builtin("fig6b").expect("fig6b");
     println!("Fig 6(b), 15 s at dt = 1 ms (paper's SIMULINK: ~0.8 s, real-time factor ~19):");
-    for integ in [IntegratorKind::Ros2, IntegratorKind::Ros2x] {
+    for integ in [
+        IntegratorKind::Ros2,
+        IntegratorKind::Ros34pw2,
+        IntegratorKind::Ros2x,
+    ] {
         let m = sc.model().unwrap().with_integration(1e-3, integ).unwrap();
         let mut best = f64::INFINITY;
         for _ in 0..5 {

@@ -513,6 +513,27 @@ fn fixed_step_integrators_converge_on_fig6b() {
         "ros2 at dt = 5 ms stays stable and close: {} mm",
         e5 * 1e3
     );
+    // The default, ROS34PW2: the requirement is < 0.5 mm at 1 ms and
+    // stable up to 5 ms. Reference: the dopri5 run above. Its classical order
+    // is 3 (checked on a Duffing oscillator in the unit tests); on this stiff
+    // chain the observed order is lower (1.6 from 2 to 1 ms, 2.5 from 1 to
+    // 0.5 ms: the order reduction of Rosenbrock methods on stiff problems,
+    // Hairer & Wanner IV.15), so each halving of dt must cut the error by at
+    // least 2.5x (observed order > 1.3).
+    let w: Vec<f64> = [5e-3, 2e-3, 1e-3, 5e-4]
+        .iter()
+        .map(|&dt| error(dt, IntegratorKind::Ros34pw2))
+        .collect();
+    assert!(w[2] < 0.5e-3, "ros34pw2 at 1 ms: {} mm", w[2] * 1e3);
+    assert!(
+        w[0] < 5e-3,
+        "ros34pw2 at 5 ms stays stable and close: {} mm",
+        w[0] * 1e3
+    );
+    assert!(
+        w[1] / w[2] > 2.5 && w[2] / w[3] > 2.5,
+        "ros34pw2 converges: {w:?}"
+    );
 }
 
 /// Two runs of the same scenario are bit-identical.
@@ -677,5 +698,30 @@ fn any_number_of_guiders() {
                 "n = {n} {f:?} bends toward the load and cable 1"
             );
         }
+    }
+}
+
+/// The default fixed-step integrator is stable at dt = 5 ms on every built-in
+/// scenario (locks included): its final tip lies within 5 mm of the dt = 1 ms
+/// run's (the 5 ms error on Fig 6(b) is 3.2 mm; 5 mm leaves room for the
+/// other scenarios without admitting a diverged run, which ends metres away
+/// or stops with an error).
+#[test]
+fn the_default_integrator_is_stable_at_5_ms_on_every_builtin() {
+    for name in srcbot::sim::scenario::builtin_names() {
+        let sc = srcbot::sim::scenario::builtin(name).unwrap();
+        let base = sc.model().unwrap();
+        assert_eq!(base.integration().integrator, IntegratorKind::Ros34pw2);
+        let tip = |dt: f64| {
+            let m = base.with_integration(dt, IntegratorKind::Ros34pw2).unwrap();
+            let r = run(&m, &sc, 1_000_000).unwrap_or_else(|e| panic!("{name} at {dt} s: {e}"));
+            let mut ws = m.workspace();
+            let inputs = sc.inputs_at(r.final_state.t);
+            m.observe(&r.final_state, &inputs, &mut ws)
+                .unwrap()
+                .tip_in_world()
+        };
+        let gap = (tip(5e-3) - tip(1e-3)).norm();
+        assert!(gap < 5e-3, "{name}: 5 ms ends {} mm from 1 ms", gap * 1e3);
     }
 }

@@ -10,6 +10,8 @@
 //!   engaged locks), so the stiff damping of the light guiders and the axial
 //!   springs are implicit and dt = 1-5 ms is stable.
 //! - [`ros2x_step`]: ROS2 with Richardson extrapolation, third order.
+//! - [`ros34pw2_step`]: the four-stage Rosenbrock-W method ROS34PW2 of Rang &
+//!   Angermann (2005): third order for any approximate Jacobian, L-stable.
 //! - [`rk4_step`]: classical RK4 (explicit).
 //! - [`Dopri5`]: adaptive Dormand-Prince 5(4) with a PI step controller.
 
@@ -141,6 +143,159 @@ pub fn ros2x_step<S: System>(
     vf.resize(2 * n, 0.0);
     b.stages[0] = qf;
     b.stages[1] = vf;
+}
+
+/// γ of ROS34PW2.
+pub const ROS34PW2_GAMMA: f64 = 4.358_665_215_084_590_0e-1;
+
+/// ROS34PW2 (Rang & Angermann, BIT 45, 2005) in its published form:
+/// `(I − γhJ) k_i = h f(y0 + Σ α_ij k_j) + hJ Σ γ_ij k_j`, `y1 = y0 + Σ b_i k_i`.
+/// Returns (α, Γ with γ on its diagonal, b).
+#[allow(clippy::type_complexity)]
+fn ros34pw2_published() -> ([[f64; 4]; 4], [[f64; 4]; 4], [f64; 4]) {
+    let g = ROS34PW2_GAMMA;
+    let alpha = [
+        [0.0; 4],
+        [8.717_330_430_169_180_1e-1, 0.0, 0.0, 0.0],
+        [
+            8.445_706_001_536_942_3e-1,
+            -1.129_906_423_648_418_5e-1,
+            0.0,
+            0.0,
+        ],
+        [0.0, 0.0, 1.0, 0.0],
+    ];
+    let gam = [
+        [g, 0.0, 0.0, 0.0],
+        [-8.717_330_430_169_180_1e-1, g, 0.0, 0.0],
+        [
+            -9.033_805_701_304_408_2e-1,
+            5.418_067_238_809_532_6e-2,
+            g,
+            0.0,
+        ],
+        [
+            2.421_238_070_609_534_6e-1,
+            -1.223_250_583_904_514_7,
+            5.452_602_553_351_021_4e-1,
+            g,
+        ],
+    ];
+    let b = [
+        2.421_238_070_609_534_6e-1,
+        -1.223_250_583_904_514_7,
+        1.545_260_255_335_102_0,
+        4.358_665_215_084_590_0e-1,
+    ];
+    (alpha, gam, b)
+}
+
+/// The transformed coefficients (Hairer & Wanner, Solving ODEs II, IV.7)
+/// that need no Jacobian-vector products: with `u_i = Σ_j Γ_ij k_j`,
+/// `(I − γhJ) u_i = γh f(y0 + Σ a_ij u_j) + γ Σ c_ij u_j`, `y1 = y0 + Σ m_j u_j`,
+/// where `a = αΓ⁻¹`, `c = diag(1/γ) − Γ⁻¹`, `m = bΓ⁻¹`.
+#[derive(Clone, Copy, Debug)]
+pub struct RosTableau {
+    pub a: [[f64; 4]; 4],
+    pub c: [[f64; 4]; 4],
+    pub m: [f64; 4],
+}
+
+/// [`RosTableau`] of ROS34PW2.
+pub fn ros34pw2_tableau() -> RosTableau {
+    let (alpha, gam, b) = ros34pw2_published();
+    // Γ⁻¹ of the lower-triangular Γ by forward substitution.
+    let mut inv = [[0.0; 4]; 4];
+    for col in 0..4 {
+        for i in col..4 {
+            let mut s = if i == col { 1.0 } else { 0.0 };
+            for k in col..i {
+                s -= gam[i][k] * inv[k][col];
+            }
+            inv[i][col] = s / gam[i][i];
+        }
+    }
+    let mut t = RosTableau {
+        a: [[0.0; 4]; 4],
+        c: [[0.0; 4]; 4],
+        m: [0.0; 4],
+    };
+    for i in 0..4 {
+        for j in 0..4 {
+            t.a[i][j] = (0..4).map(|k| alpha[i][k] * inv[k][j]).sum();
+            t.c[i][j] = if i == j { 1.0 / gam[i][i] } else { 0.0 } - inv[i][j];
+        }
+        t.m[i] = (0..4).map(|k| b[k] * inv[k][i]).sum();
+    }
+    t
+}
+
+/// One ROS34PW2 step of size h: a four-stage Rosenbrock-W method of order 3
+/// for any approximation of the Jacobian (here the same springs-and-dampers
+/// matrix as ROS2), L-stable and stiffly accurate. Four `accel` calls and four
+/// solves with one factorisation: about twice the cost of ROS2.
+pub fn ros34pw2_step<S: System>(
+    sys: &mut S,
+    q: &mut [f64],
+    v: &mut [f64],
+    h: f64,
+    tab: &RosTableau,
+    b: &mut Buffers,
+) {
+    let n = q.len();
+    let g = ROS34PW2_GAMMA;
+    let gh = g * h;
+    let mut u: Vec<Vec<f64>> = (0..4)
+        .map(|i| std::mem::take(&mut b.stages[2 + i]))
+        .collect();
+    for s in &mut u {
+        s.resize(2 * n, 0.0);
+    }
+    for i in 0..4 {
+        // Stage point Y_i = y0 + Σ_{j<i} a_ij u_j, and f(Y_i) = (v, a).
+        if i == 0 {
+            b.q2.copy_from_slice(q);
+            b.v2.copy_from_slice(v);
+            sys.accel(q, v, &mut b.a);
+            sys.factor_w(gh);
+        } else {
+            for k in 0..n {
+                let (mut dq, mut dv) = (0.0, 0.0);
+                for (j, uj) in u.iter().enumerate().take(i) {
+                    dq += tab.a[i][j] * uj[k];
+                    dv += tab.a[i][j] * uj[n + k];
+                }
+                b.q2[k] = q[k] + dq;
+                b.v2[k] = v[k] + dv;
+            }
+            sys.accel(&b.q2, &b.v2, &mut b.a);
+        }
+        let (done, rest) = u.split_at_mut(i);
+        let ui = &mut rest[0];
+        for k in 0..n {
+            let (mut cx, mut cv) = (0.0, 0.0);
+            for (j, uj) in done.iter().enumerate() {
+                cx += tab.c[i][j] * uj[k];
+                cv += tab.c[i][j] * uj[n + k];
+            }
+            ui[k] = gh * b.v2[k] + g * cx;
+            ui[n + k] = gh * b.a[k] + g * cv;
+        }
+        let (ux, uv) = ui.split_at_mut(n);
+        w_solve(sys, gh, ux, uv, &mut b.tmp);
+    }
+    for k in 0..n {
+        let (mut dq, mut dv) = (0.0, 0.0);
+        for (j, uj) in u.iter().enumerate() {
+            dq += tab.m[j] * uj[k];
+            dv += tab.m[j] * uj[n + k];
+        }
+        q[k] += dq;
+        v[k] += dv;
+    }
+    for (i, s) in u.into_iter().enumerate() {
+        b.stages[2 + i] = s;
+    }
 }
 
 /// Derivative of the first-order state y = (q, v) into `dy`.
@@ -334,5 +489,124 @@ impl Dopri5 {
         q.copy_from_slice(&y[..n]);
         v.copy_from_slice(&y[n..]);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A Duffing oscillator q̈ = −k q − d q̇ − ε q³ (unit mass) whose W-matrix
+    /// uses only k and d: the cubic term is left out of the Jacobian, as the
+    /// cable and gravity terms are in the robot, so this checks the W-method
+    /// property (order for an approximate Jacobian).
+    struct Duffing {
+        k: f64,
+        d: f64,
+        eps: f64,
+        w: f64,
+    }
+
+    impl System for Duffing {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn accel(&mut self, q: &[f64], v: &[f64], a: &mut [f64]) {
+            a[0] = -self.k * q[0] - self.d * v[0] - self.eps * q[0].powi(3);
+        }
+        fn factor_w(&mut self, gh: f64) {
+            self.w = 1.0 + gh * self.d + gh * gh * self.k;
+        }
+        fn solve_w(&mut self, rhs: &mut [f64]) {
+            rhs[0] /= self.w;
+        }
+        fn apply_kd(&self, gh: f64, rx: &[f64], rv: &[f64], out: &mut [f64]) {
+            out[0] = self.d * rv[0] + self.k * (rx[0] + gh * rv[0]);
+        }
+    }
+
+    /// Final (q, v/√k) after 2 s: the energy-norm error of it does not pass
+    /// through zero as the phase error grows (a single coordinate would).
+    fn run(
+        step: &dyn Fn(&mut Duffing, &mut [f64], &mut [f64], f64, &mut Buffers),
+        h: f64,
+    ) -> [f64; 2] {
+        let mut sys = Duffing {
+            k: 40.0,
+            d: 0.3,
+            eps: 30.0,
+            w: 1.0,
+        };
+        let mut b = Buffers::new(1);
+        let (mut q, mut v) = ([0.8], [0.0]);
+        let steps = (2.0 / h).round() as usize;
+        for _ in 0..steps {
+            step(&mut sys, &mut q, &mut v, h, &mut b);
+        }
+        [q[0], v[0] / sys.k.sqrt()]
+    }
+
+    fn gap(a: [f64; 2], b: [f64; 2]) -> f64 {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+    }
+
+    #[test]
+    fn ros34pw2_is_third_order_with_an_approximate_jacobian() {
+        // Reference: RK4 at h = 1e-5 s (error ~ h^4 ~ 1e-20, far below the
+        // differences measured). Halving h must divide the error by 2^3 = 8;
+        // we accept an observed order in 2.7..3.3 (asymptotic-range slack).
+        let reference = run(&|s, q, v, h, b| rk4_step(s, q, v, h, b), 1e-5);
+        let tab = ros34pw2_tableau();
+        let errs: Vec<f64> = [0.02, 0.01, 0.005]
+            .iter()
+            .map(|&h| {
+                gap(
+                    run(&|s, q, v, h, b| ros34pw2_step(s, q, v, h, &tab, b), h),
+                    reference,
+                )
+            })
+            .collect();
+        for w in errs.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!(
+                (2.7..3.3).contains(&order),
+                "observed order {order}, errors {errs:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn ros2_is_second_order_with_an_approximate_jacobian() {
+        // Same reference; observed order in 1.8..2.2.
+        let reference = run(&|s, q, v, h, b| rk4_step(s, q, v, h, b), 1e-5);
+        let errs: Vec<f64> = [0.01, 0.005, 0.0025]
+            .iter()
+            .map(|&h| {
+                gap(
+                    run(&|s, q, v, h, b| ros2_step(s, q, v, h, ROS2_GAMMA, b), h),
+                    reference,
+                )
+            })
+            .collect();
+        for w in errs.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!(
+                (1.8..2.2).contains(&order),
+                "observed order {order}, errors {errs:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn ros34pw2_tableau_reproduces_the_published_method() {
+        // The transformed coefficients satisfy the order-1 condition
+        // Σ b_i = 1 of the published form: Σ_j m_j Γ_j· = b, so Σ_i (mΓ)_i = 1.
+        let t = ros34pw2_tableau();
+        let (_, gam, b) = ros34pw2_published();
+        for i in 0..4 {
+            let bi: f64 = (0..4).map(|j| t.m[j] * gam[j][i]).sum();
+            assert!((bi - b[i]).abs() < 1e-14);
+        }
+        assert!((b.iter().sum::<f64>() - 1.0).abs() < 1e-14);
     }
 }

@@ -923,6 +923,11 @@ fn advance<S: System>(
     match model.integration.integrator {
         IntegratorKind::Ros2 => integrate::ros2_step(sys, q, v, h, gamma(model), buf),
         IntegratorKind::Ros2x => integrate::ros2x_step(sys, q, v, h, gamma(model), buf),
+        IntegratorKind::Ros34pw2 => {
+            static TABLEAU: std::sync::OnceLock<integrate::RosTableau> = std::sync::OnceLock::new();
+            let tab = TABLEAU.get_or_init(integrate::ros34pw2_tableau);
+            integrate::ros34pw2_step(sys, q, v, h, tab, buf)
+        }
         IntegratorKind::Rk4 => integrate::rk4_step(sys, q, v, h, buf),
         IntegratorKind::Dopri5 => {
             let d = dopri.get_or_insert_with(|| {

@@ -111,8 +111,8 @@ impl Formulation {
 pub enum IntegratorKind {
     /// Two-stage linearly implicit Rosenbrock-W method ROS2 (Verwer et al. 1999):
     /// second order, L-stable, with the elastic and damping terms (and engaged
-    /// locks) in its matrix. Stable at dt = 1-5 ms. The real-time default.
-    #[default]
+    /// locks) in its matrix. Stable at dt = 1-5 ms; 0.9 mm from the reference
+    /// over Fig 6(b) at 1 ms. The cheapest stable choice.
     Ros2,
     /// ROS2 with Richardson extrapolation (two half steps and a full step):
     /// third order, same stability, three times the cost. Keeps the lightly
@@ -120,6 +120,13 @@ pub enum IntegratorKind {
     /// Fig 6(b)). Not robust: it diverges with engaged locks at 1 ms and at
     /// 5 ms; use it for smooth runs without locks.
     Ros2x,
+    /// Four-stage Rosenbrock-W method ROS34PW2 (Rang & Angermann 2005): third
+    /// order for any approximate Jacobian, L-stable, with the same matrix as
+    /// ROS2; about twice its cost. Stable at dt = 1-5 ms with and without
+    /// locks; 0.21 mm from the reference over Fig 6(b) at 1 ms. The real-time
+    /// default.
+    #[default]
+    Ros34pw2,
     /// Classical explicit Runge-Kutta 4. Needs dt below about 0.2 ms with the
     /// default damping.
     Rk4,
@@ -134,6 +141,7 @@ impl IntegratorKind {
         match self {
             IntegratorKind::Ros2 => "ros2",
             IntegratorKind::Ros2x => "ros2x",
+            IntegratorKind::Ros34pw2 => "ros34pw2",
             IntegratorKind::Rk4 => "rk4",
             IntegratorKind::Dopri5 => "dopri5",
         }
@@ -160,11 +168,11 @@ pub enum InitialCondition {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimSettings {
-    /// Fixed step (ROS2, RK4) or output interval (DOPRI5), s (default 0.001).
+    /// Fixed step (ROS2, ROS2x, ROS34PW2, RK4) or output interval (DOPRI5), s (default 0.001).
     pub dt: f64,
     /// Length of a scripted run, s (default 15).
     pub duration: f64,
-    /// Integrator (default `ros2`).
+    /// Integrator (default `ros34pw2`).
     pub integrator: IntegratorKind,
     /// Relative tolerance of the adaptive solver (default 1e-8).
     pub rtol: f64,
@@ -180,7 +188,7 @@ impl Default for SimSettings {
         Self {
             dt: 1e-3,
             duration: 15.0,
-            integrator: IntegratorKind::Ros2,
+            integrator: IntegratorKind::Ros34pw2,
             rtol: 1e-8,
             atol: 1e-10,
             initial: InitialCondition::Gravity,
