@@ -13,6 +13,7 @@
 // matrix, coordinate k of a segment); iterator chains would hide the maths.
 #![allow(clippy::needless_range_loop)]
 
+pub mod effects;
 pub mod integrate;
 pub mod kinematics;
 pub mod math;
@@ -23,6 +24,7 @@ pub mod params;
 pub mod run;
 pub mod scenario;
 
+pub use effects::{Effects, InputShaper};
 pub use model::{
     Energy, ExternalForce, Inputs, Model, Observation, ParamError, Pose, SegmentObs, SimError,
     State, Workspace, step,

@@ -3,6 +3,7 @@
 //! `mj_step(const mjModel*, mjData*)`. Scratch memory lives in a [`Workspace`]
 //! that is not part of the state.
 
+use super::effects::Effects;
 use super::integrate::{self, Buffers, Dopri5, System};
 use super::kinematics::{self, DOF_PER_SEGMENT};
 use super::multibody::{JointConsts, Loads, MbConsts, MbWorkspace};
@@ -113,6 +114,7 @@ pub struct Model {
     integration: Integration,
     mb: MbConsts,
     paper: PaperConsts,
+    effects: Effects,
 }
 
 /// Scratch memory of [`step`]; create with [`Model::workspace`].
@@ -275,10 +277,38 @@ impl Model {
         formulation: Formulation,
         settings: &SimSettings,
     ) -> Result<Self, ParamError> {
+        Self::with_all(params, formulation, settings, Effects::default())
+    }
+
+    /// [`Model::new`] with the model extensions of an `[effects]` table
+    /// (see [`Effects`]); effects that change the dynamics need the multibody
+    /// formulation.
+    pub fn with_all(
+        params: RobotParams,
+        formulation: Formulation,
+        settings: &SimSettings,
+        effects: Effects,
+    ) -> Result<Self, ParamError> {
         validate_robot(&params)?;
         validate_settings(settings)?;
+        effects.validate(params.guiders, params.damping_bending)?;
+        if formulation == Formulation::Paper && effects.changes_dynamics() {
+            return Err(ParamError {
+                key: "effects".into(),
+                value: "dynamic effects".into(),
+                expected: "only actuation_delay, actuator_lag, cable_slack and hysteresis with \
+                           model.formulation = \"paper\" (the others need \"multibody\")"
+                    .into(),
+            });
+        }
         let p = &params;
         let l0 = p.segment_length;
+        let e = &effects;
+        let mut extra_mass = Vec::new();
+        if e.payload_mass > 0.0 {
+            extra_mass = vec![0.0; p.guiders];
+            extra_mass[e.payload_guider_index(p.guiders) - 1] = e.payload_mass;
+        }
         let mb = MbConsts {
             n: p.guiders,
             mass: p.guider_mass,
@@ -289,14 +319,14 @@ impl Model {
             )),
             joint: JointConsts {
                 k: [
-                    p.bending_stiffness / l0,
-                    p.bending_stiffness / l0,
+                    p.bending_stiffness / l0 * e.stiffness_scale[0],
+                    p.bending_stiffness / l0 * e.stiffness_scale[1],
                     p.torsional_stiffness / l0,
                     p.linear_stiffness,
                 ],
                 d: [
-                    p.damping_bending,
-                    p.damping_bending,
+                    p.damping_bending + e.viscous_damping,
+                    p.damping_bending + e.viscous_damping,
                     p.damping_rotation,
                     p.damping_linear,
                 ],
@@ -304,8 +334,11 @@ impl Model {
             },
             hole_radius: p.cable_circle_diameter / 2.0,
             friction: p.friction,
-            gravity: Vector3::from(p.gravity),
+            gravity: Vector3::from(e.tilted_gravity(p.gravity)),
             lock_factor: p.lock_stiffness_factor,
+            extra_mass,
+            cubic: e.cubic_stiffness,
+            coulomb: e.coulomb_friction,
         };
         let paper = PaperConsts::new(p);
         Ok(Self {
@@ -319,7 +352,25 @@ impl Model {
             },
             mb,
             paper,
+            effects,
         })
+    }
+
+    /// A copy of this model with other effects (validated).
+    pub fn with_effects(&self, effects: Effects) -> Result<Self, ParamError> {
+        let s = SimSettings {
+            dt: self.integration.dt,
+            integrator: self.integration.integrator,
+            rtol: self.integration.rtol,
+            atol: self.integration.atol,
+            ..SimSettings::default()
+        };
+        Self::with_all(self.params.clone(), self.formulation, &s, effects)
+    }
+
+    /// The model extensions in force (all off for a plain model).
+    pub fn effects(&self) -> &Effects {
+        &self.effects
     }
 
     /// Default robot, multibody formulation, default settings.
@@ -648,7 +699,7 @@ impl Model {
                 let mut cl = [0.0; 3];
                 for i in 0..n {
                     let (r, p) = ws.mb.pose(i);
-                    grav -= self.mb.mass * self.mb.gravity.dot(&p);
+                    grav -= self.mb.mass_of(i) * self.mb.gravity.dot(&p);
                     o.world_from_guider.push(Pose {
                         rotation: r,
                         translation: p,

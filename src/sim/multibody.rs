@@ -33,6 +33,14 @@ pub struct MbConsts {
     pub friction: f64,
     pub gravity: Vector3<f64>,
     pub lock_factor: f64,
+    /// Extra point mass at each guider's centre, kg (index 0 = guider 1);
+    /// empty when there is none (`effects.payload_mass`).
+    pub extra_mass: Vec<f64>,
+    /// Bending hardening k3, N·m/rad³ (`effects.cubic_stiffness`; 0 = off).
+    pub cubic: f64,
+    /// Direction-dependent capstan coefficient μ (`effects.coulomb_friction`;
+    /// 0 = off).
+    pub coulomb: f64,
 }
 
 /// Forces acting during one step, resolved from the inputs.
@@ -68,6 +76,8 @@ struct Body {
     tension: [f64; 3],
     /// Lengths of the three spans below this guider, m.
     span_len: [f64; 3],
+    /// Gradients of those lengths in this joint's coordinates.
+    span_grad: [[f64; 4]; 3],
 }
 
 impl Default for Body {
@@ -88,6 +98,7 @@ impl Default for Body {
             acc: Vector6::zeros(),
             tension: [0.0; 3],
             span_len: [0.0; 3],
+            span_grad: [[0.0; 4]; 3],
         }
     }
 }
@@ -157,6 +168,36 @@ impl MbConsts {
         m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.inertia);
         for i in 3..6 {
             m[(i, i)] = self.mass;
+        }
+        m
+    }
+
+    /// Mass of guider i (0-based body index) with its payload, kg.
+    #[inline]
+    pub fn mass_of(&self, i: usize) -> f64 {
+        match self.extra_mass.get(i) {
+            Some(m) => self.mass + m,
+            None => self.mass,
+        }
+    }
+
+    /// [`Self::inertia_mul`] for body i, payload included.
+    #[inline]
+    fn inertia_mul_of(&self, i: usize, v: &Vector6<f64>) -> Vector6<f64> {
+        if self.extra_mass.is_empty() {
+            return self.inertia_mul(v);
+        }
+        join(self.inertia * ang(v), lin(v) * self.mass_of(i))
+    }
+
+    /// [`Self::inertia6`] for body i, payload included.
+    fn inertia6_of(&self, i: usize, base: &Matrix6<f64>) -> Matrix6<f64> {
+        if self.extra_mass.is_empty() {
+            return *base;
+        }
+        let mut m = *base;
+        for k in 3..6 {
+            m[(k, k)] = self.mass_of(i);
         }
         m
     }
@@ -240,7 +281,18 @@ impl MbWorkspace {
 
     /// Cable tensions span by span (eq 36-37 applied span by span, see
     /// `notes/model.md`) and the generalised cable forces added into `tau`.
-    fn cable_forces(&mut self, c: &MbConsts, q: &[f64], motor: &[f64; 3], tau: &mut [f64]) {
+    fn cable_forces(
+        &mut self,
+        c: &MbConsts,
+        q: &[f64],
+        v: &[f64],
+        motor: &[f64; 3],
+        tau: &mut [f64],
+    ) {
+        if c.coulomb > 0.0 {
+            self.cable_forces_capstan(c, q, v, motor, tau);
+            return;
+        }
         let n = self.bodies.len();
         let eta = c.friction;
         let theta_of = |i: usize| (q[D * i] * q[D * i] + q[D * i + 1] * q[D * i + 1]).sqrt();
@@ -271,6 +323,66 @@ impl MbWorkspace {
         }
     }
 
+    /// [`Self::cable_forces`] with the direction-dependent capstan friction of
+    /// `effects.coulomb_friction` (see [`crate::sim::effects::Effects`]) on top
+    /// of eq 37: at the hole below span i the cable wraps by
+    /// α = θ_{i-1}/2 + θ_i/2 (θ_0/2 at the base) and slides toward the motor
+    /// at w = -d/dt (length of the cable above that hole).
+    fn cable_forces_capstan(
+        &mut self,
+        c: &MbConsts,
+        q: &[f64],
+        v: &[f64],
+        motor: &[f64; 3],
+        tau: &mut [f64],
+    ) {
+        let n = self.bodies.len();
+        let eta = c.friction;
+        let theta_of = |i: usize| (q[D * i] * q[D * i] + q[D * i + 1] * q[D * i + 1]).sqrt();
+        // Span lengths, gradients and rates.
+        let mut rate = vec![[0.0; 3]; n];
+        for i in 0..n {
+            let b = &mut self.bodies[i];
+            for j in 0..3 {
+                let (len, g) = kinematics::span_length_and_gradient(&b.jk, c.hole_radius, j);
+                b.span_len[j] = len;
+                b.span_grad[j] = g;
+                rate[i][j] = (0..D).map(|k| g[k] * v.get(D * i + k).copied().unwrap_or(0.0)).sum();
+            }
+        }
+        // Rate of the cable length above each hole (hole i is below span i).
+        let mut above = vec![[0.0; 3]; n];
+        let mut acc = [0.0; 3];
+        for i in (0..n).rev() {
+            for j in 0..3 {
+                acc[j] += rate[i][j];
+            }
+            above[i] = acc;
+        }
+        let mut t = motor.map(|f| f.max(0.0));
+        for i in 0..n {
+            let (alpha, eta_f) = if i == 0 {
+                let a = theta_of(0) / 2.0;
+                (a, 1.0 - eta * a.sin())
+            } else {
+                let (a0, a1) = (theta_of(i - 1) / 2.0, theta_of(i) / 2.0);
+                (a0 + a1, (1.0 - eta * a0.sin()) * (1.0 - eta * a1.sin()))
+            };
+            for j in 0..3 {
+                let w = -above[i][j];
+                t[j] *= eta_f * (-c.coulomb * alpha * (w / super::effects::COULOMB_SLIP_SPEED).tanh()).exp();
+            }
+            let b = &mut self.bodies[i];
+            b.tension = t;
+            for j in 0..3 {
+                let g = b.span_grad[j];
+                for k in 0..D {
+                    tau[D * i + k] -= t[j] * g[k];
+                }
+            }
+        }
+    }
+
     /// Joint torques of springs, dampers and locks, added into `tau`.
     fn joint_forces(
         c: &MbConsts,
@@ -289,6 +401,12 @@ impl MbWorkspace {
                     tau[idx] -= c.lock_factor * (j.k[k] * (q[idx] - l[k]) + j.d[k] * v[idx]);
                 }
             }
+            if c.cubic != 0.0 {
+                let (ux, uy) = (q[D * i], q[D * i + 1]);
+                let s = ux * ux + uy * uy;
+                tau[D * i] -= c.cubic * s * ux;
+                tau[D * i + 1] -= c.cubic * s * uy;
+            }
         }
     }
 
@@ -305,17 +423,17 @@ impl MbWorkspace {
         self.kinematics(q, v);
         tau.iter_mut().for_each(|x| *x = 0.0);
         Self::joint_forces(c, q, v, &loads.locks, tau);
-        self.cable_forces(c, q, &loads.motor, tau);
+        self.cable_forces(c, q, v, &loads.motor, tau);
         let i6 = c.inertia6();
         // Bias forces: V ×f I V minus gravity and external forces (body frame).
         for (i, b) in self.bodies.iter_mut().enumerate() {
             let rt = b.rot_world.transpose();
-            let mut fext = rt * (c.gravity * c.mass);
+            let mut fext = rt * (c.gravity * c.mass_of(i));
             if let Some(f) = loads.external.get(i) {
                 fext += rt * f;
             }
-            b.pa = cross_f(&b.vel, &c.inertia_mul(&b.vel)) - join(Vector3::zeros(), fext);
-            b.ia = i6;
+            b.pa = cross_f(&b.vel, &c.inertia_mul_of(i, &b.vel)) - join(Vector3::zeros(), fext);
+            b.ia = c.inertia6_of(i, &i6);
         }
         self.backward(tau);
         self.forward(qdd);
@@ -370,7 +488,7 @@ impl MbWorkspace {
         let mut child: Option<Matrix6<f64>> = None;
         for i in (0..n).rev() {
             let b = &self.bodies[i];
-            let mut ia = i6;
+            let mut ia = c.inertia6_of(i, &i6);
             if let Some(ch) = child {
                 ia += ch;
             }
@@ -435,7 +553,8 @@ impl MbWorkspace {
     pub fn kinetic_energy(&self, c: &MbConsts) -> f64 {
         self.bodies
             .iter()
-            .map(|b| 0.5 * b.vel.dot(&c.inertia_mul(&b.vel)))
+            .enumerate()
+            .map(|(i, b)| 0.5 * b.vel.dot(&c.inertia_mul_of(i, &b.vel)))
             .sum()
     }
 
@@ -447,7 +566,7 @@ impl MbWorkspace {
         for i in (0..self.bodies.len()).rev() {
             let b = &self.bodies[i];
             let rt = b.rot_world.transpose();
-            let mut fext = rt * (c.gravity * c.mass);
+            let mut fext = rt * (c.gravity * c.mass_of(i));
             if let Some(f) = external.get(i) {
                 fext += rt * f;
             }
@@ -464,6 +583,6 @@ impl MbWorkspace {
     pub fn internal_static(&mut self, c: &MbConsts, q: &[f64], loads: &Loads, tau: &mut [f64]) {
         let zero = vec![0.0; q.len()];
         Self::joint_forces(c, q, &zero, &loads.locks, tau);
-        self.cable_forces(c, q, &loads.motor, tau);
+        self.cable_forces(c, q, &zero, &loads.motor, tau);
     }
 }

@@ -1,6 +1,8 @@
 //! Running a scenario from start to end, and the trajectory CSV format.
 
+use super::effects::InputShaper;
 use super::model::{Inputs, Model, Observation, SimError, State, step};
+use super::params::InitialCondition;
 use super::scenario::Scenario;
 use std::io::Write;
 use std::time::{Duration, Instant};
@@ -39,7 +41,25 @@ pub fn run(model: &Model, scenario: &Scenario, sample_every: u64) -> Result<RunR
     run_with(model, scenario, sample_every, |_, _| {})
 }
 
+/// The input-side effects of `model` (see [`InputShaper`]) for a run of
+/// `scenario`, and the shaped first inputs its initial state is solved under.
+pub fn shaper_for(model: &Model, scenario: &Scenario) -> (InputShaper, Inputs) {
+    let first = scenario.inputs_at(0.0);
+    let past = match scenario.sim.initial {
+        InitialCondition::FirstInputs => first.motor_forces,
+        InitialCondition::Gravity | InitialCondition::Straight => [0.0; 3],
+    };
+    let shaper = InputShaper::new(model.effects(), past);
+    let mut shaped = first;
+    if shaper.is_active() && scenario.sim.initial == InitialCondition::FirstInputs {
+        shaped.motor_forces = shaper.past_output();
+    }
+    (shaper, shaped)
+}
+
 /// [`run`], calling `on_sample(state, observation)` for each observation.
+/// The model's input-side effects (delay, lag, hysteresis, slack) act on the
+/// scenario's motor forces before each step.
 pub fn run_with(
     model: &Model,
     scenario: &Scenario,
@@ -48,7 +68,7 @@ pub fn run_with(
 ) -> Result<RunResult, SimError> {
     let start = Instant::now();
     let mut ws = model.workspace();
-    let first = scenario.inputs_at(0.0);
+    let (mut shaper, first) = shaper_for(model, scenario);
     let mut state = model.initial_state(scenario.sim.initial, &first)?;
     let dt = model.integration().dt;
     let steps = step_count(scenario.sim.duration, dt);
@@ -61,11 +81,17 @@ pub fn run_with(
     let mut inputs: Inputs;
     for k in 1..=steps {
         inputs = scenario.inputs_at(state.t);
+        inputs.motor_forces = shaper.apply(state.t, dt, inputs.motor_forces);
         let t0 = Instant::now();
         step(model, &mut state, &inputs, &mut ws)?;
         step_wall += t0.elapsed();
         if k % every == 0 || k == steps {
-            let next = scenario.inputs_at(state.t);
+            // Shaped forces have memory: report those of the step just taken.
+            let next = if shaper.is_active() {
+                inputs.clone()
+            } else {
+                scenario.inputs_at(state.t)
+            };
             let obs = model.observe(&state, &next, &mut ws)?;
             on_sample(&state, &obs);
             observations.push(obs);

@@ -4,6 +4,7 @@
 //! schedules: motor forces (held until the next entry), external forces on
 //! guiders over time windows, and lock commands. See the README for the keys.
 
+use super::effects::Effects;
 use super::model::{ExternalForce, Inputs, Model, ParamError, validate_robot, validate_settings};
 use super::params::{Formulation, InitialCondition, RobotParams, SimSettings};
 use serde::{Deserialize, Serialize};
@@ -67,6 +68,9 @@ pub struct Scenario {
     pub model: ModelSection,
     #[serde(default)]
     pub sim: SimSettings,
+    /// Model extensions (`[effects]`, all off by default; not written when off).
+    #[serde(default, skip_serializing_if = "Effects::is_off")]
+    pub effects: Effects,
     #[serde(default)]
     pub actuation: Vec<Actuation>,
     #[serde(default)]
@@ -154,6 +158,7 @@ impl Scenario {
             robot: RobotParams::default(),
             model: ModelSection::default(),
             sim: SimSettings::default(),
+            effects: Effects::default(),
             actuation: Vec::new(),
             external: Vec::new(),
             lock: Vec::new(),
@@ -237,6 +242,17 @@ impl Scenario {
         };
         validate_robot(&self.robot).map_err(param)?;
         validate_settings(&self.sim).map_err(param)?;
+        self.effects
+            .validate(self.robot.guiders, self.robot.damping_bending)
+            .map_err(param)?;
+        if self.model.formulation == Formulation::Paper && self.effects.changes_dynamics() {
+            return Err((
+                "effects".into(),
+                0,
+                String::new(),
+                "[effects]: with model.formulation = \"paper\" only actuation_delay, actuator_lag, cable_slack and hysteresis are supported: expected model.formulation = \"multibody\"".into(),
+            ));
+        }
         let n = self.robot.guiders;
         let err = |sec: &str, i: usize, key: &str, msg: String| {
             Err((sec.to_string(), i, key.to_string(), msg))
@@ -349,7 +365,12 @@ impl Scenario {
 
     /// The compiled model of this scenario.
     pub fn model(&self) -> Result<Model, ParamError> {
-        Model::new(self.robot.clone(), self.model.formulation, &self.sim)
+        Model::with_all(
+            self.robot.clone(),
+            self.model.formulation,
+            &self.sim,
+            self.effects.clone(),
+        )
     }
 
     /// The inputs in force at time t (s): the last actuation and lock entries

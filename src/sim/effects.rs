@@ -1,0 +1,336 @@
+//! Model extensions ("effects") that the nominal model leaves out: the library
+//! the discrepancy workflow (`srcbot discrepancy`, `docs/discrepancy.md`)
+//! chooses from, as real, documented parameters of a scenario's `[effects]`
+//! table.
+//!
+//! Every effect is off by default, and a model with every effect off runs bit
+//! for bit as one built without this table. Two kinds:
+//! - on the commanded cable forces before they reach the dynamics
+//!   (`actuation_delay`, `actuator_lag`, `hysteresis`, `cable_slack`): the
+//!   [`InputShaper`], applied in that order by [`crate::sim::run`] and the
+//!   discrepancy workflow;
+//! - in the dynamics (`coulomb_friction`, `viscous_damping`, `stiffness_scale`,
+//!   `cubic_stiffness`, `payload_mass`, `base_tilt`), compiled into the model
+//!   by [`crate::sim::Model::with_effects`] (multibody formulation only).
+
+use super::model::ParamError;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// Sliding speed of a cable through a hole, m/s, at which the regularised
+/// Coulomb friction reaches tanh(1) = 76% of its full capstan factor (a smooth
+/// stand-in for stick/slip that keeps the equations non-stiff).
+pub const COULOMB_SLIP_SPEED: f64 = 0.005;
+
+/// The `[effects]` table: named, parameterised extensions of the model.
+/// Keys are the effect names the discrepancy report uses.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Effects {
+    /// Direction-dependent cable friction (capstan), coefficient μ,
+    /// dimensionless (default 0 = off). Where a cable wraps by α at a hole
+    /// (θ/2 of each adjacent segment), its tension changes across the hole by
+    /// the factor exp(-μ α tanh(w / w0)), w the cable's sliding speed toward
+    /// the motor (m/s), w0 = [`COULOMB_SLIP_SPEED`]: pulled in, the tension
+    /// falls toward the top; paid out, it rises. At rest it vanishes. Adds to
+    /// eq 37's `robot.friction`, which ignores the sliding direction.
+    pub coulomb_friction: f64,
+    /// Extra bending damping Δdθ, N·m·s/rad, added to `robot.damping_bending`
+    /// about both bending axes (default 0). May be negative down to
+    /// -damping_bending.
+    pub viscous_damping: f64,
+    /// Factors on the bending stiffness EI for the bending coordinates
+    /// [u_x, u_y], dimensionless, each > 0 (default [1, 1]): a stiffness that
+    /// differs with the bending direction.
+    pub stiffness_scale: [f64; 2],
+    /// Hardening of the bending springs k3, N·m/rad³ (default 0): each
+    /// segment's bending torque becomes (EI/L0) u + k3 |u|² u.
+    pub cubic_stiffness: f64,
+    /// Pure delay of the motor forces, s (default 0): the dynamics see the
+    /// command of t - delay (linearly interpolated between steps).
+    pub actuation_delay: f64,
+    /// Time constant of a first-order lag of each motor force, s (default 0):
+    /// τ Ḟ_eff + F_eff = F (exact for forces held over a step).
+    pub actuator_lag: f64,
+    /// Dead zone of the cable drive, N (default 0): the first `cable_slack`
+    /// newtons of each motor force take up slack and never reach the robot:
+    /// F_eff = max(F - slack, 0).
+    pub cable_slack: f64,
+    /// Half-width h of a play (backlash) operator on each motor force, N
+    /// (default 0): the force the robot sees follows the command only once it
+    /// differs by more than h: F_eff = clamp(F_eff, F - h, F + h), ≥ 0.
+    pub hysteresis: f64,
+    /// Unmodelled point mass at one guider's centre, kg (default 0): adds its
+    /// weight and its translational inertia.
+    pub payload_mass: f64,
+    /// Guider carrying `payload_mass`, 1 = bottom .. n = top; 0 means the top
+    /// guider (default 0).
+    pub payload_guider: usize,
+    /// Tilt of the base [about world x, about world y], rad (default [0, 0]):
+    /// the gravity vector in the base (= world, observation) frame becomes
+    /// Rᵀ g with R = Ry(tilt_y) Rx(tilt_x).
+    pub base_tilt: [f64; 2],
+}
+
+impl Default for Effects {
+    fn default() -> Self {
+        Self {
+            coulomb_friction: 0.0,
+            viscous_damping: 0.0,
+            stiffness_scale: [1.0, 1.0],
+            cubic_stiffness: 0.0,
+            actuation_delay: 0.0,
+            actuator_lag: 0.0,
+            cable_slack: 0.0,
+            hysteresis: 0.0,
+            payload_mass: 0.0,
+            payload_guider: 0,
+            base_tilt: [0.0, 0.0],
+        }
+    }
+}
+
+fn bad(key: &str, value: String, expected: &str) -> ParamError {
+    ParamError {
+        key: format!("effects.{key}"),
+        value,
+        expected: expected.into(),
+    }
+}
+
+fn check(key: &str, v: f64, ok: bool, expected: &str) -> Result<(), ParamError> {
+    if ok && v.is_finite() {
+        Ok(())
+    } else {
+        Err(bad(key, format!("{v}"), expected))
+    }
+}
+
+impl Effects {
+    /// Every effect off (the defaults).
+    pub fn is_off(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Whether any effect acts on the commanded motor forces.
+    pub fn shapes_inputs(&self) -> bool {
+        self.actuation_delay != 0.0
+            || self.actuator_lag != 0.0
+            || self.cable_slack != 0.0
+            || self.hysteresis != 0.0
+    }
+
+    /// Whether any effect changes the dynamics (needs the multibody formulation).
+    pub fn changes_dynamics(&self) -> bool {
+        let mut d = self.clone();
+        d.actuation_delay = 0.0;
+        d.actuator_lag = 0.0;
+        d.cable_slack = 0.0;
+        d.hysteresis = 0.0;
+        !d.is_off()
+    }
+
+    /// Check the values for a robot with `guiders` guiders whose bending
+    /// damping is `damping_bending` (N·m·s/rad); the error names the file key.
+    pub fn validate(&self, guiders: usize, damping_bending: f64) -> Result<(), ParamError> {
+        check(
+            "coulomb_friction",
+            self.coulomb_friction,
+            (0.0..=2.0).contains(&self.coulomb_friction),
+            "a capstan coefficient in [0, 2]",
+        )?;
+        check(
+            "viscous_damping",
+            self.viscous_damping,
+            self.viscous_damping >= -damping_bending,
+            "extra bending damping in N·m·s/rad, ≥ -robot.damping_bending",
+        )?;
+        for s in self.stiffness_scale {
+            check(
+                "stiffness_scale",
+                s,
+                s > 0.0 && s <= 100.0,
+                "two factors in (0, 100]",
+            )?;
+        }
+        check(
+            "cubic_stiffness",
+            self.cubic_stiffness,
+            self.cubic_stiffness >= 0.0,
+            "a hardening coefficient in N·m/rad³, ≥ 0",
+        )?;
+        check(
+            "actuation_delay",
+            self.actuation_delay,
+            (0.0..=10.0).contains(&self.actuation_delay),
+            "a delay in s, in [0, 10]",
+        )?;
+        check(
+            "actuator_lag",
+            self.actuator_lag,
+            (0.0..=10.0).contains(&self.actuator_lag),
+            "a time constant in s, in [0, 10]",
+        )?;
+        check(
+            "cable_slack",
+            self.cable_slack,
+            self.cable_slack >= 0.0,
+            "a dead zone in N, ≥ 0",
+        )?;
+        check(
+            "hysteresis",
+            self.hysteresis,
+            self.hysteresis >= 0.0,
+            "a play half-width in N, ≥ 0",
+        )?;
+        check(
+            "payload_mass",
+            self.payload_mass,
+            self.payload_mass >= 0.0,
+            "a mass in kg, ≥ 0",
+        )?;
+        if self.payload_guider > guiders {
+            return Err(bad(
+                "payload_guider",
+                self.payload_guider.to_string(),
+                &format!("a guider from 1 (bottom) to {guiders} (top), or 0 for the top"),
+            ));
+        }
+        for a in self.base_tilt {
+            check(
+                "base_tilt",
+                a,
+                a.abs() <= std::f64::consts::FRAC_PI_2,
+                "two angles in rad, each within ±π/2",
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The payload's guider, 1-based, for a robot of `guiders` guiders.
+    pub fn payload_guider_index(&self, guiders: usize) -> usize {
+        if self.payload_guider == 0 {
+            guiders
+        } else {
+            self.payload_guider
+        }
+    }
+
+    /// The gravity vector in the base frame under `base_tilt`, m/s².
+    pub fn tilted_gravity(&self, g: [f64; 3]) -> [f64; 3] {
+        if self.base_tilt == [0.0, 0.0] {
+            return g;
+        }
+        let (sx, cx) = self.base_tilt[0].sin_cos();
+        let (sy, cy) = self.base_tilt[1].sin_cos();
+        let rx = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, cx, -sx, 0.0, sx, cx);
+        let ry = nalgebra::Matrix3::new(cy, 0.0, sy, 0.0, 1.0, 0.0, -sy, 0.0, cy);
+        let r = ry * rx;
+        let v = r.transpose() * nalgebra::Vector3::from(g);
+        [v.x, v.y, v.z]
+    }
+}
+
+/// The input-side effects as a filter with memory, stepped once per
+/// integration step: delay, then lag, then play (hysteresis), then dead zone
+/// (slack). Identity (returns its input unchanged) when they are all off.
+#[derive(Clone, Debug)]
+pub struct InputShaper {
+    delay: f64,
+    lag: f64,
+    slack: f64,
+    play: f64,
+    active: bool,
+    /// (time, command) of past steps, oldest first, enough to cover the delay.
+    history: VecDeque<(f64, [f64; 3])>,
+    /// The command before the first step (the robot's past), N.
+    before: [f64; 3],
+    lag_state: [f64; 3],
+    play_state: [f64; 3],
+}
+
+impl InputShaper {
+    /// A shaper whose past (t < 0) held the motor forces `past` (N): the forces
+    /// of the initial equilibrium (`[0; 3]` when the run starts under gravity).
+    pub fn new(e: &Effects, past: [f64; 3]) -> Self {
+        let past = past.map(|f| f.max(0.0));
+        let play_state = past.map(|u| (u - e.hysteresis).max(0.0));
+        Self {
+            delay: e.actuation_delay,
+            lag: e.actuator_lag,
+            slack: e.cable_slack,
+            play: e.hysteresis,
+            active: e.shapes_inputs(),
+            history: VecDeque::new(),
+            before: past,
+            lag_state: past,
+            play_state,
+        }
+    }
+
+    /// Whether the shaper changes anything.
+    pub fn is_active(&self) -> bool {
+        self.active
+    }
+
+    /// The forces the robot felt in its past (for the initial equilibrium), N.
+    pub fn past_output(&self) -> [f64; 3] {
+        if !self.active {
+            return self.before;
+        }
+        self.play_state.map(|y| (y - self.slack).max(0.0))
+    }
+
+    /// The command at time `t` (s) seen through the delay.
+    fn delayed(&self, t: f64) -> [f64; 3] {
+        let td = t - self.delay;
+        let Some(first) = self.history.front() else {
+            return self.before;
+        };
+        if td < first.0 {
+            return self.before;
+        }
+        // Piecewise linear between the step commands: continuous in the delay.
+        for w in self.history.iter().zip(self.history.iter().skip(1)) {
+            let ((t0, a), (t1, b)) = (w.0, w.1);
+            if td <= *t1 {
+                let s = if t1 > t0 { (td - t0) / (t1 - t0) } else { 1.0 };
+                return [0, 1, 2].map(|k| a[k] + s.clamp(0.0, 1.0) * (b[k] - a[k]));
+            }
+        }
+        self.history.back().map(|h| h.1).unwrap_or(self.before)
+    }
+
+    /// The motor forces the dynamics see over the step [t, t + dt] (N), given
+    /// the commanded ones. Call once per step, in time order.
+    pub fn apply(&mut self, t: f64, dt: f64, command: [f64; 3]) -> [f64; 3] {
+        // Non-finite commands pass through for the model to reject.
+        if !self.active || command.iter().any(|f| !f.is_finite()) {
+            return command;
+        }
+        let command = command.map(|f| f.max(0.0));
+        let mut u = command;
+        if self.delay > 0.0 {
+            self.history.push_back((t, command));
+            // Keep one entry at or before t - delay.
+            while self.history.len() > 2 && self.history[1].0 <= t - self.delay {
+                self.history.pop_front();
+            }
+            u = self.delayed(t);
+        }
+        if self.lag > 0.0 {
+            let a = (-dt / self.lag).exp();
+            for k in 0..3 {
+                self.lag_state[k] = u[k] + (self.lag_state[k] - u[k]) * a;
+            }
+            u = self.lag_state;
+        }
+        if self.play > 0.0 {
+            for k in 0..3 {
+                self.play_state[k] = self.play_state[k].clamp(u[k] - self.play, u[k] + self.play);
+            }
+            u = self.play_state;
+        }
+        u.map(|f| (f - self.slack).max(0.0))
+    }
+}
