@@ -15,6 +15,7 @@
 //! let tip = model.observe(&state, &pull, &mut ws).unwrap().tip_in_world();
 //! assert!(tip.x > 0.01, "cable 1 bends the robot toward +x");
 //! ```
+pub mod discrepancy;
 pub mod hw;
 pub mod render;
 pub mod sim;

@@ -67,6 +67,13 @@ enum Command {
         #[command(subcommand)]
         command: HwCommand,
     },
+    /// Find where a measured run and the simulation disagree, name the missing
+    /// effect, add it to the model, and report (docs/discrepancy.md).
+    Discrepancy(srcbot::discrepancy::cli::DiscrepancyArgs),
+    /// Measured-like data from a truth model with hidden effects.
+    Synth(srcbot::discrepancy::cli::SynthArgs),
+    /// The paper's §6.2 stiffness identification (eq 38) from one unit's data.
+    IdentifyStiffness(srcbot::discrepancy::cli::StiffnessArgs),
     /// Validate a scenario file (or built-in) and print what it would run.
     Check {
         /// Scenario file or built-in name.
@@ -219,6 +226,9 @@ fn run(cli: Cli) -> Result<()> {
                 Ok(())
             }
         },
+        Some(Command::Discrepancy(a)) => srcbot::discrepancy::cli::discrepancy(a),
+        Some(Command::Synth(a)) => srcbot::discrepancy::cli::synth_cmd(a),
+        Some(Command::IdentifyStiffness(a)) => srcbot::discrepancy::cli::identify_stiffness(a),
         Some(Command::Check { file, print }) => {
             let s = Scenario::resolve(&file)?;
             let model = s

@@ -34,41 +34,52 @@ pub struct Effects {
     /// the motor (m/s), w0 = [`COULOMB_SLIP_SPEED`]: pulled in, the tension
     /// falls toward the top; paid out, it rises. At rest it vanishes. Adds to
     /// eq 37's `robot.friction`, which ignores the sliding direction.
+    #[serde(skip_serializing_if = "zero")]
     pub coulomb_friction: f64,
     /// Extra bending damping Δdθ, N·m·s/rad, added to `robot.damping_bending`
     /// about both bending axes (default 0). May be negative down to
     /// -damping_bending.
+    #[serde(skip_serializing_if = "zero")]
     pub viscous_damping: f64,
     /// Factors on the bending stiffness EI for the bending coordinates
     /// [u_x, u_y], dimensionless, each > 0 (default [1, 1]): a stiffness that
     /// differs with the bending direction.
+    #[serde(skip_serializing_if = "ones2")]
     pub stiffness_scale: [f64; 2],
     /// Hardening of the bending springs k3, N·m/rad³ (default 0): each
     /// segment's bending torque becomes (EI/L0) u + k3 |u|² u.
+    #[serde(skip_serializing_if = "zero")]
     pub cubic_stiffness: f64,
     /// Pure delay of the motor forces, s (default 0): the dynamics see the
     /// command of t - delay (linearly interpolated between steps).
+    #[serde(skip_serializing_if = "zero")]
     pub actuation_delay: f64,
     /// Time constant of a first-order lag of each motor force, s (default 0):
     /// τ Ḟ_eff + F_eff = F (exact for forces held over a step).
+    #[serde(skip_serializing_if = "zero")]
     pub actuator_lag: f64,
     /// Dead zone of the cable drive, N (default 0): the first `cable_slack`
     /// newtons of each motor force take up slack and never reach the robot:
     /// F_eff = max(F - slack, 0).
+    #[serde(skip_serializing_if = "zero")]
     pub cable_slack: f64,
     /// Half-width h of a play (backlash) operator on each motor force, N
     /// (default 0): the force the robot sees follows the command only once it
     /// differs by more than h: F_eff = clamp(F_eff, F - h, F + h), ≥ 0.
+    #[serde(skip_serializing_if = "zero")]
     pub hysteresis: f64,
     /// Unmodelled point mass at one guider's centre, kg (default 0): adds its
     /// weight and its translational inertia.
+    #[serde(skip_serializing_if = "zero")]
     pub payload_mass: f64,
     /// Guider carrying `payload_mass`, 1 = bottom .. n = top; 0 means the top
     /// guider (default 0).
+    #[serde(skip_serializing_if = "zero_usize")]
     pub payload_guider: usize,
     /// Tilt of the base [about world x, about world y], rad (default [0, 0]):
     /// the gravity vector in the base (= world, observation) frame becomes
     /// Rᵀ g with R = Ry(tilt_y) Rx(tilt_x).
+    #[serde(skip_serializing_if = "zeros2")]
     pub base_tilt: [f64; 2],
 }
 
@@ -88,6 +99,20 @@ impl Default for Effects {
             base_tilt: [0.0, 0.0],
         }
     }
+}
+
+// Only the keys of effects that are on are written.
+fn zero(v: &f64) -> bool {
+    *v == 0.0
+}
+fn zero_usize(v: &usize) -> bool {
+    *v == 0
+}
+fn ones2(v: &[f64; 2]) -> bool {
+    *v == [1.0, 1.0]
+}
+fn zeros2(v: &[f64; 2]) -> bool {
+    *v == [0.0, 0.0]
 }
 
 fn bad(key: &str, value: String, expected: &str) -> ParamError {

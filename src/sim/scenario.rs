@@ -494,6 +494,7 @@ const BUILTINS: &[(&str, Builder)] = &[
         load("load_60deg_top_y", 60.0, true, [0.0, 1.0, 0.0])
     }),
     ("lock_demo", lock_demo),
+    ("excite", excite),
 ];
 
 /// A built-in scenario by name.
@@ -620,6 +621,56 @@ fn lock_demo() -> Scenario {
             guider: 5,
             force: [1.0, 0.0, 0.0],
         },
+    ];
+    s
+}
+
+/// An excitation run for the discrepancy workflow (9 s): cable forces stepped
+/// up and down at several levels and in several directions (loading and
+/// unloading), and tip loads along x and y on a bent and on a straight robot,
+/// in two parts with the same mix (0-6 s to fit on, 6-9 s to hold out), so
+/// that stiffness, friction, damping, delays, slack, hysteresis, a payload and
+/// a tilt each leave their own trace.
+pub fn excite() -> Scenario {
+    let mut s = Scenario::empty("excite");
+    s.description = "Discrepancy excitation: cable steps up and down in three directions, tip loads along x and y, 9 s".into();
+    s.sim.duration = 9.0;
+    let steps: &[(f64, [f64; 3])] = &[
+        (0.3, [3.0, 0.0, 0.0]),
+        (0.8, [6.0, 0.0, 0.0]),
+        (1.3, [2.0, 0.0, 0.0]),
+        (1.8, [0.0, 4.0, 0.0]),
+        (2.3, [0.0, 6.0, 3.0]),
+        (2.8, [0.0, 1.0, 0.0]),
+        (3.3, [0.0, 0.0, 5.0]),
+        (3.8, [3.0, 0.0, 5.0]),
+        (4.3, [5.0, 0.0, 0.0]),
+        (5.6, [0.0, 0.0, 0.0]),
+        // Held-out part.
+        (6.0, [0.0, 5.0, 0.0]),
+        (6.5, [6.0, 0.0, 3.0]),
+        (7.0, [2.0, 0.0, 1.0]),
+        (7.5, [0.0, 0.0, 6.0]),
+        (8.0, [4.0, 0.0, 0.0]),
+        (8.5, [0.0, 0.0, 0.0]),
+    ];
+    s.actuation = steps
+        .iter()
+        .map(|&(t, forces)| Actuation { t, forces })
+        .collect();
+    let n = s.robot.guiders;
+    let ext = |t_start: f64, t_end: f64, force: [f64; 3]| External {
+        t_start,
+        t_end,
+        guider: n,
+        force,
+    };
+    s.external = vec![
+        ext(4.6, 5.0, [-0.3, 0.0, 0.0]),
+        ext(5.0, 5.4, [0.0, 0.3, 0.0]),
+        ext(5.7, 6.0, [0.2, 0.0, 0.0]),
+        ext(8.15, 8.45, [-0.3, 0.0, 0.0]),
+        ext(8.6, 8.9, [0.0, -0.3, 0.0]),
     ];
     s
 }

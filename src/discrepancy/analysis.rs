@@ -1,0 +1,463 @@
+//! Comparing a prediction with a measurement: gaps, the noise level, whitened
+//! residuals, and where the disagreement lives (guiders, axes, phases of the
+//! run, whiteness, lagged correlations).
+
+use super::measured::{Measured, Quantity};
+use super::predict::Prediction;
+use crate::sim::Scenario;
+use serde::Serialize;
+
+/// Which samples a statistic uses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Window {
+    /// t < split.
+    Train(f64),
+    /// t ≥ split.
+    Holdout(f64),
+    All,
+}
+
+impl Window {
+    pub fn contains(self, t: f64) -> bool {
+        match self {
+            Window::Train(s) => t < s,
+            Window::Holdout(s) => t >= s,
+            Window::All => true,
+        }
+    }
+}
+
+/// Measurement noise per kind, estimated from the data alone.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Noise {
+    /// Position noise per axis, m.
+    pub pos: f64,
+    /// Bending-angle noise, rad.
+    pub theta: f64,
+}
+
+impl Noise {
+    pub fn of(&self, q: Quantity) -> f64 {
+        if q.is_position() { self.pos } else { self.theta }
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    }
+}
+
+/// Noise from the data: each sample's deviation from the straight line through
+/// its two neighbours (white noise of σ gives σ √(1 + a² + b²) for the
+/// interpolation weights a, b; the signal's curvature adds little at camera
+/// rates), normalised and summarised by the median absolute deviation, which
+/// ignores the few samples at steps. Floors: 10 µm and 0.1 mrad.
+pub fn estimate_noise(m: &Measured) -> Noise {
+    let mut pos = Vec::new();
+    let mut th = Vec::new();
+    for c in &m.channels {
+        for k in 1..m.times.len().saturating_sub(1) {
+            let (Some(a), Some(b), Some(cn)) = (c.values[k - 1], c.values[k], c.values[k + 1])
+            else {
+                continue;
+            };
+            let (t0, t1, t2) = (m.times[k - 1], m.times[k], m.times[k + 1]);
+            let wa = (t2 - t1) / (t2 - t0);
+            let wb = (t1 - t0) / (t2 - t0);
+            let d = (b - (wa * a + wb * cn)) / (1.0 + wa * wa + wb * wb).sqrt();
+            if c.quantity.is_position() {
+                pos.push(d.abs());
+            } else {
+                th.push(d.abs());
+            }
+        }
+    }
+    let s = |v: &mut Vec<f64>, floor: f64| {
+        let m = median(v);
+        if m.is_finite() { (1.4826 * m).max(floor) } else { floor }
+    };
+    Noise {
+        pos: s(&mut pos, 1e-5),
+        theta: s(&mut th, 1e-4),
+    }
+}
+
+/// Residuals measured - predicted, whitened by the noise, of the samples in
+/// `w`, channel by channel (the order is fixed for a given measurement).
+pub fn whitened(m: &Measured, p: &Prediction, noise: &Noise, w: Window) -> Vec<f64> {
+    let mut r = Vec::new();
+    for c in &m.channels {
+        let s = noise.of(c.quantity);
+        for (k, v) in c.values.iter().enumerate() {
+            if let Some(v) = v
+                && w.contains(m.times[k])
+            {
+                r.push((v - p[k][c.guider - 1][c.quantity.index()]) / s);
+            }
+        }
+    }
+    r
+}
+
+/// The gap of one observed guider.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GuiderGap {
+    pub guider: usize,
+    /// RMS of the position error (the root of the summed per-axis mean squares
+    /// of the observed axes), mm.
+    pub rmse_mm: f64,
+    /// Largest position error over the samples, mm.
+    pub max_mm: f64,
+    /// Per axis x, y, z: RMS error, mm (`None` where not observed).
+    pub axis_rmse_mm: [Option<f64>; 3],
+    /// Bending-angle RMS and largest error, degrees (when θ is observed).
+    pub theta_rmse_deg: Option<f64>,
+    pub theta_max_deg: Option<f64>,
+}
+
+/// Gaps per observed guider and the overall gap (RMS over guiders of their
+/// position RMS errors, mm).
+pub fn gaps(m: &Measured, p: &Prediction, w: Window) -> (Vec<GuiderGap>, f64) {
+    let mut out = Vec::new();
+    for g in m.guiders() {
+        let mut axis = [None; 3];
+        let mut theta = (None, None);
+        let mut err3 = vec![0.0f64; m.times.len()];
+        for c in m.channels.iter().filter(|c| c.guider == g) {
+            let (mut ss, mut cnt, mut mx) = (0.0, 0usize, 0.0f64);
+            for (k, v) in c.values.iter().enumerate() {
+                if let Some(v) = v
+                    && w.contains(m.times[k])
+                {
+                    let e = v - p[k][g - 1][c.quantity.index()];
+                    ss += e * e;
+                    cnt += 1;
+                    mx = mx.max(e.abs());
+                    if c.quantity.is_position() {
+                        err3[k] += e * e;
+                    }
+                }
+            }
+            if cnt == 0 {
+                continue;
+            }
+            let rms = (ss / cnt as f64).sqrt();
+            match c.quantity {
+                Quantity::Theta => theta = (Some(rms.to_degrees()), Some(mx.to_degrees())),
+                q => axis[q.index()] = Some(rms * 1e3),
+            }
+        }
+        let rmse = axis.iter().flatten().map(|a| a * a).sum::<f64>().sqrt();
+        let max = err3.iter().map(|e| e.sqrt()).fold(0.0, f64::max) * 1e3;
+        out.push(GuiderGap {
+            guider: g,
+            rmse_mm: rmse,
+            max_mm: max,
+            axis_rmse_mm: axis,
+            theta_rmse_deg: theta.0,
+            theta_max_deg: theta.1,
+        });
+    }
+    let overall = if out.is_empty() {
+        0.0
+    } else {
+        (out.iter().map(|g| g.rmse_mm.powi(2)).sum::<f64>() / out.len() as f64).sqrt()
+    };
+    (out, overall)
+}
+
+/// Pooled lag-1 autocorrelation of the whitened residual over consecutive
+/// samples of each channel in `w`, and the number of pairs. White noise gives
+/// about N(0, 1/pairs); a model error gives a large positive value.
+pub fn lag1_autocorrelation(m: &Measured, p: &Prediction, w: Window) -> (f64, usize) {
+    let (mut num, mut den, mut pairs) = (0.0, 0.0, 0usize);
+    for c in &m.channels {
+        let e: Vec<Option<f64>> = c
+            .values
+            .iter()
+            .enumerate()
+            .map(|(k, v)| {
+                v.filter(|_| w.contains(m.times[k]))
+                    .map(|v| v - p[k][c.guider - 1][c.quantity.index()])
+            })
+            .collect();
+        let vals: Vec<f64> = e.iter().flatten().copied().collect();
+        if vals.len() < 3 {
+            continue;
+        }
+        let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+        let var = vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>();
+        if var <= 0.0 {
+            continue;
+        }
+        let mut cn = 0.0;
+        for k in 1..e.len() {
+            if let (Some(a), Some(b)) = (e[k - 1], e[k]) {
+                cn += (a - mean) * (b - mean);
+                pairs += 1;
+            }
+        }
+        num += cn / var * vals.len() as f64;
+        den += vals.len() as f64;
+    }
+    if den == 0.0 {
+        (0.0, 0)
+    } else {
+        (num / den, pairs)
+    }
+}
+
+/// Whether the residual in `w` is structured rather than white: its pooled
+/// lag-1 autocorrelation exceeds 5 standard errors of white noise.
+pub fn is_structured(m: &Measured, p: &Prediction, w: Window) -> (bool, f64, f64) {
+    let (r1, pairs) = lag1_autocorrelation(m, p, w);
+    let limit = 5.0 / (pairs.max(1) as f64).sqrt();
+    (r1 > limit, r1, limit)
+}
+
+/// RMS position error of one class of samples.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ClassGap {
+    /// The class, in words.
+    pub class: String,
+    /// Samples (of the observed guiders) in it.
+    pub samples: usize,
+    /// RMS position error, mm (3-D, as in [`GuiderGap::rmse_mm`]).
+    pub rmse_mm: f64,
+}
+
+/// Where the nominal model disagrees: per phase of the run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Localisation {
+    /// Static vs transient (within `settle_s` of an input change).
+    pub phase: Vec<ClassGap>,
+    /// After a load increase vs after a decrease.
+    pub loading: Vec<ClassGap>,
+    /// Direction of the nominal motion of the top observed guider.
+    pub motion: Vec<ClassGap>,
+    /// Level of the total commanded cable force.
+    pub load_level: Vec<ClassGap>,
+    /// Pooled lag-1 autocorrelation of the residual, and its white-noise limit.
+    pub lag1: f64,
+    pub lag1_limit: f64,
+    /// Lag (s) that best aligns the nominal prediction with the measurement
+    /// (measured(t) ≈ nominal(t - lag)), and the RMS error there, mm.
+    pub best_shift_s: f64,
+    pub best_shift_rmse_mm: f64,
+    /// Correlation of the top observed guider's residual with its nominal
+    /// velocity and with its nominal displacement (along each axis, pooled).
+    pub corr_velocity: f64,
+    pub corr_displacement: f64,
+    pub corr_force: f64,
+    /// Seconds after an input change counted as transient.
+    pub settle_s: f64,
+}
+
+fn total_load(sc: &Scenario, t: f64) -> f64 {
+    let i = sc.inputs_at(t);
+    i.motor_forces.iter().sum::<f64>()
+        + i.external
+            .iter()
+            .map(|e| (e.force[0].powi(2) + e.force[1].powi(2) + e.force[2].powi(2)).sqrt())
+            .sum::<f64>()
+}
+
+fn class_gaps(
+    m: &Measured,
+    p: &Prediction,
+    w: Window,
+    label: impl Fn(usize) -> Option<String>,
+) -> Vec<ClassGap> {
+    let mut acc: Vec<(String, usize, f64)> = Vec::new();
+    for g in m.guiders() {
+        for k in 0..m.times.len() {
+            if !w.contains(m.times[k]) {
+                continue;
+            }
+            let Some(l) = label(k) else { continue };
+            let mut e2 = 0.0;
+            let mut any = false;
+            for c in m
+                .channels
+                .iter()
+                .filter(|c| c.guider == g && c.quantity.is_position())
+            {
+                if let Some(v) = c.values[k] {
+                    e2 += (v - p[k][g - 1][c.quantity.index()]).powi(2);
+                    any = true;
+                }
+            }
+            if !any {
+                continue;
+            }
+            match acc.iter_mut().find(|a| a.0 == l) {
+                Some(a) => {
+                    a.1 += 1;
+                    a.2 += e2;
+                }
+                None => acc.push((l, 1, e2)),
+            }
+        }
+    }
+    acc.sort_by(|a, b| a.0.cmp(&b.0));
+    acc.into_iter()
+        .map(|(class, samples, ss)| ClassGap {
+            class,
+            samples,
+            rmse_mm: (ss / samples as f64).sqrt() * 1e3,
+        })
+        .collect()
+}
+
+fn corr(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    if n < 3 {
+        return 0.0;
+    }
+    let ma = a.iter().sum::<f64>() / n as f64;
+    let mb = b.iter().sum::<f64>() / n as f64;
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for k in 0..n {
+        sab += (a[k] - ma) * (b[k] - mb);
+        saa += (a[k] - ma).powi(2);
+        sbb += (b[k] - mb).powi(2);
+    }
+    if saa <= 0.0 || sbb <= 0.0 {
+        0.0
+    } else {
+        sab / (saa * sbb).sqrt()
+    }
+}
+
+/// Nominal velocity of guider `g` along axis `a` at sample k (central
+/// differences over the samples), m/s.
+pub fn velocity(m: &Measured, p: &Prediction, g: usize, a: usize, k: usize) -> f64 {
+    let n = m.times.len();
+    let (k0, k1) = (k.saturating_sub(1), (k + 1).min(n - 1));
+    if k1 == k0 {
+        return 0.0;
+    }
+    (p[k1][g - 1][a] - p[k0][g - 1][a]) / (m.times[k1] - m.times[k0])
+}
+
+/// Localise the disagreement of prediction `p` (the nominal model).
+pub fn localise(
+    m: &Measured,
+    p: &Prediction,
+    sc: &Scenario,
+    w: Window,
+    shifted: impl Fn(f64) -> Option<Prediction>,
+) -> Localisation {
+    let settle = 0.3;
+    let events = sc.event_times();
+    let last_event = |t: f64| events.iter().rev().find(|&&e| e <= t + 1e-9).copied();
+    let phase = class_gaps(m, p, w, |k| {
+        let t = m.times[k];
+        Some(match last_event(t) {
+            Some(e) if t - e < settle => "transient (< 0.3 s after an input change)".into(),
+            _ => "static".into(),
+        })
+    });
+    let loading = class_gaps(m, p, w, |k| {
+        let t = m.times[k];
+        let e = last_event(t)?;
+        let before = total_load(sc, e - 1e-6);
+        let after = total_load(sc, e);
+        Some(if after > before + 1e-9 {
+            "after loading".into()
+        } else if after < before - 1e-9 {
+            "after unloading".into()
+        } else {
+            "load unchanged".into()
+        })
+    });
+    let top = *m.guiders().last().unwrap_or(&1);
+    let motion = class_gaps(m, p, w, |k| {
+        let vx = velocity(m, p, top, 0, k);
+        let vy = velocity(m, p, top, 1, k);
+        let vz = velocity(m, p, top, 2, k);
+        let s = (vx * vx + vy * vy + vz * vz).sqrt();
+        Some(if s < 0.005 {
+            "still (< 5 mm/s)".into()
+        } else if vx.abs() >= vy.abs() && vx.abs() >= vz.abs() {
+            if vx > 0.0 { "moving +x".into() } else { "moving -x".into() }
+        } else if vy.abs() >= vz.abs() {
+            if vy > 0.0 { "moving +y".into() } else { "moving -y".into() }
+        } else if vz > 0.0 {
+            "moving +z".into()
+        } else {
+            "moving -z".into()
+        })
+    });
+    let load_level = class_gaps(m, p, w, |k| {
+        let f: f64 = sc.inputs_at(m.times[k]).motor_forces.iter().sum();
+        Some(if f < 5.0 {
+            "cable forces 0-5 N".into()
+        } else if f < 10.0 {
+            "cable forces 5-10 N".into()
+        } else if f < 20.0 {
+            "cable forces 10-20 N".into()
+        } else {
+            "cable forces ≥ 20 N".into()
+        })
+    });
+    let (lag1, pairs) = lag1_autocorrelation(m, p, w);
+    // Correlations on the top observed guider, pooled over its observed axes.
+    let (mut rv, mut vv, mut rd, mut dd, mut rf, mut ff) =
+        (vec![], vec![], vec![], vec![], vec![], vec![]);
+    for c in m
+        .channels
+        .iter()
+        .filter(|c| c.guider == top && c.quantity.is_position())
+    {
+        let a = c.quantity.index();
+        let base = p[0][top - 1][a];
+        for (k, v) in c.values.iter().enumerate() {
+            if let Some(v) = v
+                && w.contains(m.times[k])
+            {
+                let r = v - p[k][top - 1][a];
+                let d = p[k][top - 1][a] - base;
+                rv.push(r * d.signum());
+                vv.push(velocity(m, p, top, a, k) * d.signum());
+                rd.push(r);
+                dd.push(d);
+                rf.push(r * d.signum());
+                ff.push(sc.inputs_at(m.times[k]).motor_forces.iter().sum::<f64>());
+            }
+        }
+    }
+    let (mut best_shift, mut best_rmse) = (0.0, gaps(m, p, w).1);
+    for lag_ms in [-40i32, -20, 20, 40, 80] {
+        let lag = lag_ms as f64 * 1e-3;
+        if let Some(ps) = shifted(lag) {
+            let g = gaps(m, &ps, w).1;
+            if g < best_rmse {
+                best_rmse = g;
+                best_shift = lag;
+            }
+        }
+    }
+    Localisation {
+        phase,
+        loading,
+        motion,
+        load_level,
+        lag1,
+        lag1_limit: 5.0 / (pairs.max(1) as f64).sqrt(),
+        best_shift_s: best_shift,
+        best_shift_rmse_mm: best_rmse,
+        corr_velocity: corr(&rv, &vv),
+        corr_displacement: corr(&rd, &dd),
+        corr_force: corr(&rf, &ff),
+        settle_s: settle,
+    }
+}

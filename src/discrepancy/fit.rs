@@ -1,0 +1,138 @@
+//! Levenberg-Marquardt least squares on a few parameters with box bounds,
+//! forward-difference Jacobians, and confidence intervals from the Gauss-Newton
+//! covariance s² (JᵀJ)⁻¹, s² = SSE/(N - k).
+
+use nalgebra::{DMatrix, DVector};
+
+/// A finished fit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitResult {
+    /// Fitted parameters.
+    pub x: Vec<f64>,
+    /// Sum of squared residuals at `x`.
+    pub sse: f64,
+    /// Number of residuals.
+    pub n: usize,
+    /// Half-widths of the 95% confidence intervals (1.96 standard errors);
+    /// infinite where the data do not determine a parameter.
+    pub ci95: Vec<f64>,
+    /// Residual evaluations spent.
+    pub evals: usize,
+}
+
+/// Minimise |r(x)|² from `x0` inside `bounds`, with `scale` the typical size
+/// of each parameter. `residual` returns `None` where the model cannot be
+/// evaluated (e.g. the simulation diverged), which the search treats as a
+/// worse point.
+pub fn levenberg_marquardt(
+    mut residual: impl FnMut(&[f64]) -> Option<Vec<f64>>,
+    x0: &[f64],
+    bounds: &[(f64, f64)],
+    scale: &[f64],
+    max_iter: usize,
+) -> Option<FitResult> {
+    let k = x0.len();
+    let clamp = |x: &mut [f64]| {
+        for i in 0..k {
+            x[i] = x[i].clamp(bounds[i].0, bounds[i].1);
+        }
+    };
+    let mut x = x0.to_vec();
+    clamp(&mut x);
+    let mut evals = 1;
+    let mut r = residual(&x)?;
+    let n = r.len();
+    let sse_of = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
+    let mut sse = sse_of(&r);
+    let mut lambda = 1e-3;
+    let jacobian = |x: &[f64], r: &[f64], evals: &mut usize, residual: &mut dyn FnMut(&[f64]) -> Option<Vec<f64>>| -> Option<DMatrix<f64>> {
+        let mut j = DMatrix::zeros(n, k);
+        for c in 0..k {
+            let mut h = 0.01 * scale[c];
+            if x[c] + h > bounds[c].1 {
+                h = -h;
+            }
+            let mut xp = x.to_vec();
+            xp[c] += h;
+            *evals += 1;
+            let rp = residual(&xp)?;
+            for i in 0..n {
+                j[(i, c)] = (rp[i] - r[i]) / h;
+            }
+        }
+        Some(j)
+    };
+    let mut jac = jacobian(&x, &r, &mut evals, &mut residual)?;
+    for _ in 0..max_iter {
+        let jt = jac.transpose();
+        let a = &jt * &jac;
+        let g = &jt * DVector::from_column_slice(&r);
+        let mut accepted = false;
+        let mut small_step = false;
+        while lambda < 1e8 {
+            let mut m = a.clone();
+            for i in 0..k {
+                let d = a[(i, i)].max(1e-12 / (scale[i] * scale[i]));
+                m[(i, i)] += lambda * d;
+            }
+            let Some(step) = m.lu().solve(&(-&g)) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let mut xn: Vec<f64> = (0..k).map(|i| x[i] + step[i]).collect();
+            clamp(&mut xn);
+            let moved = (0..k).map(|i| ((xn[i] - x[i]) / scale[i]).abs()).fold(0.0, f64::max);
+            if moved < 1e-6 {
+                small_step = true;
+                break;
+            }
+            evals += 1;
+            match residual(&xn) {
+                Some(rn) if sse_of(&rn) < sse => {
+                    let gain = (sse - sse_of(&rn)) / sse.max(1e-300);
+                    x = xn;
+                    r = rn;
+                    sse = sse_of(&r);
+                    lambda = (lambda / 3.0).max(1e-9);
+                    accepted = true;
+                    small_step = gain < 1e-6 || moved < 1e-4;
+                    break;
+                }
+                _ => lambda *= 4.0,
+            }
+        }
+        if !accepted || small_step {
+            break;
+        }
+        jac = jacobian(&x, &r, &mut evals, &mut residual)?;
+    }
+    let ci95 = confidence(&jac, sse, n);
+    Some(FitResult {
+        x,
+        sse,
+        n,
+        ci95,
+        evals,
+    })
+}
+
+/// 95% half-widths from J at the optimum.
+pub fn confidence(jac: &DMatrix<f64>, sse: f64, n: usize) -> Vec<f64> {
+    let k = jac.ncols();
+    let dof = n.saturating_sub(k).max(1) as f64;
+    let s2 = sse / dof;
+    let a = jac.transpose() * jac;
+    match a.clone().try_inverse() {
+        Some(inv) => (0..k)
+            .map(|i| {
+                let v = inv[(i, i)] * s2;
+                if v.is_finite() && v >= 0.0 {
+                    1.96 * v.sqrt()
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .collect(),
+        None => vec![f64::INFINITY; k],
+    }
+}

@@ -1,0 +1,357 @@
+//! The measured-run CSV format.
+//!
+//! The same column names as `srcbot simulate` writes: `t` (s, required, first
+//! or anywhere), and per observed guider i (1 = bottom .. n = top) `g<i>_x`,
+//! `g<i>_y`, `g<i>_z` (m, world frame) and optionally `g<i>_theta` (rad, the
+//! bending angle of segment i). Any subset of guiders and coordinates may be
+//! present; the other columns `srcbot simulate` writes (`g<i>_phi`, `_psi`,
+//! `_len`, `cable<k>_len`, `cable<k>_tension`, `energy`) are accepted and
+//! ignored, so a simulated trajectory reads as a perfect measurement. A missing
+//! sample is an empty cell. Times must increase strictly but need not be
+//! evenly spaced. Lines starting with `#` and blank lines are skipped.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// What a column measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Quantity {
+    /// Position along world x, m.
+    X,
+    /// Position along world y, m.
+    Y,
+    /// Position along world z, m.
+    Z,
+    /// Bending angle θ of the guider's segment, rad.
+    Theta,
+}
+
+impl Quantity {
+    /// Column suffix.
+    pub fn suffix(self) -> &'static str {
+        match self {
+            Quantity::X => "x",
+            Quantity::Y => "y",
+            Quantity::Z => "z",
+            Quantity::Theta => "theta",
+        }
+    }
+    /// Index into a prediction's [x, y, z, θ].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+    pub fn is_position(self) -> bool {
+        self != Quantity::Theta
+    }
+}
+
+/// One measured column.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Channel {
+    /// Guider, 1-based.
+    pub guider: usize,
+    pub quantity: Quantity,
+    /// One value per row of [`Measured::times`]; `None` = missing sample.
+    pub values: Vec<Option<f64>>,
+}
+
+impl Channel {
+    /// `g<i>_<q>`.
+    pub fn name(&self) -> String {
+        format!("g{}_{}", self.guider, self.quantity.suffix())
+    }
+    /// Number of samples present.
+    pub fn count(&self) -> usize {
+        self.values.iter().filter(|v| v.is_some()).count()
+    }
+}
+
+/// A measured run: sample times and the observed channels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measured {
+    /// Sample times, s, strictly increasing.
+    pub times: Vec<f64>,
+    pub channels: Vec<Channel>,
+}
+
+/// A measured file that cannot be used: where and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}{}: {message}", location(*line, *column))]
+pub struct MeasuredError {
+    pub file: String,
+    /// 1-based line, when known.
+    pub line: Option<usize>,
+    /// 1-based column (character), when known.
+    pub column: Option<usize>,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+fn location(line: Option<usize>, col: Option<usize>) -> String {
+    match (line, col) {
+        (Some(l), Some(c)) => format!(":{l}:{c}"),
+        (Some(l), None) => format!(":{l}"),
+        _ => String::new(),
+    }
+}
+
+/// Parse a column name: `Ok(Some((guider, quantity)))` for a measured
+/// coordinate, `Ok(None)` for a known column that is ignored, `Err` otherwise.
+fn parse_column(name: &str) -> Result<Option<(usize, Quantity)>, ()> {
+    if name == "energy" {
+        return Ok(None);
+    }
+    if let Some(rest) = name.strip_prefix("cable")
+        && let Some((k, what)) = rest.split_once('_')
+        && matches!(k, "1" | "2" | "3")
+        && matches!(what, "len" | "tension")
+    {
+        return Ok(None);
+    }
+    let Some(rest) = name.strip_prefix('g') else {
+        return Err(());
+    };
+    let Some((i, what)) = rest.split_once('_') else {
+        return Err(());
+    };
+    let Ok(i) = i.parse::<usize>() else {
+        return Err(());
+    };
+    if i == 0 {
+        return Err(());
+    }
+    let q = match what {
+        "x" => Quantity::X,
+        "y" => Quantity::Y,
+        "z" => Quantity::Z,
+        "theta" => Quantity::Theta,
+        "phi" | "psi" | "len" => return Ok(None),
+        _ => return Err(()),
+    };
+    Ok(Some((i, q)))
+}
+
+impl Measured {
+    /// Parse CSV text; `file` names it in errors.
+    pub fn from_csv(src: &str, file: &str) -> Result<Self, MeasuredError> {
+        let err = |line: usize, column: Option<usize>, message: String| MeasuredError {
+            file: file.into(),
+            line: Some(line),
+            column,
+            message,
+        };
+        let mut lines = src
+            .lines()
+            .enumerate()
+            .map(|(i, l)| (i + 1, l.trim_end_matches('\r')))
+            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+        let Some((hline, header)) = lines.next() else {
+            return Err(MeasuredError {
+                file: file.into(),
+                line: None,
+                column: None,
+                message: "empty file: expected a header line such as `t,g5_x,g5_y,g5_z`".into(),
+            });
+        };
+        let mut t_col = None;
+        let mut cols: Vec<Option<usize>> = Vec::new(); // cell -> channel index
+        let mut channels: Vec<Channel> = Vec::new();
+        let mut offset = 0usize;
+        for (k, raw) in header.split(',').enumerate() {
+            let name = raw.trim();
+            let col = offset + 1 + (raw.len() - raw.trim_start().len());
+            offset += raw.chars().count() + 1;
+            if name == "t" {
+                if t_col.is_some() {
+                    return Err(err(hline, Some(col), "column `t` appears twice".into()));
+                }
+                t_col = Some(k);
+                cols.push(None);
+                continue;
+            }
+            match parse_column(name) {
+                Ok(Some((g, q))) => {
+                    if channels.iter().any(|c| c.guider == g && c.quantity == q) {
+                        return Err(err(
+                            hline,
+                            Some(col),
+                            format!("column `{name}` appears twice"),
+                        ));
+                    }
+                    cols.push(Some(channels.len()));
+                    channels.push(Channel {
+                        guider: g,
+                        quantity: q,
+                        values: Vec::new(),
+                    });
+                }
+                Ok(None) => cols.push(None),
+                Err(()) => {
+                    return Err(err(
+                        hline,
+                        Some(col),
+                        format!(
+                            "unknown column `{name}`: expected `t`, `g<i>_x`, `g<i>_y`, `g<i>_z` or `g<i>_theta` (i ≥ 1), or another column `srcbot simulate` writes"
+                        ),
+                    ));
+                }
+            }
+        }
+        let Some(t_col) = t_col else {
+            return Err(err(
+                hline,
+                None,
+                "no `t` column: expected a time column `t` in s".into(),
+            ));
+        };
+        if channels.is_empty() {
+            return Err(err(
+                hline,
+                None,
+                "no measured column: expected at least one of `g<i>_x`, `g<i>_y`, `g<i>_z`, `g<i>_theta`".into(),
+            ));
+        }
+        let mut times = Vec::new();
+        for (no, line) in lines {
+            let cells: Vec<&str> = line.split(',').collect();
+            if cells.len() != cols.len() {
+                return Err(err(
+                    no,
+                    None,
+                    format!(
+                        "{} cells: expected {} (one per header column)",
+                        cells.len(),
+                        cols.len()
+                    ),
+                ));
+            }
+            let mut col = 1usize;
+            for (k, cell) in cells.iter().enumerate() {
+                let c = col + (cell.len() - cell.trim_start().len());
+                col += cell.chars().count() + 1;
+                let text = cell.trim();
+                if k == t_col {
+                    let t: f64 = text.parse().ok().filter(|t: &f64| t.is_finite()).ok_or_else(|| {
+                        err(
+                            no,
+                            Some(c),
+                            format!("t = `{text}`: expected a time in s (a finite number)"),
+                        )
+                    })?;
+                    if let Some(&prev) = times.last()
+                        && t <= prev
+                    {
+                        return Err(err(
+                            no,
+                            Some(c),
+                            format!(
+                                "t = {t} is not after the previous sample's {prev}: expected strictly increasing times"
+                            ),
+                        ));
+                    }
+                    times.push(t);
+                    continue;
+                }
+                let Some(ch) = cols[k] else { continue };
+                let v = if text.is_empty() {
+                    None
+                } else {
+                    match text.parse::<f64>() {
+                        Ok(v) if v.is_finite() => Some(v),
+                        _ => {
+                            return Err(err(
+                                no,
+                                Some(c),
+                                format!(
+                                    "{} = `{text}`: expected a number ({}) or an empty cell for a missing sample",
+                                    channels[ch].name(),
+                                    if channels[ch].quantity.is_position() {
+                                        "m"
+                                    } else {
+                                        "rad"
+                                    }
+                                ),
+                            ));
+                        }
+                    }
+                };
+                channels[ch].values.push(v);
+            }
+        }
+        if times.len() < 2 {
+            return Err(MeasuredError {
+                file: file.into(),
+                line: None,
+                column: None,
+                message: format!("{} sample rows: expected at least 2", times.len()),
+            });
+        }
+        channels.retain(|c| c.count() > 0);
+        if channels.is_empty() {
+            return Err(MeasuredError {
+                file: file.into(),
+                line: None,
+                column: None,
+                message: "every measured cell is empty: expected at least one sample".into(),
+            });
+        }
+        channels.sort_by_key(|c| (c.guider, c.quantity));
+        Ok(Self { times, channels })
+    }
+
+    /// Read a measured CSV file.
+    pub fn load(path: &Path) -> Result<Self, MeasuredError> {
+        let file = path.display().to_string();
+        let src = std::fs::read_to_string(path).map_err(|e| MeasuredError {
+            file: file.clone(),
+            line: None,
+            column: None,
+            message: format!("cannot read the file: {e}"),
+        })?;
+        Self::from_csv(&src, &file)
+    }
+
+    /// Check the guiders against a robot of `n` guiders.
+    pub fn check_guiders(&self, n: usize, file: &str) -> Result<(), MeasuredError> {
+        if let Some(c) = self.channels.iter().find(|c| c.guider > n) {
+            return Err(MeasuredError {
+                file: file.into(),
+                line: Some(1),
+                column: None,
+                message: format!(
+                    "column `{}`: the robot has guiders 1..{n}: expected g1..g{n}",
+                    c.name()
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// The observed guiders, sorted.
+    pub fn guiders(&self) -> Vec<usize> {
+        let mut g: Vec<usize> = self.channels.iter().map(|c| c.guider).collect();
+        g.dedup();
+        g
+    }
+
+    /// Write as CSV (shortest round-trip floats; empty cells for missing).
+    pub fn to_csv(&self) -> String {
+        let mut s = String::from("t");
+        for c in &self.channels {
+            s.push(',');
+            s.push_str(&c.name());
+        }
+        s.push('\n');
+        for (k, t) in self.times.iter().enumerate() {
+            let _ = write!(s, "{t}");
+            for c in &self.channels {
+                s.push(',');
+                if let Some(v) = c.values[k] {
+                    let _ = write!(s, "{v}");
+                }
+            }
+            s.push('\n');
+        }
+        s
+    }
+}

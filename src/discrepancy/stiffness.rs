@@ -1,0 +1,219 @@
+//! The paper's §6.2 stiffness identification (eq 38) for one unit: from
+//! force/torque against displacement/angle, EI = τ_θ L0 / Δθ,
+//! GA = τ_φ L0 / Δφ, K = f_L / ΔL.
+//!
+//! Input CSV, one row per measured point: `kind,load,displacement` with kind
+//! `bending` (torque N·m, angle rad), `torsion` (torque N·m, angle rad) or
+//! `linear` (force N, elongation m). Lines starting with `#` are skipped.
+//! Each kind is fitted by least squares through the origin (eq 38 is a
+//! proportionality); the report gives the stiffness with its 95% confidence
+//! interval, the paper's per-point average of eq 38, R², the RMS residual, and
+//! the intercept a free line would need (a large one means an offset in the
+//! sensor or the rest pose).
+
+use super::measured::MeasuredError;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Which stiffness a row measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Bending,
+    Torsion,
+    Linear,
+}
+
+impl Kind {
+    fn name(self) -> &'static str {
+        match self {
+            Kind::Bending => "bending",
+            Kind::Torsion => "torsion",
+            Kind::Linear => "linear",
+        }
+    }
+}
+
+/// The identified stiffness of one kind.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Identified {
+    pub kind: Kind,
+    /// Points used.
+    pub points: usize,
+    /// EI or GA (N·m²) or K (N/m).
+    pub stiffness: f64,
+    /// 95% half-width.
+    pub ci95: f64,
+    /// The paper's average of eq 38 over the points.
+    pub mean_ratio: f64,
+    /// Coefficient of determination of the line through the origin.
+    pub r2: f64,
+    /// RMS residual of the load, N·m or N.
+    pub rmse: f64,
+    /// Intercept of a free least-squares line, N·m or N.
+    pub intercept: f64,
+}
+
+/// Parse the CSV.
+pub fn parse(src: &str, file: &str) -> Result<Vec<(Kind, f64, f64)>, MeasuredError> {
+    let err = |line, column, message: String| MeasuredError {
+        file: file.into(),
+        line: Some(line),
+        column,
+        message,
+    };
+    let mut rows = Vec::new();
+    let mut header_seen = false;
+    for (i, raw) in src.lines().enumerate() {
+        let no = i + 1;
+        let line = raw.trim_end_matches('\r');
+        if line.trim().is_empty() || line.trim_start().starts_with('#') {
+            continue;
+        }
+        let cells: Vec<&str> = line.split(',').collect();
+        if !header_seen {
+            header_seen = true;
+            let names: Vec<&str> = cells.iter().map(|c| c.trim()).collect();
+            if names != ["kind", "load", "displacement"] {
+                return Err(err(
+                    no,
+                    Some(1),
+                    format!(
+                        "header `{}`: expected `kind,load,displacement`",
+                        line.trim()
+                    ),
+                ));
+            }
+            continue;
+        }
+        if cells.len() != 3 {
+            return Err(err(
+                no,
+                None,
+                format!("{} cells: expected 3 (kind,load,displacement)", cells.len()),
+            ));
+        }
+        let col2 = cells[0].chars().count() + 2;
+        let col3 = col2 + cells[1].chars().count() + 1;
+        let kind = match cells[0].trim() {
+            "bending" => Kind::Bending,
+            "torsion" => Kind::Torsion,
+            "linear" => Kind::Linear,
+            k => {
+                return Err(err(
+                    no,
+                    Some(1),
+                    format!("kind `{k}`: expected `bending`, `torsion` or `linear`"),
+                ));
+            }
+        };
+        let num = |s: &str, col: usize, what: &str| {
+            s.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| err(no, Some(col), format!("`{}`: expected {what}", s.trim())))
+        };
+        let (lu, du) = match kind {
+            Kind::Linear => ("a force in N", "an elongation in m"),
+            _ => ("a torque in N·m", "an angle in rad"),
+        };
+        let load = num(cells[1], col2, lu)?;
+        let disp = num(cells[2], col3, du)?;
+        rows.push((kind, load, disp));
+    }
+    if !header_seen {
+        return Err(MeasuredError {
+            file: file.into(),
+            line: None,
+            column: None,
+            message: "empty file: expected a header `kind,load,displacement`".into(),
+        });
+    }
+    Ok(rows)
+}
+
+/// Identify each kind present. `segment_length` is L0, m.
+pub fn identify(rows: &[(Kind, f64, f64)], segment_length: f64) -> Vec<Identified> {
+    let mut out = Vec::new();
+    for kind in [Kind::Bending, Kind::Torsion, Kind::Linear] {
+        let pts: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r.0 == kind)
+            .map(|r| (r.1, r.2))
+            .collect();
+        let n = pts.len();
+        let sdd: f64 = pts.iter().map(|p| p.1 * p.1).sum();
+        if n < 2 || sdd <= 0.0 {
+            continue;
+        }
+        let sld: f64 = pts.iter().map(|p| p.0 * p.1).sum();
+        let slope = sld / sdd;
+        let sse: f64 = pts.iter().map(|p| (p.0 - slope * p.1).powi(2)).sum();
+        let mean_l = pts.iter().map(|p| p.0).sum::<f64>() / n as f64;
+        let sst: f64 = pts.iter().map(|p| (p.0 - mean_l).powi(2)).sum();
+        let se = (sse / (n - 1) as f64 / sdd).sqrt();
+        let factor = if kind == Kind::Linear { 1.0 } else { segment_length };
+        let ratios: Vec<f64> = pts
+            .iter()
+            .filter(|p| p.1 != 0.0)
+            .map(|p| p.0 / p.1 * factor)
+            .collect();
+        let mean_d = pts.iter().map(|p| p.1).sum::<f64>() / n as f64;
+        let sxx: f64 = pts.iter().map(|p| (p.1 - mean_d).powi(2)).sum();
+        let sxy: f64 = pts.iter().map(|p| (p.1 - mean_d) * (p.0 - mean_l)).sum();
+        let intercept = if sxx > 0.0 {
+            mean_l - sxy / sxx * mean_d
+        } else {
+            0.0
+        };
+        out.push(Identified {
+            kind,
+            points: n,
+            stiffness: slope * factor,
+            ci95: 1.96 * se * factor,
+            mean_ratio: ratios.iter().sum::<f64>() / ratios.len().max(1) as f64,
+            r2: if sst > 0.0 { 1.0 - sse / sst } else { 1.0 },
+            rmse: (sse / n as f64).sqrt(),
+            intercept,
+        });
+    }
+    out
+}
+
+/// Read, identify and describe (the text `srcbot identify-stiffness` prints).
+pub fn identify_file(path: &Path, segment_length: f64) -> anyhow::Result<String> {
+    if !(segment_length.is_finite() && segment_length > 0.0) {
+        anyhow::bail!("--segment-length {segment_length}: expected a positive length in m");
+    }
+    let file = path.display().to_string();
+    let src = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("{file}: cannot read the file: {e}"))?;
+    let rows = parse(&src, &file)?;
+    let ids = identify(&rows, segment_length);
+    if ids.is_empty() {
+        anyhow::bail!(
+            "{file}: no kind has two points with a non-zero displacement: expected at least two rows of bending, torsion or linear"
+        );
+    }
+    let mut s = String::new();
+    for i in &ids {
+        let (sym, unit, paper) = match i.kind {
+            Kind::Bending => ("EI", "N·m²", 0.1006),
+            Kind::Torsion => ("GA", "N·m²", 0.2106),
+            Kind::Linear => ("K", "N/m", 5136.0),
+        };
+        let _ = writeln!(
+            s,
+            "{:<8} {sym} = {:.6} ± {:.6} {unit} (95%), {} points; eq 38 per-point mean {:.6}; R² = {:.5}, RMS residual {:.4e}, free-line intercept {:.4e} (paper §6.2: {paper})",
+            i.kind.name(),
+            i.stiffness,
+            i.ci95,
+            i.points,
+            i.mean_ratio,
+            i.r2,
+            i.rmse,
+            i.intercept
+        );
+    }
+    Ok(s)
+}
