@@ -1,0 +1,166 @@
+//! The measured-run CSV format, the sampled simulation, `identify-stiffness`,
+//! and the three subcommands end to end.
+
+use srcbot::discrepancy::measured::{Measured, Quantity};
+use srcbot::discrepancy::predict::predict;
+use srcbot::discrepancy::stiffness::{Kind, identify, parse};
+use srcbot::sim::run::{run, write_csv};
+use srcbot::sim::scenario::builtin;
+use std::process::Command;
+
+#[test]
+fn reads_a_measured_file_with_gaps_and_uneven_times() {
+    let src = "# camera run\nt,g5_x,g5_y,g5_z,g2_theta\n0,0.001,0,0.28,0.01\n0.013,,0.002,0.281,\n0.021,0.003,0.001,0.27,0.02\n";
+    let m = Measured::from_csv(src, "m.csv").unwrap();
+    assert_eq!(m.times, vec![0.0, 0.013, 0.021]);
+    assert_eq!(m.guiders(), vec![2, 5]);
+    let x = m
+        .channels
+        .iter()
+        .find(|c| c.guider == 5 && c.quantity == Quantity::X)
+        .unwrap();
+    assert_eq!(x.values, vec![Some(0.001), None, Some(0.003)]);
+    let back = Measured::from_csv(&m.to_csv(), "rt").unwrap();
+    assert_eq!(back, m);
+}
+
+#[test]
+fn bad_measured_files_say_where_and_what() {
+    let cases: &[(&str, usize, Option<usize>, &str)] = &[
+        ("t,g5_x,g5_q\n0,1,2\n", 1, Some(8), "unknown column `g5_q`"),
+        ("g5_x\n1\n2\n", 1, None, "no `t` column"),
+        ("t,g5_x\n0,0.1\n0.01,abc\n", 3, Some(6), "expected a number"),
+        ("t,g5_x\n0,0.1\n0,0.2\n", 3, Some(1), "strictly increasing"),
+        ("t,g5_x\n0,0.1\n0.1\n", 3, None, "expected 2"),
+        ("t,g5_x,g5_x\n0,1,1\n", 1, Some(8), "appears twice"),
+        ("t,g0_x\n0,1\n", 1, Some(3), "unknown column"),
+    ];
+    for (src, line, col, msg) in cases {
+        let e = Measured::from_csv(src, "bad.csv").unwrap_err();
+        assert_eq!(e.line, Some(*line), "{src:?}: {e}");
+        assert_eq!(e.column, *col, "{src:?}: {e}");
+        assert!(e.to_string().contains(msg), "{src:?}: {e}");
+        assert!(e.to_string().starts_with("bad.csv:"), "{e}");
+    }
+    let m = Measured::from_csv("t,g7_x\n0,1\n1,2\n", "g.csv").unwrap();
+    let e = m.check_guiders(5, "g.csv").unwrap_err();
+    assert!(e.to_string().contains("g1..g5"), "{e}");
+    assert!(Measured::from_csv("", "e.csv").is_err());
+    assert!(Measured::from_csv("t,g5_x\n0,\n1,\n", "e.csv").is_err());
+}
+
+/// A `srcbot simulate` CSV reads as a perfect measurement, and the sampled
+/// simulation reproduces it at the step times. Reference: the run's own
+/// observations; tolerance 1e-12 m (interpolation at a step time is exact up
+/// to rounding of the interpolation weight).
+#[test]
+fn simulate_csv_is_a_perfect_measurement() {
+    let mut sc = builtin("fig6b").unwrap();
+    sc.sim.duration = 1.0;
+    let model = sc.model().unwrap();
+    let res = run(&model, &sc, 10).unwrap();
+    let mut buf = Vec::new();
+    write_csv(&mut buf, 5, &res.observations).unwrap();
+    let m = Measured::from_csv(std::str::from_utf8(&buf).unwrap(), "sim.csv").unwrap();
+    assert_eq!(m.channels.len(), 5 * 4);
+    let p = predict(&model, &sc, &m.times).unwrap();
+    for c in &m.channels {
+        for (k, v) in c.values.iter().enumerate() {
+            let d = (v.unwrap() - p[k][c.guider - 1][c.quantity.index()]).abs();
+            assert!(d < 1e-12, "{} at {}: {d}", c.name(), m.times[k]);
+        }
+    }
+}
+
+/// Eq 38 on exact data: EI = τ L0/Δθ, GA = τ L0/Δφ, K = f/ΔL recovered to
+/// 1e-9 relative with R² = 1; an offset shows as the free line's intercept.
+#[test]
+fn identify_stiffness_recovers_eq38() {
+    let l0 = 0.057;
+    let mut src = String::from("kind,load,displacement\n");
+    for k in 1..=10 {
+        let a = 0.01 * k as f64;
+        src += &format!("bending,{},{a}\n", 0.1006 / l0 * a);
+        src += &format!("torsion,{},{a}\n", 0.2106 / l0 * a);
+        let dl = 0.0002 * k as f64;
+        src += &format!("linear,{},{dl}\n", 5136.0 * dl + 0.5);
+    }
+    let rows = parse(&src, "s.csv").unwrap();
+    let ids = identify(&rows, l0);
+    let get = |k| ids.iter().find(|i| i.kind == k).unwrap();
+    assert!((get(Kind::Bending).stiffness / 0.1006 - 1.0).abs() < 1e-9);
+    assert!((get(Kind::Torsion).stiffness / 0.2106 - 1.0).abs() < 1e-9);
+    assert!((get(Kind::Bending).r2 - 1.0).abs() < 1e-12);
+    assert!((get(Kind::Linear).intercept - 0.5).abs() < 1e-6);
+    let e = parse("kind,load,displacement\nbend,1,2\n", "s.csv").unwrap_err();
+    assert_eq!((e.line, e.column), (Some(2), Some(1)), "{e}");
+    let e = parse("kind,load,displacement\nlinear,1,x\n", "s.csv").unwrap_err();
+    assert_eq!((e.line, e.column), (Some(2), Some(10)), "{e}");
+    assert!(parse("a,b\n", "s.csv").is_err());
+}
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_srcbot"))
+}
+
+/// synth → discrepancy → files, through the command line: a short run with a
+/// hidden delay and two candidates, so that it stays quick.
+#[test]
+fn cli_synth_then_discrepancy_writes_the_report() {
+    let dir = std::env::temp_dir().join(format!("srcbot-disc-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut sc = builtin("excite").unwrap();
+    sc.sim.dt = 0.002;
+    let scen = dir.join("excite.toml");
+    std::fs::write(&scen, sc.to_toml()).unwrap();
+    let csv = dir.join("m.csv");
+    let out = bin()
+        .args(["synth", scen.to_str().unwrap(), "--effect", "actuation_delay=0.005", "--seed", "4", "--out"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("t,g5_x,g5_y,g5_z\n"), "the effect stays hidden: {}", &text[..40]);
+    let rep = dir.join("report");
+    let out = bin()
+        .args(["discrepancy", scen.to_str().unwrap(), csv.to_str().unwrap(), "--quiet", "--only", "actuation_delay,cable_slack", "--out"])
+        .arg(&rep)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in ["report.md", "summary.json", "augmented.toml", "tracks.png", "residuals.png", "exposure.png"] {
+        assert!(rep.join(f).exists(), "{f}");
+    }
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(rep.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["effect"], "actuation_delay");
+    assert!(s["gap_after_mm"].as_f64().unwrap() < 0.5 * s["gap_before_mm"].as_f64().unwrap());
+    let d = s["parameters"]["actuation_delay"].as_f64().unwrap();
+    assert!((d - 0.005).abs() < 0.0005, "{d}");
+    // The augmented file is a valid scenario carrying the effect.
+    let aug = srcbot::sim::Scenario::load(&rep.join("augmented.toml")).unwrap();
+    assert!((aug.effects.actuation_delay - d).abs() < 1e-12);
+    // Bad input: a clear error, no panic.
+    std::fs::write(dir.join("bad.csv"), "t,g9_x\n0,1\n1,2\n").unwrap();
+    let out = bin()
+        .args(["discrepancy", scen.to_str().unwrap(), dir.join("bad.csv").to_str().unwrap(), "--out"])
+        .arg(&rep)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("g9_x") && err.contains("expected"), "{err}");
+    let out = bin()
+        .args(["synth", "excite", "--effect", "bogus=1", "--out"])
+        .arg(dir.join("x.csv"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown effect"));
+    let stiff = dir.join("s.csv");
+    std::fs::write(&stiff, "kind,load,displacement\nbending,0.0176,0.01\nbending,0.0353,0.02\n").unwrap();
+    let out = bin().arg("identify-stiffness").arg(&stiff).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("EI ="));
+    let _ = std::fs::remove_dir_all(&dir);
+}
