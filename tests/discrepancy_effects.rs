@@ -108,10 +108,10 @@ fn slack_and_hysteresis() {
 }
 
 /// Stiffness per direction: a small tip force deflects the discrete chain by
-/// F L0³/EI (n³/3 - n/12) (notes/model.md: 7.5936 mm for 0.1 N); with the
-/// bending stiffness about u_y... scaled by s the deflection along x scales by
-/// 1/s and along y is unchanged. Tolerance 1%: the formula is the small-force
-/// limit and 0.1 N deflects by 7.6 mm.
+/// F L0³/EI (n³/3 - n/12) (notes/model.md: 7.5936 mm for 0.1 N). With
+/// `stiffness_scale = [1, 0.5]` the deflection along x (which bends u_x) keeps
+/// that value and the one along y (which bends u_y) doubles. Tolerance 1%: the
+/// formula is the small-force limit and 0.1 N deflects by 7.6 mm.
 #[test]
 fn stiffness_scale_per_direction() {
     let fx = Effects {

@@ -95,7 +95,9 @@ pub fn levenberg_marquardt(
                     sse = sse_of(&r);
                     lambda = (lambda / 3.0).max(1e-9);
                     accepted = true;
-                    small_step = gain < 1e-6 || moved < 1e-4;
+                    // Converged once a step gains less than 1e-4 of the SSE (far
+                    // inside the confidence interval, which is ΔSSE ≈ 4 s²).
+                    small_step = gain < 1e-4 || moved < 1e-3;
                     break;
                 }
                 _ => lambda *= 4.0,
