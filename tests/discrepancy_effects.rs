@@ -5,7 +5,9 @@
 use srcbot::sim::effects::InputShaper;
 use srcbot::sim::run::run;
 use srcbot::sim::scenario::builtin;
-use srcbot::sim::{Effects, ExternalForce, Formulation, Inputs, Model, RobotParams, Scenario, SimSettings, step};
+use srcbot::sim::{
+    Effects, ExternalForce, Formulation, Inputs, Model, RobotParams, Scenario, SimSettings, step,
+};
 
 fn no_gravity() -> RobotParams {
     RobotParams {
@@ -20,7 +22,10 @@ fn model(p: RobotParams, fx: Effects) -> Model {
 
 fn tip_force(f: [f64; 3]) -> Inputs {
     Inputs {
-        external: vec![ExternalForce { guider: 5, force: f }],
+        external: vec![ExternalForce {
+            guider: 5,
+            force: f,
+        }],
         ..Inputs::default()
     }
 }
@@ -124,11 +129,22 @@ fn stiffness_scale_per_direction() {
     // A force along +x bends about the y axis: the u_x coordinate (rotation
     // axis (-sin φ, cos φ, 0) at φ = 0 is y).
     let sx = m.equilibrium(&tip_force([0.1, 0.0, 0.0])).unwrap();
-    let dx = m.observe(&sx, &tip_force([0.1, 0.0, 0.0]), &mut ws).unwrap().tip_in_world().x;
+    let dx = m
+        .observe(&sx, &tip_force([0.1, 0.0, 0.0]), &mut ws)
+        .unwrap()
+        .tip_in_world()
+        .x;
     let sy = m.equilibrium(&tip_force([0.0, 0.1, 0.0])).unwrap();
-    let dy = m.observe(&sy, &tip_force([0.0, 0.1, 0.0]), &mut ws).unwrap().tip_in_world().y;
+    let dy = m
+        .observe(&sy, &tip_force([0.0, 0.1, 0.0]), &mut ws)
+        .unwrap()
+        .tip_in_world()
+        .y;
     assert!((dx - reference).abs() < 0.01 * reference, "x: {dx}");
-    assert!((dy - 2.0 * reference).abs() < 0.01 * 2.0 * reference, "y: {dy}");
+    assert!(
+        (dy - 2.0 * reference).abs() < 0.01 * 2.0 * reference,
+        "y: {dy}"
+    );
 }
 
 /// Hardening: under cable 1 every segment bends by about the same angle; with
@@ -160,7 +176,10 @@ fn cubic_stiffness_hardens_the_bend() {
     for _ in 0..50 {
         th -= (k * th + k3 * th.powi(3) - k * lin) / (k + 3.0 * k3 * th * th);
     }
-    assert!(hard < lin * 0.95, "hardening must reduce the bend: {hard} vs {lin}");
+    assert!(
+        hard < lin * 0.95,
+        "hardening must reduce the bend: {hard} vs {lin}"
+    );
     assert!((hard - th).abs() < 0.02 * th, "{hard} vs predicted {th}");
 }
 
@@ -183,7 +202,10 @@ fn payload_mass_compresses_every_chamber() {
     for i in 1..=5 {
         let expect = ((5 - i + 1) as f64 * p.guider_mass + big) * 9.81 / p.linear_stiffness;
         let short = p.segment_length - m.chord(&s.q, i - 1);
-        assert!((short - expect).abs() < 1e-6 * expect.max(1e-9) + 1e-12, "chamber {i}: {short} vs {expect}");
+        assert!(
+            (short - expect).abs() < 1e-6 * expect.max(1e-9) + 1e-12,
+            "chamber {i}: {short} vs {expect}"
+        );
     }
 }
 
@@ -208,7 +230,10 @@ fn base_tilt_rotates_gravity() {
         Effects::default(),
     );
     let i = Inputs::default();
-    let (s1, s2) = (tilted.equilibrium(&i).unwrap(), explicit.equilibrium(&i).unwrap());
+    let (s1, s2) = (
+        tilted.equilibrium(&i).unwrap(),
+        explicit.equilibrium(&i).unwrap(),
+    );
     let mut ws = tilted.workspace();
     let t1 = tilted.observe(&s1, &i, &mut ws).unwrap().tip_in_world();
     let t2 = explicit.observe(&s2, &i, &mut ws).unwrap().tip_in_world();
@@ -335,10 +360,13 @@ fn bad_effect_values_are_file_errors() {
     .unwrap_err();
     assert!(e.message.contains("multibody"), "{e}");
     // Input-side effects work with the paper formulation.
-    Scenario::from_toml("[model]\nformulation = \"paper\"\n[effects]\nactuator_lag = 0.01\n", "q.toml")
-        .unwrap()
-        .model()
-        .unwrap();
+    Scenario::from_toml(
+        "[model]\nformulation = \"paper\"\n[effects]\nactuator_lag = 0.01\n",
+        "q.toml",
+    )
+    .unwrap()
+    .model()
+    .unwrap();
 }
 
 /// A scenario with effects writes only the keys that are on and reads back equal.
@@ -348,7 +376,10 @@ fn effects_round_trip_through_toml() {
     sc.effects.actuation_delay = 0.03;
     sc.effects.stiffness_scale = [0.9, 1.1];
     let text = sc.to_toml();
-    assert!(text.contains("[effects]") && text.contains("actuation_delay = 0.03"), "{text}");
+    assert!(
+        text.contains("[effects]") && text.contains("actuation_delay = 0.03"),
+        "{text}"
+    );
     assert!(!text.contains("cable_slack"), "{text}");
     assert_eq!(Scenario::from_toml(&text, "rt").unwrap(), sc);
     assert!(!builtin("fig6b").unwrap().to_toml().contains("[effects]"));

@@ -115,24 +115,60 @@ fn cli_synth_then_discrepancy_writes_the_report() {
     std::fs::write(&scen, sc.to_toml()).unwrap();
     let csv = dir.join("m.csv");
     let out = bin()
-        .args(["synth", scen.to_str().unwrap(), "--effect", "actuation_delay=0.005", "--seed", "4", "--out"])
+        .args([
+            "synth",
+            scen.to_str().unwrap(),
+            "--effect",
+            "actuation_delay=0.005",
+            "--seed",
+            "4",
+            "--out",
+        ])
         .arg(&csv)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = std::fs::read_to_string(&csv).unwrap();
-    assert!(text.starts_with("t,g5_x,g5_y,g5_z\n"), "the effect stays hidden: {}", &text[..40]);
+    assert!(
+        text.starts_with("t,g5_x,g5_y,g5_z\n"),
+        "the effect stays hidden: {}",
+        &text[..40]
+    );
     let rep = dir.join("report");
     let out = bin()
-        .args(["discrepancy", scen.to_str().unwrap(), csv.to_str().unwrap(), "--quiet", "--only", "actuation_delay,cable_slack", "--out"])
+        .args([
+            "discrepancy",
+            scen.to_str().unwrap(),
+            csv.to_str().unwrap(),
+            "--quiet",
+            "--only",
+            "actuation_delay,cable_slack",
+            "--out",
+        ])
         .arg(&rep)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    for f in ["report.md", "summary.json", "augmented.toml", "tracks.png", "residuals.png", "exposure.png"] {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in [
+        "report.md",
+        "summary.json",
+        "augmented.toml",
+        "tracks.png",
+        "residuals.png",
+        "exposure.png",
+    ] {
         assert!(rep.join(f).exists(), "{f}");
     }
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(rep.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rep.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["effect"], "actuation_delay");
     assert!(s["gap_after_mm"].as_f64().unwrap() < 0.5 * s["gap_before_mm"].as_f64().unwrap());
     let d = s["parameters"]["actuation_delay"].as_f64().unwrap();
@@ -143,7 +179,12 @@ fn cli_synth_then_discrepancy_writes_the_report() {
     // Bad input: a clear error, no panic.
     std::fs::write(dir.join("bad.csv"), "t,g9_x\n0,1\n1,2\n").unwrap();
     let out = bin()
-        .args(["discrepancy", scen.to_str().unwrap(), dir.join("bad.csv").to_str().unwrap(), "--out"])
+        .args([
+            "discrepancy",
+            scen.to_str().unwrap(),
+            dir.join("bad.csv").to_str().unwrap(),
+            "--out",
+        ])
         .arg(&rep)
         .output()
         .unwrap();
@@ -158,9 +199,21 @@ fn cli_synth_then_discrepancy_writes_the_report() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown effect"));
     let stiff = dir.join("s.csv");
-    std::fs::write(&stiff, "kind,load,displacement\nbending,0.0176,0.01\nbending,0.0353,0.02\n").unwrap();
-    let out = bin().arg("identify-stiffness").arg(&stiff).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    std::fs::write(
+        &stiff,
+        "kind,load,displacement\nbending,0.0176,0.01\nbending,0.0353,0.02\n",
+    )
+    .unwrap();
+    let out = bin()
+        .arg("identify-stiffness")
+        .arg(&stiff)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(String::from_utf8_lossy(&out.stdout).contains("EI ="));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -51,11 +51,7 @@ fn identify_with(effect: &str, truth: &[f64], tol: &[f64], observe: Observe) {
         let fitted = library::get(&out.effects, effect);
         println!(
             "CONFUSION truth={effect} seed={seed} named={named} all={:?} fitted={fitted:?} truth_value={truth:?} gap={:.3}->{:.3} mm sims={} wall={:.1}s",
-            out.chosen,
-            out.nominal_holdout.1,
-            out.augmented_holdout.1,
-            out.simulations,
-            out.wall_s
+            out.chosen, out.nominal_holdout.1, out.augmented_holdout.1, out.simulations, out.wall_s
         );
         if named != effect {
             failures.push(format!("seed {seed}: named {named} ({})", out.verdict()));

@@ -2,6 +2,9 @@
 //! residuals, and where the disagreement lives (guiders, axes, phases of the
 //! run, whiteness, lagged correlations).
 
+// Samples are indexed in step across measurement, prediction and times.
+#![allow(clippy::needless_range_loop)]
+
 use super::measured::{Measured, Quantity};
 use super::predict::Prediction;
 use crate::sim::Scenario;
@@ -38,7 +41,11 @@ pub struct Noise {
 
 impl Noise {
     pub fn of(&self, q: Quantity) -> f64 {
-        if q.is_position() { self.pos } else { self.theta }
+        if q.is_position() {
+            self.pos
+        } else {
+            self.theta
+        }
     }
 }
 
@@ -82,7 +89,11 @@ pub fn estimate_noise(m: &Measured) -> Noise {
     }
     let s = |v: &mut Vec<f64>, floor: f64| {
         let m = median(v);
-        if m.is_finite() { (1.4826 * m).max(floor) } else { floor }
+        if m.is_finite() {
+            (1.4826 * m).max(floor)
+        } else {
+            floor
+        }
     };
     Noise {
         pos: s(&mut pos, 1e-5),
@@ -388,9 +399,17 @@ pub fn localise(
         Some(if s < 0.005 {
             "still (< 5 mm/s)".into()
         } else if vx.abs() >= vy.abs() && vx.abs() >= vz.abs() {
-            if vx > 0.0 { "moving +x".into() } else { "moving -x".into() }
+            if vx > 0.0 {
+                "moving +x".into()
+            } else {
+                "moving -x".into()
+            }
         } else if vy.abs() >= vz.abs() {
-            if vy > 0.0 { "moving +y".into() } else { "moving -y".into() }
+            if vy > 0.0 {
+                "moving +y".into()
+            } else {
+                "moving -y".into()
+            }
         } else if vz > 0.0 {
             "moving +z".into()
         } else {

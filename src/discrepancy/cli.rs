@@ -81,7 +81,7 @@ pub struct StiffnessArgs {
 
 fn progress_bar(done: usize, total: usize, round: usize) {
     let width = 30;
-    let filled = if total == 0 { width } else { done * width / total };
+    let filled = (done * width).checked_div(total).unwrap_or(width);
     let mut err = std::io::stderr();
     let _ = write!(
         err,

@@ -45,7 +45,11 @@ pub fn levenberg_marquardt(
     let sse_of = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
     let mut sse = sse_of(&r);
     let mut lambda = 1e-3;
-    let jacobian = |x: &[f64], r: &[f64], evals: &mut usize, residual: &mut dyn FnMut(&[f64]) -> Option<Vec<f64>>| -> Option<DMatrix<f64>> {
+    let jacobian = |x: &[f64],
+                    r: &[f64],
+                    evals: &mut usize,
+                    residual: &mut dyn FnMut(&[f64]) -> Option<Vec<f64>>|
+     -> Option<DMatrix<f64>> {
         let mut j = DMatrix::zeros(n, k);
         for c in 0..k {
             let mut h = 0.01 * scale[c];
@@ -81,7 +85,9 @@ pub fn levenberg_marquardt(
             };
             let mut xn: Vec<f64> = (0..k).map(|i| x[i] + step[i]).collect();
             clamp(&mut xn);
-            let moved = (0..k).map(|i| ((xn[i] - x[i]) / scale[i]).abs()).fold(0.0, f64::max);
+            let moved = (0..k)
+                .map(|i| ((xn[i] - x[i]) / scale[i]).abs())
+                .fold(0.0, f64::max);
             if moved < 1e-6 {
                 small_step = true;
                 break;

@@ -211,7 +211,11 @@ pub fn parse_assignment(fx: &mut Effects, text: &str) -> Result<(), String> {
             e.params.len(),
             e.params
                 .iter()
-                .map(|p| format!("{} in {}", p.name, if p.unit.is_empty() { "1" } else { p.unit }))
+                .map(|p| format!(
+                    "{} in {}",
+                    p.name,
+                    if p.unit.is_empty() { "1" } else { p.unit }
+                ))
                 .collect::<Vec<_>>()
                 .join(", ")
         ));

@@ -231,13 +231,17 @@ impl Measured {
                 col += cell.chars().count() + 1;
                 let text = cell.trim();
                 if k == t_col {
-                    let t: f64 = text.parse().ok().filter(|t: &f64| t.is_finite()).ok_or_else(|| {
-                        err(
-                            no,
-                            Some(c),
-                            format!("t = `{text}`: expected a time in s (a finite number)"),
-                        )
-                    })?;
+                    let t: f64 = text
+                        .parse()
+                        .ok()
+                        .filter(|t: &f64| t.is_finite())
+                        .ok_or_else(|| {
+                            err(
+                                no,
+                                Some(c),
+                                format!("t = `{text}`: expected a time in s (a finite number)"),
+                            )
+                        })?;
                     if let Some(&prev) = times.last()
                         && t <= prev
                     {

@@ -153,7 +153,8 @@ fn line(img: &mut RgbImage, (x0, y0): (i32, i32), (x1, y1): (i32, i32), c: [u8; 
 
 /// About five round tick values covering [lo, hi].
 pub fn ticks(lo: f64, hi: f64) -> Vec<f64> {
-    if !(hi > lo) || !lo.is_finite() || !hi.is_finite() {
+    let ordered = hi > lo;
+    if !ordered || !lo.is_finite() || !hi.is_finite() {
         return vec![lo];
     }
     let raw = (hi - lo) / 5.0;
@@ -176,7 +177,7 @@ fn fmt_tick(v: f64) -> String {
     let a = v.abs();
     if a == 0.0 {
         "0".into()
-    } else if a >= 1000.0 || a < 0.01 {
+    } else if !(0.01..1000.0).contains(&a) {
         format!("{v:.1e}")
     } else if a >= 10.0 {
         format!("{v:.0}")
@@ -215,7 +216,10 @@ pub fn figure(panels: &[Panel], xlabel: &str, width: u32, panel_height: u32) -> 
             .iter()
             .flat_map(|p| p.series.iter().flat_map(|s| s.xs.iter().copied())),
     );
-    let (xlo, xhi) = (xlo + 0.05 / 1.1 * (xhi - xlo), xhi - 0.05 / 1.1 * (xhi - xlo));
+    let (xlo, xhi) = (
+        xlo + 0.05 / 1.1 * (xhi - xlo),
+        xhi - 0.05 / 1.1 * (xhi - xlo),
+    );
     let axis = [60, 60, 60];
     for (pi, p) in panels.iter().enumerate() {
         let y0 = pi as i32 * panel_height as i32 + top_pad + 14;

@@ -12,14 +12,7 @@ fn values(o: &Observation) -> Vec<[f64; 4]> {
     o.world_from_guider
         .iter()
         .zip(&o.segments)
-        .map(|(p, s)| {
-            [
-                p.translation.x,
-                p.translation.y,
-                p.translation.z,
-                s.theta,
-            ]
-        })
+        .map(|(p, s)| [p.translation.x, p.translation.y, p.translation.z, s.theta])
         .collect()
 }
 

@@ -105,7 +105,12 @@ pub struct Summary {
 pub fn summary(out: &Outcome) -> Summary {
     let mut parameters = serde_json::Map::new();
     let mut ci = serde_json::Map::new();
-    if let Some(last) = out.rounds.iter().rev().find_map(|r| r.chosen.map(|i| &r.candidates[i])) {
+    if let Some(last) = out
+        .rounds
+        .iter()
+        .rev()
+        .find_map(|r| r.chosen.map(|i| &r.candidates[i]))
+    {
         for p in last.refit.iter().chain(&last.params) {
             parameters.insert(p.name.clone(), serde_json::json!(p.value));
             ci.insert(p.name.clone(), serde_json::json!(p.ci95));
@@ -227,7 +232,11 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
                 r + 1,
                 c.effect,
                 capitalise(words),
-                c.params.iter().map(fmt_param).collect::<Vec<_>>().join(", "),
+                c.params
+                    .iter()
+                    .map(fmt_param)
+                    .collect::<Vec<_>>()
+                    .join(", "),
                 if round.ambiguous_with.is_empty() {
                     String::new()
                 } else {
@@ -268,7 +277,11 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
     let _ = writeln!(s, "## Where the nominal model disagrees (whole run)\n");
     class_table(&mut s, "phase", &l.phase);
     class_table(&mut s, "load change", &l.loading);
-    class_table(&mut s, "nominal motion of the top observed guider", &l.motion);
+    class_table(
+        &mut s,
+        "nominal motion of the top observed guider",
+        &l.motion,
+    );
     class_table(&mut s, "load level", &l.load_level);
     let _ = writeln!(
         s,
@@ -327,7 +340,11 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
                 "| {} | `{}` | {} | {:.1} | {:.2} → {:.2} | {} |",
                 i + 1,
                 c.effect,
-                c.params.iter().map(fmt_param).collect::<Vec<_>>().join("; "),
+                c.params
+                    .iter()
+                    .map(fmt_param)
+                    .collect::<Vec<_>>()
+                    .join("; "),
                 c.delta_bic,
                 c.holdout_before_mm,
                 c.holdout_after_mm,
@@ -485,7 +502,10 @@ fn exposure_png(sc: &Scenario, m: &Measured, out: &Outcome) -> image::RgbImage {
                 .collect(),
         ),
         Exposure::Displacement => (
-            format!("NOMINAL DISPLACEMENT OF GUIDER {g} ALONG {} (MM)", q.suffix()),
+            format!(
+                "NOMINAL DISPLACEMENT OF GUIDER {g} ALONG {} (MM)",
+                q.suffix()
+            ),
             (0..m.times.len())
                 .map(|k| (out.nominal[k][g - 1][a] - out.nominal[0][g - 1][a]) * 1e3)
                 .collect(),

@@ -152,7 +152,11 @@ pub fn identify(rows: &[(Kind, f64, f64)], segment_length: f64) -> Vec<Identifie
         let mean_l = pts.iter().map(|p| p.0).sum::<f64>() / n as f64;
         let sst: f64 = pts.iter().map(|p| (p.0 - mean_l).powi(2)).sum();
         let se = (sse / (n - 1) as f64 / sdd).sqrt();
-        let factor = if kind == Kind::Linear { 1.0 } else { segment_length };
+        let factor = if kind == Kind::Linear {
+            1.0
+        } else {
+            segment_length
+        };
         let ratios: Vec<f64> = pts
             .iter()
             .filter(|p| p.1 != 0.0)

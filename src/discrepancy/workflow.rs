@@ -334,13 +334,16 @@ fn fit_candidate(ctx: &Ctx, base: &Base, e: &'static EffectSpec) -> Candidate {
     }
     let hold_mse = ctx.holdout_mse(&pred);
     let opts = base.opts;
-    if !(cand.delta_bic < -opts.bic_threshold) {
+    // Written so that NaN fails the test.
+    let bic_ok = cand.delta_bic < -opts.bic_threshold;
+    if !bic_ok {
         cand.rejected_because.push(format!(
             "ΔBIC = {:.1} is not below -{}",
             cand.delta_bic, opts.bic_threshold
         ));
     }
-    if !(hold_mse < (1.0 - opts.holdout_gain) * base.holdout_mse) {
+    let holdout_ok = hold_mse < (1.0 - opts.holdout_gain) * base.holdout_mse;
+    if !holdout_ok {
         cand.rejected_because.push(format!(
             "held-out mean square error falls by {:.1}%, less than {:.0}%",
             100.0 * (1.0 - hold_mse / base.holdout_mse),

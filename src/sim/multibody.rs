@@ -347,7 +347,9 @@ impl MbWorkspace {
                 let (len, g) = kinematics::span_length_and_gradient(&b.jk, c.hole_radius, j);
                 b.span_len[j] = len;
                 b.span_grad[j] = g;
-                rate[i][j] = (0..D).map(|k| g[k] * v.get(D * i + k).copied().unwrap_or(0.0)).sum();
+                rate[i][j] = (0..D)
+                    .map(|k| g[k] * v.get(D * i + k).copied().unwrap_or(0.0))
+                    .sum();
             }
         }
         // Rate of the cable length above each hole (hole i is below span i).
@@ -370,7 +372,8 @@ impl MbWorkspace {
             };
             for j in 0..3 {
                 let w = -above[i][j];
-                t[j] *= eta_f * (-c.coulomb * alpha * (w / super::effects::COULOMB_SLIP_SPEED).tanh()).exp();
+                t[j] *= eta_f
+                    * (-c.coulomb * alpha * (w / super::effects::COULOMB_SLIP_SPEED).tanh()).exp();
             }
             let b = &mut self.bodies[i];
             b.tension = t;
