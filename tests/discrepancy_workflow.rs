@@ -163,3 +163,56 @@ fn null_data_gives_no_missing_effect() {
     }
     assert!(named.is_empty(), "{named:?}");
 }
+
+/// Two effects that a run cannot tell apart must be reported as such: with
+/// cable forces that only ever rise (0 → 2 → 5 N), a dead zone of s and a play
+/// of half-width s give the same forces (F - s), so `cable_slack` and
+/// `hysteresis` fit equally well (their ΔBIC agree to within the ambiguity
+/// margin) and the verdict says so.
+#[test]
+fn indistinguishable_effects_are_reported_as_ambiguous() {
+    let mut sc = srcbot::sim::Scenario::empty("loading_only");
+    sc.sim.duration = 3.0;
+    sc.sim.dt = 0.002;
+    sc.actuation = vec![
+        srcbot::sim::scenario::Actuation {
+            t: 0.3,
+            forces: [2.0, 0.0, 0.0],
+        },
+        srcbot::sim::scenario::Actuation {
+            t: 1.2,
+            forces: [5.0, 2.0, 0.0],
+        },
+        srcbot::sim::scenario::Actuation {
+            t: 2.1,
+            forces: [6.0, 3.0, 1.0],
+        },
+    ];
+    let opts = SynthOptions {
+        effects: Effects {
+            cable_slack: 0.4,
+            ..Effects::default()
+        },
+        seed: 5,
+        ..SynthOptions::default()
+    };
+    let m = synth(&sc, &opts).expect("synthesis");
+    let wf = Options {
+        candidates: vec!["cable_slack", "hysteresis"],
+        ..Options::default()
+    };
+    let out = run_workflow(&sc, &m, &wf, &|_, _, _| {}).expect("workflow");
+    let r = &out.rounds[0];
+    let chosen = &r.candidates[r.chosen.expect("an effect is found")];
+    assert!(
+        chosen.effect == "cable_slack" || chosen.effect == "hysteresis",
+        "{}",
+        chosen.effect
+    );
+    assert_eq!(r.ambiguous_with.len(), 1, "{:?}", r.ambiguous_with);
+    assert!(
+        out.verdict().contains("explain the data about equally"),
+        "{}",
+        out.verdict()
+    );
+}
