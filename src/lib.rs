@@ -16,6 +16,7 @@
 //! assert!(tip.x > 0.01, "cable 1 bends the robot toward +x");
 //! ```
 pub mod app;
+pub mod discrepancy;
 pub mod hw;
 pub mod render;
 pub mod sim;
