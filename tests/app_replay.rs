@@ -202,3 +202,20 @@ fn bad_session_files_say_where() {
     let e = Session::from_toml("version = 7\nend_step = 1\n[scenario]\n", "s.toml").unwrap_err();
     assert!(e.to_string().contains("version 7"), "{e}");
 }
+
+#[test]
+fn the_app_driver_reproduces_srcbot_simulate_bit_for_bit() {
+    // A preset plays the scenario's schedules through the app's command path;
+    // the trajectory must equal the batch run of `srcbot simulate` exactly,
+    // also with input-side model effects (delay, lag) that have memory.
+    for text in [
+        "[sim]\nduration = 3.0\n[[actuation]]\nt = 0.0\nforces = [4.0, 0.0, 0.0]\n[[actuation]]\nt = 1.0\nforces = [1.0, 6.0, 0.0]\n[[external]]\nt_start = 2.0\nt_end = 2.5\nguider = 5\nforce = [0.0, 0.3, 0.0]\n",
+        "[effects]\nactuation_delay = 0.02\nactuator_lag = 0.01\n[sim]\nduration = 3.0\n[[actuation]]\nt = 0.0\nforces = [4.0, 0.0, 0.0]\n[[actuation]]\nt = 1.0\nforces = [1.0, 6.0, 0.0]\n",
+    ] {
+        let sc = srcbot::sim::Scenario::from_toml(text, "test.toml").unwrap();
+        let batch = srcbot::sim::run::run(&sc.model().unwrap(), &sc, 1000).unwrap();
+        let mut d = Driver::from_scenario(&sc).unwrap();
+        d.run_to(batch.final_state.step).unwrap();
+        assert_eq!(d.state(), &batch.final_state, "{text}");
+    }
+}

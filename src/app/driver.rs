@@ -271,6 +271,9 @@ pub struct Driver {
     pending: std::collections::VecDeque<Event>,
     /// Guider positions at the current state, cached for the springs.
     positions: Option<Vec<[f64; 3]>>,
+    /// The model's input-side effects (delay, lag, play, slack) on the motor
+    /// forces; identity unless the scenario's `[effects]` switch them on.
+    shaper: crate::sim::InputShaper,
 }
 
 impl Driver {
@@ -281,7 +284,8 @@ impl Driver {
         let model = scenario
             .model()
             .map_err(|e| DriverError::Params(e.to_string()))?;
-        let state = model.initial_state(scenario.sim.initial, &scenario.inputs_at(0.0))?;
+        let (shaper, first) = crate::sim::run::shaper_for(&model, scenario);
+        let state = model.initial_state(scenario.sim.initial, &first)?;
         let ws = model.workspace();
         Ok(Driver {
             start: scenario.clone(),
@@ -293,6 +297,7 @@ impl Driver {
             log: Vec::new(),
             pending: Default::default(),
             positions: None,
+            shaper,
         })
     }
 
@@ -489,7 +494,9 @@ impl Driver {
                 self.apply(e.command)?;
             }
         }
-        let inputs = self.inputs()?;
+        let mut inputs = self.inputs()?;
+        let dt = self.model.integration().dt;
+        inputs.motor_forces = self.shaper.apply(self.state.t, dt, inputs.motor_forces);
         step(&self.model, &mut self.state, &inputs, &mut self.ws)?;
         self.positions = None;
         Ok(())
