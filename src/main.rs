@@ -36,7 +36,7 @@ enum Command {
         /// Override the step, s.
         #[arg(long)]
         dt: Option<f64>,
-        /// Override the integrator: ros2 | ros2x | ros34pw2 | rk4 | dopri5.
+        /// Override the integrator: auto | ros34pw2 | ros2 | ros2x | rk4 | dopri5.
         #[arg(long, value_parser = parse_integrator)]
         integrator: Option<IntegratorKind>,
         /// Override the duration, s.
@@ -170,13 +170,14 @@ fn parse_formulation(s: &str) -> Result<Formulation, String> {
 
 fn parse_integrator(s: &str) -> Result<IntegratorKind, String> {
     match s {
+        "auto" => Ok(IntegratorKind::Auto),
         "ros2" => Ok(IntegratorKind::Ros2),
         "ros2x" => Ok(IntegratorKind::Ros2x),
         "ros34pw2" => Ok(IntegratorKind::Ros34pw2),
         "rk4" => Ok(IntegratorKind::Rk4),
         "dopri5" => Ok(IntegratorKind::Dopri5),
         _ => Err(format!(
-            "`{s}`: expected `ros2`, `ros2x`, `ros34pw2`, `rk4` or `dopri5`"
+            "`{s}`: expected `auto`, `ros34pw2`, `ros2`, `ros2x`, `rk4` or `dopri5`"
         )),
     }
 }

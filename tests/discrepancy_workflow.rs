@@ -24,6 +24,8 @@ const SEEDS: [u64; 3] = [11, 12, 13];
 fn scenario() -> srcbot::sim::Scenario {
     let mut sc = builtin("excite").expect("excite is built in");
     sc.sim.dt = 0.002;
+    // ROS2 (half the cost of the default ROS34PW2) on both sides.
+    sc.sim.integrator = srcbot::sim::IntegratorKind::Ros2;
     sc
 }
 

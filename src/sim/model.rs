@@ -346,7 +346,7 @@ impl Model {
             formulation,
             integration: Integration {
                 dt: settings.dt,
-                integrator: settings.integrator,
+                integrator: settings.integrator.resolve(formulation),
                 rtol: settings.rtol,
                 atol: settings.atol,
             },
@@ -425,7 +425,7 @@ impl Model {
         let mut m = self.clone();
         m.integration = Integration {
             dt,
-            integrator,
+            integrator: integrator.resolve(self.formulation),
             ..m.integration
         };
         Ok(m)
@@ -971,10 +971,10 @@ fn advance<S: System>(
     buf: &mut Buffers,
     dopri: &mut Option<Dopri5>,
 ) -> Result<(), SimError> {
-    match model.integration.integrator {
+    match model.integration.integrator.resolve(model.formulation) {
         IntegratorKind::Ros2 => integrate::ros2_step(sys, q, v, h, gamma(model), buf),
         IntegratorKind::Ros2x => integrate::ros2x_step(sys, q, v, h, gamma(model), buf),
-        IntegratorKind::Ros34pw2 => {
+        IntegratorKind::Ros34pw2 | IntegratorKind::Auto => {
             static TABLEAU: std::sync::OnceLock<integrate::RosTableau> = std::sync::OnceLock::new();
             let tab = TABLEAU.get_or_init(integrate::ros34pw2_tableau);
             integrate::ros34pw2_step(sys, q, v, h, tab, buf)

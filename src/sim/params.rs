@@ -109,6 +109,11 @@ impl Formulation {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum IntegratorKind {
+    /// The default: `ros34pw2` for the multibody formulation, `ros2` with
+    /// Verwer's γ for the paper formulation (whose matrix is too poor a
+    /// Jacobian for ROS34PW2). [`IntegratorKind::resolve`] names the choice.
+    #[default]
+    Auto,
     /// Two-stage linearly implicit Rosenbrock-W method ROS2 (Verwer et al. 1999):
     /// second order, L-stable, with the elastic and damping terms (and engaged
     /// locks) in its matrix. Stable at dt = 1-5 ms; 0.9 mm from the reference
@@ -124,8 +129,7 @@ pub enum IntegratorKind {
     /// order for any approximate Jacobian, L-stable, with the same matrix as
     /// ROS2; about twice its cost. Stable at dt = 1-5 ms with and without
     /// locks; 0.21 mm from the reference over Fig 6(b) at 1 ms. The real-time
-    /// default.
-    #[default]
+    /// default of the multibody formulation.
     Ros34pw2,
     /// Classical explicit Runge-Kutta 4. Needs dt below about 0.2 ms with the
     /// default damping.
@@ -139,11 +143,23 @@ impl IntegratorKind {
     /// The name used in files and on the command line.
     pub fn name(self) -> &'static str {
         match self {
+            IntegratorKind::Auto => "auto",
             IntegratorKind::Ros2 => "ros2",
             IntegratorKind::Ros2x => "ros2x",
             IntegratorKind::Ros34pw2 => "ros34pw2",
             IntegratorKind::Rk4 => "rk4",
             IntegratorKind::Dopri5 => "dopri5",
+        }
+    }
+}
+
+impl IntegratorKind {
+    /// The integrator `Auto` stands for with `formulation`; others are themselves.
+    pub fn resolve(self, formulation: Formulation) -> IntegratorKind {
+        match (self, formulation) {
+            (IntegratorKind::Auto, Formulation::Multibody) => IntegratorKind::Ros34pw2,
+            (IntegratorKind::Auto, Formulation::Paper) => IntegratorKind::Ros2,
+            (k, _) => k,
         }
     }
 }
@@ -172,7 +188,7 @@ pub struct SimSettings {
     pub dt: f64,
     /// Length of a scripted run, s (default 15).
     pub duration: f64,
-    /// Integrator (default `ros34pw2`).
+    /// Integrator (default `auto`: `ros34pw2` for multibody, `ros2` for paper).
     pub integrator: IntegratorKind,
     /// Relative tolerance of the adaptive solver (default 1e-8).
     pub rtol: f64,
@@ -188,7 +204,7 @@ impl Default for SimSettings {
         Self {
             dt: 1e-3,
             duration: 15.0,
-            integrator: IntegratorKind::Ros34pw2,
+            integrator: IntegratorKind::Auto,
             rtol: 1e-8,
             atol: 1e-10,
             initial: InitialCondition::Gravity,
