@@ -17,5 +17,6 @@
 //! ```
 pub mod hw;
 pub mod render;
+pub mod rr;
 pub mod sim;
 pub mod viz;

@@ -42,6 +42,13 @@ enum Command {
         /// Write every k-th step to the CSV (default 1: every step).
         #[arg(long, default_value_t = 1)]
         every: u64,
+        #[command(flatten)]
+        record: srcbot::rr::cli::RecordArgs,
+    },
+    /// Read rerun recordings (.rrd).
+    Rrd {
+        #[command(subcommand)]
+        command: srcbot::rr::cli::RrdCommand,
     },
     /// List the built-in scenarios.
     Scenarios,
@@ -140,7 +147,16 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        None => simulate("default".into(), None, None, None, None, None, 1),
+        None => simulate(
+            "default".into(),
+            None,
+            None,
+            None,
+            None,
+            None,
+            1,
+            Default::default(),
+        ),
         Some(Command::Simulate {
             scenario,
             out,
@@ -149,7 +165,18 @@ fn run(cli: Cli) -> Result<()> {
             integrator,
             duration,
             every,
-        }) => simulate(scenario, out, formulation, dt, integrator, duration, every),
+            record,
+        }) => simulate(
+            scenario,
+            out,
+            formulation,
+            dt,
+            integrator,
+            duration,
+            every,
+            record,
+        ),
+        Some(Command::Rrd { command }) => Ok(command.run(&mut std::io::stdout().lock())?),
         Some(Command::Scenarios) => {
             for name in sim::scenario::builtin_names() {
                 let s = sim::scenario::builtin(name).context("built-in scenario")?;
@@ -265,6 +292,7 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn simulate(
     name: String,
     out: Option<PathBuf>,
@@ -273,6 +301,7 @@ fn simulate(
     integrator: Option<IntegratorKind>,
     duration: Option<f64>,
     every: u64,
+    record: srcbot::rr::cli::RecordArgs,
 ) -> Result<()> {
     let mut sc = Scenario::resolve(&name)?;
     if let Some(f) = formulation {
@@ -296,7 +325,39 @@ fn simulate(
     let model = sc
         .model()
         .with_context(|| format!("{name}: invalid parameters"))?;
-    let res = sim::run::run(&model, &sc, every).with_context(|| format!("simulating {name}"))?;
+    let mut rec = record.recorder()?;
+    let res = if let Some(r) = rec.as_mut() {
+        // Observe often enough for both outputs; the CSV keeps every `every`-th step.
+        let dt = model.integration().dt;
+        let steps = sim::run::step_count(sc.sim.duration, dt);
+        let sample = record.sample_every(out.as_ref().map(|_| every), dt);
+        let (start, mut csv, mut failed) = (std::time::Instant::now(), Vec::new(), None);
+        let mut res = sim::run::run_with(&model, &sc, sample, |state, obs| {
+            if failed.is_none() && r.is_due(obs.t) {
+                let rtf = (state.step > 0).then(|| state.t / start.elapsed().as_secs_f64());
+                let inputs = sc.inputs_at(state.t);
+                failed = r
+                    .log_observation(&model, obs, &inputs, state.step, rtf)
+                    .err();
+            }
+            if out.is_some() && (state.step % every == 0 || state.step == steps) {
+                csv.push(obs.clone());
+            }
+        })
+        .with_context(|| format!("simulating {name}"))?;
+        if let Some(e) = failed {
+            return Err(e).context("logging to rerun");
+        }
+        if out.is_some() {
+            res.observations = csv;
+        }
+        res
+    } else {
+        sim::run::run(&model, &sc, every).with_context(|| format!("simulating {name}"))?
+    };
+    if let Some(r) = rec {
+        r.close().context("closing the rerun recording")?;
+    }
     if let Some(path) = &out {
         let f = std::fs::File::create(path)
             .with_context(|| format!("cannot create {}", path.display()))?;
