@@ -325,29 +325,27 @@ fn simulate(
     let model = sc
         .model()
         .with_context(|| format!("{name}: invalid parameters"))?;
-    let mut rec = record.recorder()?;
-    let res = if let Some(r) = rec.as_mut() {
+    let rec = record.recorder()?;
+    let mut logger = rec
+        .map(|r| srcbot::rr::LoggerThread::spawn(r, model.clone()))
+        .transpose()?;
+    let res = if let Some(lg) = logger.as_mut() {
         // Observe often enough for both outputs; the CSV keeps every `every`-th step.
         let dt = model.integration().dt;
         let steps = sim::run::step_count(sc.sim.duration, dt);
         let sample = record.sample_every(out.as_ref().map(|_| every), dt);
-        let (start, mut csv, mut failed) = (std::time::Instant::now(), Vec::new(), None);
+        let (start, mut csv, mut failed) = (std::time::Instant::now(), Vec::new(), false);
         let mut res = sim::run::run_with(&model, &sc, sample, |state, obs| {
-            if failed.is_none() && r.is_due(obs.t) {
+            if !failed && lg.is_due(obs.t) {
                 let rtf = (state.step > 0).then(|| state.t / start.elapsed().as_secs_f64());
                 let inputs = sc.inputs_at(state.t);
-                failed = r
-                    .log_observation(&model, obs, &inputs, state.step, rtf)
-                    .err();
+                failed = lg.offer(obs, &inputs, state.step, rtf).is_err();
             }
             if out.is_some() && (state.step % every == 0 || state.step == steps) {
                 csv.push(obs.clone());
             }
         })
         .with_context(|| format!("simulating {name}"))?;
-        if let Some(e) = failed {
-            return Err(e).context("logging to rerun");
-        }
         if out.is_some() {
             res.observations = csv;
         }
@@ -355,8 +353,8 @@ fn simulate(
     } else {
         sim::run::run(&model, &sc, every).with_context(|| format!("simulating {name}"))?
     };
-    if let Some(r) = rec {
-        r.close().context("closing the rerun recording")?;
+    if let Some(lg) = logger {
+        lg.finish().context("logging to rerun")?;
     }
     if let Some(path) = &out {
         let f = std::fs::File::create(path)

@@ -88,7 +88,7 @@ fn simulate_saves_a_recording_that_rrd_reads_back() {
     let mut matched = 0;
     for row in &logged[1..] {
         let step: usize = row[1].parse().unwrap();
-        if step % 4 != 0 {
+        if !step.is_multiple_of(4) {
             continue;
         }
         let r = &sim[1 + step / 4];
@@ -215,6 +215,51 @@ fn without_a_viewer_simulate_says_so_once_and_runs_on() {
         "{}",
         text(&out.stderr)
     );
+}
+
+#[test]
+fn a_viewer_that_never_answers_does_not_stall_the_run() {
+    // Accepts connections and never speaks gRPC: the SDK's sink would block
+    // the logging thread once its queue fills.
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let url = format!("rerun+http://{}/proxy", listener.local_addr().unwrap());
+    std::thread::spawn(move || {
+        let mut held = Vec::new();
+        for c in listener.incoming() {
+            held.push(c);
+        }
+    });
+    let dir = temp_dir("stall");
+    let rrd = dir.join("run.rrd");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_srcbot"))
+        .args(["simulate", "fig6b", "--duration", "3", "--rerun-url", &url])
+        .args(["--rrd", s(&rrd)])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // 3 s of sim take well under a second here, closing gives up on the
+    // viewer after 5 s; 60 s means it hangs.
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(60) {
+            child.kill().ok();
+            panic!("simulate --rerun-url stalled on a silent viewer");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.matches("srcbot: rerun viewer at").count() <= 1, "{err}");
+    // The file recording is complete regardless.
+    let info = srcbot(&["rrd", "info", s(&rrd)]);
+    assert!(
+        text(&info.stdout).contains("steps 0 .. 3000"),
+        "{}",
+        text(&info.stderr)
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

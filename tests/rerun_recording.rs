@@ -130,23 +130,22 @@ fn entity_tree_is_as_documented_and_tip_equals_the_csv() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// Every non-static, non-rerun-internal row, keyed and sorted so that
-/// chunking (which depends on the batcher's timing) does not matter.
-fn data_of(rows: Vec<Row>) -> Vec<(String, String, Option<i64>, Option<i64>, Row)> {
-    let mut v: Vec<_> = rows
+/// Every row but rerun's own (`__properties`: wall-clock start time), sorted
+/// by entity, component and time, so that chunking (which depends on the
+/// batcher's timing) does not matter.
+fn data_of(rows: Vec<Row>) -> Vec<Row> {
+    let mut v: Vec<Row> = rows
         .into_iter()
         .filter(|r| !r.entity.starts_with("__"))
-        .map(|r| {
-            (
-                r.entity.clone(),
-                r.component.clone(),
-                r.sim_time_ns,
-                r.step,
-                r,
-            )
-        })
         .collect();
-    v.sort_by(|a, b| (&a.0, &a.1, a.2, a.3).cmp(&(&b.0, &b.1, b.2, b.3)));
+    v.sort_by(|a, b| {
+        (&a.entity, &a.component, a.sim_time_ns, a.step).cmp(&(
+            &b.entity,
+            &b.component,
+            b.sim_time_ns,
+            b.step,
+        ))
+    });
     v
 }
 
@@ -156,12 +155,11 @@ fn same_data(a: &Recording, b: &Recording) -> Result<(), String> {
         return Err(format!("{} rows vs {}", a.len(), b.len()));
     }
     for (x, y) in a.iter().zip(&b) {
-        if (&x.0, &x.1, x.2, x.3) != (&y.0, &y.1, y.2, y.3)
-            || x.4.value.to_data() != y.4.value.to_data()
-        {
+        let key = |r: &Row| (r.entity.clone(), r.component.clone(), r.sim_time_ns, r.step);
+        if key(x) != key(y) || x.value.to_data() != y.value.to_data() {
             return Err(format!(
                 "/{} {} at t = {:?} ns, step {:?} differs",
-                x.0, x.1, x.2, x.3
+                x.entity, x.component, x.sim_time_ns, x.step
             ));
         }
     }

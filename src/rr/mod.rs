@@ -7,7 +7,8 @@
 //! loop between steps, the app's UI thread). It never runs inside the
 //! integrator, and the sim module knows nothing of it. Frames are
 //! rate-limited in simulated time ([`RecorderOptions::log_every`], default
-//! 10 ms).
+//! 10 ms). [`LoggerThread`] runs a recorder on its own thread, so that the
+//! sim's thread only checks the rate and copies the observation.
 //!
 //! Timelines: [`paths::SIM_TIME`] (duration, s; rerun stores whole ns) and
 //! [`paths::STEP`] (sequence). Entities: see [`paths::RobotPaths`] and the
@@ -18,6 +19,7 @@
 pub mod cli;
 pub mod paths;
 pub mod read;
+pub mod thread;
 pub mod viewer;
 
 use std::path::{Path, PathBuf};
@@ -32,6 +34,7 @@ use crate::sim::{ExternalForce, Inputs, Model, Observation};
 use crate::viz::{self, GUIDER_RADIUS, GUIDER_THICKNESS, SceneOptions};
 
 pub use paths::{MeasuredPaths, RobotPaths};
+pub use thread::LoggerThread;
 
 /// Default viewer URL (the SDK's default, `rerun+http://127.0.0.1:9876/proxy`).
 pub const DEFAULT_URL: &str = rerun::DEFAULT_CONNECT_URL;
@@ -67,6 +70,9 @@ pub enum RrError {
     /// Flushing did not complete.
     #[error("flushing the recording: {0}")]
     Flush(#[from] rerun::sink::SinkFlushError),
+    /// The logger thread could not start or stopped.
+    #[error("rerun logger thread: {0}")]
+    Thread(String),
     /// A recording could not be read (missing, truncated, corrupt).
     #[error("{path}: {reason}")]
     Read { path: PathBuf, reason: String },
@@ -95,9 +101,9 @@ pub struct RecorderOptions {
     pub log_every: f64,
     /// Drawing scale of external-force arrows, m per N (default 0.03).
     pub force_scale: f32,
-    /// Centreline samples per chamber mesh (default 8).
+    /// Centreline samples per chamber mesh (default 4: five rings).
     pub chamber_samples: usize,
-    /// Sides of each chamber tube (default 12).
+    /// Sides of each chamber tube (default 10).
     pub chamber_sides: usize,
     /// Application id shown by the viewer (default `srcbot`).
     pub application_id: String,
@@ -113,8 +119,8 @@ impl Default for RecorderOptions {
             measured_root: paths::DEFAULT_MEASURED_ROOT.into(),
             log_every: DEFAULT_LOG_EVERY,
             force_scale: 0.03,
-            chamber_samples: 8,
-            chamber_sides: 12,
+            chamber_samples: 4,
+            chamber_sides: 10,
             application_id: "srcbot".into(),
             recording_id: None,
         }

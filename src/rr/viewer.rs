@@ -1,14 +1,18 @@
 //! Streaming to a running rerun viewer without ever blocking on it.
 //!
 //! The SDK's gRPC sink retries connecting forever and, once its queue (100
-//! messages) is full, blocks the logging thread. We therefore (1) check that
-//! something listens at the URL before connecting and (2) wrap the sink so
-//! that, once the connection is lost, messages are dropped instead of queued.
-//! Each of those situations is reported once on stderr.
+//! messages) is full, blocks the thread that logs. So (1) we check that
+//! something listens at the URL before connecting, (2) [`ViewerSink`] hands
+//! messages to a forwarding thread through a bounded queue and drops them
+//! when the queue is full (a viewer that does not keep up) or the connection
+//! is gone, and (3) flushing a stuck viewer gives up after
+//! [`FLUSH_LIMIT`]. Each of those situations is reported once on stderr; the
+//! run goes on.
 
 use std::net::{TcpStream, ToSocketAddrs};
 use std::str::FromStr;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, mpsc};
 use std::time::Duration;
 
 use rerun::external::re_log_types::LogMsg;
@@ -48,62 +52,125 @@ pub fn probe(uri: &ProxyUri) -> Result<(), String> {
     Err(last)
 }
 
-/// A gRPC sink that drops messages once its connection is gone.
+/// Messages the forwarding thread may hold before new ones are dropped.
+pub const QUEUE_LEN: usize = 1024;
+/// Longest wait for a viewer to take everything when flushing.
+pub const FLUSH_LIMIT: Duration = Duration::from_secs(5);
+
+enum Cmd {
+    Msg(LogMsg),
+    Flush(mpsc::SyncSender<Result<(), SinkFlushError>>, Duration),
+}
+
+/// A sink to a viewer that never blocks the thread that logs.
 pub struct ViewerSink {
-    inner: GrpcSink,
+    tx: mpsc::SyncSender<Cmd>,
+    shared: Arc<Shared>,
+}
+
+struct Shared {
     url: String,
     warned: AtomicBool,
+}
+
+impl Shared {
+    /// Reports a problem with the viewer once per sink.
+    fn warn_once(&self, why: &str) {
+        if !self.warned.swap(true, Ordering::Relaxed) {
+            eprintln!(
+                "srcbot: rerun viewer at {}: {why}; the run goes on, the viewer misses data",
+                self.url
+            );
+        }
+    }
+}
+
+/// Whether the gRPC sink can take messages; `Err` says why not.
+fn usable(inner: &GrpcSink) -> Result<(), String> {
+    match inner.status() {
+        GrpcSinkConnectionState::Connected => Ok(()),
+        GrpcSinkConnectionState::Connecting { started } if started.elapsed() < CONNECT_GRACE => {
+            Ok(())
+        }
+        GrpcSinkConnectionState::Connecting { .. } => {
+            Err(format!("not connected after {} s", CONNECT_GRACE.as_secs()))
+        }
+        GrpcSinkConnectionState::Disconnected(Ok(())) => Err("connection closed".into()),
+        GrpcSinkConnectionState::Disconnected(Err(e)) => Err(format!("connection lost ({e})")),
+    }
 }
 
 impl ViewerSink {
     /// Connects (in the background) to `uri`.
     pub fn new(uri: ProxyUri) -> Self {
-        let url = uri.to_string();
-        Self {
-            inner: GrpcSink::new(uri),
-            url,
+        let shared = Arc::new(Shared {
+            url: uri.to_string(),
             warned: AtomicBool::new(false),
-        }
-    }
-
-    fn usable(&self) -> bool {
-        let why = match self.inner.status() {
-            GrpcSinkConnectionState::Connected => return true,
-            GrpcSinkConnectionState::Connecting { started } => {
-                if started.elapsed() < CONNECT_GRACE {
-                    return true;
+        });
+        let (tx, rx) = mpsc::sync_channel::<Cmd>(QUEUE_LEN);
+        let fwd = shared.clone();
+        // Detached: if the viewer stalls this thread may block in the SDK
+        // forever; it then ends with the process.
+        let spawned = std::thread::Builder::new()
+            .name("srcbot-rerun-viewer".into())
+            .spawn(move || {
+                let inner = GrpcSink::new(uri);
+                for cmd in rx {
+                    match cmd {
+                        Cmd::Msg(msg) => match usable(&inner) {
+                            Ok(()) => inner.send(msg),
+                            Err(why) => fwd.warn_once(&why),
+                        },
+                        Cmd::Flush(done, timeout) => {
+                            let res = match usable(&inner) {
+                                Ok(()) => inner.flush_blocking(timeout),
+                                Err(_) => Ok(()),
+                            };
+                            done.send(res).ok();
+                        }
+                    }
                 }
-                format!("not connected after {} s", CONNECT_GRACE.as_secs())
-            }
-            GrpcSinkConnectionState::Disconnected(Ok(())) => "closed".to_string(),
-            GrpcSinkConnectionState::Disconnected(Err(e)) => e.to_string(),
-        };
-        if !self.warned.swap(true, Ordering::Relaxed) {
-            eprintln!(
-                "srcbot: lost the rerun viewer at {} ({why}); the run goes on without it",
-                self.url
-            );
+            });
+        if let Err(e) = spawned {
+            shared.warn_once(&format!("cannot start the forwarding thread ({e})"));
         }
-        false
+        Self { tx, shared }
     }
 }
 
 impl LogSink for ViewerSink {
     fn send(&self, msg: LogMsg) {
-        if self.usable() {
-            self.inner.send(msg);
+        match self.tx.try_send(Cmd::Msg(msg)) {
+            Ok(()) => {}
+            Err(mpsc::TrySendError::Full(_)) => self.shared.warn_once("not keeping up"),
+            Err(mpsc::TrySendError::Disconnected(_)) => self.shared.warn_once("forwarding stopped"),
         }
     }
 
     fn flush_blocking(&self, timeout: Duration) -> Result<(), SinkFlushError> {
-        if self.usable() {
-            self.inner.flush_blocking(timeout)
-        } else {
-            Ok(())
+        let limit = timeout.min(FLUSH_LIMIT);
+        let (done_tx, done_rx) = mpsc::sync_channel(1);
+        if self.tx.try_send(Cmd::Flush(done_tx, limit)).is_err() {
+            self.shared.warn_once("not keeping up");
+            return Ok(());
+        }
+        match done_rx.recv_timeout(limit) {
+            Ok(Ok(())) => Ok(()),
+            Ok(Err(e)) => {
+                self.shared.warn_once(&format!("flush failed ({e})"));
+                Ok(())
+            }
+            Err(_) => {
+                self.shared.warn_once(&format!(
+                    "did not take the data within {} s",
+                    limit.as_secs()
+                ));
+                Ok(())
+            }
         }
     }
 
     fn default_batcher_config(&self) -> rerun::log::ChunkBatcherConfig {
-        self.inner.default_batcher_config()
+        rerun::log::ChunkBatcherConfig::LOW_LATENCY
     }
 }
