@@ -19,5 +19,6 @@ pub mod app;
 pub mod discrepancy;
 pub mod hw;
 pub mod render;
+pub mod rr;
 pub mod sim;
 pub mod viz;

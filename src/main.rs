@@ -45,6 +45,13 @@ enum Command {
         /// Write every k-th step to the CSV (default 1: every step).
         #[arg(long, default_value_t = 1)]
         every: u64,
+        #[command(flatten)]
+        record: srcbot::rr::cli::RecordArgs,
+    },
+    /// Read rerun recordings (.rrd).
+    Rrd {
+        #[command(subcommand)]
+        command: srcbot::rr::cli::RrdCommand,
     },
     /// List the built-in scenarios.
     Scenarios,
@@ -226,7 +233,18 @@ fn run(cli: Cli) -> Result<()> {
             integrator,
             duration,
             every,
-        }) => simulate(scenario, out, formulation, dt, integrator, duration, every),
+            record,
+        }) => simulate(
+            scenario,
+            out,
+            formulation,
+            dt,
+            integrator,
+            duration,
+            every,
+            record,
+        ),
+        Some(Command::Rrd { command }) => Ok(command.run(&mut std::io::stdout().lock())?),
         Some(Command::Scenarios) => {
             for name in sim::scenario::builtin_names() {
                 let s = sim::scenario::builtin(name).context("built-in scenario")?;
@@ -345,6 +363,7 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn simulate(
     name: String,
     out: Option<PathBuf>,
@@ -353,6 +372,7 @@ fn simulate(
     integrator: Option<IntegratorKind>,
     duration: Option<f64>,
     every: u64,
+    record: srcbot::rr::cli::RecordArgs,
 ) -> Result<()> {
     let mut sc = Scenario::resolve(&name)?;
     if let Some(f) = formulation {
@@ -376,7 +396,37 @@ fn simulate(
     let model = sc
         .model()
         .with_context(|| format!("{name}: invalid parameters"))?;
-    let res = sim::run::run(&model, &sc, every).with_context(|| format!("simulating {name}"))?;
+    let rec = record.recorder()?;
+    let mut logger = rec
+        .map(|r| srcbot::rr::LoggerThread::spawn(r, model.clone()))
+        .transpose()?;
+    let res = if let Some(lg) = logger.as_mut() {
+        // Observe often enough for both outputs; the CSV keeps every `every`-th step.
+        let dt = model.integration().dt;
+        let steps = sim::run::step_count(sc.sim.duration, dt);
+        let sample = record.sample_every(out.as_ref().map(|_| every), dt);
+        let (start, mut csv, mut failed) = (std::time::Instant::now(), Vec::new(), false);
+        let mut res = sim::run::run_with(&model, &sc, sample, |state, obs| {
+            if !failed && lg.is_due(obs.t) {
+                let rtf = (state.step > 0).then(|| state.t / start.elapsed().as_secs_f64());
+                let inputs = sc.inputs_at(state.t);
+                failed = lg.offer(obs, &inputs, state.step, rtf).is_err();
+            }
+            if out.is_some() && (state.step % every == 0 || state.step == steps) {
+                csv.push(obs.clone());
+            }
+        })
+        .with_context(|| format!("simulating {name}"))?;
+        if out.is_some() {
+            res.observations = csv;
+        }
+        res
+    } else {
+        sim::run::run(&model, &sc, every).with_context(|| format!("simulating {name}"))?
+    };
+    if let Some(lg) = logger {
+        lg.finish().context("logging to rerun")?;
+    }
     if let Some(path) = &out {
         let f = std::fs::File::create(path)
             .with_context(|| format!("cannot create {}", path.display()))?;

@@ -1,0 +1,176 @@
+//! Streaming to a running rerun viewer without ever blocking on it.
+//!
+//! The SDK's gRPC sink retries connecting forever and, once its queue (100
+//! messages) is full, blocks the thread that logs. So (1) we check that
+//! something listens at the URL before connecting, (2) [`ViewerSink`] hands
+//! messages to a forwarding thread through a bounded queue and drops them
+//! when the queue is full (a viewer that does not keep up) or the connection
+//! is gone, and (3) flushing a stuck viewer gives up after
+//! [`FLUSH_LIMIT`]. Each of those situations is reported once on stderr; the
+//! run goes on.
+
+use std::net::{TcpStream, ToSocketAddrs};
+use std::str::FromStr;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, mpsc};
+use std::time::Duration;
+
+use rerun::external::re_log_types::LogMsg;
+use rerun::external::re_uri::ProxyUri;
+use rerun::sink::{GrpcSink, GrpcSinkConnectionState, LogSink, SinkFlushError};
+
+use super::RrError;
+
+/// How long to wait for a TCP answer from the viewer before giving up.
+pub const PROBE_TIMEOUT: Duration = Duration::from_millis(500);
+
+/// How long the sink may stay connecting (queueing messages) before it
+/// starts dropping them.
+pub const CONNECT_GRACE: Duration = Duration::from_secs(3);
+
+/// Parses a viewer URL such as `rerun+http://127.0.0.1:9876/proxy`.
+pub fn parse_url(url: &str) -> Result<ProxyUri, RrError> {
+    ProxyUri::from_str(url).map_err(|e| RrError::BadUrl {
+        url: url.to_string(),
+        reason: e.to_string(),
+    })
+}
+
+/// Whether something accepts TCP connections at the URL's host and port.
+pub fn probe(uri: &ProxyUri) -> Result<(), String> {
+    let hostport = format!("{}:{}", uri.origin.format_host(), uri.origin.port);
+    let addrs = hostport
+        .to_socket_addrs()
+        .map_err(|e| format!("cannot resolve {hostport}: {e}"))?;
+    let mut last = format!("{hostport} resolves to no address");
+    for a in addrs {
+        match TcpStream::connect_timeout(&a, PROBE_TIMEOUT) {
+            Ok(_) => return Ok(()),
+            Err(e) => last = format!("{a}: {e}"),
+        }
+    }
+    Err(last)
+}
+
+/// Messages the forwarding thread may hold before new ones are dropped.
+pub const QUEUE_LEN: usize = 1024;
+/// Longest wait for a viewer to take everything when flushing.
+pub const FLUSH_LIMIT: Duration = Duration::from_secs(5);
+
+enum Cmd {
+    Msg(LogMsg),
+    Flush(mpsc::SyncSender<Result<(), SinkFlushError>>, Duration),
+}
+
+/// A sink to a viewer that never blocks the thread that logs.
+pub struct ViewerSink {
+    tx: mpsc::SyncSender<Cmd>,
+    shared: Arc<Shared>,
+}
+
+struct Shared {
+    url: String,
+    warned: AtomicBool,
+}
+
+impl Shared {
+    /// Reports a problem with the viewer once per sink.
+    fn warn_once(&self, why: &str) {
+        if !self.warned.swap(true, Ordering::Relaxed) {
+            eprintln!(
+                "srcbot: rerun viewer at {}: {why}; the run goes on, the viewer misses data",
+                self.url
+            );
+        }
+    }
+}
+
+/// Whether the gRPC sink can take messages; `Err` says why not.
+fn usable(inner: &GrpcSink) -> Result<(), String> {
+    match inner.status() {
+        GrpcSinkConnectionState::Connected => Ok(()),
+        GrpcSinkConnectionState::Connecting { started } if started.elapsed() < CONNECT_GRACE => {
+            Ok(())
+        }
+        GrpcSinkConnectionState::Connecting { .. } => {
+            Err(format!("not connected after {} s", CONNECT_GRACE.as_secs()))
+        }
+        GrpcSinkConnectionState::Disconnected(Ok(())) => Err("connection closed".into()),
+        GrpcSinkConnectionState::Disconnected(Err(e)) => Err(format!("connection lost ({e})")),
+    }
+}
+
+impl ViewerSink {
+    /// Connects (in the background) to `uri`.
+    pub fn new(uri: ProxyUri) -> Self {
+        let shared = Arc::new(Shared {
+            url: uri.to_string(),
+            warned: AtomicBool::new(false),
+        });
+        let (tx, rx) = mpsc::sync_channel::<Cmd>(QUEUE_LEN);
+        let fwd = shared.clone();
+        // Detached: if the viewer stalls this thread may block in the SDK
+        // forever; it then ends with the process.
+        let spawned = std::thread::Builder::new()
+            .name("srcbot-rerun-viewer".into())
+            .spawn(move || {
+                let inner = GrpcSink::new(uri);
+                for cmd in rx {
+                    match cmd {
+                        Cmd::Msg(msg) => match usable(&inner) {
+                            Ok(()) => inner.send(msg),
+                            Err(why) => fwd.warn_once(&why),
+                        },
+                        Cmd::Flush(done, timeout) => {
+                            let res = match usable(&inner) {
+                                Ok(()) => inner.flush_blocking(timeout),
+                                Err(_) => Ok(()),
+                            };
+                            done.send(res).ok();
+                        }
+                    }
+                }
+            });
+        if let Err(e) = spawned {
+            shared.warn_once(&format!("cannot start the forwarding thread ({e})"));
+        }
+        Self { tx, shared }
+    }
+}
+
+impl LogSink for ViewerSink {
+    fn send(&self, msg: LogMsg) {
+        match self.tx.try_send(Cmd::Msg(msg)) {
+            Ok(()) => {}
+            Err(mpsc::TrySendError::Full(_)) => self.shared.warn_once("not keeping up"),
+            Err(mpsc::TrySendError::Disconnected(_)) => self.shared.warn_once("forwarding stopped"),
+        }
+    }
+
+    fn flush_blocking(&self, timeout: Duration) -> Result<(), SinkFlushError> {
+        let limit = timeout.min(FLUSH_LIMIT);
+        let (done_tx, done_rx) = mpsc::sync_channel(1);
+        if self.tx.try_send(Cmd::Flush(done_tx, limit)).is_err() {
+            self.shared.warn_once("not keeping up");
+            return Ok(());
+        }
+        match done_rx.recv_timeout(limit) {
+            Ok(Ok(())) => Ok(()),
+            Ok(Err(e)) => {
+                self.shared.warn_once(&format!("flush failed ({e})"));
+                Ok(())
+            }
+            Err(_) => {
+                self.shared.warn_once(&format!(
+                    "did not take the data within {} s",
+                    limit.as_secs()
+                ));
+                Ok(())
+            }
+        }
+    }
+
+    fn default_batcher_config(&self) -> rerun::log::ChunkBatcherConfig {
+        rerun::log::ChunkBatcherConfig::LOW_LATENCY
+    }
+}
