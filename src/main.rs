@@ -132,6 +132,9 @@ struct AppArgs {
     /// Hardware config file for the hardware panel (default: built-in values).
     #[arg(long)]
     hardware_config: Option<PathBuf>,
+    /// Rerun logging from the start (the app's Rerun panel starts and stops it too).
+    #[command(flatten)]
+    record: srcbot::rr::cli::RecordArgs,
 }
 
 #[derive(Subcommand)]
@@ -203,6 +206,7 @@ fn run_app(a: AppArgs) -> Result<()> {
         size: [a.size.0, a.size.1],
         max_force: a.max_force,
         hardware_config: a.hardware_config,
+        record: a.record,
     };
     srcbot::app::run(&opts)?;
     Ok(())

@@ -202,3 +202,37 @@ fn no_gpu_driver_is_a_clear_error_not_a_panic() {
     assert!(stderr.contains("mesa-vulkan-drivers"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn the_app_records_a_rerun_file_that_matches_its_trajectory() {
+    let dir = tmpdir("rrd");
+    let traj = dir.join("traj.csv");
+    let rrd = dir.join("app.rrd");
+    let out = Command::new(bin())
+        .args(["app", "--headless", "--rrd"])
+        .arg(&rrd)
+        .arg("--script")
+        .arg(script(&dir))
+        .arg("--trajectory-out")
+        .arg(&traj)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "exit {:?}\n{stderr}", out.status);
+    let rec = srcbot::rr::read::Recording::open(&rrd).expect("a complete recording");
+    let tip = rec.scalars("world/robot/tip");
+    // One frame per 10 ms of sim time over the ~2.6 s run (the app quits at
+    // 2.6 s of sim time, give or take a frame).
+    assert!(tip.len() > 200, "{} tip frames", tip.len());
+    // The plot samples and the recording come from the same sim states: where
+    // their times agree the tip positions agree bit for bit.
+    let rows = read_tip(&traj);
+    let mut matched = 0;
+    for s in &tip {
+        if let Some(r) = rows.iter().find(|r| (r[0] - s.t).abs() < 1e-9) {
+            assert_eq!(s.values, [r[1], r[2], r[3]], "t = {}", s.t);
+            matched += 1;
+        }
+    }
+    assert!(matched > 100, "{matched} common samples");
+}

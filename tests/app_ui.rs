@@ -132,6 +132,8 @@ fn the_panels_show_the_state_they_are_given() {
         pending: 0,
         recorded: 1,
         error: None,
+        recording: false,
+        recording_note: None,
     });
     h.run_steps(3);
     assert_eq!(

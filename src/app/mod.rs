@@ -81,6 +81,8 @@ pub struct AppOptions {
     pub max_force: f64,
     /// Hardware config for the hardware panel.
     pub hardware_config: Option<PathBuf>,
+    /// Rerun logging from the start (`--rrd`, `--rerun`, `--rerun-url`, `--log-every`).
+    pub record: crate::rr::cli::RecordArgs,
 }
 
 /// Runs the app until its window closes or its script ends.
@@ -104,6 +106,18 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         },
     )
     .map_err(|e| AppError::Input(format!("{}: {e}", opts.scenario)))?;
+    if let Some(rec) = opts
+        .record
+        .recorder()
+        .map_err(|e| AppError::Input(e.to_string()))?
+    {
+        let model = scenario
+            .model()
+            .map_err(|e| AppError::Input(e.to_string()))?;
+        let logger = crate::rr::LoggerThread::spawn(rec, model)
+            .map_err(|e| AppError::Input(e.to_string()))?;
+        sim.send(sim_thread::SimMessage::Record(Some(Box::new(logger))));
+    }
     if let Some(p) = &opts.replay {
         let s = driver::Session::load(p).map_err(|e| AppError::Input(e.to_string()))?;
         sim.send(sim_thread::SimMessage::Replay {
@@ -125,6 +139,12 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         &scenario.name,
     );
     ui.speed = speed;
+    if let Some(p) = &opts.record.rrd {
+        ui.rrd_path = p.display().to_string();
+    }
+    if let Some(e) = opts.record.log_every {
+        ui.log_every = e;
+    }
     ui.paused = opts.paused;
     let finish = Finish {
         exit_after: opts.exit_after,

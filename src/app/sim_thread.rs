@@ -27,7 +27,6 @@ impl Default for Speed {
 }
 
 /// Messages to the sim thread.
-#[derive(Clone, Debug)]
 pub enum SimMessage {
     /// A trajectory-changing command, applied and recorded at the next step boundary.
     Command(Command),
@@ -49,6 +48,11 @@ pub enum SimMessage {
     },
     /// Send the recorded session back on the given channel.
     TakeSession(SyncSender<Session>),
+    /// Start logging to rerun with this logger (an `.rrd` file and/or a
+    /// viewer), or stop (None: the recording is flushed and closed). Frames
+    /// are taken from the state after each step at the logger's rate
+    /// (default every 10 ms of sim time), never inside the integrator.
+    Record(Option<Box<crate::rr::LoggerThread>>),
     /// Stop the thread.
     Shutdown,
 }
@@ -103,6 +107,10 @@ pub struct Published {
     pub recorded: usize,
     /// The last error (a bad command, a failed step), in words.
     pub error: Option<String>,
+    /// Logging to rerun.
+    pub recording: bool,
+    /// Why the last recording ended, if it did on its own.
+    pub recording_note: Option<String>,
 }
 
 /// A latest-value slot: the writer replaces, readers clone the newest.
@@ -179,7 +187,11 @@ impl SimHandle {
         let l2 = latest.clone();
         let thread = std::thread::Builder::new()
             .name("srcbot-sim".into())
-            .spawn(move || SimLoop::new(driver, rx, l2, stx, options).run())
+            .spawn(move || {
+                let mut sim = SimLoop::new(driver, rx, l2, stx, options);
+                sim.run();
+                sim.stop_recording("the app closed");
+            })
             .map_err(|e| DriverError::Session(format!("cannot start the sim thread: {e}")))?;
         let h = SimHandle {
             tx,
@@ -271,6 +283,8 @@ struct SimLoop {
     error: Option<String>,
     falling_behind_until: Option<Instant>,
     behind: f64,
+    logger: Option<crate::rr::LoggerThread>,
+    recording_note: Option<String>,
 }
 
 /// Sliding measurement of real-time factor and step cost.
@@ -315,6 +329,36 @@ impl SimLoop {
             error: None,
             falling_behind_until: None,
             behind: 0.0,
+            logger: None,
+            recording_note: None,
+        }
+    }
+
+    /// Stops the rerun logger, if any, closing its recording.
+    fn stop_recording(&mut self, why: &str) {
+        if let Some(l) = self.logger.take() {
+            self.recording_note = Some(match l.finish() {
+                Ok(()) => format!("recording closed ({why})"),
+                Err(e) => format!("recording failed: {e}"),
+            });
+        }
+    }
+
+    /// Offers the state after a step to the rerun logger.
+    fn log_frame(&mut self) {
+        let t = self.driver.state().t;
+        let due = self.logger.as_ref().is_some_and(|l| l.is_due(t));
+        if !due {
+            return;
+        }
+        let rtf = self.window.rtf;
+        let step = self.driver.state().step;
+        if let Ok((o, i)) = self.driver.observe()
+            && let Some(l) = &mut self.logger
+            && let Err(e) = l.offer(&o, &i, step, Some(rtf))
+        {
+            self.error = Some(format!("rerun logging stopped: {e}"));
+            self.stop_recording("logger error");
         }
     }
 
@@ -323,6 +367,8 @@ impl SimLoop {
     }
 
     fn replace_driver(&mut self, d: Driver) {
+        // Sim time restarts: a recording cannot go back in time, so it ends here.
+        self.stop_recording("the run restarted");
         self.driver = d;
         self.next_sample = self.driver.state().t;
         self.error = None;
@@ -366,6 +412,14 @@ impl SimLoop {
             SimMessage::TakeSession(tx) => {
                 let _ = tx.try_send(self.driver.session());
             }
+            SimMessage::Record(l) => {
+                self.stop_recording("stopped");
+                if let Some(l) = l {
+                    self.logger = Some(*l);
+                    self.recording_note = None;
+                    self.log_frame();
+                }
+            }
             SimMessage::Shutdown => return false,
         }
         self.last_publish = Instant::now() - Duration::from_secs(1);
@@ -379,10 +433,15 @@ impl SimLoop {
         self.window.steps += 1;
         match r {
             Ok(()) => {
+                if self.logger.is_some() {
+                    self.log_frame();
+                }
                 let t = self.driver.state().t;
                 if t + 1e-12 >= self.next_sample {
                     self.sample();
-                    self.next_sample = t + self.options.sample_every;
+                    // On the grid k * sample_every, like the rerun logger's frames.
+                    let every = self.options.sample_every.max(1e-6);
+                    self.next_sample = ((t + 1e-9) / every).floor() * every + every;
                 }
                 true
             }
@@ -451,11 +510,13 @@ impl SimLoop {
             pending: self.driver.pending(),
             recorded: self.driver.log().len(),
             error: self.error.clone(),
+            recording: self.logger.is_some(),
+            recording_note: self.recording_note.clone(),
         });
         self.last_publish = now;
     }
 
-    fn run(mut self) {
+    fn run(&mut self) {
         loop {
             // Commands first, at this step boundary.
             loop {

@@ -112,6 +112,11 @@ pub struct AppUi {
     pub hardware: HwPanel,
     /// Screenshot request for the window layer (path).
     pub screenshot_request: Option<PathBuf>,
+    /// Rerun: recording file and viewer address.
+    pub rrd_path: String,
+    pub rerun_url: String,
+    /// Log one frame per this much sim time, s.
+    pub log_every: f64,
 }
 
 impl AppUi {
@@ -149,6 +154,9 @@ impl AppUi {
             fps: 0.0,
             hardware,
             screenshot_request: None,
+            rrd_path: "srcbot.rrd".into(),
+            rerun_url: crate::rr::DEFAULT_URL.into(),
+            log_every: crate::rr::DEFAULT_LOG_EVERY,
             options,
         }
     }
@@ -431,6 +439,9 @@ impl AppUi {
         egui::CollapsingHeader::new("Record / replay")
             .default_open(false)
             .show(ui, |ui| self.session_panel(ui));
+        egui::CollapsingHeader::new("Rerun")
+            .default_open(false)
+            .show(ui, |ui| self.rerun_panel(ui));
         egui::CollapsingHeader::new("Hardware")
             .default_open(false)
             .show(ui, |ui| {
@@ -746,6 +757,64 @@ impl AppUi {
                     });
                 }
             });
+        }
+    }
+
+    fn rerun_panel(&mut self, ui: &mut egui::Ui) {
+        let recording = self.latest.as_ref().is_some_and(|p| p.recording);
+        if let Some(n) = self.latest.as_ref().and_then(|p| p.recording_note.clone()) {
+            ui.label(n);
+        }
+        ui.horizontal(|ui| {
+            ui.label("log every");
+            ui.add(
+                egui::DragValue::new(&mut self.log_every)
+                    .range(0.0..=1.0)
+                    .speed(0.001)
+                    .suffix(" s"),
+            );
+        });
+        ui.horizontal(|ui| {
+            ui.add(egui::TextEdit::singleline(&mut self.rrd_path).desired_width(150.0));
+            if !recording && ui.button("Start recording").clicked() {
+                self.start_recording(crate::rr::Target::File(self.rrd_path.clone().into()));
+            }
+        });
+        ui.horizontal(|ui| {
+            ui.add(egui::TextEdit::singleline(&mut self.rerun_url).desired_width(150.0));
+            if !recording && ui.button("Stream to viewer").clicked() {
+                let url =
+                    (!self.rerun_url.trim().is_empty()).then(|| self.rerun_url.trim().to_string());
+                self.start_recording(crate::rr::Target::Viewer(url));
+            }
+        });
+        if recording && ui.button("Stop recording").clicked() {
+            self.sim.send(SimMessage::Record(None));
+        }
+        ui.label(if recording {
+            "recording…"
+        } else {
+            "not recording"
+        });
+    }
+
+    /// Starts logging the run to rerun (file or viewer).
+    pub fn start_recording(&mut self, target: crate::rr::Target) {
+        let Some(p) = &self.latest else {
+            return;
+        };
+        let options = crate::rr::RecorderOptions {
+            log_every: self.log_every,
+            ..Default::default()
+        };
+        let logger = crate::rr::Recorder::new(&[target], options)
+            .and_then(|r| crate::rr::LoggerThread::spawn(r, p.model.clone()));
+        match logger {
+            Ok(l) => {
+                self.sim.send(SimMessage::Record(Some(Box::new(l))));
+                self.status = "recording to rerun".into();
+            }
+            Err(e) => self.status = format!("cannot record: {e}"),
         }
     }
 
