@@ -164,6 +164,7 @@ fn cli_synth_then_discrepancy_writes_the_report() {
         "tracks.png",
         "residuals.png",
         "exposure.png",
+        "runs.rrd",
     ] {
         assert!(rep.join(f).exists(), "{f}");
     }
@@ -173,6 +174,38 @@ fn cli_synth_then_discrepancy_writes_the_report() {
     assert!(s["gap_after_mm"].as_f64().unwrap() < 0.5 * s["gap_before_mm"].as_f64().unwrap());
     let d = s["parameters"]["actuation_delay"].as_f64().unwrap();
     assert!((d - 0.005).abs() < 0.0005, "{d}");
+    // The recording holds the nominal and augmented robots and the measured
+    // top guider side by side, over the whole run.
+    let rec = srcbot::rr::read::Recording::open(rep.join("runs.rrd")).expect("runs.rrd");
+    let paths = rec.entity_paths();
+    for p in [
+        "world/nominal/tip",
+        "world/augmented/tip",
+        "world/measured/guider_5",
+    ] {
+        assert!(
+            paths.iter().any(|e| e.trim_start_matches('/') == p),
+            "{p} in {paths:?}"
+        );
+    }
+    let nominal = rec.scalars("world/nominal/tip");
+    let augmented = rec.scalars("world/augmented/tip");
+    assert_eq!(nominal.len(), augmented.len());
+    assert!(nominal.len() > 100, "{} frames", nominal.len());
+    // With a 5 ms delay the two runs differ somewhere (by ~ mm): not a copy.
+    let max_gap = nominal
+        .iter()
+        .zip(&augmented)
+        .map(|(a, b)| {
+            (0..3)
+                .map(|k| (a.values[k] - b.values[k]).abs())
+                .fold(0.0, f64::max)
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        max_gap > 1e-4,
+        "nominal and augmented differ by {max_gap} m"
+    );
     // The augmented file is a valid scenario carrying the effect.
     let aug = srcbot::sim::Scenario::load(&rep.join("augmented.toml")).unwrap();
     assert!((aug.effects.actuation_delay - d).abs() < 1e-12);

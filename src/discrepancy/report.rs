@@ -550,6 +550,55 @@ fn exposure_png(sc: &Scenario, m: &Measured, out: &Outcome) -> image::RgbImage {
     plot::figure(&[panel], &label, 800, 420)
 }
 
+/// Writes `path`, a rerun recording of the run side by side: the nominal
+/// model's robot under `world/nominal`, the augmented one under
+/// `world/augmented` (both re-simulated on the run's inputs, logged every
+/// 10 ms of sim time), and the measured guider positions under
+/// `world/measured`.
+pub fn write_rrd(path: &Path, sc: &Scenario, m: &Measured, out: &Outcome) -> Result<(), String> {
+    use crate::rr::{Recorder, RecorderOptions};
+    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let mut rec = Recorder::save(
+        path,
+        RecorderOptions {
+            root: "world/nominal".into(),
+            recording_id: Some("srcbot-discrepancy".into()),
+            ..RecorderOptions::default()
+        },
+    )
+    .map_err(|e| err(&e))?;
+    let mut aug = sc.clone();
+    aug.effects = out.effects.clone();
+    for (root, scenario) in [("world/nominal", sc), ("world/augmented", &aug)] {
+        rec.set_root(root).map_err(|e| err(&e))?;
+        let model = scenario.model().map_err(|e| err(&e))?;
+        let every = ((0.01 / model.integration().dt).round() as u64).max(1);
+        let mut first_error = None;
+        crate::sim::run::run_with(&model, scenario, every, |state, obs| {
+            if first_error.is_none() {
+                let inputs = scenario.inputs_at(state.t);
+                if let Err(e) = rec.log_frame(&model, obs, &inputs, state.step, None) {
+                    first_error = Some(e.to_string());
+                }
+            }
+        })
+        .map_err(|e| err(&e))?;
+        if let Some(e) = first_error {
+            return Err(err(&e));
+        }
+    }
+    let runs = ReportRuns::new(m, out);
+    for (g, track) in runs.guiders.iter().zip(&runs.measured) {
+        for (t, p) in runs.times.iter().zip(track) {
+            if let [Some(x), Some(y), Some(z)] = *p {
+                rec.log_measured(*t, *g, nalgebra::Vector3::new(x, y, z))
+                    .map_err(|e| err(&e))?;
+            }
+        }
+    }
+    rec.close().map_err(|e| err(&e))
+}
+
 /// Write the whole report into `dir` (created if needed); returns the file
 /// names written.
 pub fn write_report(
@@ -585,5 +634,8 @@ pub fn write_report(
     write("tracks.png", &png(tracks_png(m, out))?)?;
     write("residuals.png", &png(residuals_png(m, out))?)?;
     write("exposure.png", &png(exposure_png(sc, m, out))?)?;
+    let rrd = dir.join("runs.rrd");
+    write_rrd(&rrd, sc, m, out).map_err(std::io::Error::other)?;
+    files.push(rrd.display().to_string());
     Ok(files)
 }

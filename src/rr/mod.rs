@@ -274,6 +274,19 @@ impl Recorder {
         })
     }
 
+    /// Logs the following observations under another robot root (e.g.
+    /// `world/nominal`, then `world/augmented`), so that several runs share
+    /// one recording side by side; the rate limiter and static geometry
+    /// start afresh for the new root.
+    pub fn set_root(&mut self, root: &str) -> Result<(), RrError> {
+        self.robot = RobotPaths::new(root)?;
+        self.options.root = root.to_string();
+        self.setup_for = None;
+        self.last_forces = None;
+        self.limiter.reset();
+        Ok(())
+    }
+
     /// Whether anything receives the data (false after a failed connect).
     pub fn is_active(&self) -> bool {
         !self.streams.is_empty()
