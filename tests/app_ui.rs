@@ -219,3 +219,79 @@ fn the_hardware_panel_mirrors_the_sliders_to_the_emulated_motors() {
     });
     assert!(!h.state().hardware.mirror);
 }
+
+#[test]
+fn dragging_a_guider_pulls_it_and_shift_pins_it() {
+    use srcbot::app::camera;
+    let mut h = harness(running_app(true));
+    wait_for(&mut h, "the first published state", |_| true);
+    h.run_steps(2);
+    let (rect, cam, top) = {
+        let a = h.state();
+        let p = a.latest.clone().unwrap();
+        let t = p.observation.world_from_guider[4].translation;
+        (
+            a.viewport_rect.unwrap(),
+            a.camera,
+            glam::Vec3::new(t.x as f32, t.y as f32, t.z as f32),
+        )
+    };
+    let size = glam::Vec2::new(rect.width(), rect.height());
+    let px = camera::project(&cam, top, size).unwrap();
+    let p0 = rect.min + egui::vec2(px.x, px.y);
+    let p1 = p0 + egui::vec2(80.0, 0.0);
+    h.drag_at(p0);
+    h.step();
+    h.hover_at(p0 + egui::vec2(40.0, 0.0));
+    h.step();
+    h.hover_at(p1);
+    h.step();
+    // The sim receives a spring on the top guider (picked under the cursor)
+    // whose anchor lies to the camera's right of the guider, on the
+    // camera-facing plane through it.
+    wait_for(&mut h, "a drag spring on guider 5", |p| {
+        p.controls.drag.is_some_and(|s| s.guider == 5)
+    });
+    let p = h.state().sim.latest().unwrap();
+    let s = p.controls.drag.unwrap();
+    let anchor = glam::Vec3::new(
+        s.anchor_in_world[0] as f32,
+        s.anchor_in_world[1] as f32,
+        s.anchor_in_world[2] as f32,
+    );
+    let (right, _) = camera::view_axes(&cam);
+    assert!(
+        (anchor - top).dot(right) > 0.01,
+        "anchor {anchor} vs guider {top}"
+    );
+    let normal = (cam.eye() - cam.target).normalize();
+    assert!((anchor - top).dot(normal).abs() < 1e-4, "on the drag plane");
+    // The next step's inputs carry its force: k (anchor - p), at most 5 N.
+    let f = p
+        .inputs
+        .external
+        .iter()
+        .find(|e| e.guider == 5)
+        .expect("drag force in the inputs");
+    let mag = (f.force[0].powi(2) + f.force[1].powi(2) + f.force[2].powi(2)).sqrt();
+    assert!(mag > 0.1 && mag <= 5.0 + 1e-12, "|F| = {mag} N");
+    assert_eq!(
+        h.state().scene().unwrap().guiders[4].highlighted,
+        true,
+        "picked guider highlighted"
+    );
+    // Release with Shift held: the drag becomes a pinned spring.
+    h.event_modifiers(
+        egui::Event::PointerButton {
+            pos: p1,
+            button: egui::PointerButton::Primary,
+            pressed: false,
+            modifiers: egui::Modifiers::SHIFT,
+        },
+        egui::Modifiers::SHIFT,
+    );
+    h.step();
+    wait_for(&mut h, "drag released and pinned", |p| {
+        p.controls.drag.is_none() && p.controls.pins.len() == 1
+    });
+}

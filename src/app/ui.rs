@@ -1001,8 +1001,13 @@ impl AppUi {
         let local = |p: egui::Pos2| Vec2::new(p.x - rect.min.x, p.y - rect.min.y);
 
         // Press: pick a guider (or the teleop target), else orbit / pan.
+        // Pick where the button went down (a drag starts only after the
+        // pointer has moved a few pixels).
+        let press = ui
+            .input(|i| i.pointer.press_origin())
+            .or_else(|| response.interact_pointer_pos());
         if response.drag_started()
-            && let Some(pos) = response.interact_pointer_pos()
+            && let Some(pos) = press
         {
             let ray = camera::ray_through(&self.camera, local(pos), vsize);
             let primary = ui.input(|i| i.pointer.button_down(PointerButton::Primary));
