@@ -275,9 +275,8 @@ fn dragging_a_guider_pulls_it_and_shift_pins_it() {
         .expect("drag force in the inputs");
     let mag = (f.force[0].powi(2) + f.force[1].powi(2) + f.force[2].powi(2)).sqrt();
     assert!(mag > 0.1 && mag <= 5.0 + 1e-12, "|F| = {mag} N");
-    assert_eq!(
+    assert!(
         h.state().scene().unwrap().guiders[4].highlighted,
-        true,
         "picked guider highlighted"
     );
     // Release with Shift held: the drag becomes a pinned spring.

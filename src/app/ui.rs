@@ -849,11 +849,11 @@ impl AppUi {
             ui.label("length mm");
             ui.label("eq 8 mm");
             ui.end_row();
-            for k in 0..3 {
+            for (k, l8) in eq8.iter().enumerate() {
                 ui.label(format!("{}", k + 1));
                 ui.monospace(format!("{:.2}", o.cable_tension_top[k]));
                 ui.monospace(format!("{:.2}", o.cable_length[k] * 1e3));
-                ui.monospace(format!("{:.2}", eq8[k] * 1e3));
+                ui.monospace(format!("{:.2}", l8 * 1e3));
                 ui.end_row();
             }
         });

@@ -145,13 +145,14 @@ pub fn ros2x_step<S: System>(
     b.stages[1] = vf;
 }
 
-/// γ of ROS34PW2.
+/// γ of ROS34PW2 (digits as published).
+#[allow(clippy::excessive_precision)]
 pub const ROS34PW2_GAMMA: f64 = 4.358_665_215_084_590_0e-1;
 
 /// ROS34PW2 (Rang & Angermann, BIT 45, 2005) in its published form:
 /// `(I − γhJ) k_i = h f(y0 + Σ α_ij k_j) + hJ Σ γ_ij k_j`, `y1 = y0 + Σ b_i k_i`.
 /// Returns (α, Γ with γ on its diagonal, b).
-#[allow(clippy::type_complexity)]
+#[allow(clippy::type_complexity, clippy::excessive_precision)]
 fn ros34pw2_published() -> ([[f64; 4]; 4], [[f64; 4]; 4], [f64; 4]) {
     let g = ROS34PW2_GAMMA;
     let alpha = [
@@ -527,10 +528,9 @@ mod tests {
 
     /// Final (q, v/√k) after 2 s: the energy-norm error of it does not pass
     /// through zero as the phase error grows (a single coordinate would).
-    fn run(
-        step: &dyn Fn(&mut Duffing, &mut [f64], &mut [f64], f64, &mut Buffers),
-        h: f64,
-    ) -> [f64; 2] {
+    type StepFn<'a> = &'a dyn Fn(&mut Duffing, &mut [f64], &mut [f64], f64, &mut Buffers);
+
+    fn run(step: StepFn<'_>, h: f64) -> [f64; 2] {
         let mut sys = Duffing {
             k: 40.0,
             d: 0.3,
