@@ -52,7 +52,7 @@ fn main() {
         );
     }
     println!(
-        "Cost of one ROS2 step vs number of guiders (gravity off, released from a bend, cables pulling):"
+        "Cost of one step of the default integrator (ROS34PW2) vs number of guiders (gravity off, released from a bend, cables pulling):"
     );
     let mut base = 0.0;
     for n in [5usize, 10, 20, 50, 100] {
@@ -64,7 +64,7 @@ fn main() {
             gravity: [0.0; 3],
             ..RobotParams::default()
         };
-        // dt = 0.1 ms: ROS2 at 1 ms loses stability on chains of 50+ guiders
+        // dt = 0.1 ms: chains of 30+ guiders diverge at any dt under unequal cable pulls
         // (README, known limits); the cost of a step does not depend on dt.
         let settings = SimSettings {
             dt: 1e-4,
