@@ -679,3 +679,151 @@ fn any_number_of_guiders() {
         }
     }
 }
+
+/// Lagrange's equations hold for a long chain: with springs, cables and
+/// gravity off, the ABA's q̈ at a slightly bent, moving state of n = 30 satisfies
+/// M q̈ + Ṁ q̇ − ∂T/∂q = 0, T the kinetic energy the model reports, M its
+/// Hessian in q̇ (exact by polarisation, T is quadratic in q̇), Ṁ q̇ and ∂T/∂q
+/// by central differences (step 1e-6; their error, ~1e-9 of the scale, sets
+/// the tolerance 1e-6 of the largest term). The reference is exact: the ABA is
+/// an O(n) solve of these equations. Before the articulated inertia was kept
+/// symmetric, rounding grew by ~3-6x per body and the residual was 0.1 of
+/// the largest term at n = 30 (2e-7 at n = 20).
+#[test]
+fn long_chain_accelerations_satisfy_lagrange() {
+    use srcbot::sim::multibody::{JointConsts, Loads, MbConsts, MbWorkspace};
+    let n = 30;
+    let p = RobotParams::default();
+    let c = MbConsts {
+        n,
+        mass: p.guider_mass,
+        inertia: nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(
+            p.inertia_bending,
+            p.inertia_bending,
+            p.inertia_rotation,
+        )),
+        joint: JointConsts {
+            k: [0.0; 4],
+            d: [0.0; 4],
+            q0: [0.0, 0.0, 0.0, p.segment_length],
+        },
+        hole_radius: p.cable_circle_diameter / 2.0,
+        friction: 0.0,
+        gravity: nalgebra::Vector3::zeros(),
+        lock_factor: 0.0,
+        extra_mass: vec![],
+        cubic: 0.0,
+        coulomb: 0.0,
+    };
+    let nq = 4 * n;
+    let mut seed = 777u64;
+    let mut rnd = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    let (mut q, mut v) = (vec![0.0; nq], vec![0.0; nq]);
+    for i in 0..n {
+        q[4 * i] = 0.03 * rnd();
+        q[4 * i + 1] = 0.03 * rnd();
+        q[4 * i + 2] = 0.01 * rnd();
+        q[4 * i + 3] = p.segment_length + 0.002 * rnd();
+        for k in 0..3 {
+            v[4 * i + k] = rnd();
+        }
+        v[4 * i + 3] = 0.02 * rnd();
+    }
+    let mut ws = MbWorkspace::new(n);
+    let loads = Loads {
+        motor: [0.0; 3],
+        external: vec![nalgebra::Vector3::zeros(); n],
+        locks: vec![None; n],
+    };
+    let (mut tau, mut qdd) = (vec![0.0; nq], vec![0.0; nq]);
+    ws.accel(&c, &q, &v, &loads, &mut tau, &mut qdd);
+    let mut ke = |q: &[f64], v: &[f64]| {
+        ws.kinematics(q, v);
+        ws.kinetic_energy(&c)
+    };
+    // M(q) w by polarisation: (M w)_k = T(e_k + w) - T(e_k) - T(w).
+    let mut m_times = |q: &[f64], w: &[f64]| -> Vec<f64> {
+        let tw = ke(q, w);
+        (0..nq)
+            .map(|k| {
+                let mut e = vec![0.0; nq];
+                e[k] = 1.0;
+                let te = ke(q, &e);
+                e.iter_mut().zip(w).for_each(|(a, b)| *a += b);
+                ke(q, &e) - te - tw
+            })
+            .collect()
+    };
+    let h = 1e-6;
+    let shifted = |s: f64| -> Vec<f64> { q.iter().zip(&v).map(|(a, b)| a + s * b).collect() };
+    let m_qdd = m_times(&q, &qdd);
+    let p_plus = m_times(&shifted(h), &v);
+    let p_minus = m_times(&shifted(-h), &v);
+    let (mut worst, mut scale) = (0.0f64, 0.0f64);
+    for k in 0..nq {
+        let (mut a, mut b) = (q.clone(), q.clone());
+        a[k] += h;
+        b[k] -= h;
+        let dtdq = (ke(&a, &v) - ke(&b, &v)) / (2.0 * h);
+        let mdot_v = (p_plus[k] - p_minus[k]) / (2.0 * h);
+        worst = worst.max((m_qdd[k] + mdot_v - dtdq).abs());
+        scale = scale.max(m_qdd[k].abs()).max(dtdq.abs()).max(mdot_v.abs());
+    }
+    println!("n = {n}: Lagrange residual {worst:e} of {scale:e}");
+    assert!(scale > 1.0, "the state really moves ({scale})");
+    assert!(worst < 1e-6 * scale, "residual {worst:e} vs {scale:e}");
+}
+
+/// The long-chain case that used to diverge (n = 30, gravity off, straight
+/// start, constant cable forces 0.5, 0.2, 0.1 N, default damping, ROS2 at
+/// 1 ms): it runs 1.5 s, and H = E + Σ F_k L_k (the potential of constant
+/// cable forces, L_k the cable lengths) never rises between samples 25 ms
+/// apart (tolerance 1e-8 J for the integrator; it rose by 6e-4 J before the
+/// fix, then the run diverged at 1.3 s). The mean bend is near the static
+/// r |Σ F_k e^{iβ_k}| L0/EI = 0.234° per segment (within 50%: the slow
+/// bending modes of a 1.7 m chain are still ringing; 0.179° at 1.5 s) and no
+/// segment bends more than twice that.
+#[test]
+fn long_chain_under_cables_does_not_gain_energy() {
+    let p = RobotParams {
+        guiders: 30,
+        ..no_gravity()
+    };
+    let m = model(p.clone(), Formulation::Multibody);
+    let mut ws = m.workspace();
+    let mut s = m.straight_state();
+    let f = [0.5, 0.2, 0.1];
+    let inp = Inputs {
+        motor_forces: f,
+        ..Inputs::default()
+    };
+    let h_of =
+        |o: &Observation| o.energy.total() + (0..3).map(|k| f[k] * o.cable_length[k]).sum::<f64>();
+    let mut h_prev = h_of(&m.observe(&s, &inp, &mut ws).unwrap());
+    for k in 0..1500 {
+        step(&m, &mut s, &inp, &mut ws).unwrap();
+        if k % 25 == 24 {
+            let o = m.observe(&s, &inp, &mut ws).unwrap();
+            let h = h_of(&o);
+            assert!(h <= h_prev + 1e-8, "H rose {h_prev} -> {h} at t = {}", s.t);
+            h_prev = h;
+        }
+    }
+    let o = m.observe(&s, &inp, &mut ws).unwrap();
+    let r = p.cable_circle_diameter / 2.0;
+    let (mx, my) = (0..3).fold((0.0, 0.0), |(x, y), k| {
+        let b = 2.0 * std::f64::consts::PI * k as f64 / 3.0;
+        (x + f[k] * b.cos(), y + f[k] * b.sin())
+    });
+    let th_static = r * f64::sqrt(mx * mx + my * my) * p.segment_length / p.bending_stiffness;
+    let mean = o.segments.iter().map(|g| g.theta).sum::<f64>() / 30.0;
+    let max = o.segments.iter().map(|g| g.theta).fold(0.0, f64::max);
+    println!("mean bend {mean} rad, max {max} rad, static {th_static} rad");
+    assert!((mean / th_static - 1.0).abs() < 0.5, "mean bend {mean} rad");
+    assert!(max < 2.0 * th_static, "max bend {max} rad");
+}

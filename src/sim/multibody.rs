@@ -155,6 +155,24 @@ fn cross_f(v: &Vector6<f64>, f: &Vector6<f64>) -> Vector6<f64> {
     join(w.cross(&ang(f)) + u.cross(&lin(f)), w.cross(&lin(f)))
 }
 
+/// The articulated inertia a body passes to its parent, Iᴬ − U D⁻¹ Uᵀ
+/// (U = Iᴬ S, D = Sᵀ U), made exactly symmetric.
+///
+/// The formula is a projection only for a symmetric Iᴬ: for a non-symmetric
+/// one the correct form is Iᴬ − (Iᴬ S) D⁻¹ (Sᵀ Iᴬ), and with U Uᵀ the
+/// antisymmetric part of the rounding errors is not projected out but grows
+/// from body to body (about 3 to 6 times per body for these joints). From
+/// about 20 guiders on it reached the size of the articulated inertia itself,
+/// and the accelerations were wrong by orders of magnitude (and not
+/// energy-conserving): long chains diverged however small the step.
+/// Symmetrising each body's contribution removes that error before it is
+/// passed on.
+#[inline]
+fn projected_inertia(ia: &Matrix6<f64>, u: &Matrix6x4<f64>, dinv: &Matrix4<f64>) -> Matrix6<f64> {
+    let m = ia - u * dinv * u.transpose();
+    (m + m.transpose()) * 0.5
+}
+
 impl MbConsts {
     /// Spatial inertia (about the centre of mass, which is the body origin)
     /// times a motion vector.
@@ -458,7 +476,7 @@ impl MbWorkspace {
             b.dinv = dinv;
             b.uu = uu;
             if i > 0 {
-                let ia = b.ia - u * dinv * u.transpose();
+                let ia = projected_inertia(&b.ia, &u, &dinv);
                 let pa = b.pa + u * (dinv * uu) + ia * b.c;
                 let xt = b.x.transpose();
                 let parent = &mut lower[i - 1];
@@ -498,7 +516,7 @@ impl MbWorkspace {
             let u = ia * b.s;
             let d = b.s.transpose() * u + arm[i];
             let dinv = d.try_inverse().unwrap_or_else(Matrix4::zeros);
-            let ia_a = ia - u * dinv * u.transpose();
+            let ia_a = projected_inertia(&ia, &u, &dinv);
             child = Some(b.x.transpose() * ia_a * b.x);
             self.wf[i] = WFactor {
                 x: b.x,
