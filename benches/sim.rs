@@ -64,12 +64,7 @@ fn main() {
             gravity: [0.0; 3],
             ..RobotParams::default()
         };
-        // dt = 0.1 ms: chains of 30+ guiders diverge at any dt under unequal cable pulls
-        // (README, known limits); the cost of a step does not depend on dt.
-        let settings = SimSettings {
-            dt: 1e-4,
-            ..SimSettings::default()
-        };
+        let settings = SimSettings::default();
         let m = Model::new(p, Default::default(), &settings).unwrap();
         let mut ws = m.workspace();
         let mut s = m.straight_state();

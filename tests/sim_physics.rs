@@ -873,3 +873,31 @@ fn long_chain_under_cables_does_not_gain_energy() {
     assert!((mean / th_static - 1.0).abs() < 0.5, "mean bend {mean} rad");
     assert!(max < 2.0 * th_static, "max bend {max} rad");
 }
+
+/// Long chains run: n = 50 and 100 guiders (gravity off: a 2.85 m or 5.7 m
+/// column of this stiffness would fall over), unequal cable pulls, 1 s at the
+/// default dt = 1 ms. Before the articulated inertia was kept symmetric these
+/// diverged within 0.2 s. Reference for the direction: cable 1 (the largest
+/// pull, at 0°) bends the robot toward +x, cable 2 (120°) adds +y.
+#[test]
+fn chains_of_50_and_100_guiders_run() {
+    for n in [50usize, 100] {
+        let p = RobotParams {
+            guiders: n,
+            gravity: [0.0; 3],
+            ..RobotParams::default()
+        };
+        let m = model(p, Formulation::Multibody);
+        let mut ws = m.workspace();
+        let mut s = m.straight_state();
+        let inp = Inputs {
+            motor_forces: [0.5, 0.2, 0.1],
+            ..Inputs::default()
+        };
+        for _ in 0..1000 {
+            step(&m, &mut s, &inp, &mut ws).unwrap_or_else(|e| panic!("n = {n}: {e}"));
+        }
+        let tip = m.observe(&s, &inp, &mut ws).unwrap().tip_in_world();
+        assert!(tip.x > 0.0 && tip.y > 0.0, "n = {n}: tip {tip:?}");
+    }
+}
