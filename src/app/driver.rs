@@ -231,15 +231,7 @@ impl Session {
     }
 }
 
-fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset.min(text.len())];
-    let line = before.matches('\n').count() + 1;
-    let col = before
-        .rfind('\n')
-        .map_or(before.len(), |i| before.len() - i - 1)
-        + 1;
-    (line, col)
-}
+use crate::sim::scenario::line_col;
 
 /// The commanded inputs, as the controls set them.
 #[derive(Clone, Debug, Default, PartialEq)]

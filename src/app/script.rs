@@ -75,16 +75,9 @@ impl Script {
     /// Parses a script; errors carry file:line:column.
     pub fn from_toml(text: &str, file: &str) -> Result<Script, String> {
         let mut s: Script = toml::from_str(text).map_err(|e| {
-            let (line, col) = e.span().map_or((0, 0), |sp| {
-                let before = &text[..sp.start.min(text.len())];
-                (
-                    before.matches('\n').count() + 1,
-                    before
-                        .rfind('\n')
-                        .map_or(before.len(), |i| before.len() - i - 1)
-                        + 1,
-                )
-            });
+            let (line, col) = e
+                .span()
+                .map_or((0, 0), |sp| crate::sim::scenario::line_col(text, sp.start));
             format!("{file}:{line}:{col}: {}", e.message().trim_end())
         })?;
         for (i, a) in s.action.iter().enumerate() {

@@ -87,13 +87,7 @@ pub struct MeasuredError {
     pub message: String,
 }
 
-fn location(line: Option<usize>, col: Option<usize>) -> String {
-    match (line, col) {
-        (Some(l), Some(c)) => format!(":{l}:{c}"),
-        (Some(l), None) => format!(":{l}"),
-        _ => String::new(),
-    }
-}
+use crate::sim::scenario::location;
 
 /// Parse a column name: `Ok(Some((guider, quantity)))` for a measured
 /// coordinate, `Ok(None)` for a known column that is ignored, `Err` otherwise.

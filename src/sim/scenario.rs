@@ -93,7 +93,8 @@ pub struct ScenarioError {
     pub message: String,
 }
 
-fn location(line: Option<usize>, col: Option<usize>) -> String {
+/// `:line:col`, `:line` or nothing, for error messages of the form `file:line:col: …`.
+pub fn location(line: Option<usize>, col: Option<usize>) -> String {
     match (line, col) {
         (Some(l), Some(c)) => format!(":{l}:{c}"),
         (Some(l), None) => format!(":{l}"),
@@ -102,7 +103,7 @@ fn location(line: Option<usize>, col: Option<usize>) -> String {
 }
 
 /// 1-based (line, column) of a byte offset.
-fn line_col(src: &str, offset: usize) -> (usize, usize) {
+pub fn line_col(src: &str, offset: usize) -> (usize, usize) {
     let offset = offset.min(src.len());
     let before = &src[..offset];
     let line = before.matches('\n').count() + 1;
