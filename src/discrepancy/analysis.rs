@@ -281,6 +281,24 @@ fn total_load(sc: &Scenario, t: f64) -> f64 {
             .sum::<f64>()
 }
 
+/// Squared position error (m²) of guider `g` at sample `k` over the measured
+/// axes; None when no axis was measured there.
+pub fn position_error_sq(m: &Measured, p: &Prediction, g: usize, k: usize) -> Option<f64> {
+    let mut e2 = 0.0;
+    let mut any = false;
+    for c in m
+        .channels
+        .iter()
+        .filter(|c| c.guider == g && c.quantity.is_position())
+    {
+        if let Some(v) = c.values[k] {
+            e2 += (v - p[k][g - 1][c.quantity.index()]).powi(2);
+            any = true;
+        }
+    }
+    any.then_some(e2)
+}
+
 fn class_gaps(
     m: &Measured,
     p: &Prediction,
@@ -294,21 +312,9 @@ fn class_gaps(
                 continue;
             }
             let Some(l) = label(k) else { continue };
-            let mut e2 = 0.0;
-            let mut any = false;
-            for c in m
-                .channels
-                .iter()
-                .filter(|c| c.guider == g && c.quantity.is_position())
-            {
-                if let Some(v) = c.values[k] {
-                    e2 += (v - p[k][g - 1][c.quantity.index()]).powi(2);
-                    any = true;
-                }
-            }
-            if !any {
+            let Some(e2) = position_error_sq(m, p, g, k) else {
                 continue;
-            }
+            };
             match acc.iter_mut().find(|a| a.0 == l) {
                 Some(a) => {
                     a.1 += 1;

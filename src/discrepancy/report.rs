@@ -423,19 +423,7 @@ fn tracks_png(m: &Measured, out: &Outcome) -> image::RgbImage {
 fn error_norm(m: &Measured, p: &super::predict::Prediction, g: usize) -> Vec<f64> {
     (0..m.times.len())
         .map(|k| {
-            let mut e2 = 0.0;
-            let mut any = false;
-            for c in m
-                .channels
-                .iter()
-                .filter(|c| c.guider == g && c.quantity.is_position())
-            {
-                if let Some(v) = c.values[k] {
-                    e2 += (v - p[k][g - 1][c.quantity.index()]).powi(2);
-                    any = true;
-                }
-            }
-            if any { e2.sqrt() * 1e3 } else { f64::NAN }
+            super::analysis::position_error_sq(m, p, g, k).map_or(f64::NAN, |e2| e2.sqrt() * 1e3)
         })
         .collect()
 }
