@@ -550,51 +550,42 @@ mod tests {
         ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
     }
 
-    #[test]
-    fn ros34pw2_is_third_order_with_an_approximate_jacobian() {
-        // Reference: RK4 at h = 1e-5 s (error ~ h^4 ~ 1e-20, far below the
-        // differences measured). Halving h must divide the error by 2^3 = 8;
-        // we accept an observed order in 2.7..3.3 (asymptotic-range slack).
+    /// Errors against an RK4 reference at h = 1e-5 s (its error ~ h^4 ~ 1e-20,
+    /// far below the differences measured) for each step in `hs`; each
+    /// halving must show an observed order within `range`.
+    fn assert_order(step: StepFn<'_>, hs: [f64; 3], range: std::ops::Range<f64>) {
         let reference = run(&|s, q, v, h, b| rk4_step(s, q, v, h, b), 1e-5);
-        let tab = ros34pw2_tableau();
-        let errs: Vec<f64> = [0.02, 0.01, 0.005]
-            .iter()
-            .map(|&h| {
-                gap(
-                    run(&|s, q, v, h, b| ros34pw2_step(s, q, v, h, &tab, b), h),
-                    reference,
-                )
-            })
-            .collect();
+        let errs: Vec<f64> = hs.iter().map(|&h| gap(run(step, h), reference)).collect();
         for w in errs.windows(2) {
             let order = (w[0] / w[1]).log2();
             assert!(
-                (2.7..3.3).contains(&order),
+                range.contains(&order),
                 "observed order {order}, errors {errs:?}"
             );
         }
     }
 
     #[test]
+    fn ros34pw2_is_third_order_with_an_approximate_jacobian() {
+        // Reference: RK4 at h = 1e-5 s (error ~ h^4 ~ 1e-20, far below the
+        // differences measured). Halving h must divide the error by 2^3 = 8;
+        // we accept an observed order in 2.7..3.3 (asymptotic-range slack).
+        let tab = ros34pw2_tableau();
+        assert_order(
+            &|s, q, v, h, b| ros34pw2_step(s, q, v, h, &tab, b),
+            [0.02, 0.01, 0.005],
+            2.7..3.3,
+        );
+    }
+
+    #[test]
     fn ros2_is_second_order_with_an_approximate_jacobian() {
         // Same reference; observed order in 1.8..2.2.
-        let reference = run(&|s, q, v, h, b| rk4_step(s, q, v, h, b), 1e-5);
-        let errs: Vec<f64> = [0.01, 0.005, 0.0025]
-            .iter()
-            .map(|&h| {
-                gap(
-                    run(&|s, q, v, h, b| ros2_step(s, q, v, h, ROS2_GAMMA, b), h),
-                    reference,
-                )
-            })
-            .collect();
-        for w in errs.windows(2) {
-            let order = (w[0] / w[1]).log2();
-            assert!(
-                (1.8..2.2).contains(&order),
-                "observed order {order}, errors {errs:?}"
-            );
-        }
+        assert_order(
+            &|s, q, v, h, b| ros2_step(s, q, v, h, ROS2_GAMMA, b),
+            [0.01, 0.005, 0.0025],
+            1.8..2.2,
+        );
     }
 
     #[test]
