@@ -184,6 +184,7 @@ fn parse_integrator(s: &str) -> Result<IntegratorKind, String> {
         "ros2" => Ok(IntegratorKind::Ros2),
         "ros2x" => Ok(IntegratorKind::Ros2x),
         "ros34pw2" => Ok(IntegratorKind::Ros34pw2),
+        "ros23" => Ok(IntegratorKind::Ros23),
         "rk4" => Ok(IntegratorKind::Rk4),
         "dopri5" => Ok(IntegratorKind::Dopri5),
         _ => Err(format!(

@@ -194,48 +194,94 @@ fn ros34pw2_published() -> ([[f64; 4]; 4], [[f64; 4]; 4], [f64; 4]) {
 /// The transformed coefficients (Hairer & Wanner, Solving ODEs II, IV.7)
 /// that need no Jacobian-vector products: with `u_i = Σ_j Γ_ij k_j`,
 /// `(I − γhJ) u_i = γh f(y0 + Σ a_ij u_j) + γ Σ c_ij u_j`, `y1 = y0 + Σ m_j u_j`,
-/// where `a = αΓ⁻¹`, `c = diag(1/γ) − Γ⁻¹`, `m = bΓ⁻¹`.
+/// where `a = αΓ⁻¹`, `c = diag(1/γ) − Γ⁻¹`, `m = bΓ⁻¹`. Up to four stages.
 #[derive(Clone, Copy, Debug)]
 pub struct RosTableau {
+    /// Number of stages (1..=4).
+    pub stages: usize,
+    /// The diagonal γ of Γ.
+    pub gamma: f64,
     pub a: [[f64; 4]; 4],
     pub c: [[f64; 4]; 4],
     pub m: [f64; 4],
 }
 
+impl RosTableau {
+    /// Transform a method given as published: `(I − γhJ) k_i = h f(y0 + Σ
+    /// α_ij k_j) + hJ Σ γ_ij k_j`, `y1 = y0 + Σ b_i k_i` (Γ lower triangular
+    /// with γ on its diagonal; only the first `stages` rows are read).
+    pub fn from_published(
+        stages: usize,
+        alpha: [[f64; 4]; 4],
+        gam: [[f64; 4]; 4],
+        b: [f64; 4],
+    ) -> Self {
+        let s = stages;
+        // Γ⁻¹ of the lower-triangular Γ by forward substitution.
+        let mut inv = [[0.0; 4]; 4];
+        for col in 0..s {
+            for i in col..s {
+                let mut acc = if i == col { 1.0 } else { 0.0 };
+                for k in col..i {
+                    acc -= gam[i][k] * inv[k][col];
+                }
+                inv[i][col] = acc / gam[i][i];
+            }
+        }
+        let mut t = RosTableau {
+            stages: s,
+            gamma: gam[0][0],
+            a: [[0.0; 4]; 4],
+            c: [[0.0; 4]; 4],
+            m: [0.0; 4],
+        };
+        for i in 0..s {
+            for j in 0..s {
+                t.a[i][j] = (0..s).map(|k| alpha[i][k] * inv[k][j]).sum();
+                t.c[i][j] = if i == j { 1.0 / gam[i][i] } else { 0.0 } - inv[i][j];
+            }
+            t.m[i] = (0..s).map(|k| b[k] * inv[k][i]).sum();
+        }
+        t
+    }
+}
+
 /// [`RosTableau`] of ROS34PW2.
 pub fn ros34pw2_tableau() -> RosTableau {
     let (alpha, gam, b) = ros34pw2_published();
-    // Γ⁻¹ of the lower-triangular Γ by forward substitution.
-    let mut inv = [[0.0; 4]; 4];
-    for col in 0..4 {
-        for i in col..4 {
-            let mut s = if i == col { 1.0 } else { 0.0 };
-            for k in col..i {
-                s -= gam[i][k] * inv[k][col];
-            }
-            inv[i][col] = s / gam[i][i];
-        }
-    }
-    let mut t = RosTableau {
-        a: [[0.0; 4]; 4],
-        c: [[0.0; 4]; 4],
-        m: [0.0; 4],
-    };
-    for i in 0..4 {
-        for j in 0..4 {
-            t.a[i][j] = (0..4).map(|k| alpha[i][k] * inv[k][j]).sum();
-            t.c[i][j] = if i == j { 1.0 / gam[i][i] } else { 0.0 } - inv[i][j];
-        }
-        t.m[i] = (0..4).map(|k| b[k] * inv[k][i]).sum();
-    }
-    t
+    RosTableau::from_published(4, alpha, gam, b)
 }
 
-/// One ROS34PW2 step of size h: a four-stage Rosenbrock-W method of order 3
-/// for any approximation of the Jacobian (here the same springs-and-dampers
-/// matrix as ROS2), L-stable and stiffly accurate. Four `accel` calls and four
-/// solves with one factorisation: about twice the cost of ROS2.
-pub fn ros34pw2_step<S: System>(
+/// γ of [`ros23_tableau`]: (3 + √3)/6, the root that makes a two-stage
+/// Rosenbrock method third order with the exact Jacobian (and A-stable).
+pub const ROS23_GAMMA: f64 = 0.788_675_134_594_812_9;
+
+/// A two-stage Rosenbrock-W method: α21 = 2/3, b = (1/4, 3/4),
+/// γ = (3 + √3)/6, γ21 = (1/2 − γ)/b2 − α21. Its W-method conditions of
+/// order 2 hold for any matrix (b2 α21 = 1/2, b2 γ21 = −γ), and with the
+/// exact Jacobian it is of order 3 (b2 α21² = 1/3, γ² − γ + 1/6 = 0). The
+/// springs and dampers of the chain's matrix are exact for the linear
+/// axial and bending oscillations, so those keep third-order phase at two
+/// evaluations per step. A-stable with R(∞) = 1 − 1/(2γ²)·… = −0.732
+/// (not L-stable: a stiff component is damped by 0.73 per step).
+pub fn ros23_tableau() -> RosTableau {
+    let g = ROS23_GAMMA;
+    let a21 = 2.0 / 3.0;
+    let b2 = 0.75;
+    let g21 = (0.5 - g) / b2 - a21;
+    let mut alpha = [[0.0; 4]; 4];
+    alpha[1][0] = a21;
+    let mut gam = [[0.0; 4]; 4];
+    gam[0][0] = g;
+    gam[1][1] = g;
+    gam[1][0] = g21;
+    RosTableau::from_published(2, alpha, gam, [1.0 - b2, b2, 0.0, 0.0])
+}
+
+/// One step of size h of the Rosenbrock-W method `tab` (here the same
+/// springs-and-dampers matrix as ROS2): `tab.stages` `accel` calls and as
+/// many solves with one factorisation.
+pub fn rosw_step<S: System>(
     sys: &mut S,
     q: &mut [f64],
     v: &mut [f64],
@@ -244,15 +290,14 @@ pub fn ros34pw2_step<S: System>(
     b: &mut Buffers,
 ) {
     let n = q.len();
-    let g = ROS34PW2_GAMMA;
+    let g = tab.gamma;
     let gh = g * h;
-    let mut u: Vec<Vec<f64>> = (0..4)
-        .map(|i| std::mem::take(&mut b.stages[2 + i]))
-        .collect();
-    for s in &mut u {
-        s.resize(2 * n, 0.0);
-    }
-    for i in 0..4 {
+    let ns = tab.stages;
+    let [.., s2, s3, s4, s5, _, _, _] = &mut b.stages[..] else {
+        unreachable!("9 stage buffers")
+    };
+    let mut u: [&mut Vec<f64>; 4] = [s2, s3, s4, s5];
+    for i in 0..ns {
         // Stage point Y_i = y0 + Σ_{j<i} a_ij u_j, and f(Y_i) = (v, a).
         if i == 0 {
             b.q2.copy_from_slice(q);
@@ -272,7 +317,7 @@ pub fn ros34pw2_step<S: System>(
             sys.accel(&b.q2, &b.v2, &mut b.a);
         }
         let (done, rest) = u.split_at_mut(i);
-        let ui = &mut rest[0];
+        let ui = &mut *rest[0];
         for k in 0..n {
             let (mut cx, mut cv) = (0.0, 0.0);
             for (j, uj) in done.iter().enumerate() {
@@ -287,16 +332,29 @@ pub fn ros34pw2_step<S: System>(
     }
     for k in 0..n {
         let (mut dq, mut dv) = (0.0, 0.0);
-        for (j, uj) in u.iter().enumerate() {
+        for (j, uj) in u.iter().enumerate().take(ns) {
             dq += tab.m[j] * uj[k];
             dv += tab.m[j] * uj[n + k];
         }
         q[k] += dq;
         v[k] += dv;
     }
-    for (i, s) in u.into_iter().enumerate() {
-        b.stages[2 + i] = s;
-    }
+}
+
+/// One ROS34PW2 step of size h: a four-stage Rosenbrock-W method of order 3
+/// for any approximation of the Jacobian (here the same springs-and-dampers
+/// matrix as ROS2), L-stable and stiffly accurate. Four `accel` calls and four
+/// solves with one factorisation: about twice the cost of ROS2.
+pub fn ros34pw2_step<S: System>(
+    sys: &mut S,
+    q: &mut [f64],
+    v: &mut [f64],
+    h: f64,
+    tab: &RosTableau,
+    b: &mut Buffers,
+) {
+    debug_assert_eq!(tab.stages, 4);
+    rosw_step(sys, q, v, h, tab, b);
 }
 
 /// Derivative of the first-order state y = (q, v) into `dy`.

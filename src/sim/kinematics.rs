@@ -43,7 +43,7 @@ pub struct JointKin<T> {
 }
 
 fn rot_z<T: Real>(psi: T) -> M3<T> {
-    let (s, c) = (psi.sin(), psi.cos());
+    let (s, c) = psi.sin_cos();
     let z = T::c(0.0);
     [[c, -s, z], [s, c, z], [z, z, T::c(1.0)]]
 }
@@ -151,7 +151,12 @@ pub fn v3_to_na(v: V3<f64>) -> Vector3<f64> {
 /// Span vector of cable j across a segment, in the segment's base frame: from
 /// the hole in the lower guider to the hole in the upper one, m.
 pub fn span_vector<T: Real>(jk: &JointKin<T>, r: f64, j: usize) -> V3<T> {
-    let h = hole(r, j);
+    span_vector_at(jk, &hole(r, j))
+}
+
+/// [`span_vector`] for a hole at `h` in the guider frame (m).
+#[inline]
+pub fn span_vector_at<T: Real>(jk: &JointKin<T>, h: &Vector3<f64>) -> V3<T> {
     let h = [T::c(h.x), T::c(h.y), T::c(h.z)];
     let rh = mat_vec(&jk.rot, h);
     [
@@ -164,11 +169,17 @@ pub fn span_vector<T: Real>(jk: &JointKin<T>, r: f64, j: usize) -> V3<T> {
 /// Length of cable j's span across a segment (m) and its gradient with respect
 /// to the segment's four coordinates (m per unit coordinate).
 pub fn span_length_and_gradient(jk: &JointKin<f64>, r: f64, j: usize) -> (f64, [f64; 4]) {
-    let d = span_vector(jk, r, j);
+    span_length_and_gradient_at(jk, &hole(r, j))
+}
+
+/// [`span_length_and_gradient`] for a hole at `h` in the guider frame (m).
+#[inline]
+pub fn span_length_and_gradient_at(jk: &JointKin<f64>, h: &Vector3<f64>) -> (f64, [f64; 4]) {
+    let d = span_vector_at(jk, h);
     let len = dot(d, d).sqrt();
     // d(E h + p)/dq_k = E (S_ω,k × h + S_v,k); gradient = (d/|d|) · that.
-    let dc = mat_t_vec(&jk.rot, [d[0] / len, d[1] / len, d[2] / len]);
-    let h = hole(r, j);
+    let inv = 1.0 / len;
+    let dc = mat_t_vec(&jk.rot, [d[0] * inv, d[1] * inv, d[2] * inv]);
     let h = [h.x, h.y, h.z];
     let mut g = [0.0; 4];
     for (k, gk) in g.iter_mut().enumerate() {

@@ -21,6 +21,11 @@ pub trait Real:
     fn sin(self) -> Self;
     fn cos(self) -> Self;
     fn sqrt(self) -> Self;
+    /// (sin, cos) together (one evaluation where the scalar allows).
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        (self.sin(), self.cos())
+    }
 }
 
 impl Real for f64 {
@@ -43,6 +48,10 @@ impl Real for f64 {
     #[inline]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
+    }
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        f64::sin_cos(self)
     }
 }
 
@@ -120,6 +129,11 @@ impl Real for Dual {
     fn sqrt(self) -> Self {
         let r = self.a.sqrt();
         Dual::new(r, self.b / (2.0 * r))
+    }
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        let (s, c) = self.a.sin_cos();
+        (Dual::new(s, self.b * c), Dual::new(c, -self.b * s))
     }
 }
 
@@ -307,17 +321,20 @@ pub fn angle_fns<T: Real>(s: T) -> AngleFns<T> {
             ),
         }
     } else {
+        // One sin/cos of θ/2 and one division: sin θ = 2 sin(θ/2) cos(θ/2),
+        // 1 − cos θ = 2 sin²(θ/2).
         let th = s.sqrt();
-        let (sn, cs) = (th.sin(), th.cos());
-        let half = th * T::c(0.5);
-        let (sh, ch) = (half.sin(), half.cos());
-        let th3 = s * th;
+        let (sh, ch) = (th * T::c(0.5)).sin_cos();
+        let sn = T::c(2.0) * sh * ch;
+        let inv = T::c(1.0) / th;
+        let inv2 = inv * inv;
+        let inv3 = inv2 * inv;
         AngleFns {
-            a: sn / th,
-            b: (T::c(1.0) - cs) / s,
-            c: (th - sn) / th3,
-            k: sh / th,
-            dk: (th * ch * T::c(0.5) - sh) / (th3 * T::c(2.0)),
+            a: sn * inv,
+            b: T::c(2.0) * sh * sh * inv2,
+            c: (th - sn) * inv3,
+            k: sh * inv,
+            dk: (th * ch * T::c(0.5) - sh) * inv3 * T::c(0.5),
             h: ch,
         }
     }

@@ -979,6 +979,11 @@ fn advance<S: System>(
             let tab = TABLEAU.get_or_init(integrate::ros34pw2_tableau);
             integrate::ros34pw2_step(sys, q, v, h, tab, buf)
         }
+        IntegratorKind::Ros23 => {
+            static TABLEAU: std::sync::OnceLock<integrate::RosTableau> = std::sync::OnceLock::new();
+            let tab = TABLEAU.get_or_init(integrate::ros23_tableau);
+            integrate::rosw_step(sys, q, v, h, tab, buf)
+        }
         IntegratorKind::Rk4 => integrate::rk4_step(sys, q, v, h, buf),
         IntegratorKind::Dopri5 => {
             let d = dopri.get_or_insert_with(|| {

@@ -3,8 +3,18 @@
 //! `[u_x, u_y, ψ, C]`, solved in O(n) with Featherstone's articulated-body
 //! algorithm (ABA).
 //!
-//! Spatial vectors are `[angular; linear]` in the body's own frame, whose origin
-//! is the guider's centre (= its centre of mass). Body 0 is the fixed base.
+//! Spatial vectors are `[angular; linear]` Plücker vectors in world
+//! coordinates about the world origin (the base centre), as in MuJoCo and
+//! Featherstone's "ABA in absolute coordinates": a chain needs no
+//! body-to-body transforms, inertias and forces just add up the chain. Each
+//! guider's frame has its origin at the guider's centre (= its centre of
+//! mass). Body 0 is the fixed base.
+//!
+//! The joint-space inertia of each body, D = Sᵀ Iᴬ S (4x4, symmetric
+//! positive definite), is factored by Cholesky, D = L Lᵀ, and only L⁻¹ and
+//! W = Iᴬ S L⁻ᵀ are kept: Iᴬ − W Wᵀ (what a body passes to its parent) is
+//! then symmetric to the last bit by construction, so long chains build up
+//! no antisymmetric rounding.
 
 use super::kinematics::{self, DOF_PER_SEGMENT as D, JointKin};
 use super::math::Dual;
@@ -54,24 +64,28 @@ pub struct Loads {
     pub locks: Vec<Option<[f64; 4]>>,
 }
 
-/// Scratch space of one body (not part of the state).
+/// Scratch space of one body (not part of the state). Spatial quantities are
+/// in world coordinates about the world origin.
 #[derive(Clone, Debug)]
 struct Body {
+    /// The joint below this body, in its parent's frame.
     jk: JointKin<f64>,
-    /// Motion transform parent → this body.
-    x: Matrix6<f64>,
+    /// Motion subspace (world).
     s: Matrix6x4<f64>,
-    /// Velocity-product acceleration c = Ṡq̇ + V × v_J.
+    /// Velocity-product acceleration c = Ṡq̇ (world; includes V × v_J).
     c: Vector6<f64>,
+    /// Spatial velocity (world).
     vel: Vector6<f64>,
     rot_world: Matrix3<f64>,
     pos_world: Vector3<f64>,
+    /// Articulated inertia and bias force.
     ia: Matrix6<f64>,
     pa: Vector6<f64>,
-    u: Matrix6x4<f64>,
-    dinv: Matrix4<f64>,
+    /// W = Iᴬ S L⁻ᵀ and L⁻¹, with L the Cholesky factor of Sᵀ Iᴬ S.
+    w: Matrix6x4<f64>,
+    linv: Matrix4<f64>,
+    /// L⁻¹ (τ − Sᵀ pᴬ).
     uu: Vector4<f64>,
-    acc: Vector6<f64>,
     /// Tension of the three cables in the span below this guider, N.
     tension: [f64; 3],
     /// Lengths of the three spans below this guider, m.
@@ -84,7 +98,6 @@ impl Default for Body {
     fn default() -> Self {
         Self {
             jk: kinematics::joint([0.0, 0.0, 0.0, 1.0]),
-            x: Matrix6::identity(),
             s: Matrix6x4::zeros(),
             c: Vector6::zeros(),
             vel: Vector6::zeros(),
@@ -92,10 +105,9 @@ impl Default for Body {
             pos_world: Vector3::zeros(),
             ia: Matrix6::zeros(),
             pa: Vector6::zeros(),
-            u: Matrix6x4::zeros(),
-            dinv: Matrix4::identity(),
+            w: Matrix6x4::zeros(),
+            linv: Matrix4::identity(),
             uu: Vector4::zeros(),
-            acc: Vector6::zeros(),
             tension: [0.0; 3],
             span_len: [0.0; 3],
             span_grad: [[0.0; 4]; 3],
@@ -108,10 +120,9 @@ impl Default for Body {
 /// overwrite them.
 #[derive(Clone, Debug)]
 struct WFactor {
-    x: Matrix6<f64>,
     s: Matrix6x4<f64>,
-    u: Matrix6x4<f64>,
-    dinv: Matrix4<f64>,
+    w: Matrix6x4<f64>,
+    linv: Matrix4<f64>,
 }
 
 /// Scratch space of the multibody formulation, reused across steps.
@@ -155,41 +166,161 @@ fn cross_f(v: &Vector6<f64>, f: &Vector6<f64>) -> Vector6<f64> {
     join(w.cross(&ang(f)) + u.cross(&lin(f)), w.cross(&lin(f)))
 }
 
-/// The articulated inertia a body passes to its parent, Iᴬ − U D⁻¹ Uᵀ
-/// (U = Iᴬ S, D = Sᵀ U), made exactly symmetric.
-///
-/// The formula is a projection only for a symmetric Iᴬ: for a non-symmetric
-/// one the correct form is Iᴬ − (Iᴬ S) D⁻¹ (Sᵀ Iᴬ), and with U Uᵀ the
-/// antisymmetric part of the rounding errors is not projected out but grows
-/// from body to body (about 3 to 6 times per body for these joints). From
-/// about 20 guiders on it reached the size of the articulated inertia itself,
-/// and the accelerations were wrong by orders of magnitude (and not
-/// energy-conserving): long chains diverged however small the step.
-/// Symmetrising each body's contribution removes that error before it is
-/// passed on.
+/// L⁻¹ of the Cholesky factor L of a symmetric positive-definite 4x4
+/// (d = L Lᵀ; only its lower triangle is read), lower triangular; `None`
+/// when d is not positive definite (a non-finite state).
 #[inline]
-fn projected_inertia(ia: &Matrix6<f64>, u: &Matrix6x4<f64>, dinv: &Matrix4<f64>) -> Matrix6<f64> {
-    let m = ia - u * dinv * u.transpose();
-    (m + m.transpose()) * 0.5
+fn cholesky_inverse4(d: &Matrix4<f64>) -> Option<Matrix4<f64>> {
+    let mut l = [[0.0f64; 4]; 4];
+    for j in 0..4 {
+        let mut s = d[(j, j)];
+        for k in 0..j {
+            s -= l[j][k] * l[j][k];
+        }
+        if s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        let ljj = s.sqrt();
+        l[j][j] = ljj;
+        for i in j + 1..4 {
+            let mut s = d[(i, j)];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s / ljj;
+        }
+    }
+    let mut inv = Matrix4::zeros();
+    for j in 0..4 {
+        inv[(j, j)] = 1.0 / l[j][j];
+        for i in j + 1..4 {
+            let mut s = 0.0;
+            for k in j..i {
+                s -= l[i][k] * inv[(k, j)];
+            }
+            inv[(i, j)] = s / l[i][i];
+        }
+    }
+    Some(inv)
+}
+
+/// One body's step of the articulated-body recursion: from its articulated
+/// inertia `ia` and motion subspace `s` (plus a joint-space armature `arm`),
+/// W = Iᴬ S L⁻ᵀ and L⁻¹ with L Lᵀ = Sᵀ Iᴬ S + arm, and the inertia it
+/// passes to its parent, Iᴬ − W Wᵀ: entry (a, b) and (b, a) of W Wᵀ are the
+/// same products in the same order, so it is exactly symmetric (an
+/// antisymmetric rounding part would otherwise grow from body to body:
+/// about 3-6 times per body for these joints, which made long chains
+/// diverge before).
+#[inline]
+fn articulate(
+    ia: &Matrix6<f64>,
+    s: &Matrix6x4<f64>,
+    arm: Option<&Matrix4<f64>>,
+) -> (Matrix6x4<f64>, Matrix4<f64>, Matrix6<f64>) {
+    // Plain column-major loops (nalgebra's storage order): the compiler
+    // unrolls and vectorises these fixed sizes better than generic products.
+    let a = ia.as_slice();
+    let sv = s.as_slice();
+    // U = Iᴬ S.
+    let mut u = [0.0f64; 24];
+    for k in 0..4 {
+        for c in 0..6 {
+            let skc = sv[6 * k + c];
+            for r in 0..6 {
+                u[6 * k + r] += a[6 * c + r] * skc;
+            }
+        }
+    }
+    // D = Sᵀ U (+ armature), lower triangle.
+    let mut d = Matrix4::zeros();
+    for j in 0..4 {
+        for i in j..4 {
+            let mut acc = 0.0;
+            for r in 0..6 {
+                acc += sv[6 * i + r] * u[6 * j + r];
+            }
+            d[(i, j)] = acc;
+        }
+    }
+    if let Some(arm) = arm {
+        for j in 0..4 {
+            for i in j..4 {
+                d[(i, j)] += arm[(i, j)];
+            }
+        }
+    }
+    let linv = cholesky_inverse4(&d).unwrap_or_else(Matrix4::zeros);
+    // W = U L⁻ᵀ: column j of W is Σ_{k ≤ j} L⁻¹_jk U_k.
+    let l = linv.as_slice();
+    let mut w = [0.0f64; 24];
+    for j in 0..4 {
+        for k in 0..=j {
+            let ljk = l[4 * k + j];
+            for r in 0..6 {
+                w[6 * j + r] += ljk * u[6 * k + r];
+            }
+        }
+    }
+    // Iᴬ − W Wᵀ, each entry (a, b) = (b, a) from the same products.
+    let mut proj = *ia;
+    {
+        let p = proj.as_mut_slice();
+        for col in 0..6 {
+            for row in col..6 {
+                let mut acc = 0.0;
+                for j in 0..4 {
+                    acc += w[6 * j + row] * w[6 * j + col];
+                }
+                let v = a[6 * col + row] - acc;
+                p[6 * col + row] = v;
+                p[6 * row + col] = v;
+            }
+        }
+    }
+    (Matrix6x4::from_column_slice(&w), linv, proj)
+}
+
+/// Motion vector [ω; v] of a frame at (R, o) to world coordinates about the
+/// origin: [R ω; R v + o × R ω].
+#[inline]
+fn motion_to_world(
+    r: &Matrix3<f64>,
+    o: &Vector3<f64>,
+    w: &Vector3<f64>,
+    v: &Vector3<f64>,
+) -> Vector6<f64> {
+    let rw = r * w;
+    join(rw, r * v + o.cross(&rw))
+}
+
+/// Spatial inertia about the world origin, in world axes, of a body with
+/// mass m and rotational inertia `j` about its centre (body axes) placed at
+/// (R, o): [R J Rᵀ − m õõ, m õ; −m õ, m 1] (õ the cross-product matrix of
+/// o), filled from one triangle so that it is exactly symmetric.
+#[inline]
+fn inertia_world(j: &Matrix3<f64>, m: f64, r: &Matrix3<f64>, o: &Vector3<f64>) -> Matrix6<f64> {
+    let ic = r * j * r.transpose();
+    let ox = skew(o);
+    let oo = ox * ox;
+    let mut out = Matrix6::zeros();
+    for a in 0..3 {
+        for b in 0..=a {
+            let v = ic[(a, b)] - m * oo[(a, b)];
+            out[(a, b)] = v;
+            out[(b, a)] = v;
+        }
+        for b in 0..3 {
+            // Upper right m õ, lower left its transpose −m õ.
+            out[(a, 3 + b)] = m * ox[(a, b)];
+            out[(3 + b, a)] = m * ox[(a, b)];
+        }
+        out[(3 + a, 3 + a)] = m;
+    }
+    out
 }
 
 impl MbConsts {
-    /// Spatial inertia (about the centre of mass, which is the body origin)
-    /// times a motion vector.
-    #[inline]
-    fn inertia_mul(&self, v: &Vector6<f64>) -> Vector6<f64> {
-        join(self.inertia * ang(v), lin(v) * self.mass)
-    }
-
-    fn inertia6(&self) -> Matrix6<f64> {
-        let mut m = Matrix6::zeros();
-        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.inertia);
-        for i in 3..6 {
-            m[(i, i)] = self.mass;
-        }
-        m
-    }
-
     /// Mass of guider i (0-based body index) with its payload, kg.
     #[inline]
     pub fn mass_of(&self, i: usize) -> f64 {
@@ -199,25 +330,11 @@ impl MbConsts {
         }
     }
 
-    /// [`Self::inertia_mul`] for body i, payload included.
+    /// Spatial inertia of body i (payload included) at world pose (R, o),
+    /// about the world origin in world axes.
     #[inline]
-    fn inertia_mul_of(&self, i: usize, v: &Vector6<f64>) -> Vector6<f64> {
-        if self.extra_mass.is_empty() {
-            return self.inertia_mul(v);
-        }
-        join(self.inertia * ang(v), lin(v) * self.mass_of(i))
-    }
-
-    /// [`Self::inertia6`] for body i, payload included.
-    fn inertia6_of(&self, i: usize, base: &Matrix6<f64>) -> Matrix6<f64> {
-        if self.extra_mass.is_empty() {
-            return *base;
-        }
-        let mut m = *base;
-        for k in 3..6 {
-            m[(k, k)] = self.mass_of(i);
-        }
-        m
+    fn inertia_world_of(&self, i: usize, r: &Matrix3<f64>, o: &Vector3<f64>) -> Matrix6<f64> {
+        inertia_world(&self.inertia, self.mass_of(i), r, o)
     }
 
     /// Spring and damper rates of segment i (locks add theirs).
@@ -240,18 +357,17 @@ impl MbWorkspace {
             bodies: vec![Body::default(); n],
             wf: vec![
                 WFactor {
-                    x: Matrix6::identity(),
                     s: Matrix6x4::zeros(),
-                    u: Matrix6x4::zeros(),
-                    dinv: Matrix4::zeros(),
+                    w: Matrix6x4::zeros(),
+                    linv: Matrix4::zeros(),
                 };
                 n
             ],
         }
     }
 
-    /// Forward kinematics and velocities at (q, v): joint transforms, motion
-    /// subspaces, velocity-product terms, world poses.
+    /// Forward kinematics and velocities at (q, v): joint transforms, world
+    /// poses, motion subspaces, velocities and velocity-product terms.
     pub fn kinematics(&mut self, q: &[f64], v: &[f64]) {
         let mut parent_vel = Vector6::zeros();
         let mut parent_rot = Matrix3::identity();
@@ -269,31 +385,35 @@ impl MbWorkspace {
             };
             let e = kinematics::m3_to_na(&jk.rot);
             let p = kinematics::v3_to_na(jk.pos);
-            let et = e.transpose();
-            let mut x = Matrix6::zeros();
-            x.fixed_view_mut::<3, 3>(0, 0).copy_from(&et);
-            x.fixed_view_mut::<3, 3>(3, 3).copy_from(&et);
-            x.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-et * skew(&p)));
-            let mut s = Matrix6x4::zeros();
-            let mut sdot_qd = Vector6::zeros();
+            let rot = parent_rot * e;
+            let pos = parent_pos + parent_rot * p;
+            // Ṡq̇ in the body frame, then everything to world coordinates.
+            let (mut dw, mut dv) = (Vector3::zeros(), Vector3::zeros());
             for k in 0..D {
-                for r in 0..6 {
-                    s[(r, k)] = jd.s[k][r].a;
-                    sdot_qd[r] += jd.s[k][r].b * vi[k];
-                }
+                let col = &jd.s[k];
+                let vk = vi[k];
+                dw += Vector3::new(col[0].b, col[1].b, col[2].b) * vk;
+                dv += Vector3::new(col[3].b, col[4].b, col[5].b) * vk;
+                let sw = motion_to_world(
+                    &rot,
+                    &pos,
+                    &Vector3::new(jk.s[k][0], jk.s[k][1], jk.s[k][2]),
+                    &Vector3::new(jk.s[k][3], jk.s[k][4], jk.s[k][5]),
+                );
+                b.s.set_column(k, &sw);
             }
-            let vj = s * Vector4::new(vi[0], vi[1], vi[2], vi[3]);
-            let vel = x * parent_vel + vj;
-            b.c = sdot_qd + cross_m(&vel, &vj);
+            let vj = b.s * Vector4::new(vi[0], vi[1], vi[2], vi[3]);
+            let vel = parent_vel + vj;
+            // c = X (Ṡ_body q̇) + V × v_J: the derivative of S = X S_body
+            // with the body-fixed X moving at V.
+            b.c = motion_to_world(&rot, &pos, &dw, &dv) + cross_m(&vel, &vj);
             b.vel = vel;
-            b.x = x;
-            b.s = s;
-            b.rot_world = parent_rot * e;
-            b.pos_world = parent_pos + parent_rot * p;
+            b.rot_world = rot;
+            b.pos_world = pos;
             b.jk = jk;
             parent_vel = vel;
-            parent_rot = b.rot_world;
-            parent_pos = b.pos_world;
+            parent_rot = rot;
+            parent_pos = pos;
         }
     }
 
@@ -313,6 +433,7 @@ impl MbWorkspace {
         }
         let n = self.bodies.len();
         let eta = c.friction;
+        let holes = [0, 1, 2].map(|j| kinematics::hole(c.hole_radius, j));
         let theta_of = |i: usize| (q[D * i] * q[D * i] + q[D * i + 1] * q[D * i + 1]).sqrt();
         let mut t = [0.0; 3];
         for j in 0..3 {
@@ -332,7 +453,7 @@ impl MbWorkspace {
             let b = &mut self.bodies[i];
             b.tension = t;
             for j in 0..3 {
-                let (len, g) = kinematics::span_length_and_gradient(&b.jk, c.hole_radius, j);
+                let (len, g) = kinematics::span_length_and_gradient_at(&b.jk, &holes[j]);
                 b.span_len[j] = len;
                 for k in 0..D {
                     tau[D * i + k] -= t[j] * g[k];
@@ -356,13 +477,14 @@ impl MbWorkspace {
     ) {
         let n = self.bodies.len();
         let eta = c.friction;
+        let holes = [0, 1, 2].map(|j| kinematics::hole(c.hole_radius, j));
         let theta_of = |i: usize| (q[D * i] * q[D * i] + q[D * i + 1] * q[D * i + 1]).sqrt();
         // Span lengths, gradients and rates.
         let mut rate = vec![[0.0; 3]; n];
         for i in 0..n {
             let b = &mut self.bodies[i];
             for j in 0..3 {
-                let (len, g) = kinematics::span_length_and_gradient(&b.jk, c.hole_radius, j);
+                let (len, g) = kinematics::span_length_and_gradient_at(&b.jk, &holes[j]);
                 b.span_len[j] = len;
                 b.span_grad[j] = g;
                 rate[i][j] = (0..D)
@@ -445,16 +567,14 @@ impl MbWorkspace {
         tau.iter_mut().for_each(|x| *x = 0.0);
         Self::joint_forces(c, q, v, &loads.locks, tau);
         self.cable_forces(c, q, v, &loads.motor, tau);
-        let i6 = c.inertia6();
-        // Bias forces: V ×f I V minus gravity and external forces (body frame).
+        // Bias forces: V ×f I V minus gravity and external forces.
         for (i, b) in self.bodies.iter_mut().enumerate() {
-            let rt = b.rot_world.transpose();
-            let mut fext = rt * (c.gravity * c.mass_of(i));
-            if let Some(f) = loads.external.get(i) {
-                fext += rt * f;
+            let mut f = c.gravity * c.mass_of(i);
+            if let Some(fe) = loads.external.get(i) {
+                f += fe;
             }
-            b.pa = cross_f(&b.vel, &c.inertia_mul_of(i, &b.vel)) - join(Vector3::zeros(), fext);
-            b.ia = c.inertia6_of(i, &i6);
+            b.ia = c.inertia_world_of(i, &b.rot_world, &b.pos_world);
+            b.pa = cross_f(&b.vel, &(b.ia * b.vel)) - join(b.pos_world.cross(&f), f);
         }
         self.backward(tau);
         self.forward(qdd);
@@ -468,20 +588,15 @@ impl MbWorkspace {
             let (lower, upper) = self.bodies.split_at_mut(i);
             let b = &mut upper[0];
             let ti = Vector4::new(tau[D * i], tau[D * i + 1], tau[D * i + 2], tau[D * i + 3]);
-            let u = b.ia * b.s;
-            let d = b.s.transpose() * u;
-            let dinv = d.try_inverse().unwrap_or_else(Matrix4::zeros);
-            let uu = ti - b.s.transpose() * b.pa;
-            b.u = u;
-            b.dinv = dinv;
+            let (w, linv, proj) = articulate(&b.ia, &b.s, None);
+            let uu = linv * (ti - b.s.transpose() * b.pa);
+            b.w = w;
+            b.linv = linv;
             b.uu = uu;
             if i > 0 {
-                let ia = projected_inertia(&b.ia, &u, &dinv);
-                let pa = b.pa + u * (dinv * uu) + ia * b.c;
-                let xt = b.x.transpose();
                 let parent = &mut lower[i - 1];
-                parent.ia += xt * ia * b.x;
-                parent.pa += xt * pa;
+                parent.pa += b.pa + w * uu + proj * b.c;
+                parent.ia += proj;
             }
         }
     }
@@ -490,13 +605,13 @@ impl MbWorkspace {
     fn forward(&mut self, qdd: &mut [f64]) {
         let mut parent_acc = Vector6::zeros();
         for (i, b) in self.bodies.iter_mut().enumerate() {
-            let a = b.x * parent_acc + b.c;
-            let x = b.dinv * (b.uu - b.u.transpose() * a);
+            let a = parent_acc + b.c;
+            // x = L⁻ᵀ (L⁻¹ u − Wᵀ a) = D⁻¹ (u − Uᵀ a).
+            let x = b.linv.transpose() * (b.uu - b.w.transpose() * a);
             for k in 0..D {
                 qdd[D * i + k] = x[k];
             }
-            b.acc = a + b.s * x;
-            parent_acc = b.acc;
+            parent_acc = a + b.s * x;
         }
     }
 
@@ -504,26 +619,17 @@ impl MbWorkspace {
     /// articulated inertias with armature (the `M + γhD + γ²h²K` of the
     /// Rosenbrock-W step).
     pub fn factor_w(&mut self, c: &MbConsts, arm: &[Matrix4<f64>]) {
-        let i6 = c.inertia6();
         let n = self.bodies.len();
         let mut child: Option<Matrix6<f64>> = None;
         for i in (0..n).rev() {
             let b = &self.bodies[i];
-            let mut ia = c.inertia6_of(i, &i6);
+            let mut ia = c.inertia_world_of(i, &b.rot_world, &b.pos_world);
             if let Some(ch) = child {
                 ia += ch;
             }
-            let u = ia * b.s;
-            let d = b.s.transpose() * u + arm[i];
-            let dinv = d.try_inverse().unwrap_or_else(Matrix4::zeros);
-            let ia_a = projected_inertia(&ia, &u, &dinv);
-            child = Some(b.x.transpose() * ia_a * b.x);
-            self.wf[i] = WFactor {
-                x: b.x,
-                s: b.s,
-                u,
-                dinv,
-            };
+            let (w, linv, proj) = articulate(&ia, &b.s, Some(&arm[i]));
+            child = Some(proj);
+            self.wf[i] = WFactor { s: b.s, w, linv };
         }
     }
 
@@ -531,27 +637,27 @@ impl MbWorkspace {
     pub fn solve_w(&self, rhs: &mut [f64]) {
         let n = self.wf.len();
         let mut child_pa = Vector6::zeros();
-        // Backward: u_i = rhs_i - S_iᵀ p_i, p_parent = Xᵀ (p_i + U D⁻¹ u_i).
+        // Backward: y_i = L⁻¹ (rhs_i − Sᵀ p), p ← p + W y_i (p: the force the
+        // bodies above pass down, world coordinates).
         for i in (0..n).rev() {
-            let w = &self.wf[i];
+            let f = &self.wf[i];
             let ti = Vector4::new(rhs[D * i], rhs[D * i + 1], rhs[D * i + 2], rhs[D * i + 3]);
-            let ui = ti - w.s.transpose() * child_pa;
+            let y = f.linv * (ti - f.s.transpose() * child_pa);
             for k in 0..D {
-                rhs[D * i + k] = ui[k];
+                rhs[D * i + k] = y[k];
             }
-            child_pa = w.x.transpose() * (child_pa + w.u * (w.dinv * ui));
+            child_pa += f.w * y;
         }
-        // Forward: x_i = D⁻¹ (u_i - Uᵀ X a_parent), a_i = X a_parent + S x_i.
+        // Forward: x_i = L⁻ᵀ (y_i − Wᵀ a_parent), a_i = a_parent + S x_i.
         let mut parent_acc = Vector6::zeros();
         for i in 0..n {
-            let w = &self.wf[i];
-            let a = w.x * parent_acc;
-            let ui = Vector4::new(rhs[D * i], rhs[D * i + 1], rhs[D * i + 2], rhs[D * i + 3]);
-            let x = w.dinv * (ui - w.u.transpose() * a);
+            let f = &self.wf[i];
+            let y = Vector4::new(rhs[D * i], rhs[D * i + 1], rhs[D * i + 2], rhs[D * i + 3]);
+            let x = f.linv.transpose() * (y - f.w.transpose() * parent_acc);
             for k in 0..D {
                 rhs[D * i + k] = x[k];
             }
-            parent_acc = a + w.s * x;
+            parent_acc += f.s * x;
         }
     }
 
@@ -560,9 +666,13 @@ impl MbWorkspace {
         (self.bodies[i].rot_world, self.bodies[i].pos_world)
     }
 
-    /// Spatial velocity of guider i in its own frame (rad/s, m/s).
+    /// Spatial velocity of guider i in its own frame (rad/s, m/s of its
+    /// centre).
     pub fn velocity(&self, i: usize) -> Vector6<f64> {
-        self.bodies[i].vel
+        let b = &self.bodies[i];
+        let (w, v0) = (ang(&b.vel), lin(&b.vel));
+        let rt = b.rot_world.transpose();
+        join(rt * w, rt * (v0 + w.cross(&b.pos_world)))
     }
 
     /// Span tensions (N) and lengths (m) below guider i, after `accel`.
@@ -575,7 +685,10 @@ impl MbWorkspace {
         self.bodies
             .iter()
             .enumerate()
-            .map(|(i, b)| 0.5 * b.vel.dot(&c.inertia_mul_of(i, &b.vel)))
+            .map(|(i, b)| {
+                let iw = c.inertia_world_of(i, &b.rot_world, &b.pos_world);
+                0.5 * b.vel.dot(&(iw * b.vel))
+            })
             .sum()
     }
 
@@ -583,20 +696,18 @@ impl MbWorkspace {
     /// `kinematics` call (velocities ignored), added into `tau`: the recursive
     /// Newton-Euler pass with zero velocity and acceleration.
     pub fn static_loads(&self, c: &MbConsts, external: &[Vector3<f64>], tau: &mut [f64]) {
-        let mut f_child = Vector6::zeros();
+        let mut f_above = Vector6::zeros();
         for i in (0..self.bodies.len()).rev() {
             let b = &self.bodies[i];
-            let rt = b.rot_world.transpose();
-            let mut fext = rt * (c.gravity * c.mass_of(i));
+            let mut fw = c.gravity * c.mass_of(i);
             if let Some(f) = external.get(i) {
-                fext += rt * f;
+                fw += f;
             }
-            let f = join(Vector3::zeros(), fext) + f_child;
-            let g = b.s.transpose() * f;
+            f_above += join(b.pos_world.cross(&fw), fw);
+            let g = b.s.transpose() * f_above;
             for k in 0..D {
                 tau[D * i + k] += g[k];
             }
-            f_child = b.x.transpose() * f;
         }
     }
 

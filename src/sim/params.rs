@@ -131,6 +131,9 @@ pub enum IntegratorKind {
     /// locks; 0.21 mm from the reference over Fig 6(b) at 1 ms. The real-time
     /// default of the multibody formulation.
     Ros34pw2,
+    /// Two-stage Rosenbrock-W method of order 2 for any matrix and order 3
+    /// with the exact Jacobian (γ = (3 + √3)/6), A-stable; the cost of ROS2.
+    Ros23,
     /// Classical explicit Runge-Kutta 4. Needs dt below about 0.2 ms with the
     /// default damping.
     Rk4,
@@ -147,6 +150,7 @@ impl IntegratorKind {
             IntegratorKind::Ros2 => "ros2",
             IntegratorKind::Ros2x => "ros2x",
             IntegratorKind::Ros34pw2 => "ros34pw2",
+            IntegratorKind::Ros23 => "ros23",
             IntegratorKind::Rk4 => "rk4",
             IntegratorKind::Dopri5 => "dopri5",
         }
