@@ -23,11 +23,88 @@ fn time_steps(
     Ok(t.elapsed().as_secs_f64())
 }
 
+/// Where the time of a step goes: the parts of the multibody formulation
+/// timed alone at a Fig 6(b) state (t = 9 s: bent, all cables and the 5 N
+/// load on), and their share of one ROS34PW2 step (four evaluations, one
+/// factorisation, four solves).
+fn breakdown(sc: &srcbot::sim::scenario::Scenario) {
+    use srcbot::sim::multibody::{Loads, MbWorkspace};
+    let m = sc.model().unwrap();
+    let mut s = m.initial_state(sc.sim.initial, &sc.inputs_at(0.0)).unwrap();
+    let mut ws = m.workspace();
+    while s.t < 9.0 {
+        let inp = sc.inputs_at(s.t);
+        step(&m, &mut s, &inp, &mut ws).expect("step");
+    }
+    let c = m.multibody_consts();
+    let n = c.n;
+    let inp = sc.inputs_at(s.t);
+    let mut external = vec![nalgebra::Vector3::zeros(); n];
+    for e in &inp.external {
+        external[e.guider - 1] += nalgebra::Vector3::from(e.force);
+    }
+    let loads = Loads {
+        motor: inp.motor_forces,
+        external,
+        locks: vec![None; n],
+    };
+    let mut mb = MbWorkspace::new(n);
+    let (mut tau, mut qdd) = (vec![0.0; 4 * n], vec![0.0; 4 * n]);
+    let arm = vec![nalgebra::Matrix4::identity() * 1e-4; n];
+    let reps = 200_000;
+    let time = |f: &mut dyn FnMut()| {
+        let mut best = f64::INFINITY;
+        for _ in 0..3 {
+            let t = Instant::now();
+            for _ in 0..reps {
+                f();
+            }
+            best = best.min(t.elapsed().as_secs_f64() / reps as f64);
+        }
+        best
+    };
+    let kin = time(&mut || mb.kinematics(std::hint::black_box(&s.q), &s.v));
+    let acc = time(&mut || {
+        mb.accel(
+            c,
+            std::hint::black_box(&s.q),
+            &s.v,
+            &loads,
+            &mut tau,
+            &mut qdd,
+        )
+    });
+    let fac = time(&mut || mb.factor_w(c, std::hint::black_box(&arm)));
+    let mut rhs = vec![1.0; 4 * n];
+    let sol = time(&mut || mb.solve_w(std::hint::black_box(&mut rhs)));
+    let total = 4.0 * acc + fac + 4.0 * sol;
+    println!("Where a ROS34PW2 step goes (n = {n}, Fig 6(b) state at 9 s):");
+    println!(
+        "  one evaluation {:.2} µs (kinematics with Ṡq̇ {:.2} µs, cable and joint forces plus the ABA {:.2} µs), x4: {:.0}%",
+        acc * 1e6,
+        kin * 1e6,
+        (acc - kin) * 1e6,
+        400.0 * acc / total
+    );
+    println!(
+        "  factorisation of W {:.2} µs: {:.0}%; one W solve {:.2} µs, x4: {:.0}%",
+        fac * 1e6,
+        100.0 * fac / total,
+        sol * 1e6,
+        400.0 * sol / total
+    );
+    println!(
+        "  sum {:.2} µs (the rest of a measured step is the stage vector updates and the inputs)",
+        total * 1e6
+    );
+}
+
 fn main() {
     let sc = builtin("fig6b").expect("fig6b");
     println!("Fig 6(b), 15 s at dt = 1 ms (paper's SIMULINK: ~0.8 s, real-time factor ~19):");
     for integ in [
         IntegratorKind::Ros2,
+        IntegratorKind::Ros23,
         IntegratorKind::Ros34pw2,
         IntegratorKind::Ros2x,
     ] {
@@ -51,6 +128,7 @@ fn main() {
             best / 15_000.0 * 1e6
         );
     }
+    breakdown(&sc);
     println!(
         "Cost of one step of the default integrator (ROS34PW2) vs number of guiders (gravity off, released from a bend, cables pulling):"
     );

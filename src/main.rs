@@ -36,7 +36,7 @@ enum Command {
         /// Override the step, s.
         #[arg(long)]
         dt: Option<f64>,
-        /// Override the integrator: auto | ros34pw2 | ros2 | ros2x | rk4 | dopri5.
+        /// Override the integrator: auto | ros34pw2 | ros23 | ros2 | ros2x | rk4 | dopri5.
         #[arg(long, value_parser = parse_integrator)]
         integrator: Option<IntegratorKind>,
         /// Override the duration, s.
@@ -188,7 +188,7 @@ fn parse_integrator(s: &str) -> Result<IntegratorKind, String> {
         "rk4" => Ok(IntegratorKind::Rk4),
         "dopri5" => Ok(IntegratorKind::Dopri5),
         _ => Err(format!(
-            "`{s}`: expected `auto`, `ros34pw2`, `ros2`, `ros2x`, `rk4` or `dopri5`"
+            "`{s}`: expected `auto`, `ros34pw2`, `ros23`, `ros2`, `ros2x`, `rk4` or `dopri5`"
         )),
     }
 }

@@ -534,6 +534,19 @@ fn fixed_step_integrators_converge_on_fig6b() {
         w[1] / w[2] > 2.5 && w[2] / w[3] > 2.5,
         "ros34pw2 converges: {w:?}"
     );
+    // ROS23, the two-stage alternative: second order for this approximate
+    // matrix (observed 1.7 from 2 to 1 ms and 1.9 from 1 to 0.5 ms; we
+    // accept 1.5-2.5), within 0.5 mm at 1 ms (measured 0.44 mm) and stable
+    // at 5 ms (4.5 mm; 10 mm admits no diverged run).
+    let g: Vec<f64> = [5e-3, 2e-3, 1e-3, 5e-4]
+        .iter()
+        .map(|&dt| error(dt, IntegratorKind::Ros23))
+        .collect();
+    assert!(g[2] < 0.5e-3, "ros23 at 1 ms: {} mm", g[2] * 1e3);
+    assert!(g[0] < 10e-3, "ros23 at 5 ms: {} mm", g[0] * 1e3);
+    for p in [(g[1] / g[2]).log2(), (g[2] / g[3]).log2()] {
+        assert!((1.5..2.5).contains(&p), "ros23 observed order {p} ({g:?})");
+    }
 }
 
 /// Two runs of the same scenario are bit-identical.

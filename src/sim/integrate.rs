@@ -12,6 +12,9 @@
 //! - [`ros2x_step`]: ROS2 with Richardson extrapolation, third order.
 //! - [`ros34pw2_step`]: the four-stage Rosenbrock-W method ROS34PW2 of Rang &
 //!   Angermann (2005): third order for any approximate Jacobian, L-stable.
+//! - [`ros23_tableau`] with [`rosw_step`]: a two-stage Rosenbrock-W method,
+//!   second order for any matrix and third order with the exact Jacobian,
+//!   A-stable; the cost of ROS2 with about half its error on the robot.
 //! - [`rk4_step`]: classical RK4 (explicit).
 //! - [`Dopri5`]: adaptive Dormand-Prince 5(4) with a PI step controller.
 
@@ -262,8 +265,8 @@ pub const ROS23_GAMMA: f64 = 0.788_675_134_594_812_9;
 /// exact Jacobian it is of order 3 (b2 α21² = 1/3, γ² − γ + 1/6 = 0). The
 /// springs and dampers of the chain's matrix are exact for the linear
 /// axial and bending oscillations, so those keep third-order phase at two
-/// evaluations per step. A-stable with R(∞) = 1 − 1/(2γ²)·… = −0.732
-/// (not L-stable: a stiff component is damped by 0.73 per step).
+/// evaluations per step. A-stable, with R(∞) = (γ² − 2γ + 1/2)/γ² = −0.732:
+/// not L-stable, a very stiff component is damped by 0.73 per step.
 pub fn ros23_tableau() -> RosTableau {
     let g = ROS23_GAMMA;
     let a21 = 2.0 / 3.0;
@@ -588,11 +591,11 @@ mod tests {
     /// through zero as the phase error grows (a single coordinate would).
     type StepFn<'a> = &'a dyn Fn(&mut Duffing, &mut [f64], &mut [f64], f64, &mut Buffers);
 
-    fn run(step: StepFn<'_>, h: f64) -> [f64; 2] {
+    fn run(step: StepFn<'_>, h: f64, eps: f64) -> [f64; 2] {
         let mut sys = Duffing {
             k: 40.0,
             d: 0.3,
-            eps: 30.0,
+            eps,
             w: 1.0,
         };
         let mut b = Buffers::new(1);
@@ -610,10 +613,14 @@ mod tests {
 
     /// Errors against an RK4 reference at h = 1e-5 s (its error ~ h^4 ~ 1e-20,
     /// far below the differences measured) for each step in `hs`; each
-    /// halving must show an observed order within `range`.
-    fn assert_order(step: StepFn<'_>, hs: [f64; 3], range: std::ops::Range<f64>) {
-        let reference = run(&|s, q, v, h, b| rk4_step(s, q, v, h, b), 1e-5);
-        let errs: Vec<f64> = hs.iter().map(|&h| gap(run(step, h), reference)).collect();
+    /// halving must show an observed order within `range`. `eps` is the
+    /// cubic coefficient the W-matrix leaves out (0: the matrix is exact).
+    fn assert_order_eps(step: StepFn<'_>, hs: [f64; 3], range: std::ops::Range<f64>, eps: f64) {
+        let reference = run(&|s, q, v, h, b| rk4_step(s, q, v, h, b), 1e-5, eps);
+        let errs: Vec<f64> = hs
+            .iter()
+            .map(|&h| gap(run(step, h, eps), reference))
+            .collect();
         for w in errs.windows(2) {
             let order = (w[0] / w[1]).log2();
             assert!(
@@ -621,6 +628,24 @@ mod tests {
                 "observed order {order}, errors {errs:?}"
             );
         }
+    }
+
+    fn assert_order(step: StepFn<'_>, hs: [f64; 3], range: std::ops::Range<f64>) {
+        assert_order_eps(step, hs, range, 30.0);
+    }
+
+    #[test]
+    fn ros23_is_second_order_with_an_approximate_jacobian_and_third_with_the_exact_one() {
+        // Same reference. With the cubic term outside the matrix: observed
+        // order in 1.8..2.3 (the W-method conditions of order 2). On the
+        // linear oscillator the matrix is the exact Jacobian, and the method
+        // is of order 3 there: observed order in 2.7..3.3.
+        let tab = ros23_tableau();
+        let step = |s: &mut Duffing, q: &mut [f64], v: &mut [f64], h, b: &mut Buffers| {
+            rosw_step(s, q, v, h, &tab, b)
+        };
+        assert_order(&step, [0.01, 0.005, 0.0025], 1.8..2.3);
+        assert_order_eps(&step, [0.02, 0.01, 0.005], 2.7..3.3, 0.0);
     }
 
     #[test]

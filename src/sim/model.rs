@@ -383,6 +383,11 @@ impl Model {
         .expect("defaults are valid")
     }
 
+    /// The constants the multibody formulation's ABA runs on (for
+    /// benchmarks and tests that drive [`MbWorkspace`] directly).
+    pub fn multibody_consts(&self) -> &MbConsts {
+        &self.mb
+    }
     pub fn params(&self) -> &RobotParams {
         &self.params
     }
