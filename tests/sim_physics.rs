@@ -478,7 +478,7 @@ fn fixed_step_integrators_converge_on_fig6b() {
         let per_20ms = (20e-3 / dt).round() as usize;
         let e = max_tip_gap(&reference, &obs, 20, per_20ms);
         println!(
-            "{} dt = {:.0} ms: max tip error {:.4} mm",
+            "{} dt = {:.1} ms: max tip error {:.4} mm",
             integ.name(),
             dt * 1e3,
             e * 1e3
