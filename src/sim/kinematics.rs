@@ -108,6 +108,60 @@ pub fn joint<T: Real>(q: [T; 4]) -> JointKin<T> {
     }
 }
 
+/// A segment's bending rotation and motion subspace in its parent's axes.
+/// In those axes nothing depends on the twist ψ: the rotation is
+/// `bend · Rz(ψ)` and ψ only turns the child about its own z, which the
+/// bend maps to `bend e_z`.
+#[derive(Clone, Copy, Debug)]
+pub struct JointParent<T> {
+    /// Rotation by the bending vector alone (the rotation is this times Rz(ψ)).
+    pub bend: M3<T>,
+    /// Child origin in parent coordinates, m.
+    pub pos: V3<T>,
+    /// Column k of the motion subspace in parent axes: the child's angular
+    /// velocity (rad/s) per unit rate of coordinate k of `[u_x, u_y, ψ, C]`.
+    pub ang: [V3<T>; DOF_PER_SEGMENT],
+    /// Column k: the velocity of the child's origin (m/s) per unit rate.
+    pub lin: [V3<T>; DOF_PER_SEGMENT],
+}
+
+/// [`JointParent`] at bending (u_x, u_y) and chord C (the twist does not
+/// enter). The same quantities as [`joint`], rotated into the parent's axes:
+/// `ang_k = R S_ω,k`, `lin_k = R S_v,k` with R the joint rotation.
+pub fn joint_parent<T: Real>(ux: T, uy: T, chord: T) -> JointParent<T> {
+    let z = T::c(0.0);
+    let one = T::c(1.0);
+    let two = T::c(2.0);
+    let s2 = ux * ux + uy * uy;
+    let f = angle_fns(s2);
+    let bend = bend_rot(ux, uy, &f);
+    let pos = [chord * ux * f.k, chord * uy * f.k, chord * f.h];
+    // The bend's angular velocity in parent axes is bend · Jr(w) ẇ.
+    let jr_ex = [one - f.c * ux * ux, -f.c * ux * uy, f.b * ux];
+    let jr_ey = [-f.c * ux * uy, one - f.c * uy * uy, f.b * uy];
+    let a_ux = mat_vec(&bend, jr_ey);
+    let a_uy = mat_vec(&bend, [-jr_ex[0], -jr_ex[1], -jr_ex[2]]);
+    let a_psi = [bend[0][2], bend[1][2], bend[2][2]];
+    let dh = -f.k * T::c(0.25);
+    let dp_ux = [
+        chord * (f.k + two * ux * ux * f.dk),
+        chord * two * ux * uy * f.dk,
+        chord * two * ux * dh,
+    ];
+    let dp_uy = [
+        chord * two * ux * uy * f.dk,
+        chord * (f.k + two * uy * uy * f.dk),
+        chord * two * uy * dh,
+    ];
+    let dp_c = [ux * f.k, uy * f.k, f.h];
+    JointParent {
+        bend,
+        pos,
+        ang: [a_ux, a_uy, a_psi, [z, z, z]],
+        lin: [dp_ux, dp_uy, [z, z, z], dp_c],
+    }
+}
+
 /// Bending angle θ = |u| (rad) and bending-plane direction φ = atan2(u_y, u_x)
 /// (rad, 0 at θ = 0) of a segment.
 pub fn bend_angle_plane(ux: f64, uy: f64) -> (f64, f64) {
@@ -340,6 +394,39 @@ mod tests {
     }
 
     /// The dual evaluation gives the same value as the f64 one.
+    #[test]
+    fn parent_axes_subspace_is_the_rotated_child_subspace() {
+        // joint_parent's columns are R times joint's (R the joint rotation)
+        // and its rotation times Rz(ψ) is joint's: same formulas rotated, so
+        // the reference is exact and the tolerance is rounding (1e-14).
+        for q in [
+            [0.0, 0.0, 0.0, 0.057],
+            [0.3, -0.2, 0.4, 0.05],
+            [1e-5, 2e-5, -0.3, 0.06],
+            [-1.1, 0.7, 2.0, 0.04],
+        ] {
+            let j = joint(q);
+            let p = joint_parent(q[0], q[1], q[3]);
+            let rz = rot_z(q[2]);
+            let r = mat_mul(&p.bend, &rz);
+            for a in 0..3 {
+                for b in 0..3 {
+                    assert!((r[a][b] - j.rot[a][b]).abs() < 1e-14, "{q:?}");
+                }
+                assert!((p.pos[a] - j.pos[a]).abs() < 1e-14, "{q:?}");
+            }
+            for k in 0..DOF_PER_SEGMENT {
+                let s = j.s[k];
+                let w = mat_vec(&j.rot, [s[0], s[1], s[2]]);
+                let v = mat_vec(&j.rot, [s[3], s[4], s[5]]);
+                for a in 0..3 {
+                    assert!((p.ang[k][a] - w[a]).abs() < 1e-14, "{q:?} column {k}");
+                    assert!((p.lin[k][a] - v[a]).abs() < 1e-14, "{q:?} column {k}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn dual_and_real_agree() {
         let q = [0.2, 0.1, 0.05, 0.056];

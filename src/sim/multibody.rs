@@ -16,7 +16,7 @@
 //! then symmetric to the last bit by construction, so long chains build up
 //! no antisymmetric rounding.
 
-use super::kinematics::{self, DOF_PER_SEGMENT as D, JointKin};
+use super::kinematics::{self, DOF_PER_SEGMENT as D};
 use super::math::Dual;
 use nalgebra::{Matrix3, Matrix4, Matrix6, Matrix6x4, Vector3, Vector4, Vector6};
 
@@ -66,10 +66,50 @@ pub struct Loads {
 
 /// Scratch space of one body (not part of the state). Spatial quantities are
 /// in world coordinates about the world origin.
+/// The joint below a body in its parent's axes (f64 part of
+/// [`kinematics::JointParent`] and the joint rotation).
+#[derive(Clone, Copy, Debug)]
+struct JointFrame {
+    /// Joint rotation E (child axes in parent coordinates) and child origin, m.
+    rot: Matrix3<f64>,
+    pos: Vector3<f64>,
+    /// Motion-subspace columns in parent axes: angular (rad/s) and
+    /// child-origin velocity (m/s) per unit coordinate rate.
+    ang: [Vector3<f64>; D],
+    lin: [Vector3<f64>; D],
+}
+
+impl Default for JointFrame {
+    fn default() -> Self {
+        Self {
+            rot: Matrix3::identity(),
+            pos: Vector3::zeros(),
+            ang: [Vector3::zeros(); D],
+            lin: [Vector3::zeros(); D],
+        }
+    }
+}
+
+/// Length of the cable span from hole `h` of the lower guider to the same
+/// hole of the upper one (m) and its gradient in the joint's coordinates:
+/// the hole moves by `ang_k × (E h) + lin_k` per unit rate of coordinate k.
+#[inline]
+fn span(jf: &JointFrame, h: &Vector3<f64>) -> (f64, [f64; 4]) {
+    let eh = jf.rot * h;
+    let d = eh + jf.pos - h;
+    let len = d.norm();
+    let dn = d / len;
+    let mut g = [0.0; 4];
+    for (k, gk) in g.iter_mut().enumerate() {
+        *gk = dn.dot(&(jf.ang[k].cross(&eh) + jf.lin[k]));
+    }
+    (len, g)
+}
+
 #[derive(Clone, Debug)]
 struct Body {
-    /// The joint below this body, in its parent's frame.
-    jk: JointKin<f64>,
+    /// The joint below this body, in its parent's axes.
+    jf: JointFrame,
     /// Motion subspace (world).
     s: Matrix6x4<f64>,
     /// Velocity-product acceleration c = Ṡq̇ (world; includes V × v_J).
@@ -97,7 +137,7 @@ struct Body {
 impl Default for Body {
     fn default() -> Self {
         Self {
-            jk: kinematics::joint([0.0, 0.0, 0.0, 1.0]),
+            jf: JointFrame::default(),
             s: Matrix6x4::zeros(),
             c: Vector6::zeros(),
             vel: Vector6::zeros(),
@@ -150,13 +190,6 @@ fn lin(v: &Vector6<f64>) -> Vector3<f64> {
 #[inline]
 fn join(a: Vector3<f64>, l: Vector3<f64>) -> Vector6<f64> {
     Vector6::new(a.x, a.y, a.z, l.x, l.y, l.z)
-}
-
-/// Motion-vector cross product v ×m m.
-#[inline]
-fn cross_m(v: &Vector6<f64>, m: &Vector6<f64>) -> Vector6<f64> {
-    let (w, u) = (ang(v), lin(v));
-    join(w.cross(&ang(m)), w.cross(&lin(m)) + u.cross(&ang(m)))
 }
 
 /// Force-vector cross product v ×f f.
@@ -281,19 +314,6 @@ fn articulate(
     (Matrix6x4::from_column_slice(&w), linv, proj)
 }
 
-/// Motion vector [ω; v] of a frame at (R, o) to world coordinates about the
-/// origin: [R ω; R v + o × R ω].
-#[inline]
-fn motion_to_world(
-    r: &Matrix3<f64>,
-    o: &Vector3<f64>,
-    w: &Vector3<f64>,
-    v: &Vector3<f64>,
-) -> Vector6<f64> {
-    let rw = r * w;
-    join(rw, r * v + o.cross(&rw))
-}
-
 /// Spatial inertia about the world origin, in world axes, of a body with
 /// mass m and rotational inertia `j` about its centre (body axes) placed at
 /// (R, o): [R J Rᵀ − m õõ, m õ; −m õ, m 1] (õ the cross-product matrix of
@@ -368,6 +388,15 @@ impl MbWorkspace {
 
     /// Forward kinematics and velocities at (q, v): joint transforms, world
     /// poses, motion subspaces, velocities and velocity-product terms.
+    ///
+    /// Each joint's subspace is evaluated in its parent's axes, where it does
+    /// not depend on the twist, with duals at q + ε q̇ for its rate of change
+    /// (`kinematics::joint_parent`). For S_w = [R a; R l + o × R a] (R, ω, v
+    /// the parent's rotation and velocity, o the child origin), the
+    /// velocity-product term c = Ṡ_w q̇ is
+    /// `c_ω = ω × R A + R Ȧ`, `c_v = ω × R L + R L̇ + ȯ × R A + o × c_ω`,
+    /// with A = Σ a_k q̇_k, L = Σ l_k q̇_k, their rates Ȧ, L̇ from the duals and
+    /// ȯ = v + ω × o + R L the child origin's velocity.
     pub fn kinematics(&mut self, q: &[f64], v: &[f64]) {
         let mut parent_vel = Vector6::zeros();
         let mut parent_rot = Matrix3::identity();
@@ -375,42 +404,71 @@ impl MbWorkspace {
         for (i, b) in self.bodies.iter_mut().enumerate() {
             let qi = &q[D * i..D * i + D];
             let vi = &v[D * i..D * i + D];
-            // One dual evaluation at q + ε q̇ gives S and its derivative along q̇.
-            let qd = [0, 1, 2, 3].map(|k| Dual::new(qi[k], vi[k]));
-            let jd = kinematics::joint(qd);
-            let jk = JointKin {
-                rot: jd.rot.map(|r| r.map(|x| x.a)),
-                pos: jd.pos.map(|x| x.a),
-                s: jd.s.map(|c| c.map(|x| x.a)),
-            };
-            let e = kinematics::m3_to_na(&jk.rot);
-            let p = kinematics::v3_to_na(jk.pos);
+            let jd = kinematics::joint_parent(
+                Dual::new(qi[0], vi[0]),
+                Dual::new(qi[1], vi[1]),
+                Dual::new(qi[3], vi[3]),
+            );
+            let re = |x: &[Dual; 3]| Vector3::new(x[0].a, x[1].a, x[2].a);
+            let du = |x: &[Dual; 3]| Vector3::new(x[0].b, x[1].b, x[2].b);
+            let bend = Matrix3::new(
+                jd.bend[0][0].a,
+                jd.bend[0][1].a,
+                jd.bend[0][2].a,
+                jd.bend[1][0].a,
+                jd.bend[1][1].a,
+                jd.bend[1][2].a,
+                jd.bend[2][0].a,
+                jd.bend[2][1].a,
+                jd.bend[2][2].a,
+            );
+            // E = bend · Rz(ψ).
+            let (sp, cp) = qi[2].sin_cos();
+            let (b0, b1) = (bend.column(0), bend.column(1));
+            let e = Matrix3::from_columns(&[
+                b0 * cp + b1 * sp,
+                b1 * cp - b0 * sp,
+                bend.column(2).into(),
+            ]);
+            let p = re(&jd.pos);
             let rot = parent_rot * e;
             let pos = parent_pos + parent_rot * p;
-            // Ṡq̇ in the body frame, then everything to world coordinates.
-            let (mut dw, mut dv) = (Vector3::zeros(), Vector3::zeros());
+            let mut jf = JointFrame {
+                rot: e,
+                pos: p,
+                ..JointFrame::default()
+            };
+            let (mut aa, mut ll, mut ad, mut ld) = (
+                Vector3::zeros(),
+                Vector3::zeros(),
+                Vector3::zeros(),
+                Vector3::zeros(),
+            );
             for k in 0..D {
-                let col = &jd.s[k];
+                let (a, l) = (re(&jd.ang[k]), re(&jd.lin[k]));
                 let vk = vi[k];
-                dw += Vector3::new(col[0].b, col[1].b, col[2].b) * vk;
-                dv += Vector3::new(col[3].b, col[4].b, col[5].b) * vk;
-                let sw = motion_to_world(
-                    &rot,
-                    &pos,
-                    &Vector3::new(jk.s[k][0], jk.s[k][1], jk.s[k][2]),
-                    &Vector3::new(jk.s[k][3], jk.s[k][4], jk.s[k][5]),
-                );
-                b.s.set_column(k, &sw);
+                aa += a * vk;
+                ll += l * vk;
+                ad += du(&jd.ang[k]) * vk;
+                ld += du(&jd.lin[k]) * vk;
+                let wa = parent_rot * a;
+                let wl = parent_rot * l + pos.cross(&wa);
+                b.s.set_column(k, &join(wa, wl));
+                jf.ang[k] = a;
+                jf.lin[k] = l;
             }
-            let vj = b.s * Vector4::new(vi[0], vi[1], vi[2], vi[3]);
-            let vel = parent_vel + vj;
-            // c = X (Ṡ_body q̇) + V × v_J: the derivative of S = X S_body
-            // with the body-fixed X moving at V.
-            b.c = motion_to_world(&rot, &pos, &dw, &dv) + cross_m(&vel, &vj);
+            let (wp, vp) = (ang(&parent_vel), lin(&parent_vel));
+            let ra = parent_rot * aa;
+            let rl = parent_rot * ll;
+            let odot = vp + wp.cross(&pos) + rl;
+            let c_ang = wp.cross(&ra) + parent_rot * ad;
+            let c_lin = wp.cross(&rl) + parent_rot * ld + odot.cross(&ra) + pos.cross(&c_ang);
+            b.c = join(c_ang, c_lin);
+            let vel = parent_vel + join(ra, rl + pos.cross(&ra));
             b.vel = vel;
             b.rot_world = rot;
             b.pos_world = pos;
-            b.jk = jk;
+            b.jf = jf;
             parent_vel = vel;
             parent_rot = rot;
             parent_pos = pos;
@@ -453,7 +511,7 @@ impl MbWorkspace {
             let b = &mut self.bodies[i];
             b.tension = t;
             for j in 0..3 {
-                let (len, g) = kinematics::span_length_and_gradient_at(&b.jk, &holes[j]);
+                let (len, g) = span(&b.jf, &holes[j]);
                 b.span_len[j] = len;
                 for k in 0..D {
                     tau[D * i + k] -= t[j] * g[k];
@@ -484,7 +542,7 @@ impl MbWorkspace {
         for i in 0..n {
             let b = &mut self.bodies[i];
             for j in 0..3 {
-                let (len, g) = kinematics::span_length_and_gradient_at(&b.jk, &holes[j]);
+                let (len, g) = span(&b.jf, &holes[j]);
                 b.span_len[j] = len;
                 b.span_grad[j] = g;
                 rate[i][j] = (0..D)
