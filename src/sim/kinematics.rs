@@ -9,7 +9,7 @@
 //! C · (sin(θ/2) cos φ, sin(θ/2) sin φ, cos(θ/2)), the chord form of eq 4.
 //! Every function here is exact and smooth at θ = 0.
 
-use super::math::{AngleFns, M3, Real, V3, angle_fns, dot, mat_mul, mat_t_vec, mat_vec};
+use super::math::{AngleFns, M3, Real, V3, angle_fns, mat_mul, mat_t_vec, mat_vec};
 use nalgebra::{Matrix3, Vector3};
 
 /// Number of generalised coordinates per segment in the multibody formulation.
@@ -200,49 +200,6 @@ pub fn m3_to_na(m: &M3<f64>) -> Matrix3<f64> {
 /// Convert a 3-array to nalgebra.
 pub fn v3_to_na(v: V3<f64>) -> Vector3<f64> {
     Vector3::new(v[0], v[1], v[2])
-}
-
-/// Span vector of cable j across a segment, in the segment's base frame: from
-/// the hole in the lower guider to the hole in the upper one, m.
-pub fn span_vector<T: Real>(jk: &JointKin<T>, r: f64, j: usize) -> V3<T> {
-    span_vector_at(jk, &hole(r, j))
-}
-
-/// [`span_vector`] for a hole at `h` in the guider frame (m).
-#[inline]
-pub fn span_vector_at<T: Real>(jk: &JointKin<T>, h: &Vector3<f64>) -> V3<T> {
-    let h = [T::c(h.x), T::c(h.y), T::c(h.z)];
-    let rh = mat_vec(&jk.rot, h);
-    [
-        rh[0] + jk.pos[0] - h[0],
-        rh[1] + jk.pos[1] - h[1],
-        rh[2] + jk.pos[2] - h[2],
-    ]
-}
-
-/// Length of cable j's span across a segment (m) and its gradient with respect
-/// to the segment's four coordinates (m per unit coordinate).
-pub fn span_length_and_gradient(jk: &JointKin<f64>, r: f64, j: usize) -> (f64, [f64; 4]) {
-    span_length_and_gradient_at(jk, &hole(r, j))
-}
-
-/// [`span_length_and_gradient`] for a hole at `h` in the guider frame (m).
-#[inline]
-pub fn span_length_and_gradient_at(jk: &JointKin<f64>, h: &Vector3<f64>) -> (f64, [f64; 4]) {
-    let d = span_vector_at(jk, h);
-    let len = dot(d, d).sqrt();
-    // d(E h + p)/dq_k = E (S_ω,k × h + S_v,k); gradient = (d/|d|) · that.
-    let inv = 1.0 / len;
-    let dc = mat_t_vec(&jk.rot, [d[0] * inv, d[1] * inv, d[2] * inv]);
-    let h = [h.x, h.y, h.z];
-    let mut g = [0.0; 4];
-    for (k, gk) in g.iter_mut().enumerate() {
-        let sc = &jk.s[k];
-        let w = [sc[0], sc[1], sc[2]];
-        let wxh = super::math::cross(w, h);
-        *gk = dot(dc, [wxh[0] + sc[3], wxh[1] + sc[4], wxh[2] + sc[5]]);
-    }
-    (len, g)
 }
 
 /// Constant-curvature shape (eq 1): tip position of an arc of length L, bent

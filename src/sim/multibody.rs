@@ -776,3 +776,41 @@ impl MbWorkspace {
         self.cable_forces(c, q, &zero, &loads.motor, tau);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The span gradient against central differences of the span length
+    /// through the full kinematics (step 1e-6: truncation ~1e-12, rounding
+    /// ~1e-10 of the length scale, so tolerance 1e-8 m per unit coordinate).
+    #[test]
+    fn span_gradient_matches_finite_differences() {
+        let r = 0.02;
+        let mut ws = MbWorkspace::new(1);
+        let len_at = |ws: &mut MbWorkspace, q: &[f64], j: usize| {
+            ws.kinematics(q, &[0.0; 4]);
+            span(&ws.bodies[0].jf, &kinematics::hole(r, j))
+        };
+        for q in [
+            [0.3, -0.2, 0.4, 0.05],
+            [1e-4, -2e-4, 0.1, 0.057],
+            [-0.9, 0.6, -1.2, 0.045],
+        ] {
+            for j in 0..3 {
+                let (_, g) = len_at(&mut ws, &q, j);
+                for k in 0..4 {
+                    let (mut qp, mut qm) = (q, q);
+                    qp[k] += 1e-6;
+                    qm[k] -= 1e-6;
+                    let fd = (len_at(&mut ws, &qp, j).0 - len_at(&mut ws, &qm, j).0) / 2e-6;
+                    assert!(
+                        (fd - g[k]).abs() < 1e-8,
+                        "q {q:?} cable {j} coordinate {k}: {} vs {fd}",
+                        g[k]
+                    );
+                }
+            }
+        }
+    }
+}
