@@ -90,6 +90,15 @@ impl Default for JointFrame {
     }
 }
 
+/// The three cable holes of a guider at hole-circle radius r (m), from unit
+/// directions computed once.
+#[inline]
+fn holes(r: f64) -> [Vector3<f64>; 3] {
+    static UNIT: std::sync::OnceLock<[Vector3<f64>; 3]> = std::sync::OnceLock::new();
+    UNIT.get_or_init(|| [0, 1, 2].map(|j| kinematics::hole(1.0, j)))
+        .map(|h| h * r)
+}
+
 /// Length of the cable span from hole `h` of the lower guider to the same
 /// hole of the upper one (m) and its gradient in the joint's coordinates:
 /// the hole moves by `ang_k × (E h) + lin_k` per unit rate of coordinate k.
@@ -200,38 +209,41 @@ fn cross_f(v: &Vector6<f64>, f: &Vector6<f64>) -> Vector6<f64> {
 }
 
 /// L⁻¹ of the Cholesky factor L of a symmetric positive-definite 4x4
-/// (d = L Lᵀ; only its lower triangle is read), lower triangular; `None`
-/// when d is not positive definite (a non-finite state).
+/// (d = L Lᵀ, `d[col][row]`, only its lower triangle row ≥ col is read),
+/// lower triangular in the same column-major layout; `None` when d is not
+/// positive definite (a non-finite state).
 #[inline]
-fn cholesky_inverse4(d: &Matrix4<f64>) -> Option<Matrix4<f64>> {
+fn cholesky_inverse4(d: &[[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
+    // l[col][row], lower triangular.
     let mut l = [[0.0f64; 4]; 4];
     for j in 0..4 {
-        let mut s = d[(j, j)];
+        let mut s = d[j][j];
         for k in 0..j {
-            s -= l[j][k] * l[j][k];
+            s -= l[k][j] * l[k][j];
         }
         if s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
         let ljj = s.sqrt();
         l[j][j] = ljj;
+        let inv_ljj = 1.0 / ljj;
         for i in j + 1..4 {
-            let mut s = d[(i, j)];
+            let mut s = d[j][i];
             for k in 0..j {
-                s -= l[i][k] * l[j][k];
+                s -= l[k][i] * l[k][j];
             }
-            l[i][j] = s / ljj;
+            l[j][i] = s * inv_ljj;
         }
     }
-    let mut inv = Matrix4::zeros();
+    let mut inv = [[0.0f64; 4]; 4];
     for j in 0..4 {
-        inv[(j, j)] = 1.0 / l[j][j];
+        inv[j][j] = 1.0 / l[j][j];
         for i in j + 1..4 {
             let mut s = 0.0;
             for k in j..i {
-                s -= l[i][k] * inv[(k, j)];
+                s -= l[k][i] * inv[j][k];
             }
-            inv[(i, j)] = s / l[i][i];
+            inv[j][i] = s / l[i][i];
         }
     }
     Some(inv)
@@ -251,10 +263,10 @@ fn articulate(
     s: &Matrix6x4<f64>,
     arm: Option<&Matrix4<f64>>,
 ) -> (Matrix6x4<f64>, Matrix4<f64>, Matrix6<f64>) {
-    // Plain column-major loops (nalgebra's storage order): the compiler
-    // unrolls and vectorises these fixed sizes better than generic products.
-    let a = ia.as_slice();
-    let sv = s.as_slice();
+    // Fixed-size column-major arrays (nalgebra's storage order), so that the
+    // loops below unroll without bounds checks.
+    let a: &[f64; 36] = ia.as_slice().try_into().expect("6x6");
+    let sv: &[f64; 24] = s.as_slice().try_into().expect("6x4");
     // U = Iᴬ S.
     let mut u = [0.0f64; 24];
     for k in 0..4 {
@@ -265,53 +277,53 @@ fn articulate(
             }
         }
     }
-    // D = Sᵀ U (+ armature), lower triangle.
-    let mut d = Matrix4::zeros();
+    // D = Sᵀ U (+ armature), lower triangle, d[col][row].
+    let mut d = [[0.0f64; 4]; 4];
     for j in 0..4 {
         for i in j..4 {
             let mut acc = 0.0;
             for r in 0..6 {
                 acc += sv[6 * i + r] * u[6 * j + r];
             }
-            d[(i, j)] = acc;
+            d[j][i] = acc;
         }
     }
     if let Some(arm) = arm {
         for j in 0..4 {
             for i in j..4 {
-                d[(i, j)] += arm[(i, j)];
+                d[j][i] += arm[(i, j)];
             }
         }
     }
-    let linv = cholesky_inverse4(&d).unwrap_or_else(Matrix4::zeros);
+    let l = cholesky_inverse4(&d).unwrap_or([[0.0; 4]; 4]);
     // W = U L⁻ᵀ: column j of W is Σ_{k ≤ j} L⁻¹_jk U_k.
-    let l = linv.as_slice();
     let mut w = [0.0f64; 24];
     for j in 0..4 {
         for k in 0..=j {
-            let ljk = l[4 * k + j];
+            let ljk = l[k][j];
             for r in 0..6 {
                 w[6 * j + r] += ljk * u[6 * k + r];
             }
         }
     }
     // Iᴬ − W Wᵀ, each entry (a, b) = (b, a) from the same products.
-    let mut proj = *ia;
-    {
-        let p = proj.as_mut_slice();
-        for col in 0..6 {
-            for row in col..6 {
-                let mut acc = 0.0;
-                for j in 0..4 {
-                    acc += w[6 * j + row] * w[6 * j + col];
-                }
-                let v = a[6 * col + row] - acc;
-                p[6 * col + row] = v;
-                p[6 * row + col] = v;
+    let mut p = [0.0f64; 36];
+    for col in 0..6 {
+        for row in col..6 {
+            let mut acc = 0.0;
+            for j in 0..4 {
+                acc += w[6 * j + row] * w[6 * j + col];
             }
+            let v = a[6 * col + row] - acc;
+            p[6 * col + row] = v;
+            p[6 * row + col] = v;
         }
     }
-    (Matrix6x4::from_column_slice(&w), linv, proj)
+    (
+        Matrix6x4::from_column_slice(&w),
+        Matrix4::from_fn(|r, c| l[c][r]),
+        Matrix6::from_column_slice(&p),
+    )
 }
 
 /// Spatial inertia about the world origin, in world axes, of a body with
@@ -491,19 +503,27 @@ impl MbWorkspace {
         }
         let n = self.bodies.len();
         let eta = c.friction;
-        let holes = [0, 1, 2].map(|j| kinematics::hole(c.hole_radius, j));
-        let theta_of = |i: usize| (q[D * i] * q[D * i] + q[D * i + 1] * q[D * i + 1]).sqrt();
-        let mut t = [0.0; 3];
-        for j in 0..3 {
-            // Edge at the base exit, segment 1's angle (eq 37's first factor).
-            t[j] = motor[j].max(0.0) * (1.0 - eta * (theta_of(0) / 2.0).sin());
-        }
+        let holes = holes(c.hole_radius);
+        // Eq 37's factor of one edge bent by half of segment i's angle (1
+        // without friction, and then no sine is taken).
+        let edge = |i: usize| {
+            if eta == 0.0 {
+                1.0
+            } else {
+                let th = (q[D * i] * q[D * i] + q[D * i + 1] * q[D * i + 1]).sqrt();
+                1.0 - eta * (th / 2.0).sin()
+            }
+        };
+        // Edge at the base exit, segment 1's angle (eq 37's first factor).
+        let mut e_prev = edge(0);
+        let mut t = motor.map(|f| f.max(0.0) * e_prev);
         for i in 0..n {
             if i > 0 {
                 // Two edges at guider i (between spans i and i+1, 1-based):
                 // entry with segment i's angle, exit with segment i+1's.
-                let f = (1.0 - eta * (theta_of(i - 1) / 2.0).sin())
-                    * (1.0 - eta * (theta_of(i) / 2.0).sin());
+                let e_i = edge(i);
+                let f = e_prev * e_i;
+                e_prev = e_i;
                 for tj in t.iter_mut() {
                     *tj *= f;
                 }
@@ -535,7 +555,7 @@ impl MbWorkspace {
     ) {
         let n = self.bodies.len();
         let eta = c.friction;
-        let holes = [0, 1, 2].map(|j| kinematics::hole(c.hole_radius, j));
+        let holes = holes(c.hole_radius);
         let theta_of = |i: usize| (q[D * i] * q[D * i] + q[D * i + 1] * q[D * i + 1]).sqrt();
         // Span lengths, gradients and rates.
         let mut rate = vec![[0.0; 3]; n];
