@@ -30,6 +30,33 @@ pub trait System {
     fn solve_w(&mut self, rhs: &mut [f64]);
     /// out = D r_v + K (r_x + gh r_v).
     fn apply_kd(&self, gh: f64, rx: &[f64], rv: &[f64], out: &mut [f64]);
+    /// The first stage of a Rosenbrock-W step at (q, v): factor W at q, then
+    /// solve (I − γhJ) u = s (v, a(q, v)) for u = (u_x, u_v). This default
+    /// evaluates a and solves. A system that gets the generalised force
+    /// F = M a by inverse dynamics (no solve) can override it with
+    /// u_v = W⁻¹ s (F − γh K v), u_x = s v + γh u_v (the velocity rows of the
+    /// stage equations times M).
+    #[allow(clippy::too_many_arguments)]
+    fn stage0(
+        &mut self,
+        q: &[f64],
+        v: &[f64],
+        gh: f64,
+        s: f64,
+        ux: &mut [f64],
+        uv: &mut [f64],
+        tmp: &mut [f64],
+    ) where
+        Self: Sized,
+    {
+        self.accel(q, v, uv);
+        self.factor_w(gh);
+        for k in 0..q.len() {
+            ux[k] = s * v[k];
+            uv[k] *= s;
+        }
+        w_solve(self, gh, ux, uv, tmp);
+    }
 }
 
 /// γ of ROS2 for the multibody formulation: the root 1 − 1/√2, which damps
@@ -94,11 +121,7 @@ pub fn ros2_step<S: System>(
 ) {
     let n = q.len();
     let gh = gamma * h;
-    sys.accel(q, v, &mut b.a);
-    sys.factor_w(gh);
-    b.k1x.copy_from_slice(v);
-    b.k1v.copy_from_slice(&b.a);
-    w_solve(sys, gh, &mut b.k1x, &mut b.k1v, &mut b.tmp);
+    sys.stage0(q, v, gh, 1.0, &mut b.k1x, &mut b.k1v, &mut b.tmp);
     for i in 0..n {
         b.q2[i] = q[i] + h * b.k1x[i];
         b.v2[i] = v[i] + h * b.k1v[i];
@@ -303,10 +326,9 @@ pub fn rosw_step<S: System>(
     for i in 0..ns {
         // Stage point Y_i = y0 + Σ_{j<i} a_ij u_j, and f(Y_i) = (v, a).
         if i == 0 {
-            b.q2.copy_from_slice(q);
-            b.v2.copy_from_slice(v);
-            sys.accel(q, v, &mut b.a);
-            sys.factor_w(gh);
+            let (ux, uv) = u[0].split_at_mut(n);
+            sys.stage0(q, v, gh, gh, ux, uv, &mut b.tmp);
+            continue;
         } else {
             for k in 0..n {
                 let (mut dq, mut dv) = (0.0, 0.0);

@@ -882,6 +882,37 @@ impl System for MbSystem<'_> {
     fn solve_w(&mut self, rhs: &mut [f64]) {
         self.ws.solve_w(rhs);
     }
+    /// The generalised force by inverse dynamics (no articulated-body pass),
+    /// then one solve with the factored W.
+    fn stage0(
+        &mut self,
+        q: &[f64],
+        v: &[f64],
+        gh: f64,
+        s: f64,
+        ux: &mut [f64],
+        uv: &mut [f64],
+        _tmp: &mut [f64],
+    ) {
+        self.ws
+            .generalised_force(self.c, q, v, self.loads, self.tau, uv);
+        self.factor_w(gh);
+        for i in 0..self.c.n {
+            let kb = &self.kblk[i];
+            for j in 0..4 {
+                let idx = 4 * i + j;
+                let mut kv = 0.0;
+                for l in 0..4 {
+                    kv += kb[(j, l)] * v[4 * i + l];
+                }
+                uv[idx] = s * (uv[idx] - gh * kv);
+            }
+        }
+        self.ws.solve_w(uv);
+        for k in 0..q.len() {
+            ux[k] = s * v[k] + gh * uv[k];
+        }
+    }
     fn apply_kd(&self, gh: f64, rx: &[f64], rv: &[f64], out: &mut [f64]) {
         for i in 0..self.c.n {
             let (_, d) = self.c.rates(&self.loads.locks[i]);

@@ -658,6 +658,46 @@ impl MbWorkspace {
         self.forward(qdd);
     }
 
+    /// The generalised force F = M(q) q̈ = τ − (C q̇ + bias) at (q, v) under
+    /// the loads, into `out`: joint, cable and lock forces τ minus the
+    /// recursive Newton-Euler bias (velocity products, gravity, external
+    /// forces) at q̈ = 0. No articulated-body pass. Calls `kinematics`.
+    pub fn generalised_force(
+        &mut self,
+        c: &MbConsts,
+        q: &[f64],
+        v: &[f64],
+        loads: &Loads,
+        tau: &mut [f64],
+        out: &mut [f64],
+    ) {
+        self.kinematics(q, v);
+        tau.iter_mut().for_each(|x| *x = 0.0);
+        Self::joint_forces(c, q, v, &loads.locks, tau);
+        self.cable_forces(c, q, v, &loads.motor, tau);
+        // Body accelerations at q̈ = 0 are the sums of the c terms below;
+        // body forces I a + V ×f I V − f_ext (kept in `pa` as scratch).
+        let mut acc = Vector6::zeros();
+        for (i, b) in self.bodies.iter_mut().enumerate() {
+            acc += b.c;
+            let mut f = c.gravity * c.mass_of(i);
+            if let Some(fe) = loads.external.get(i) {
+                f += fe;
+            }
+            let iw = c.inertia_world_of(i, &b.rot_world, &b.pos_world);
+            b.pa = iw * acc + cross_f(&b.vel, &(iw * b.vel)) - join(b.pos_world.cross(&f), f);
+        }
+        let mut f_above = Vector6::zeros();
+        for i in (0..self.bodies.len()).rev() {
+            let b = &self.bodies[i];
+            f_above += b.pa;
+            let g = b.s.transpose() * f_above;
+            for k in 0..D {
+                out[D * i + k] = tau[D * i + k] - g[k];
+            }
+        }
+    }
+
     /// ABA backward pass: articulated inertias and bias forces, with the
     /// velocity-product terms.
     fn backward(&mut self, tau: &[f64]) {
@@ -800,6 +840,58 @@ impl MbWorkspace {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn consts(n: usize) -> MbConsts {
+        MbConsts {
+            n,
+            mass: 0.042,
+            inertia: Matrix3::from_diagonal(&Vector3::new(7.4e-6, 7.4e-6, 13.1e-6)),
+            joint: JointConsts {
+                k: [1.76, 1.76, 3.7, 5136.0],
+                d: [0.03; 4],
+                q0: [0.0, 0.0, 0.0, 0.057],
+            },
+            hole_radius: 0.02,
+            friction: 0.1,
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            lock_factor: 0.0,
+            extra_mass: vec![],
+            cubic: 0.0,
+            coulomb: 0.0,
+        }
+    }
+
+    /// Inverse dynamics and the ABA agree: the generalised force F of
+    /// `generalised_force` solved with the mass matrix (the W factorisation
+    /// with zero armature) is the ABA's q̈. Both are exact O(n) forms of the
+    /// same equations, so the tolerance is rounding: 1e-9 of the largest q̈.
+    #[test]
+    fn inverse_dynamics_matches_the_aba() {
+        let n = 6;
+        let c = consts(n);
+        let mut q = vec![0.0; 4 * n];
+        let mut v = vec![0.0; 4 * n];
+        for i in 0..n {
+            let x = i as f64;
+            q[4 * i..4 * i + 4].copy_from_slice(&[0.1 * x.sin(), 0.2 - 0.05 * x, 0.3 * x.cos(), 0.055]);
+            v[4 * i..4 * i + 4].copy_from_slice(&[1.0 - 0.3 * x, 0.5 * x.cos(), -0.7, 0.01 * x]);
+        }
+        let loads = Loads {
+            motor: [3.0, 7.0, 1.0],
+            external: (0..n).map(|i| Vector3::new(0.1 * i as f64, -0.2, 0.05)).collect(),
+            locks: vec![None; n],
+        };
+        let mut ws = MbWorkspace::new(n);
+        let (mut tau, mut a, mut f) = (vec![0.0; 4 * n], vec![0.0; 4 * n], vec![0.0; 4 * n]);
+        ws.accel(&c, &q, &v, &loads, &mut tau, &mut a);
+        ws.generalised_force(&c, &q, &v, &loads, &mut tau, &mut f);
+        ws.factor_w(&c, &vec![Matrix4::zeros(); n]);
+        ws.solve_w(&mut f);
+        let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for k in 0..4 * n {
+            assert!((f[k] - a[k]).abs() < 1e-9 * scale, "coordinate {k}: {} vs {}", f[k], a[k]);
+        }
+    }
 
     /// The span gradient against central differences of the span length
     /// through the full kinematics (step 1e-6: truncation ~1e-12, rounding
