@@ -25,8 +25,9 @@ fn time_steps(
 
 /// Where the time of a step goes: the parts of the multibody formulation
 /// timed alone at a Fig 6(b) state (t = 9 s: bent, all cables and the 5 N
-/// load on), and their share of one ROS34PW2 step (four evaluations, one
-/// factorisation, four solves).
+/// load on), and their share of one ROS34PW2 step (the first stage's
+/// generalised force by inverse dynamics, three forward-dynamics
+/// evaluations, one factorisation, four solves).
 fn breakdown(sc: &srcbot::sim::scenario::Scenario) {
     use srcbot::sim::multibody::{Loads, MbWorkspace};
     let m = sc.model().unwrap();
@@ -74,17 +75,32 @@ fn breakdown(sc: &srcbot::sim::scenario::Scenario) {
             &mut qdd,
         )
     });
+    let inv = time(&mut || {
+        mb.generalised_force(
+            c,
+            std::hint::black_box(&s.q),
+            &s.v,
+            &loads,
+            &mut tau,
+            &mut qdd,
+        )
+    });
     let fac = time(&mut || mb.factor_w(c, std::hint::black_box(&arm)));
     let mut rhs = vec![1.0; 4 * n];
     let sol = time(&mut || mb.solve_w(std::hint::black_box(&mut rhs)));
-    let total = 4.0 * acc + fac + 4.0 * sol;
+    let total = inv + 3.0 * acc + fac + 4.0 * sol;
     println!("Where a ROS34PW2 step goes (n = {n}, Fig 6(b) state at 9 s):");
     println!(
-        "  one evaluation {:.2} µs (kinematics with Ṡq̇ {:.2} µs, cable and joint forces plus the ABA {:.2} µs), x4: {:.0}%",
+        "  first stage: generalised force by inverse dynamics {:.2} µs: {:.0}%",
+        inv * 1e6,
+        100.0 * inv / total
+    );
+    println!(
+        "  one forward-dynamics evaluation {:.2} µs (kinematics with Ṡq̇ {:.2} µs, cable and joint forces plus the ABA {:.2} µs), x3: {:.0}%",
         acc * 1e6,
         kin * 1e6,
         (acc - kin) * 1e6,
-        400.0 * acc / total
+        300.0 * acc / total
     );
     println!(
         "  factorisation of W {:.2} µs: {:.0}%; one W solve {:.2} µs, x4: {:.0}%",

@@ -873,12 +873,19 @@ mod tests {
         let mut v = vec![0.0; 4 * n];
         for i in 0..n {
             let x = i as f64;
-            q[4 * i..4 * i + 4].copy_from_slice(&[0.1 * x.sin(), 0.2 - 0.05 * x, 0.3 * x.cos(), 0.055]);
+            q[4 * i..4 * i + 4].copy_from_slice(&[
+                0.1 * x.sin(),
+                0.2 - 0.05 * x,
+                0.3 * x.cos(),
+                0.055,
+            ]);
             v[4 * i..4 * i + 4].copy_from_slice(&[1.0 - 0.3 * x, 0.5 * x.cos(), -0.7, 0.01 * x]);
         }
         let loads = Loads {
             motor: [3.0, 7.0, 1.0],
-            external: (0..n).map(|i| Vector3::new(0.1 * i as f64, -0.2, 0.05)).collect(),
+            external: (0..n)
+                .map(|i| Vector3::new(0.1 * i as f64, -0.2, 0.05))
+                .collect(),
             locks: vec![None; n],
         };
         let mut ws = MbWorkspace::new(n);
@@ -889,7 +896,12 @@ mod tests {
         ws.solve_w(&mut f);
         let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         for k in 0..4 * n {
-            assert!((f[k] - a[k]).abs() < 1e-9 * scale, "coordinate {k}: {} vs {}", f[k], a[k]);
+            assert!(
+                (f[k] - a[k]).abs() < 1e-9 * scale,
+                "coordinate {k}: {} vs {}",
+                f[k],
+                a[k]
+            );
         }
     }
 
