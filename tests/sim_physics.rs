@@ -469,6 +469,8 @@ fn max_tip_gap(a: &[Observation], b: &[Observation], stride_a: usize, stride_b: 
 #[test]
 fn fixed_step_integrators_converge_on_fig6b() {
     let reference = fig6b_reference();
+    // Largest gap over every 1 ms step, per integrator run at 1 ms.
+    let every_step_1ms = std::cell::RefCell::new(Vec::new());
     let sc = srcbot::sim::scenario::builtin("fig6b").unwrap();
     let error = |dt: f64, integ: IntegratorKind| {
         let m = sc.model().unwrap().with_integration(dt, integ).unwrap();
@@ -483,6 +485,17 @@ fn fixed_step_integrators_converge_on_fig6b() {
             dt * 1e3,
             e * 1e3
         );
+        if dt == 1e-3 {
+            // The reference samples every 1 ms too: the largest gap over
+            // every step, which the 0.5 mm is about.
+            let every = max_tip_gap(&reference, &obs, 1, 1);
+            println!(
+                "{} dt = 1 ms, every step: {:.4} mm",
+                integ.name(),
+                every * 1e3
+            );
+            every_step_1ms.borrow_mut().push((integ, every));
+        }
         e
     };
     let x: Vec<f64> = [2e-3, 1e-3, 5e-4]
@@ -525,6 +538,17 @@ fn fixed_step_integrators_converge_on_fig6b() {
         .map(|&dt| error(dt, IntegratorKind::Ros34pw2))
         .collect();
     assert!(w[2] < 0.5e-3, "ros34pw2 at 1 ms: {} mm", w[2] * 1e3);
+    let every = every_step_1ms
+        .borrow()
+        .iter()
+        .find(|(i, _)| *i == IntegratorKind::Ros34pw2)
+        .map(|(_, e)| *e)
+        .unwrap();
+    assert!(
+        every < 0.5e-3,
+        "ros34pw2 at 1 ms over every step: {} mm",
+        every * 1e3
+    );
     assert!(
         w[0] < 5e-3,
         "ros34pw2 at 5 ms stays stable and close: {} mm",
@@ -536,8 +560,9 @@ fn fixed_step_integrators_converge_on_fig6b() {
     );
     // ROS23, the two-stage alternative: second order for this approximate
     // matrix (observed 1.7 from 2 to 1 ms and 1.9 from 1 to 0.5 ms; we
-    // accept 1.5-2.5), within 0.5 mm at 1 ms (measured 0.44 mm) and stable
-    // at 5 ms (4.5 mm; 10 mm admits no diverged run).
+    // accept 1.5-2.5), 0.44 mm on the 20 ms grid at 1 ms (0.57 mm over every
+    // step: it misses the 0.5 mm there, which is why it is not the default)
+    // and stable at 5 ms (4.5 mm; 10 mm admits no diverged run).
     let g: Vec<f64> = [5e-3, 2e-3, 1e-3, 5e-4]
         .iter()
         .map(|&dt| error(dt, IntegratorKind::Ros23))

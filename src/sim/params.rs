@@ -128,15 +128,16 @@ pub enum IntegratorKind {
     /// Four-stage Rosenbrock-W method ROS34PW2 (Rang & Angermann 2005): third
     /// order for any approximate Jacobian, L-stable, with the same matrix as
     /// ROS2; about twice its cost. Stable at dt = 1-5 ms with and without
-    /// locks; 0.21 mm from the reference over Fig 6(b) at 1 ms. The real-time
-    /// default of the multibody formulation.
+    /// locks; 0.26 mm from the reference over every step of Fig 6(b) at
+    /// 1 ms. The real-time default of the multibody formulation.
     Ros34pw2,
     /// Two-stage Rosenbrock-W method of order 2 for any matrix and order 3
     /// with the exact Jacobian (γ = (3 + √3)/6), A-stable, with the same
     /// matrix as ROS2 and its cost (half of ROS34PW2's). The springs and
     /// dampers in its matrix are the exact Jacobian of the linear chamber
-    /// oscillations, whose phase it keeps to third order: 0.44 mm from the
-    /// reference over Fig 6(b) at 1 ms, stable at 5 ms (4.5 mm).
+    /// oscillations, whose phase it keeps to third order: 0.57 mm from the
+    /// reference over every step of Fig 6(b) at 1 ms (0.11 mm at 0.5 ms),
+    /// stable at 5 ms (4.5 mm).
     Ros23,
     /// Classical explicit Runge-Kutta 4. Needs dt below about 0.2 ms with the
     /// default damping.
