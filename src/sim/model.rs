@@ -696,10 +696,12 @@ impl Model {
         };
         match self.formulation {
             Formulation::Multibody => {
-                let mut qdd = vec![0.0; self.nq()];
+                // Poses, velocities, tensions and span lengths; the generalised
+                // force itself is not needed (no articulated-body pass).
+                let mut force = vec![0.0; self.nq()];
                 let mut tau = vec![0.0; self.nq()];
                 ws.mb
-                    .accel(&self.mb, &state.q, &state.v, &loads, &mut tau, &mut qdd);
+                    .generalised_force(&self.mb, &state.q, &state.v, &loads, &mut tau, &mut force);
                 let mut grav = 0.0;
                 let mut cl = [0.0; 3];
                 for i in 0..n {
