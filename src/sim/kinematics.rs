@@ -61,51 +61,18 @@ fn bend_rot<T: Real>(ux: T, uy: T, f: &AngleFns<T>) -> M3<T> {
     ]
 }
 
-/// Transform and motion subspace of one segment at coordinates q.
+/// Transform and motion subspace of one segment at coordinates q: the
+/// columns of [`joint_parent`] rotated into the child's axes.
 pub fn joint<T: Real>(q: [T; 4]) -> JointKin<T> {
     let [ux, uy, psi, chord] = q;
-    let z = T::c(0.0);
-    let one = T::c(1.0);
-    let s2 = ux * ux + uy * uy;
-    let f = angle_fns(s2);
-    let bend = bend_rot(ux, uy, &f);
-    let rz = rot_z(psi);
-    let rot = mat_mul(&bend, &rz);
-    let pos = [chord * ux * f.k, chord * uy * f.k, chord * f.h];
-
-    // Angular columns: Rz(ψ)ᵀ Jr(w) ẇ, with Jr = I - b W + c W².
-    let jr_ex = [one - f.c * ux * ux, -f.c * ux * uy, f.b * ux];
-    let jr_ey = [-f.c * ux * uy, one - f.c * uy * uy, f.b * uy];
-    let w_ux = mat_t_vec(&rz, jr_ey);
-    let w_uy = mat_t_vec(&rz, [-jr_ex[0], -jr_ex[1], -jr_ex[2]]);
-    // Linear columns: Eᵀ ∂p/∂q.
-    let dh = -f.k * T::c(0.25);
-    let two = T::c(2.0);
-    let dp_ux = [
-        chord * (f.k + two * ux * ux * f.dk),
-        chord * two * ux * uy * f.dk,
-        chord * two * ux * dh,
-    ];
-    let dp_uy = [
-        chord * two * ux * uy * f.dk,
-        chord * (f.k + two * uy * uy * f.dk),
-        chord * two * uy * dh,
-    ];
-    let dp_c = [ux * f.k, uy * f.k, f.h];
-    let v_ux = mat_t_vec(&rot, dp_ux);
-    let v_uy = mat_t_vec(&rot, dp_uy);
-    let v_c = mat_t_vec(&rot, dp_c);
-    let col = |w: V3<T>, v: V3<T>| [w[0], w[1], w[2], v[0], v[1], v[2]];
-    JointKin {
-        rot,
-        pos,
-        s: [
-            col(w_ux, v_ux),
-            col(w_uy, v_uy),
-            col([z, z, one], [z, z, z]),
-            col([z, z, z], v_c),
-        ],
-    }
+    let p = joint_parent(ux, uy, chord);
+    let rot = mat_mul(&p.bend, &rot_z(psi));
+    let s = std::array::from_fn(|k| {
+        let w = mat_t_vec(&rot, p.ang[k]);
+        let v = mat_t_vec(&rot, p.lin[k]);
+        [w[0], w[1], w[2], v[0], v[1], v[2]]
+    });
+    JointKin { rot, pos: p.pos, s }
 }
 
 /// A segment's bending rotation and motion subspace in its parent's axes.
@@ -351,39 +318,6 @@ mod tests {
     }
 
     /// The dual evaluation gives the same value as the f64 one.
-    #[test]
-    fn parent_axes_subspace_is_the_rotated_child_subspace() {
-        // joint_parent's columns are R times joint's (R the joint rotation)
-        // and its rotation times Rz(ψ) is joint's: same formulas rotated, so
-        // the reference is exact and the tolerance is rounding (1e-14).
-        for q in [
-            [0.0, 0.0, 0.0, 0.057],
-            [0.3, -0.2, 0.4, 0.05],
-            [1e-5, 2e-5, -0.3, 0.06],
-            [-1.1, 0.7, 2.0, 0.04],
-        ] {
-            let j = joint(q);
-            let p = joint_parent(q[0], q[1], q[3]);
-            let rz = rot_z(q[2]);
-            let r = mat_mul(&p.bend, &rz);
-            for a in 0..3 {
-                for b in 0..3 {
-                    assert!((r[a][b] - j.rot[a][b]).abs() < 1e-14, "{q:?}");
-                }
-                assert!((p.pos[a] - j.pos[a]).abs() < 1e-14, "{q:?}");
-            }
-            for k in 0..DOF_PER_SEGMENT {
-                let s = j.s[k];
-                let w = mat_vec(&j.rot, [s[0], s[1], s[2]]);
-                let v = mat_vec(&j.rot, [s[3], s[4], s[5]]);
-                for a in 0..3 {
-                    assert!((p.ang[k][a] - w[a]).abs() < 1e-14, "{q:?} column {k}");
-                    assert!((p.lin[k][a] - v[a]).abs() < 1e-14, "{q:?} column {k}");
-                }
-            }
-        }
-    }
-
     #[test]
     fn dual_and_real_agree() {
         let q = [0.2, 0.1, 0.05, 0.056];

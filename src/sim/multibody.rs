@@ -631,6 +631,25 @@ impl MbWorkspace {
         }
     }
 
+    /// Kinematics at (q, v), the joint-space forces τ (joint springs, dampers,
+    /// locks and cables) into `tau`, and for every body its spatial inertia
+    /// (into `ia`) and bias force V ×f I V − f_ext (into `pa`), f_ext being
+    /// gravity and the external force.
+    fn prepare(&mut self, c: &MbConsts, q: &[f64], v: &[f64], loads: &Loads, tau: &mut [f64]) {
+        self.kinematics(q, v);
+        tau.iter_mut().for_each(|x| *x = 0.0);
+        Self::joint_forces(c, q, v, &loads.locks, tau);
+        self.cable_forces(c, q, v, &loads.motor, tau);
+        for (i, b) in self.bodies.iter_mut().enumerate() {
+            let mut f = c.gravity * c.mass_of(i);
+            if let Some(fe) = loads.external.get(i) {
+                f += fe;
+            }
+            b.ia = c.inertia_world_of(i, &b.rot_world, &b.pos_world);
+            b.pa = cross_f(&b.vel, &(b.ia * b.vel)) - join(b.pos_world.cross(&f), f);
+        }
+    }
+
     /// Forward dynamics: q̈ at (q, v) under the loads. Calls `kinematics`.
     pub fn accel(
         &mut self,
@@ -641,19 +660,7 @@ impl MbWorkspace {
         tau: &mut [f64],
         qdd: &mut [f64],
     ) {
-        self.kinematics(q, v);
-        tau.iter_mut().for_each(|x| *x = 0.0);
-        Self::joint_forces(c, q, v, &loads.locks, tau);
-        self.cable_forces(c, q, v, &loads.motor, tau);
-        // Bias forces: V ×f I V minus gravity and external forces.
-        for (i, b) in self.bodies.iter_mut().enumerate() {
-            let mut f = c.gravity * c.mass_of(i);
-            if let Some(fe) = loads.external.get(i) {
-                f += fe;
-            }
-            b.ia = c.inertia_world_of(i, &b.rot_world, &b.pos_world);
-            b.pa = cross_f(&b.vel, &(b.ia * b.vel)) - join(b.pos_world.cross(&f), f);
-        }
+        self.prepare(c, q, v, loads, tau);
         self.backward(tau);
         self.forward(qdd);
     }
@@ -671,21 +678,13 @@ impl MbWorkspace {
         tau: &mut [f64],
         out: &mut [f64],
     ) {
-        self.kinematics(q, v);
-        tau.iter_mut().for_each(|x| *x = 0.0);
-        Self::joint_forces(c, q, v, &loads.locks, tau);
-        self.cable_forces(c, q, v, &loads.motor, tau);
+        self.prepare(c, q, v, loads, tau);
         // Body accelerations at q̈ = 0 are the sums of the c terms below;
-        // body forces I a + V ×f I V − f_ext (kept in `pa` as scratch).
+        // each body's force is I a plus its bias force.
         let mut acc = Vector6::zeros();
-        for (i, b) in self.bodies.iter_mut().enumerate() {
+        for b in self.bodies.iter_mut() {
             acc += b.c;
-            let mut f = c.gravity * c.mass_of(i);
-            if let Some(fe) = loads.external.get(i) {
-                f += fe;
-            }
-            let iw = c.inertia_world_of(i, &b.rot_world, &b.pos_world);
-            b.pa = iw * acc + cross_f(&b.vel, &(iw * b.vel)) - join(b.pos_world.cross(&f), f);
+            b.pa += b.ia * acc;
         }
         let mut f_above = Vector6::zeros();
         for i in (0..self.bodies.len()).rev() {
