@@ -15,11 +15,11 @@
 //! - [`ros23_tableau`] with [`rosw_step`]: a two-stage Rosenbrock-W method,
 //!   second order for any matrix and third order with the exact Jacobian,
 //!   A-stable; the cost of ROS2 with about half its error on the robot.
+//! - [`rk4_step`]: classical RK4 (explicit).
+//! - [`Dopri5`]: adaptive Dormand-Prince 5(4) with a PI step controller.
 //!
 //! Each Rosenbrock-W step starts with [`System::stage0`], which a system may
 //! answer by inverse dynamics (the generalised force M a needs no solve).
-//! - [`rk4_step`]: classical RK4 (explicit).
-//! - [`Dopri5`]: adaptive Dormand-Prince 5(4) with a PI step controller.
 
 /// What an integrator needs of a mechanical system.
 pub trait System {
