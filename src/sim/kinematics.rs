@@ -95,6 +95,7 @@ pub struct JointParent<T> {
 /// [`JointParent`] at bending (u_x, u_y) and chord C (the twist does not
 /// enter). The same quantities as [`joint`], rotated into the parent's axes:
 /// `ang_k = R S_ω,k`, `lin_k = R S_v,k` with R the joint rotation.
+#[inline]
 pub fn joint_parent<T: Real>(ux: T, uy: T, chord: T) -> JointParent<T> {
     let z = T::c(0.0);
     let one = T::c(1.0);
