@@ -326,24 +326,23 @@ pub fn rosw_step<S: System>(
         unreachable!("9 stage buffers")
     };
     let mut u: [&mut Vec<f64>; 4] = [s2, s3, s4, s5];
-    for i in 0..ns {
+    // Stage 0 at y0 (it also factors W).
+    {
+        let (ux, uv) = u[0].split_at_mut(n);
+        sys.stage0(q, v, gh, gh, ux, uv, &mut b.tmp);
+    }
+    for i in 1..ns {
         // Stage point Y_i = y0 + Σ_{j<i} a_ij u_j, and f(Y_i) = (v, a).
-        if i == 0 {
-            let (ux, uv) = u[0].split_at_mut(n);
-            sys.stage0(q, v, gh, gh, ux, uv, &mut b.tmp);
-            continue;
-        } else {
-            for k in 0..n {
-                let (mut dq, mut dv) = (0.0, 0.0);
-                for (j, uj) in u.iter().enumerate().take(i) {
-                    dq += tab.a[i][j] * uj[k];
-                    dv += tab.a[i][j] * uj[n + k];
-                }
-                b.q2[k] = q[k] + dq;
-                b.v2[k] = v[k] + dv;
+        for k in 0..n {
+            let (mut dq, mut dv) = (0.0, 0.0);
+            for (j, uj) in u.iter().enumerate().take(i) {
+                dq += tab.a[i][j] * uj[k];
+                dv += tab.a[i][j] * uj[n + k];
             }
-            sys.accel(&b.q2, &b.v2, &mut b.a);
+            b.q2[k] = q[k] + dq;
+            b.v2[k] = v[k] + dv;
         }
+        sys.accel(&b.q2, &b.v2, &mut b.a);
         let (done, rest) = u.split_at_mut(i);
         let ui = &mut *rest[0];
         for k in 0..n {
