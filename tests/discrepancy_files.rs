@@ -62,11 +62,13 @@ fn simulate_csv_is_a_perfect_measurement() {
     let mut buf = Vec::new();
     write_csv(&mut buf, 5, &res.observations).unwrap();
     let m = Measured::from_csv(std::str::from_utf8(&buf).unwrap(), "sim.csv").unwrap();
-    assert_eq!(m.channels.len(), 5 * 4);
+    // Per guider x, y, z, θ; per cable its length and tension (fig6b has no
+    // hole friction, so the top span's tension is the motor's pull).
+    assert_eq!(m.channels.len(), 5 * 4 + 3 * 2);
     let p = predict(&model, &sc, &m.times).unwrap();
     for c in &m.channels {
         for (k, v) in c.values.iter().enumerate() {
-            let d = (v.unwrap() - p[k][c.guider - 1][c.quantity.index()]).abs();
+            let d = (v.unwrap() - p.value(k, c)).abs();
             assert!(d < 1e-12, "{} at {}: {d}", c.name(), m.times[k]);
         }
     }

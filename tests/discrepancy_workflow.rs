@@ -4,7 +4,14 @@
 //! per axis at 100 Hz with timing jitter and 2% dropouts), three seeds each:
 //! the workflow must name the effect, land its parameter within the stated
 //! tolerance of the truth, and at least halve the held-out gap. Null data (no
-//! effect, only noise) must give "no missing effect found".
+//! effect, only noise) must give "the model agrees with the data".
+//!
+//! Then the paper's own step-hold-push-hold protocol (Fig 6(b)), where a run
+//! ends in a static hold: a delay that only shows in transients, a stiffness
+//! factor the run cannot inform, two effects at once, a robot that differs in
+//! a way the library does not know (out of library: "unexplained"), null
+//! data, cable channels without any camera, and the same report whatever the
+//! thread count.
 //!
 //! Every line `CONFUSION truth=.. seed=.. named=..` printed here (run with
 //! `--nocapture`) feeds the confusion matrix of the closing note.
@@ -14,7 +21,8 @@
 //! share the integrator, so the coarser step halves the run time without
 //! changing what is tested (ROS2 is stable to about 3 ms).
 
-use srcbot::discrepancy::synth::{Observe, SynthOptions, synth};
+use srcbot::discrepancy::synth::{Guiders, Observe, SynthOptions, synth};
+use srcbot::discrepancy::workflow::VerdictKind;
 use srcbot::discrepancy::{Options, library, run_workflow};
 use srcbot::sim::Effects;
 use srcbot::sim::scenario::builtin;
@@ -53,7 +61,11 @@ fn identify_with(effect: &str, truth: &[f64], tol: &[f64], observe: Observe) {
         let fitted = library::get(&out.effects, effect);
         println!(
             "CONFUSION truth={effect} seed={seed} named={named} all={:?} fitted={fitted:?} truth_value={truth:?} gap={:.3}->{:.3} mm sims={} wall={:.1}s",
-            out.chosen, out.nominal_holdout.1, out.augmented_holdout.1, out.simulations, out.wall_s
+            out.chosen,
+            out.nominal_holdout.overall_mm,
+            out.augmented_holdout.overall_mm,
+            out.simulations,
+            out.wall_s
         );
         if named != effect {
             failures.push(format!("seed {seed}: named {named} ({})", out.verdict()));
@@ -67,11 +79,14 @@ fn identify_with(effect: &str, truth: &[f64], tol: &[f64], observe: Observe) {
                 ));
             }
         }
-        if out.augmented_holdout.1 > 0.5 * out.nominal_holdout.1 {
+        if out.augmented_holdout.overall_mm > 0.5 * out.nominal_holdout.overall_mm {
             failures.push(format!(
                 "seed {seed}: held-out gap {:.3} -> {:.3} mm, not halved",
-                out.nominal_holdout.1, out.augmented_holdout.1
+                out.nominal_holdout.overall_mm, out.augmented_holdout.overall_mm
             ));
+        }
+        if out.kind != VerdictKind::Explained {
+            failures.push(format!("seed {seed}: verdict {:?}", out.kind));
         }
     }
     assert!(failures.is_empty(), "{effect}: {failures:#?}");
@@ -141,9 +156,10 @@ fn names_payload_mass_with_every_guider_observed() {
     identify_with("payload_mass", &[0.003], &[0.0003], Observe::All);
 }
 
-/// Noise only: no effect may be named, for any seed.
+/// Noise only: no effect may be named, for any seed, and the verdict is
+/// "agrees".
 #[test]
-fn null_data_gives_no_missing_effect() {
+fn null_data_gives_agreement() {
     let sc = scenario();
     let mut named = Vec::new();
     for seed in SEEDS {
@@ -157,10 +173,20 @@ fn null_data_gives_no_missing_effect() {
             "CONFUSION truth=none seed={seed} named={} verdict={:?} gap={:.3}->{:.3} mm",
             out.chosen.first().map(|s| s.as_str()).unwrap_or("none"),
             out.verdict(),
-            out.nominal_holdout.1,
-            out.augmented_holdout.1
+            out.nominal_holdout.overall_mm,
+            out.augmented_holdout.overall_mm
         );
-        assert_eq!(out.verdict(), "no missing effect found", "seed {seed}");
+        assert_eq!(
+            out.kind,
+            VerdictKind::Agrees,
+            "seed {seed}: {}",
+            out.verdict()
+        );
+        assert_eq!(
+            out.verdict(),
+            "the model agrees with the data",
+            "seed {seed}"
+        );
         named.extend(out.chosen);
     }
     assert!(named.is_empty(), "{named:?}");
@@ -170,9 +196,9 @@ fn null_data_gives_no_missing_effect() {
 /// cable forces that only ever rise (0 → 2 → 5 N), a dead zone of s and a play
 /// of half-width s give the same forces (F - s), so `cable_slack` and
 /// `hysteresis` fit equally well (their ΔBIC agree to within the ambiguity
-/// margin) and the verdict says so.
+/// margin) and the verdict names the other one as equivalent on this run.
 #[test]
-fn indistinguishable_effects_are_reported_as_ambiguous() {
+fn indistinguishable_effects_are_reported_as_equivalent() {
     let mut sc = srcbot::sim::Scenario::empty("loading_only");
     sc.sim.duration = 3.0;
     sc.sim.dt = 0.002;
@@ -204,17 +230,256 @@ fn indistinguishable_effects_are_reported_as_ambiguous() {
         ..Options::default()
     };
     let out = run_workflow(&sc, &m, &wf, &|_, _, _| {}).expect("workflow");
-    let r = &out.rounds[0];
-    let chosen = &r.candidates[r.chosen.expect("an effect is found")];
+    assert_eq!(out.chosen.len(), 1, "{}", out.verdict());
+    let chosen = &out.chosen[0];
     assert!(
-        chosen.effect == "cable_slack" || chosen.effect == "hysteresis",
-        "{}",
-        chosen.effect
+        chosen == "cable_slack" || chosen == "hysteresis",
+        "{chosen}"
     );
-    assert_eq!(r.ambiguous_with.len(), 1, "{:?}", r.ambiguous_with);
+    assert_eq!(out.equivalent.len(), 1, "{:?}", out.equivalent);
+    assert_ne!(out.equivalent[0].effects[0], *chosen);
     assert!(
-        out.verdict().contains("explain the data about equally"),
+        out.verdict().contains("equivalent on this run"),
         "{}",
         out.verdict()
     );
+}
+
+/// The paper's Fig 6(b) protocol (step, hold, second step, hold, push, hold)
+/// at dt = 2 ms with ROS2 on both sides (identification, not integrator
+/// accuracy, is under test), top guider at 100 Hz with 0.5 mm noise.
+fn fig6b() -> srcbot::sim::Scenario {
+    let mut sc = builtin("fig6b").expect("fig6b is built in");
+    sc.sim.dt = 0.002;
+    sc.sim.integrator = srcbot::sim::IntegratorKind::Ros2;
+    sc
+}
+
+fn synth_fig6b(
+    truth: &srcbot::sim::Scenario,
+    fx: Effects,
+    seed: u64,
+    observe: Observe,
+) -> srcbot::discrepancy::Measured {
+    let opts = SynthOptions {
+        effects: fx,
+        noise: 5e-4,
+        seed,
+        observe,
+        ..SynthOptions::default()
+    };
+    synth(truth, &opts).expect("synthesis")
+}
+
+fn report(label: &str, out: &srcbot::discrepancy::Outcome) {
+    println!(
+        "FIG6B {label}: {} [{}] gap {:.3} -> {:.3} mm; params {:?}; not testable {:?}; {} sims, {:.1} s",
+        out.verdict(),
+        out.kind.as_str(),
+        out.nominal_holdout.overall_mm,
+        out.augmented_holdout.overall_mm,
+        out.params
+            .iter()
+            .map(|p| format!(
+                "{}={:.5}±{:.1e}{}",
+                p.name,
+                p.value,
+                p.ci95,
+                if p.informed { "" } else { " (uninformed)" }
+            ))
+            .collect::<Vec<_>>(),
+        out.not_testable
+            .iter()
+            .map(|t| t.effect.as_str())
+            .collect::<Vec<_>>(),
+        out.simulations,
+        out.wall_s
+    );
+}
+
+/// A 30 ms motor delay on a run that ends in a static hold: judged on the
+/// transients of the events (not on the final hold, where a delay leaves no
+/// trace), it is named and fitted within 10%.
+#[test]
+fn fig6b_delay_is_found_on_a_step_and_hold_run() {
+    let sc = fig6b();
+    let fx = Effects {
+        actuation_delay: 0.03,
+        ..Effects::default()
+    };
+    let m = synth_fig6b(&sc, fx, 2, Observe::Top);
+    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("delay 30 ms", &out);
+    assert_eq!(out.kind, VerdictKind::Explained, "{}", out.verdict());
+    assert_eq!(
+        out.chosen,
+        vec!["actuation_delay".to_string()],
+        "{}",
+        out.verdict()
+    );
+    assert!(
+        (out.effects.actuation_delay - 0.03).abs() < 0.003,
+        "{}",
+        out.effects.actuation_delay
+    );
+}
+
+/// A 1.2x stiffness about u_x on an in-plane run (cable 1 and a push along
+/// x): the u_y factor is not informed. It must stay at its nominal 1 in the
+/// augmented model (never at a bound), and the report must say what would
+/// identify it.
+#[test]
+fn fig6b_uninformed_parameter_stays_nominal() {
+    let sc = fig6b();
+    let fx = Effects {
+        stiffness_scale: [1.2, 1.0],
+        ..Effects::default()
+    };
+    let m = synth_fig6b(&sc, fx, 2, Observe::Top);
+    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("stiffness 1.2, 1", &out);
+    assert_eq!(out.kind, VerdictKind::Explained, "{}", out.verdict());
+    assert_eq!(
+        out.chosen,
+        vec!["stiffness_scale".to_string()],
+        "{}",
+        out.verdict()
+    );
+    let [sx, sy] = out.effects.stiffness_scale;
+    assert!((sx - 1.2).abs() < 0.12, "u_x factor {sx}");
+    assert_eq!(sy, 1.0, "u_y factor must stay nominal: {sy}");
+    let p = out
+        .params
+        .iter()
+        .find(|p| p.name == "stiffness_scale[1]")
+        .expect("reported");
+    assert!(!p.informed);
+    assert!(
+        p.note.as_deref().unwrap_or("").contains("push along y"),
+        "{:?}",
+        p.note
+    );
+}
+
+/// Two effects at once on the paper's protocol: a 20 g payload and a 1.1x
+/// stiffness about u_x (seed 3, 0.5 mm noise); both are named, the payload
+/// within 10% and the stiffness within 0.05.
+#[test]
+fn fig6b_pair_of_effects_is_found() {
+    let sc = fig6b();
+    let fx = Effects {
+        payload_mass: 0.02,
+        stiffness_scale: [1.1, 1.0],
+        ..Effects::default()
+    };
+    let m = synth_fig6b(&sc, fx, 3, Observe::Top);
+    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("payload 20 g + stiffness 1.1", &out);
+    assert_eq!(out.kind, VerdictKind::Explained, "{}", out.verdict());
+    let mut named = out.chosen.clone();
+    named.sort();
+    assert_eq!(
+        named,
+        vec!["payload_mass".to_string(), "stiffness_scale".to_string()]
+    );
+    assert!(
+        (out.effects.payload_mass - 0.02).abs() < 0.002,
+        "{}",
+        out.effects.payload_mass
+    );
+    assert!((out.effects.stiffness_scale[0] - 1.1).abs() < 0.05);
+}
+
+/// Out of library: every chamber 3 mm shorter than the file says (0.054 m
+/// instead of 0.057 m). No library effect is a wrong segment length; the
+/// answer must be "unexplained", not a confident wrong name, and nothing may
+/// be written to the augmented model.
+#[test]
+fn fig6b_out_of_library_gap_is_unexplained() {
+    let sc = fig6b();
+    let mut truth = sc.clone();
+    truth.robot.segment_length = 0.054;
+    let m = synth_fig6b(&truth, Effects::default(), 2, Observe::Top);
+    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("segment length 0.054", &out);
+    assert_eq!(out.kind, VerdictKind::Unexplained, "{}", out.verdict());
+    assert!(out.chosen.is_empty());
+    assert!(out.effects.is_off(), "{:?}", out.effects);
+    assert!(out.verdict().starts_with("unexplained discrepancy"));
+}
+
+/// Null data on the paper's protocol: "agrees".
+#[test]
+fn fig6b_null_data_agrees() {
+    let sc = fig6b();
+    let m = synth_fig6b(&sc, Effects::default(), 4, Observe::Top);
+    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("null", &out);
+    assert_eq!(out.kind, VerdictKind::Agrees, "{}", out.verdict());
+}
+
+/// Cable channels only (encoders and motor currents, no camera): a play of
+/// 0.5 N in the drive shows on the tensions and is named.
+#[test]
+fn cable_channels_alone_name_the_effect() {
+    let sc = scenario();
+    let fx = Effects {
+        hysteresis: 0.5,
+        ..Effects::default()
+    };
+    let opts = SynthOptions {
+        effects: fx,
+        seed: 6,
+        observe: Observe {
+            guiders: Guiders::None,
+            cables: true,
+        },
+        ..SynthOptions::default()
+    };
+    let m = synth(&sc, &opts).expect("synthesis");
+    assert!(!m.has_positions() && m.has_cables());
+    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("cables only, hysteresis 0.5 N", &out);
+    assert_eq!(
+        out.chosen,
+        vec!["hysteresis".to_string()],
+        "{}",
+        out.verdict()
+    );
+    assert!(
+        (out.effects.hysteresis - 0.5).abs() < 0.05,
+        "{}",
+        out.effects.hysteresis
+    );
+}
+
+/// The same input gives the same report, bit for bit, on one thread and on
+/// three: every parallel result is kept in input order and ties break by name.
+#[test]
+fn the_report_does_not_depend_on_threads() {
+    let sc = scenario();
+    let fx = Effects {
+        cable_slack: 0.3,
+        ..Effects::default()
+    };
+    let m = synth(
+        &sc,
+        &SynthOptions {
+            effects: fx,
+            seed: 9,
+            ..SynthOptions::default()
+        },
+    )
+    .expect("synthesis");
+    let run = |threads| {
+        let o = Options {
+            threads,
+            ..Options::default()
+        };
+        let out = run_workflow(&sc, &m, &o, &|_, _, _| {}).expect("workflow");
+        let mut s = srcbot::discrepancy::report::summary(&m, &out);
+        s.wall_s = 0.0;
+        serde_json::to_string(&s).expect("json")
+    };
+    assert_eq!(run(1), run(3));
 }

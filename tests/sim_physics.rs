@@ -792,6 +792,8 @@ fn long_chain_accelerations_satisfy_lagrange() {
             q0: [0.0, 0.0, 0.0, p.segment_length],
         },
         hole_radius: p.cable_circle_diameter / 2.0,
+        hole_scale: [1.0; 3],
+        segment_bend: vec![],
         friction: 0.0,
         gravity: nalgebra::Vector3::zeros(),
         lock_factor: 0.0,

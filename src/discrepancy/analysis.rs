@@ -12,40 +12,42 @@ use serde::Serialize;
 
 /// Which samples a statistic uses.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Window {
-    /// t < split.
-    Train(f64),
-    /// t ≥ split.
-    Holdout(f64),
+pub enum Window<'a> {
+    /// The samples the fits use (`holdout[k]` false).
+    Train(&'a [bool]),
+    /// The samples that judge the fits (`holdout[k]` true).
+    Holdout(&'a [bool]),
     All,
 }
 
-impl Window {
-    pub fn contains(self, t: f64) -> bool {
+impl Window<'_> {
+    /// Whether sample `k` is in the window.
+    pub fn contains(self, k: usize) -> bool {
         match self {
-            Window::Train(s) => t < s,
-            Window::Holdout(s) => t >= s,
+            Window::Train(h) => !h.get(k).copied().unwrap_or(false),
+            Window::Holdout(h) => h.get(k).copied().unwrap_or(false),
             Window::All => true,
         }
     }
 }
 
-/// Measurement noise per kind, estimated from the data alone.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+/// Measurement noise, estimated from the data alone.
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Noise {
-    /// Position noise per axis, m.
+    /// Position noise per axis (median over the position channels), m; 0
+    /// when no position was measured.
     pub pos: f64,
-    /// Bending-angle noise, rad.
+    /// Bending-angle noise (median over the θ channels), rad; 0 when none.
     pub theta: f64,
+    /// Per measured channel (in the order of [`Measured::channels`]), in the
+    /// channel's unit: what its residuals are whitened by.
+    pub channels: Vec<f64>,
 }
 
 impl Noise {
-    pub fn of(&self, q: Quantity) -> f64 {
-        if q.is_position() {
-            self.pos
-        } else {
-            self.theta
-        }
+    /// The noise of channel `i`.
+    pub fn of(&self, i: usize) -> f64 {
+        self.channels[i]
     }
 }
 
@@ -62,15 +64,26 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-/// Noise from the data: each sample's deviation from the straight line through
-/// its two neighbours (white noise of σ gives σ √(1 + a² + b²) for the
-/// interpolation weights a, b; the signal's curvature adds little at camera
-/// rates), normalised and summarised by the median absolute deviation, which
-/// ignores the few samples at steps. Floors: 10 µm and 0.1 mrad.
+/// Floor of a channel's noise estimate (its unit): 10 µm, 0.1 mrad, 10 µm of
+/// cable, 1 mN.
+fn noise_floor(q: Quantity) -> f64 {
+    match q {
+        Quantity::Theta => 1e-4,
+        Quantity::CableTension => 1e-3,
+        _ => 1e-5,
+    }
+}
+
+/// Noise from the data, channel by channel: each sample's deviation from the
+/// straight line through its two neighbours (white noise of σ gives
+/// σ √(1 + a² + b²) for the interpolation weights a, b; the signal's curvature
+/// adds little at camera rates), normalised and summarised by the median
+/// absolute deviation, which ignores the few samples at steps. Floors: see
+/// [`noise_floor`].
 pub fn estimate_noise(m: &Measured) -> Noise {
-    let mut pos = Vec::new();
-    let mut th = Vec::new();
+    let mut per = Vec::with_capacity(m.channels.len());
     for c in &m.channels {
+        let mut d = Vec::new();
         for k in 1..m.times.len().saturating_sub(1) {
             let (Some(a), Some(b), Some(cn)) = (c.values[k - 1], c.values[k], c.values[k + 1])
             else {
@@ -79,43 +92,92 @@ pub fn estimate_noise(m: &Measured) -> Noise {
             let (t0, t1, t2) = (m.times[k - 1], m.times[k], m.times[k + 1]);
             let wa = (t2 - t1) / (t2 - t0);
             let wb = (t1 - t0) / (t2 - t0);
-            let d = (b - (wa * a + wb * cn)) / (1.0 + wa * wa + wb * wb).sqrt();
-            if c.quantity.is_position() {
-                pos.push(d.abs());
-            } else {
-                th.push(d.abs());
-            }
+            d.push(((b - (wa * a + wb * cn)) / (1.0 + wa * wa + wb * wb).sqrt()).abs());
         }
-    }
-    let s = |v: &mut Vec<f64>, floor: f64| {
-        let m = median(v);
-        if m.is_finite() {
-            (1.4826 * m).max(floor)
+        let med = median(&mut d);
+        let floor = noise_floor(c.quantity);
+        per.push(if med.is_finite() {
+            (1.4826 * med).max(floor)
         } else {
             floor
-        }
+        });
+    }
+    let pooled = |pick: fn(Quantity) -> bool| {
+        let mut v: Vec<f64> = m
+            .channels
+            .iter()
+            .zip(&per)
+            .filter(|(c, _)| pick(c.quantity))
+            .map(|(_, s)| *s)
+            .collect();
+        let md = median(&mut v);
+        if md.is_finite() { md } else { 0.0 }
     };
     Noise {
-        pos: s(&mut pos, 1e-5),
-        theta: s(&mut th, 1e-4),
+        pos: pooled(Quantity::is_position),
+        theta: pooled(|q| q == Quantity::Theta),
+        channels: per,
     }
 }
 
-/// Residuals measured - predicted, whitened by the noise, of the samples in
-/// `w`, channel by channel (the order is fixed for a given measurement).
+/// The constant by which a cable-length channel's residual is offset (m): an
+/// encoder counts from wherever it started, so lengths are compared up to a
+/// constant, the mean residual over the channel's samples. 0 for every other
+/// channel.
+pub fn channel_offset(m: &Measured, p: &Prediction, ci: usize) -> f64 {
+    let c = &m.channels[ci];
+    if c.quantity != Quantity::CableLen {
+        return 0.0;
+    }
+    let (mut s, mut n) = (0.0, 0usize);
+    for (k, v) in c.values.iter().enumerate() {
+        if let Some(v) = v {
+            s += v - p.value(k, c);
+            n += 1;
+        }
+    }
+    if n == 0 { 0.0 } else { s / n as f64 }
+}
+
+/// Residuals measured - predicted of channel `ci` at every sample (None where
+/// not measured), in the channel's unit, cable lengths offset (see
+/// [`channel_offset`]).
+pub fn channel_residuals(m: &Measured, p: &Prediction, ci: usize) -> Vec<Option<f64>> {
+    let c = &m.channels[ci];
+    let off = channel_offset(m, p, ci);
+    c.values
+        .iter()
+        .enumerate()
+        .map(|(k, v)| v.map(|v| v - p.value(k, c) - off))
+        .collect()
+}
+
+/// Residuals measured - predicted, whitened by each channel's noise, of the
+/// samples in `w`, channel by channel (the order is fixed for a given
+/// measurement).
 pub fn whitened(m: &Measured, p: &Prediction, noise: &Noise, w: Window) -> Vec<f64> {
     let mut r = Vec::new();
-    for c in &m.channels {
-        let s = noise.of(c.quantity);
-        for (k, v) in c.values.iter().enumerate() {
-            if let Some(v) = v
-                && w.contains(m.times[k])
+    for ci in 0..m.channels.len() {
+        let s = noise.of(ci);
+        for (k, e) in channel_residuals(m, p, ci).into_iter().enumerate() {
+            if let Some(e) = e
+                && w.contains(k)
             {
-                r.push((v - p[k][c.guider - 1][c.quantity.index()]) / s);
+                r.push(e / s);
             }
         }
     }
     r
+}
+
+/// RMS of the whitened residual in `w` (1 for a model that is right up to the
+/// noise); 0 when the window holds no sample.
+pub fn whitened_rms(m: &Measured, p: &Prediction, noise: &Noise, w: Window) -> f64 {
+    let r = whitened(m, p, noise, w);
+    if r.is_empty() {
+        return 0.0;
+    }
+    (r.iter().map(|v| v * v).sum::<f64>() / r.len() as f64).sqrt()
 }
 
 /// The gap of one observed guider.
@@ -134,21 +196,47 @@ pub struct GuiderGap {
     pub theta_max_deg: Option<f64>,
 }
 
-/// Gaps per observed guider and the overall gap (RMS over guiders of their
-/// position RMS errors, mm).
-pub fn gaps(m: &Measured, p: &Prediction, w: Window) -> (Vec<GuiderGap>, f64) {
+/// The gap of one measured cable.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CableGap {
+    pub cable: usize,
+    /// RMS error of the length (up to a constant), mm, when measured.
+    pub len_rmse_mm: Option<f64>,
+    /// RMS error of the tension, N, when measured.
+    pub tension_rmse_n: Option<f64>,
+}
+
+/// The gaps of a window: per observed guider, per measured cable, overall.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Gaps {
+    pub guiders: Vec<GuiderGap>,
+    pub cables: Vec<CableGap>,
+    /// RMS over the observed guiders of their position RMS errors, mm; when
+    /// no position was measured, the RMS over the cables of their length
+    /// errors, mm; 0 when neither was measured.
+    pub overall_mm: f64,
+    /// RMS of the whitened residual of every channel (1 = at the noise).
+    pub whitened_rms: f64,
+    /// Samples (cells) in the window.
+    pub cells: usize,
+}
+
+/// Gaps of prediction `p` in window `w`.
+pub fn gaps(m: &Measured, p: &Prediction, noise: &Noise, w: Window) -> Gaps {
     let mut out = Vec::new();
     for g in m.guiders() {
         let mut axis = [None; 3];
         let mut theta = (None, None);
         let mut err3 = vec![0.0f64; m.times.len()];
-        for c in m.channels.iter().filter(|c| c.guider == g) {
+        for (ci, c) in m.channels.iter().enumerate() {
+            if c.guider != g || c.quantity.is_cable() {
+                continue;
+            }
             let (mut ss, mut cnt, mut mx) = (0.0, 0usize, 0.0f64);
-            for (k, v) in c.values.iter().enumerate() {
-                if let Some(v) = v
-                    && w.contains(m.times[k])
+            for (k, e) in channel_residuals(m, p, ci).into_iter().enumerate() {
+                if let Some(e) = e
+                    && w.contains(k)
                 {
-                    let e = v - p[k][g - 1][c.quantity.index()];
                     ss += e * e;
                     cnt += 1;
                     mx = mx.max(e.abs());
@@ -166,6 +254,9 @@ pub fn gaps(m: &Measured, p: &Prediction, w: Window) -> (Vec<GuiderGap>, f64) {
                 q => axis[q.index()] = Some(rms * 1e3),
             }
         }
+        if axis.iter().all(Option::is_none) && theta.0.is_none() {
+            continue;
+        }
         let rmse = axis.iter().flatten().map(|a| a * a).sum::<f64>().sqrt();
         let max = err3.iter().map(|e| e.sqrt()).fold(0.0, f64::max) * 1e3;
         out.push(GuiderGap {
@@ -177,28 +268,80 @@ pub fn gaps(m: &Measured, p: &Prediction, w: Window) -> (Vec<GuiderGap>, f64) {
             theta_max_deg: theta.1,
         });
     }
-    let overall = if out.is_empty() {
+    let mut cables: Vec<CableGap> = Vec::new();
+    for (ci, c) in m.channels.iter().enumerate() {
+        if !c.quantity.is_cable() {
+            continue;
+        }
+        let (mut ss, mut cnt) = (0.0, 0usize);
+        for (k, e) in channel_residuals(m, p, ci).into_iter().enumerate() {
+            if let Some(e) = e
+                && w.contains(k)
+            {
+                ss += e * e;
+                cnt += 1;
+            }
+        }
+        if cnt == 0 {
+            continue;
+        }
+        let rms = (ss / cnt as f64).sqrt();
+        let entry = match cables.iter_mut().position(|g| g.cable == c.guider) {
+            Some(i) => &mut cables[i],
+            None => {
+                cables.push(CableGap {
+                    cable: c.guider,
+                    len_rmse_mm: None,
+                    tension_rmse_n: None,
+                });
+                cables.last_mut().expect("just pushed")
+            }
+        };
+        if c.quantity == Quantity::CableLen {
+            entry.len_rmse_mm = Some(rms * 1e3);
+        } else {
+            entry.tension_rmse_n = Some(rms);
+        }
+    }
+    let pos: Vec<f64> = out
+        .iter()
+        .filter(|g| g.axis_rmse_mm.iter().any(Option::is_some))
+        .map(|g| g.rmse_mm)
+        .collect();
+    let lens: Vec<f64> = cables.iter().filter_map(|c| c.len_rmse_mm).collect();
+    let rms_of = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let overall = if !pos.is_empty() {
+        rms_of(&pos)
+    } else if !lens.is_empty() {
+        rms_of(&lens)
+    } else {
+        0.0
+    };
+    let wr = whitened(m, p, noise, w);
+    let whitened_rms = if wr.is_empty() {
         0.0
     } else {
-        (out.iter().map(|g| g.rmse_mm.powi(2)).sum::<f64>() / out.len() as f64).sqrt()
+        (wr.iter().map(|v| v * v).sum::<f64>() / wr.len() as f64).sqrt()
     };
-    (out, overall)
+    Gaps {
+        guiders: out,
+        cables,
+        overall_mm: overall,
+        whitened_rms,
+        cells: wr.len(),
+    }
 }
 
-/// Pooled lag-1 autocorrelation of the whitened residual over consecutive
-/// samples of each channel in `w`, and the number of pairs. White noise gives
-/// about N(0, 1/pairs); a model error gives a large positive value.
+/// Pooled lag-1 autocorrelation of the residual over consecutive samples of
+/// each channel in `w`, and the number of pairs. White noise gives about
+/// N(0, 1/pairs); a model error gives a large positive value.
 pub fn lag1_autocorrelation(m: &Measured, p: &Prediction, w: Window) -> (f64, usize) {
     let (mut num, mut den, mut pairs) = (0.0, 0.0, 0usize);
-    for c in &m.channels {
-        let e: Vec<Option<f64>> = c
-            .values
-            .iter()
+    for ci in 0..m.channels.len() {
+        let e: Vec<Option<f64>> = channel_residuals(m, p, ci)
+            .into_iter()
             .enumerate()
-            .map(|(k, v)| {
-                v.filter(|_| w.contains(m.times[k]))
-                    .map(|v| v - p[k][c.guider - 1][c.quantity.index()])
-            })
+            .map(|(k, v)| v.filter(|_| w.contains(k)))
             .collect();
         let vals: Vec<f64> = e.iter().flatten().copied().collect();
         if vals.len() < 3 {
@@ -308,7 +451,7 @@ fn class_gaps(
     let mut acc: Vec<(String, usize, f64)> = Vec::new();
     for g in m.guiders() {
         for k in 0..m.times.len() {
-            if !w.contains(m.times[k]) {
+            if !w.contains(k) {
                 continue;
             }
             let Some(l) = label(k) else { continue };
@@ -363,6 +506,26 @@ pub fn velocity(m: &Measured, p: &Prediction, g: usize, a: usize, k: usize) -> f
         return 0.0;
     }
     (p[k1][g - 1][a] - p[k0][g - 1][a]) / (m.times[k1] - m.times[k0])
+}
+
+/// RMS over the observed guiders of their 3-D position errors in `w`, mm.
+fn position_rmse(m: &Measured, p: &Prediction, w: Window) -> f64 {
+    let (mut ss, mut n) = (0.0, 0usize);
+    for g in m.guiders() {
+        for k in 0..m.times.len() {
+            if w.contains(k)
+                && let Some(e2) = position_error_sq(m, p, g, k)
+            {
+                ss += e2;
+                n += 1;
+            }
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        (ss / n as f64).sqrt() * 1e3
+    }
 }
 
 /// Localise the disagreement of prediction `p` (the nominal model).
@@ -447,7 +610,7 @@ pub fn localise(
         let base = p[0][top - 1][a];
         for (k, v) in c.values.iter().enumerate() {
             if let Some(v) = v
-                && w.contains(m.times[k])
+                && w.contains(k)
             {
                 let r = v - p[k][top - 1][a];
                 let d = p[k][top - 1][a] - base;
@@ -460,11 +623,11 @@ pub fn localise(
             }
         }
     }
-    let (mut best_shift, mut best_rmse) = (0.0, gaps(m, p, w).1);
+    let (mut best_shift, mut best_rmse) = (0.0, position_rmse(m, p, w));
     for lag_ms in [-40i32, -20, 20, 40, 80] {
         let lag = lag_ms as f64 * 1e-3;
         if let Some(ps) = shifted(lag) {
-            let g = gaps(m, &ps, w).1;
+            let g = position_rmse(m, &ps, w);
             if g < best_rmse {
                 best_rmse = g;
                 best_shift = lag;

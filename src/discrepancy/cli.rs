@@ -5,7 +5,7 @@
 use super::library;
 use super::measured::Measured;
 use super::synth::{Observe, SynthOptions, synth};
-use super::workflow::{Options, run_workflow};
+use super::workflow::{Options, ValidationScheme, run_workflow};
 use crate::sim::{Effects, Scenario};
 use anyhow::{Context, Result, bail};
 use std::io::Write;
@@ -22,12 +22,21 @@ pub struct DiscrepancyArgs {
     /// Output folder for report.md, summary.json, plots and augmented.toml.
     #[arg(long)]
     pub out: PathBuf,
-    /// Fraction of the run, at its end, held out from fitting.
+    /// Which samples judge the fits: `events` (windows around every input
+    /// event, transients and static poses) or `tail` (the end of the run,
+    /// `--holdout` of it).
+    #[arg(long, default_value = "events")]
+    pub validation: String,
+    /// With `--validation tail`: the fraction of the run, at its end, held out.
     #[arg(long, default_value_t = 1.0 / 3.0)]
     pub holdout: f64,
-    /// Effects added at most.
-    #[arg(long, default_value_t = 2)]
+    /// Effects named at most (1 to 3).
+    #[arg(long, default_value_t = 3)]
     pub max_effects: usize,
+    /// Fit the camera frame (`measurement_frame`: 3 translations, 3
+    /// rotations) alongside every model.
+    #[arg(long)]
+    pub register: bool,
     /// Only these candidate effects (comma-separated names; default all).
     #[arg(long, value_delimiter = ',')]
     pub only: Vec<String>,
@@ -55,7 +64,9 @@ pub struct SynthArgs {
     pub noise_theta: f64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// top (the top guider's x, y, z) or all (every guider's x, y, z, theta).
+    /// top (the top guider's x, y, z), all (every guider's x, y, z, theta),
+    /// cables (every cable's length and tension), or a combination such as
+    /// top+cables.
     #[arg(long, default_value = "top")]
     pub observe: String,
     /// Sample rate, Hz.
@@ -100,19 +111,25 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
     let sc = Scenario::resolve(&a.scenario)?;
     let m = Measured::load(&a.measured)?;
     m.check_guiders(sc.robot.guiders, &a.measured.display().to_string())?;
+    let validation = match a.validation.as_str() {
+        "events" => ValidationScheme::Events,
+        "tail" => ValidationScheme::Tail(a.holdout),
+        v => bail!("--validation {v}: expected `events` or `tail`"),
+    };
     let mut opts = Options {
-        holdout: a.holdout,
+        validation,
         max_effects: a.max_effects,
         threads: a.threads,
+        register: a.register,
         ..Options::default()
     };
     if !a.only.is_empty() {
         opts.candidates = Vec::new();
         for name in &a.only {
-            let Some(s) = library::spec(name.trim()) else {
+            let Some(s) = library::spec(name.trim()).filter(|s| !s.nuisance) else {
                 bail!(
-                    "--only {name}: unknown effect: expected one of {}",
-                    library::names().join(", ")
+                    "--only {name}: unknown effect: expected one of {} (measurement_frame is fitted with --register)",
+                    library::candidate_names().join(", ")
                 );
             };
             opts.candidates.push(s.name);
@@ -131,8 +148,8 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
     println!(
         "{}: held-out gap {:.2} mm -> {:.2} mm ({} simulations, {:.1} s); wrote {}",
         out.verdict(),
-        out.nominal_holdout.1,
-        out.augmented_holdout.1,
+        out.nominal_holdout.overall_mm,
+        out.augmented_holdout.overall_mm,
         out.simulations,
         out.wall_s,
         files.join(", ")
@@ -145,16 +162,13 @@ pub fn synth_cmd(a: SynthArgs) -> Result<()> {
     let sc = Scenario::resolve(&a.scenario)?;
     let mut effects = Effects::default();
     for e in &a.effects {
-        library::parse_assignment(&mut effects, e).map_err(|m| anyhow::anyhow!("--effect {m}"))?;
+        library::parse_assignment(&mut effects, e, &sc.robot)
+            .map_err(|m| anyhow::anyhow!("--effect {m}"))?;
     }
     effects
         .validate(sc.robot.guiders, sc.robot.damping_bending)
         .map_err(|e| anyhow::anyhow!("--effect: {e}"))?;
-    let observe = match a.observe.as_str() {
-        "top" => Observe::Top,
-        "all" => Observe::All,
-        o => bail!("--observe {o}: expected `top` or `all`"),
-    };
+    let observe = Observe::parse(&a.observe).map_err(|m| anyhow::anyhow!("--observe {m}"))?;
     let opts = SynthOptions {
         effects,
         noise: a.noise,

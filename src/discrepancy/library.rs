@@ -1,21 +1,33 @@
 //! The library of named, parameterised model extensions the workflow fits.
 //! Each maps onto keys of the `[effects]` table ([`crate::sim::Effects`]).
+//!
+//! An effect's parameters depend on the robot (`segment_stiffness` has one
+//! factor per chamber), so they are built by [`params`].
 
 use crate::sim::{Effects, RobotParams};
 
 /// One fitted parameter of an effect.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct ParamSpec {
-    /// Name in reports (`coulomb_friction`, `stiffness_scale[0]`, ...).
-    pub name: &'static str,
-    /// Unit, for reports.
+    /// Name in reports (`coulomb_friction`, `stiffness_scale[1]`, ...).
+    pub name: String,
+    /// Unit, for reports ("" = dimensionless).
     pub unit: &'static str,
-    /// The value that switches the effect off.
+    /// The value that switches the effect off (and the nominal model's value).
     pub off: f64,
-    /// Typical size: the finite-difference step is 1% of it.
+    /// Typical size of a real deviation: the screening step, and the yardstick
+    /// of the identifiability rule (a parameter whose 95% interval is wider
+    /// than this, or than its distance from `off`, is not informed).
     pub scale: f64,
     /// Values the fit may start from (the best of them is taken).
-    pub starts: &'static [f64],
+    pub starts: Vec<f64>,
+    /// Box bounds of the fit (inside what [`Effects::validate`] accepts).
+    pub bounds: (f64, f64),
+    /// Standard deviation of a Gaussian prior toward `off` (same unit), for
+    /// parameters that could otherwise soak up any structure; `None` = flat.
+    pub prior_sd: Option<f64>,
+    /// What excitation identifies this parameter, in words.
+    pub identified_by: String,
 }
 
 /// What exposes an effect in the residual (for the report's plot).
@@ -34,95 +46,111 @@ pub enum Exposure {
 pub struct EffectSpec {
     /// The name used in files and reports (= its `[effects]` key).
     pub name: &'static str,
-    pub params: &'static [ParamSpec],
     /// One sentence for the report.
     pub words: &'static str,
     pub exposure: Exposure,
+    /// A nuisance of the measurement rather than a missing effect of the
+    /// robot: not searched for, but fitted alongside every candidate when the
+    /// user asks for it (`measurement_frame`, `--register`).
+    pub nuisance: bool,
 }
 
-const fn p(
-    name: &'static str,
-    unit: &'static str,
-    off: f64,
-    scale: f64,
-    starts: &'static [f64],
-) -> ParamSpec {
-    ParamSpec {
+const fn e(name: &'static str, words: &'static str, exposure: Exposure) -> EffectSpec {
+    EffectSpec {
         name,
-        unit,
-        off,
-        scale,
-        starts,
+        words,
+        exposure,
+        nuisance: false,
     }
 }
 
 /// Every effect, in the order reports list them.
 pub const LIBRARY: &[EffectSpec] = &[
+    e(
+        "coulomb_friction",
+        "cable friction that depends on the sliding direction (capstan): pulled-in cables lose tension toward the top, paid-out cables gain it, so the robot lags behind both loading and unloading",
+        Exposure::Velocity,
+    ),
+    e(
+        "viscous_damping",
+        "a bending damping different from the model's: transients are slower (or faster) than simulated, static poses agree",
+        Exposure::Velocity,
+    ),
+    e(
+        "stiffness_scale",
+        "a bending stiffness different from the identified EI, per bending direction: static deflections are off in proportion to the load",
+        Exposure::Displacement,
+    ),
+    e(
+        "cubic_stiffness",
+        "bending springs that harden with the angle: small bends agree, large bends fall short of the model",
+        Exposure::Displacement,
+    ),
+    e(
+        "actuation_delay",
+        "a pure delay between the commanded and the applied cable forces: the response to every command is shifted in time",
+        Exposure::Velocity,
+    ),
+    e(
+        "actuator_lag",
+        "a first-order lag of the cable forces behind the commands: responses to commands are smoothed, responses to external loads are not",
+        Exposure::Velocity,
+    ),
+    e(
+        "cable_slack",
+        "a dead zone in the cable drive: the first newtons of every cable force are lost, small commands do nothing",
+        Exposure::Force,
+    ),
+    e(
+        "hysteresis",
+        "play (backlash) between commanded and applied cable forces: the robot bends less when loading and springs back less when unloading",
+        Exposure::Force,
+    ),
+    e(
+        "payload_mass",
+        "an unmodelled mass on the top guider: the robot sags more the more it is bent",
+        Exposure::Displacement,
+    ),
+    e(
+        "base_tilt",
+        "a base tilted against gravity (or a gravity direction off vertical): a steady lean of the whole robot in one direction",
+        Exposure::Displacement,
+    ),
+    e(
+        "cable_moment_arm",
+        "cable holes off the nominal circle (D_c wrong, per cable): each cable bends the robot more or less than modelled, external loads agree",
+        Exposure::Force,
+    ),
+    e(
+        "segment_stiffness",
+        "one chamber (or a few) stiffer or softer than the others: the bend is distributed differently along the robot",
+        Exposure::Displacement,
+    ),
+    e(
+        "axial_stiffness_scale",
+        "an axial chamber stiffness K different from the identified one: the robot shortens more or less under cable forces and weight",
+        Exposure::Force,
+    ),
+    e(
+        "mass_scale",
+        "guiders heavier or lighter than modelled: more or less sag and slower or faster oscillations",
+        Exposure::Displacement,
+    ),
+    e(
+        "eq37_friction",
+        "the paper's eq 36-37 hole friction η: tension falls along the robot whatever the sliding direction, so the top bends less than the bottom",
+        Exposure::Force,
+    ),
+    e(
+        "clock_offset",
+        "the measurement's clock runs ahead of or behind the commands: every response, external pushes included, is shifted in time",
+        Exposure::Velocity,
+    ),
     EffectSpec {
-        name: "coulomb_friction",
-        params: &[p("coulomb_friction", "", 0.0, 0.1, &[0.05, 0.3])],
-        words: "cable friction that depends on the sliding direction (capstan): pulled-in cables lose tension toward the top, paid-out cables gain it, so the robot lags behind both loading and unloading",
-        exposure: Exposure::Velocity,
-    },
-    EffectSpec {
-        name: "viscous_damping",
-        params: &[p("viscous_damping", "N·m·s/rad", 0.0, 0.01, &[0.02, -0.01])],
-        words: "a bending damping different from the model's: transients are slower (or faster) than simulated, static poses agree",
-        exposure: Exposure::Velocity,
-    },
-    EffectSpec {
-        name: "stiffness_scale",
-        params: &[
-            p("stiffness_scale[0]", "", 1.0, 0.05, &[1.0]),
-            p("stiffness_scale[1]", "", 1.0, 0.05, &[1.0]),
-        ],
-        words: "a bending stiffness different from the identified EI, per bending direction: static deflections are off in proportion to the load",
+        name: "measurement_frame",
+        words: "the camera's frame is offset from the robot's base by a small rigid transform",
         exposure: Exposure::Displacement,
-    },
-    EffectSpec {
-        name: "cubic_stiffness",
-        params: &[p("cubic_stiffness", "N·m/rad³", 0.0, 5.0, &[5.0, 30.0])],
-        words: "bending springs that harden with the angle: small bends agree, large bends fall short of the model",
-        exposure: Exposure::Displacement,
-    },
-    EffectSpec {
-        name: "actuation_delay",
-        params: &[p("actuation_delay", "s", 0.0, 0.01, &[0.01, 0.04, 0.1])],
-        words: "a pure delay between the commanded and the applied cable forces: the response to every command is shifted in time",
-        exposure: Exposure::Velocity,
-    },
-    EffectSpec {
-        name: "actuator_lag",
-        params: &[p("actuator_lag", "s", 0.0, 0.01, &[0.01, 0.04, 0.1])],
-        words: "a first-order lag of the cable forces behind the commands: responses to commands are smoothed, responses to external loads are not",
-        exposure: Exposure::Velocity,
-    },
-    EffectSpec {
-        name: "cable_slack",
-        params: &[p("cable_slack", "N", 0.0, 0.2, &[0.5, 2.0])],
-        words: "a dead zone in the cable drive: the first newtons of every cable force are lost, small commands do nothing",
-        exposure: Exposure::Force,
-    },
-    EffectSpec {
-        name: "hysteresis",
-        params: &[p("hysteresis", "N", 0.0, 0.2, &[0.5, 2.0])],
-        words: "play (backlash) between commanded and applied cable forces: the robot bends less when loading and springs back less when unloading",
-        exposure: Exposure::Force,
-    },
-    EffectSpec {
-        name: "payload_mass",
-        params: &[p("payload_mass", "kg", 0.0, 0.01, &[0.02, 0.1])],
-        words: "an unmodelled mass on the top guider: the robot sags more the more it is bent",
-        exposure: Exposure::Displacement,
-    },
-    EffectSpec {
-        name: "base_tilt",
-        params: &[
-            p("base_tilt[0]", "rad", 0.0, 0.01, &[0.0]),
-            p("base_tilt[1]", "rad", 0.0, 0.01, &[0.0]),
-        ],
-        words: "a base tilted against gravity (or a gravity direction off vertical): a steady lean of the whole robot in one direction",
-        exposure: Exposure::Displacement,
+        nuisance: true,
     },
 ];
 
@@ -136,24 +164,248 @@ pub fn names() -> Vec<&'static str> {
     LIBRARY.iter().map(|e| e.name).collect()
 }
 
-/// Bounds of each parameter for a robot (so the fit stays inside what
-/// [`Effects::validate`] accepts).
-pub fn bounds(e: &EffectSpec, robot: &RobotParams) -> Vec<(f64, f64)> {
-    match e.name {
-        "coulomb_friction" => vec![(0.0, 2.0)],
-        "viscous_damping" => vec![(-0.9 * robot.damping_bending, 10.0)],
-        "stiffness_scale" => vec![(0.2, 5.0), (0.2, 5.0)],
-        "cubic_stiffness" => vec![(0.0, 1e4)],
-        "actuation_delay" => vec![(0.0, 1.0)],
-        "actuator_lag" => vec![(0.0, 2.0)],
-        "cable_slack" | "hysteresis" => vec![(0.0, 20.0)],
-        "payload_mass" => vec![(0.0, 5.0)],
-        "base_tilt" => vec![(-0.5, 0.5), (-0.5, 0.5)],
-        _ => vec![(f64::NEG_INFINITY, f64::INFINITY); e.params.len()],
+/// The effects searched for by default: all but the nuisances.
+pub fn candidate_names() -> Vec<&'static str> {
+    LIBRARY
+        .iter()
+        .filter(|e| !e.nuisance)
+        .map(|e| e.name)
+        .collect()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn p(
+    name: impl Into<String>,
+    unit: &'static str,
+    off: f64,
+    scale: f64,
+    starts: &[f64],
+    bounds: (f64, f64),
+    identified_by: impl Into<String>,
+) -> ParamSpec {
+    ParamSpec {
+        name: name.into(),
+        unit,
+        off,
+        scale,
+        starts: starts.to_vec(),
+        bounds,
+        prior_sd: None,
+        identified_by: identified_by.into(),
     }
 }
 
-/// Set the effect's parameters in `fx`.
+const COMMAND_STEPS: &str = "cable-force steps (their transients)";
+
+/// The parameters of effect `e` for `robot`, in the order [`set`] and [`get`]
+/// use.
+pub fn params(e: &EffectSpec, robot: &RobotParams) -> Vec<ParamSpec> {
+    match e.name {
+        "coulomb_friction" => vec![p(
+            "coulomb_friction",
+            "",
+            0.0,
+            0.1,
+            &[0.05, 0.3],
+            (0.0, 2.0),
+            "cable forces stepped up and down again (loading and unloading)",
+        )],
+        "viscous_damping" => vec![p(
+            "viscous_damping",
+            "N·m·s/rad",
+            0.0,
+            0.01,
+            &[0.02, -0.01],
+            (-0.9 * robot.damping_bending, 1.0),
+            "fast transients: cable-force steps or pushes released suddenly",
+        )],
+        "stiffness_scale" => vec![
+            p(
+                "stiffness_scale[0]",
+                "",
+                1.0,
+                0.05,
+                &[1.0],
+                (0.2, 5.0),
+                "bending about x (u_x): pull cable 1 alone, or push along x",
+            ),
+            p(
+                "stiffness_scale[1]",
+                "",
+                1.0,
+                0.05,
+                &[1.0],
+                (0.2, 5.0),
+                "bending in y (u_y): pull cables 2 or 3 unequally, or push along y",
+            ),
+        ],
+        "cubic_stiffness" => vec![p(
+            "cubic_stiffness",
+            "N·m/rad³",
+            0.0,
+            5.0,
+            &[5.0, 30.0],
+            (0.0, 1e4),
+            "large bends next to small ones (cable forces at several levels)",
+        )],
+        "actuation_delay" => vec![p(
+            "actuation_delay",
+            "s",
+            0.0,
+            0.01,
+            &[0.01, 0.04, 0.1],
+            (0.0, 1.0),
+            COMMAND_STEPS,
+        )],
+        "actuator_lag" => vec![p(
+            "actuator_lag",
+            "s",
+            0.0,
+            0.01,
+            &[0.01, 0.04, 0.1],
+            (0.0, 2.0),
+            COMMAND_STEPS,
+        )],
+        "cable_slack" => vec![p(
+            "cable_slack",
+            "N",
+            0.0,
+            0.2,
+            &[0.5, 2.0],
+            (0.0, 20.0),
+            "cable forces at several levels, small ones included",
+        )],
+        "hysteresis" => vec![p(
+            "hysteresis",
+            "N",
+            0.0,
+            0.2,
+            &[0.5, 2.0],
+            (0.0, 20.0),
+            "cable forces stepped up and then down (unloading)",
+        )],
+        "payload_mass" => vec![p(
+            "payload_mass",
+            "kg",
+            0.0,
+            0.01,
+            &[0.02, 0.1],
+            (0.0, 5.0),
+            "the robot bent to several angles (weight acts across the bend)",
+        )],
+        "base_tilt" => vec![
+            p(
+                "base_tilt[0]",
+                "rad",
+                0.0,
+                0.01,
+                &[0.0],
+                (-0.5, 0.5),
+                "the robot straight and bent (the lean about x changes with the pose)",
+            ),
+            p(
+                "base_tilt[1]",
+                "rad",
+                0.0,
+                0.01,
+                &[0.0],
+                (-0.5, 0.5),
+                "the robot straight and bent (the lean about y changes with the pose)",
+            ),
+        ],
+        "cable_moment_arm" => (1..=3)
+            .map(|k| {
+                p(
+                    format!("cable_moment_arm[{}]", k - 1),
+                    "",
+                    1.0,
+                    0.05,
+                    &[1.0],
+                    (0.3, 2.0),
+                    format!(
+                        "cable {k} pulled on its own, next to an external push that sets the bending stiffness apart"
+                    ),
+                )
+            })
+            .collect(),
+        "segment_stiffness" => (1..=robot.guiders)
+            .map(|i| ParamSpec {
+                prior_sd: Some(0.3),
+                ..p(
+                    format!("segment_stiffness[{}]", i - 1),
+                    "",
+                    1.0,
+                    0.1,
+                    &[1.0],
+                    (0.2, 5.0),
+                    format!(
+                        "the shape along the robot: guider {i} and its neighbours observed, or pushes at several guiders"
+                    ),
+                )
+            })
+            .collect(),
+        "axial_stiffness_scale" => vec![p(
+            "axial_stiffness_scale",
+            "",
+            1.0,
+            0.1,
+            &[1.0],
+            (0.1, 10.0),
+            "all three cables pulled together (they compress the chambers), observed along z",
+        )],
+        "mass_scale" => vec![p(
+            "mass_scale",
+            "",
+            1.0,
+            0.1,
+            &[1.0],
+            (0.2, 5.0),
+            "the robot bent to several angles, and its oscillation after a step",
+        )],
+        "eq37_friction" => vec![p(
+            "eq37_friction",
+            "",
+            0.0,
+            0.05,
+            &[0.05, 0.2],
+            (0.0, (0.99 - robot.friction).max(0.0)),
+            "a bend observed at several guiders, or cable tensions next to the shape",
+        )],
+        "clock_offset" => vec![p(
+            "clock_offset",
+            "s",
+            0.0,
+            0.01,
+            &[0.0, 0.03, -0.03],
+            (-0.5, 0.5),
+            "external pushes next to cable-force steps (only the clock shifts both)",
+        )],
+        "measurement_frame" => {
+            let names = ["x", "y", "z", "rx", "ry", "rz"];
+            (0..6)
+                .map(|i| {
+                    let (unit, scale, lim) = if i < 3 {
+                        ("m", 0.002, 0.1)
+                    } else {
+                        ("rad", 0.01, 0.3)
+                    };
+                    p(
+                        format!("measurement_frame[{}]", names[i]),
+                        unit,
+                        0.0,
+                        scale,
+                        &[0.0],
+                        (-lim, lim),
+                        "the robot seen in several poses (straight, bent in two directions)",
+                    )
+                })
+                .collect()
+        }
+        _ => Vec::new(),
+    }
+}
+
+/// Set the effect's parameters in `fx` (`v` in the order of [`params`]).
 pub fn set(fx: &mut Effects, name: &str, v: &[f64]) {
     match name {
         "coulomb_friction" => fx.coulomb_friction = v[0],
@@ -166,12 +418,35 @@ pub fn set(fx: &mut Effects, name: &str, v: &[f64]) {
         "hysteresis" => fx.hysteresis = v[0],
         "payload_mass" => fx.payload_mass = v[0],
         "base_tilt" => fx.base_tilt = [v[0], v[1]],
+        "cable_moment_arm" => fx.cable_moment_arm = [v[0], v[1], v[2]],
+        "segment_stiffness" => {
+            fx.segment_stiffness = if v.iter().all(|&f| f == 1.0) {
+                Vec::new()
+            } else {
+                v.to_vec()
+            }
+        }
+        "axial_stiffness_scale" => fx.axial_stiffness_scale = v[0],
+        "mass_scale" => fx.mass_scale = v[0],
+        "eq37_friction" => fx.eq37_friction = v[0],
+        "clock_offset" => fx.clock_offset = v[0],
+        "measurement_frame" => fx.measurement_frame.copy_from_slice(&v[..6]),
         _ => {}
     }
 }
 
-/// The effect's parameters in `fx`.
+/// The effect's parameters in `fx` (`segment_stiffness`: the list as
+/// stored, empty when every factor is 1; [`get_n`] gives one per chamber).
 pub fn get(fx: &Effects, name: &str) -> Vec<f64> {
+    if name == "segment_stiffness" {
+        return fx.segment_stiffness.clone();
+    }
+    get_n(fx, name, 0)
+}
+
+/// [`get`] with the guider count given (an empty `segment_stiffness` reads as
+/// `guiders` ones).
+pub fn get_n(fx: &Effects, name: &str, guiders: usize) -> Vec<f64> {
     match name {
         "coulomb_friction" => vec![fx.coulomb_friction],
         "viscous_damping" => vec![fx.viscous_damping],
@@ -183,13 +458,20 @@ pub fn get(fx: &Effects, name: &str) -> Vec<f64> {
         "hysteresis" => vec![fx.hysteresis],
         "payload_mass" => vec![fx.payload_mass],
         "base_tilt" => fx.base_tilt.to_vec(),
+        "cable_moment_arm" => fx.cable_moment_arm.to_vec(),
+        "segment_stiffness" => (0..guiders).map(|i| fx.segment_factor(i)).collect(),
+        "axial_stiffness_scale" => vec![fx.axial_stiffness_scale],
+        "mass_scale" => vec![fx.mass_scale],
+        "eq37_friction" => vec![fx.eq37_friction],
+        "clock_offset" => vec![fx.clock_offset],
+        "measurement_frame" => fx.measurement_frame.to_vec(),
         _ => Vec::new(),
     }
 }
 
 /// Parse `NAME=VALUE[,VALUE]` (e.g. `actuation_delay=0.03`,
-/// `stiffness_scale=0.8,1.0`) into `fx`.
-pub fn parse_assignment(fx: &mut Effects, text: &str) -> Result<(), String> {
+/// `stiffness_scale=0.8,1.0`) into `fx`, for `robot`.
+pub fn parse_assignment(fx: &mut Effects, text: &str, robot: &RobotParams) -> Result<(), String> {
     let Some((name, value)) = text.split_once('=') else {
         return Err(format!(
             "`{text}`: expected NAME=VALUE with NAME one of {}",
@@ -205,12 +487,12 @@ pub fn parse_assignment(fx: &mut Effects, text: &str) -> Result<(), String> {
     };
     let vals: Result<Vec<f64>, _> = value.split(',').map(|v| v.trim().parse::<f64>()).collect();
     let vals = vals.map_err(|_| format!("`{text}`: expected numbers after `=`"))?;
-    if vals.len() != e.params.len() {
+    let ps = params(e, robot);
+    if vals.len() != ps.len() {
         return Err(format!(
             "`{text}`: {name} takes {} value(s) ({})",
-            e.params.len(),
-            e.params
-                .iter()
+            ps.len(),
+            ps.iter()
                 .map(|p| format!(
                     "{} in {}",
                     p.name,

@@ -3,12 +3,16 @@
 //! The same column names as `srcbot simulate` writes: `t` (s, required, first
 //! or anywhere), and per observed guider i (1 = bottom .. n = top) `g<i>_x`,
 //! `g<i>_y`, `g<i>_z` (m, world frame) and optionally `g<i>_theta` (rad, the
-//! bending angle of segment i). Any subset of guiders and coordinates may be
-//! present; the other columns `srcbot simulate` writes (`g<i>_phi`, `_psi`,
-//! `_len`, `cable<k>_len`, `cable<k>_tension`, `energy`) are accepted and
-//! ignored, so a simulated trajectory reads as a perfect measurement. A missing
-//! sample is an empty cell. Times must increase strictly but need not be
-//! evenly spaced. Lines starting with `#` and blank lines are skipped.
+//! bending angle of segment i); per cable k (1..3) optionally `cable<k>_len`
+//! (m, from the motor encoders: compared up to a constant, since an encoder
+//! counts from wherever it started) and `cable<k>_tension` (N, from the motor
+//! currents: the pull at the motor). Any subset of guiders, coordinates and
+//! cables may be present, a run with cable channels and no guider positions
+//! included; the other columns `srcbot simulate` writes (`g<i>_phi`, `_psi`,
+//! `_len`, `energy`) are accepted and ignored, so a simulated trajectory reads
+//! as a perfect measurement. A missing sample is an empty cell. Times must
+//! increase strictly but need not be evenly spaced. Lines starting with `#`
+//! and blank lines are skipped.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -24,6 +28,10 @@ pub enum Quantity {
     Z,
     /// Bending angle θ of the guider's segment, rad.
     Theta,
+    /// Length of a cable from the base plate to its end, m (encoder).
+    CableLen,
+    /// Tension of a cable at its motor, N (motor current).
+    CableTension,
 }
 
 impl Quantity {
@@ -34,21 +42,42 @@ impl Quantity {
             Quantity::Y => "y",
             Quantity::Z => "z",
             Quantity::Theta => "theta",
+            Quantity::CableLen => "len",
+            Quantity::CableTension => "tension",
         }
     }
-    /// Index into a prediction's [x, y, z, θ].
+    /// Index into a prediction's [x, y, z, θ] (guider quantities) or
+    /// [length, tension] (cable quantities).
     pub fn index(self) -> usize {
-        self as usize
+        match self {
+            Quantity::CableLen => 0,
+            Quantity::CableTension => 1,
+            q => q as usize,
+        }
     }
+    /// A guider position (x, y or z).
     pub fn is_position(self) -> bool {
-        self != Quantity::Theta
+        matches!(self, Quantity::X | Quantity::Y | Quantity::Z)
+    }
+    /// A cable quantity (length or tension).
+    pub fn is_cable(self) -> bool {
+        matches!(self, Quantity::CableLen | Quantity::CableTension)
+    }
+    /// Unit, for messages.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Quantity::X | Quantity::Y | Quantity::Z | Quantity::CableLen => "m",
+            Quantity::Theta => "rad",
+            Quantity::CableTension => "N",
+        }
     }
 }
 
 /// One measured column.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Channel {
-    /// Guider, 1-based.
+    /// Guider (1-based) for guider quantities, cable (1-based) for cable
+    /// quantities.
     pub guider: usize,
     pub quantity: Quantity,
     /// One value per row of [`Measured::times`]; `None` = missing sample.
@@ -56,9 +85,13 @@ pub struct Channel {
 }
 
 impl Channel {
-    /// `g<i>_<q>`.
+    /// `g<i>_<q>` or `cable<k>_<q>`.
     pub fn name(&self) -> String {
-        format!("g{}_{}", self.guider, self.quantity.suffix())
+        if self.quantity.is_cable() {
+            format!("cable{}_{}", self.guider, self.quantity.suffix())
+        } else {
+            format!("g{}_{}", self.guider, self.quantity.suffix())
+        }
     }
     /// Number of samples present.
     pub fn count(&self) -> usize {
@@ -98,9 +131,13 @@ fn parse_column(name: &str) -> Result<Option<(usize, Quantity)>, ()> {
     if let Some(rest) = name.strip_prefix("cable")
         && let Some((k, what)) = rest.split_once('_')
         && matches!(k, "1" | "2" | "3")
-        && matches!(what, "len" | "tension")
     {
-        return Ok(None);
+        let k: usize = k.parse().map_err(|_| ())?;
+        return match what {
+            "len" => Ok(Some((k, Quantity::CableLen))),
+            "tension" => Ok(Some((k, Quantity::CableTension))),
+            _ => Err(()),
+        };
     }
     let Some(rest) = name.strip_prefix('g') else {
         return Err(());
@@ -185,7 +222,7 @@ impl Measured {
                         hline,
                         Some(col),
                         format!(
-                            "unknown column `{name}`: expected `t`, `g<i>_x`, `g<i>_y`, `g<i>_z` or `g<i>_theta` (i ≥ 1), or another column `srcbot simulate` writes"
+                            "unknown column `{name}`: expected `t`, `g<i>_x`, `g<i>_y`, `g<i>_z` or `g<i>_theta` (i ≥ 1), `cable<k>_len` or `cable<k>_tension` (k = 1..3), or another column `srcbot simulate` writes"
                         ),
                     ));
                 }
@@ -202,7 +239,7 @@ impl Measured {
             return Err(err(
                 hline,
                 None,
-                "no measured column: expected at least one of `g<i>_x`, `g<i>_y`, `g<i>_z`, `g<i>_theta`".into(),
+                "no measured column: expected at least one of `g<i>_x`, `g<i>_y`, `g<i>_z`, `g<i>_theta`, `cable<k>_len`, `cable<k>_tension`".into(),
             ));
         }
         let mut times = Vec::new();
@@ -263,11 +300,7 @@ impl Measured {
                                 format!(
                                     "{} = `{text}`: expected a number ({}) or an empty cell for a missing sample",
                                     channels[ch].name(),
-                                    if channels[ch].quantity.is_position() {
-                                        "m"
-                                    } else {
-                                        "rad"
-                                    }
+                                    channels[ch].quantity.unit()
                                 ),
                             ));
                         }
@@ -293,7 +326,7 @@ impl Measured {
                 message: "every measured cell is empty: expected at least one sample".into(),
             });
         }
-        channels.sort_by_key(|c| (c.guider, c.quantity));
+        channels.sort_by_key(|c| (c.quantity.is_cable(), c.guider, c.quantity));
         Ok(Self { times, channels })
     }
 
@@ -311,7 +344,11 @@ impl Measured {
 
     /// Check the guiders against a robot of `n` guiders.
     pub fn check_guiders(&self, n: usize, file: &str) -> Result<(), MeasuredError> {
-        if let Some(c) = self.channels.iter().find(|c| c.guider > n) {
+        if let Some(c) = self
+            .channels
+            .iter()
+            .find(|c| !c.quantity.is_cable() && c.guider > n)
+        {
             return Err(MeasuredError {
                 file: file.into(),
                 line: Some(1),
@@ -325,11 +362,27 @@ impl Measured {
         Ok(())
     }
 
-    /// The observed guiders, sorted.
+    /// The observed guiders (positions or θ), sorted.
     pub fn guiders(&self) -> Vec<usize> {
-        let mut g: Vec<usize> = self.channels.iter().map(|c| c.guider).collect();
+        let mut g: Vec<usize> = self
+            .channels
+            .iter()
+            .filter(|c| !c.quantity.is_cable())
+            .map(|c| c.guider)
+            .collect();
+        g.sort_unstable();
         g.dedup();
         g
+    }
+
+    /// Whether any cable channel (length or tension) was measured.
+    pub fn has_cables(&self) -> bool {
+        self.channels.iter().any(|c| c.quantity.is_cable())
+    }
+
+    /// Whether any guider position was measured.
+    pub fn has_positions(&self) -> bool {
+        self.channels.iter().any(|c| c.quantity.is_position())
     }
 
     /// Write as CSV (shortest round-trip floats; empty cells for missing).

@@ -27,8 +27,8 @@ pub struct Panel {
     pub title: String,
     pub ylabel: String,
     pub series: Vec<Series>,
-    /// An x interval to shade (e.g. the held-out window).
-    pub shade: Option<(f64, f64)>,
+    /// X intervals to shade (e.g. the held-out windows).
+    pub shade: Vec<(f64, f64)>,
 }
 
 pub const GREY: [u8; 3] = [150, 150, 150];
@@ -228,7 +228,7 @@ pub fn figure(panels: &[Panel], xlabel: &str, width: u32, panel_height: u32) -> 
         let (ylo, yhi) = range(p.series.iter().flat_map(|s| s.ys.iter().copied()));
         let px = |x: f64| x0 + ((x - xlo) / (xhi - xlo) * (x1 - x0) as f64).round() as i32;
         let py = |y: f64| y1 - ((y - ylo) / (yhi - ylo) * (y1 - y0) as f64).round() as i32;
-        if let Some((a, b)) = p.shade {
+        for &(a, b) in &p.shade {
             let (ax, bx) = (px(a.max(xlo)), px(b.min(xhi)));
             for x in ax.max(x0)..=bx.min(x1) {
                 for y in y0..=y1 {

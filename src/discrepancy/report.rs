@@ -4,11 +4,11 @@
 //! (measured, nominal, augmented) are also available as plain data,
 //! [`ReportRuns`], for other sinks (e.g. a rerun `.rrd`).
 
-use super::analysis::{ClassGap, GuiderGap, velocity};
+use super::analysis::{ClassGap, Gaps, velocity};
 use super::library::{self, Exposure};
 use super::measured::{Measured, Quantity};
 use super::plot::{self, Panel, Series, Style};
-use super::workflow::{Candidate, Outcome};
+use super::workflow::{Candidate, Equivalent, FittedParam, NotTestable, Outcome, fmt_num};
 use crate::sim::Scenario;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -29,8 +29,8 @@ pub struct ReportRuns {
     pub nominal: Vec<Vec<[f64; 3]>>,
     /// The augmented model, same layout, m.
     pub augmented: Vec<Vec<[f64; 3]>>,
-    /// Start of the held-out window, s.
-    pub holdout_from: f64,
+    /// The held-out (judging) windows, s.
+    pub holdout_windows: Vec<(f64, f64)>,
 }
 
 impl ReportRuns {
@@ -52,7 +52,8 @@ impl ReportRuns {
             }
             measured.push(mg);
             let pick = |p: &super::predict::Prediction| {
-                p.iter()
+                p.guiders
+                    .iter()
                     .map(|s| [s[g - 1][0], s[g - 1][1], s[g - 1][2]])
                     .collect::<Vec<_>>()
             };
@@ -65,7 +66,7 @@ impl ReportRuns {
             measured,
             nominal,
             augmented,
-            holdout_from: out.split,
+            holdout_windows: out.validation.windows.clone(),
         }
     }
 }
@@ -73,98 +74,139 @@ impl ReportRuns {
 /// The `summary.json` of a report.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Summary {
-    /// The first effect added, or null when none was found.
+    /// `agrees`, `explained` or `unexplained`.
+    pub verdict_kind: String,
+    pub verdict: String,
+    /// The first effect named (the strongest), or null.
     pub effect: Option<String>,
-    /// Every effect added, in order.
+    /// Every effect named, in order of discovery.
     pub effects: Vec<String>,
-    /// Fitted parameters of the added effects, by `[effects]` key (SI units).
+    /// Fitted parameters of the named effects that the data inform, by
+    /// parameter name (SI units); these are what `augmented.toml` holds.
     pub parameters: serde_json::Map<String, serde_json::Value>,
     /// 95% half-widths of those parameters.
     pub ci95: serde_json::Map<String, serde_json::Value>,
-    /// Held-out RMSE of the observed guiders, nominal and augmented, mm.
+    /// Parameters of the named effects that the data do not inform (kept at
+    /// their nominal values, not written), with what would identify them.
+    pub uninformed: Vec<FittedParam>,
+    /// The camera frame fitted with `--register`.
+    pub frame: Vec<FittedParam>,
+    /// Judging-window gap of the observed guiders, nominal and augmented, mm.
     pub gap_before_mm: f64,
     pub gap_after_mm: f64,
-    /// Training RMSE, nominal and augmented, mm.
+    /// Fitting-window gap, nominal and augmented, mm.
     pub train_before_mm: f64,
     pub train_after_mm: f64,
-    pub verdict: String,
-    /// Effects that explain the data about as well as the chosen one.
-    pub ambiguous_with: Vec<String>,
-    /// The first round's candidates, best first.
+    /// Whitened residual RMS over the whole run, nominal and augmented
+    /// (1 = at the noise).
+    pub whitened_rms_before: f64,
+    pub whitened_rms_after: f64,
+    /// Sets that explain the data as well as the one named.
+    pub equivalent: Vec<Equivalent>,
+    /// Effects this run cannot judge, and why.
+    pub not_testable: Vec<NotTestable>,
+    /// Every fitted set, best ΔBIC first.
     pub candidates: Vec<Candidate>,
-    /// Later rounds' candidates.
-    pub later_rounds: Vec<Vec<Candidate>>,
+    /// The best partial candidate of an unexplained gap.
+    pub partial: Option<String>,
+    /// The gaps per guider and cable.
+    pub gaps: [Gaps; 4],
     pub noise_pos_m: f64,
     pub noise_theta_rad: f64,
-    pub holdout_from_s: f64,
+    pub noise_per_channel: Vec<(String, f64)>,
+    /// How the judging samples were chosen, and their windows (s).
+    pub validation: String,
+    pub holdout_windows: Vec<(f64, f64)>,
     pub simulations: usize,
     pub wall_s: f64,
 }
 
 /// Build the summary.
-pub fn summary(out: &Outcome) -> Summary {
+pub fn summary(m: &Measured, out: &Outcome) -> Summary {
     let mut parameters = serde_json::Map::new();
     let mut ci = serde_json::Map::new();
-    if let Some(last) = out
-        .rounds
-        .iter()
-        .rev()
-        .find_map(|r| r.chosen.map(|i| &r.candidates[i]))
-    {
-        for p in last.refit.iter().chain(&last.params) {
-            parameters.insert(p.name.clone(), serde_json::json!(p.value));
-            ci.insert(p.name.clone(), serde_json::json!(p.ci95));
+    let finite = |v: f64| {
+        if v.is_finite() {
+            serde_json::json!(v)
+        } else {
+            serde_json::json!(v.to_string())
         }
+    };
+    for p in out.params.iter().filter(|p| p.informed) {
+        parameters.insert(p.name.clone(), finite(p.value));
+        ci.insert(p.name.clone(), finite(p.ci95));
     }
     Summary {
+        verdict_kind: out.kind.as_str().into(),
+        verdict: out.verdict(),
         effect: out.chosen.first().cloned(),
         effects: out.chosen.clone(),
         parameters,
         ci95: ci,
-        gap_before_mm: out.nominal_holdout.1,
-        gap_after_mm: out.augmented_holdout.1,
-        train_before_mm: out.nominal_train.1,
-        train_after_mm: out.augmented_train.1,
-        verdict: out.verdict(),
-        ambiguous_with: out
-            .rounds
-            .first()
-            .map(|r| r.ambiguous_with.clone())
-            .unwrap_or_default(),
-        candidates: out
-            .rounds
-            .first()
-            .map(|r| r.candidates.clone())
-            .unwrap_or_default(),
-        later_rounds: out
-            .rounds
-            .iter()
-            .skip(1)
-            .map(|r| r.candidates.clone())
-            .collect(),
+        uninformed: out.params.iter().filter(|p| !p.informed).cloned().collect(),
+        frame: out.frame.clone(),
+        gap_before_mm: out.nominal_holdout.overall_mm,
+        gap_after_mm: out.augmented_holdout.overall_mm,
+        train_before_mm: out.nominal_train.overall_mm,
+        train_after_mm: out.augmented_train.overall_mm,
+        whitened_rms_before: super::analysis::whitened_rms(
+            m,
+            &out.nominal,
+            &out.noise,
+            super::analysis::Window::All,
+        ),
+        whitened_rms_after: super::analysis::whitened_rms(
+            m,
+            &out.augmented,
+            &out.noise,
+            super::analysis::Window::All,
+        ),
+        equivalent: out.equivalent.clone(),
+        not_testable: out.not_testable.clone(),
+        candidates: out.candidates.clone(),
+        partial: out.partial.map(|i| out.candidates[i].label()),
+        gaps: [
+            out.nominal_train.clone(),
+            out.nominal_holdout.clone(),
+            out.augmented_train.clone(),
+            out.augmented_holdout.clone(),
+        ],
         noise_pos_m: out.noise.pos,
         noise_theta_rad: out.noise.theta,
-        holdout_from_s: out.split,
+        noise_per_channel: m
+            .channels
+            .iter()
+            .zip(&out.noise.channels)
+            .map(|(c, s)| (c.name(), *s))
+            .collect(),
+        validation: out.validation.scheme.clone(),
+        holdout_windows: out.validation.windows.clone(),
         simulations: out.simulations,
         wall_s: out.wall_s,
     }
 }
 
-fn fmt_param(p: &super::workflow::FittedParam) -> String {
+fn fmt_param(p: &FittedParam) -> String {
     let unit = if p.unit.is_empty() {
         String::new()
     } else {
         format!(" {}", p.unit)
     };
-    if p.ci95.is_finite() {
-        format!("{} = {:.4e} ± {:.1e}{unit}", p.name, p.value, p.ci95)
+    let ci = if p.ci95.is_finite() {
+        format!(" ± {}", fmt_num(p.ci95))
     } else {
-        format!("{} = {:.4e} (undetermined){unit}", p.name, p.value)
-    }
+        " (undetermined)".into()
+    };
+    format!(
+        "{} = {}{ci}{unit}{}",
+        p.name,
+        fmt_num(p.value),
+        if p.informed { "" } else { " (not informed)" }
+    )
 }
 
-fn gap_rows(s: &mut String, label: &str, gaps: &[GuiderGap]) {
-    for g in gaps {
+fn gap_rows(s: &mut String, label: &str, gaps: &Gaps) {
+    for g in &gaps.guiders {
         let ax = |i: usize| {
             g.axis_rmse_mm[i]
                 .map(|v| format!("{v:.2}"))
@@ -200,79 +242,164 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Discrepancy report: {}\n", sc.name);
     let _ = writeln!(s, "**Verdict: {}.**\n", out.verdict());
+    let what = match out.kind {
+        super::workflow::VerdictKind::Agrees => {
+            "The gap is at the noise level and the residual is white: the model agrees with the data, and no library effect is needed. (This does not show that an effect the run cannot test is absent: see \"not testable\" below.)"
+        }
+        super::workflow::VerdictKind::Explained => {
+            "The named effect(s) of the library, added to the model, bring the residual down to the noise level."
+        }
+        super::workflow::VerdictKind::Unexplained => {
+            "The gap stays above the noise (or the residual stays structured) and no effect of the library, alone or with one or two others, explains it: the missing effect is outside the library. The localisation below says where the model fails; nothing is written as found (`augmented.toml` is the nominal model)."
+        }
+    };
+    let _ = writeln!(s, "{what}\n");
     let _ = writeln!(
         s,
-        "Held-out gap (RMSE of the observed guiders, t ≥ {:.3} s): **{:.2} mm → {:.2} mm**; training window: {:.2} mm → {:.2} mm.\n",
-        out.split,
-        out.nominal_holdout.1,
-        out.augmented_holdout.1,
-        out.nominal_train.1,
-        out.augmented_train.1
+        "Judging-window gap (RMSE of the observed guiders): **{:.2} mm → {:.2} mm**; fitting window: {:.2} mm → {:.2} mm. Whitened residual RMS over the run (1 = noise): {:.2} → {:.2}.\n",
+        out.nominal_holdout.overall_mm,
+        out.augmented_holdout.overall_mm,
+        out.nominal_train.overall_mm,
+        out.augmented_train.overall_mm,
+        super::analysis::whitened_rms(m, &out.nominal, &out.noise, super::analysis::Window::All),
+        super::analysis::whitened_rms(m, &out.augmented, &out.noise, super::analysis::Window::All),
     );
-    let cols: Vec<String> = m.channels.iter().map(|c| c.name()).collect();
     let _ = writeln!(
         s,
-        "Measured: {} samples from {:.3} s to {:.3} s, columns {}. Noise estimated from the data: {:.3} mm per axis, {:.3}° in θ. {} simulations, {:.1} s.\n",
+        "Judging samples: {}; {} windows, {} of {} samples.\n",
+        out.validation.scheme,
+        out.validation.windows.len(),
+        out.validation.holdout.iter().filter(|h| **h).count(),
+        m.times.len()
+    );
+    let cols: Vec<String> = m
+        .channels
+        .iter()
+        .zip(&out.noise.channels)
+        .map(|(c, n)| format!("{} (noise {} {})", c.name(), fmt_num(*n), c.quantity.unit()))
+        .collect();
+    let _ = writeln!(
+        s,
+        "Measured: {} samples from {:.3} s to {:.3} s, columns {}. {} simulations, {:.1} s.\n",
         m.times.len(),
         m.times[0],
         m.times.last().copied().unwrap_or(0.0),
         cols.join(", "),
-        out.noise.pos * 1e3,
-        out.noise.theta.to_degrees(),
         out.simulations,
         out.wall_s
     );
-    for (r, round) in out.rounds.iter().enumerate() {
-        if let Some(i) = round.chosen {
-            let c = &round.candidates[i];
-            let words = library::spec(&c.effect).map(|e| e.words).unwrap_or("");
-            let _ = writeln!(
-                s,
-                "## Effect {}: `{}`\n\n{}. Fitted: {}.{}\n",
-                r + 1,
-                c.effect,
-                capitalise(words),
-                c.params
-                    .iter()
-                    .map(fmt_param)
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                if round.ambiguous_with.is_empty() {
-                    String::new()
-                } else {
-                    format!(
-                        " **{} explain(s) the data about equally well** (ΔBIC within {}): the choice between them is not certain on this run; a run that separates them would decide.",
-                        round.ambiguous_with.join(", "),
-                        10
-                    )
-                }
-            );
-        }
-    }
-    if out.chosen.is_empty() {
+    for (r, name) in out.chosen.iter().enumerate() {
+        let words = library::spec(name).map(|e| e.words).unwrap_or("");
+        let own: Vec<String> = out
+            .params
+            .iter()
+            .filter(|p| p.name == *name || p.name.starts_with(&format!("{name}[")))
+            .map(fmt_param)
+            .collect();
         let _ = writeln!(
             s,
-            "No candidate passed all three safeguards (ΔBIC < -10, held-out mean square error down by at least 5%, confidence interval excluding \"off\"): **no missing effect found**.\n"
+            "## Effect {} (in order of discovery): `{name}`\n\n{}. Fitted: {}.\n",
+            r + 1,
+            capitalise(words),
+            own.join(", ")
         );
-    } else {
-        let mut aug = sc.clone();
-        aug.effects = out.effects.clone();
-        let toml_text = toml::to_string(&aug.effects).unwrap_or_default();
+    }
+    let uninformed: Vec<&FittedParam> = out.params.iter().filter(|p| !p.informed).collect();
+    if !uninformed.is_empty() {
+        let _ = writeln!(s, "## Parameters this run does not inform\n");
+        for p in uninformed {
+            let _ = writeln!(
+                s,
+                "- `{}`: {}",
+                p.name,
+                p.note.as_deref().unwrap_or("not informed")
+            );
+        }
+        s.push('\n');
+    }
+    if !out.equivalent.is_empty() {
+        let _ = writeln!(s, "## Equivalent on this run\n");
+        for e in &out.equivalent {
+            let _ = writeln!(
+                s,
+                "- `{}` explains the data as well (ΔBIC {:.1}). What separates them: {}.",
+                e.effects.join(" + "),
+                e.delta_bic,
+                e.separated_by
+            );
+        }
+        s.push('\n');
+    }
+    if let Some(i) = out.partial {
+        let c = &out.candidates[i];
+        let _ = writeln!(
+            s,
+            "Best partial candidate: `{}`, judging-window gap {:.2} → {:.2} mm (held-out error {:.0}% of the nominal's), which leaves the residual above the noise.\n",
+            c.label(),
+            c.holdout_before_mm,
+            c.holdout_after_mm,
+            100.0 * c.holdout_ratio
+        );
+    }
+    if !out.frame.is_empty() {
+        let _ = writeln!(
+            s,
+            "Camera frame registered (`--register`): {}.\n",
+            out.frame
+                .iter()
+                .map(fmt_param)
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    if !out.chosen.is_empty() {
+        let toml_text = toml::to_string(&out.effects).unwrap_or_default();
         let _ = writeln!(
             s,
             "The augmented model is in `augmented.toml`; its `[effects]` table:\n\n```toml\n[effects]\n{toml_text}```\n"
         );
+    }
+    if !out.not_testable.is_empty() {
+        let _ = writeln!(s, "## Not testable on this run\n");
+        for t in &out.not_testable {
+            let _ = writeln!(s, "- `{}`: {}.", t.effect, t.reason);
+        }
+        s.push('\n');
     }
     let _ = writeln!(s, "## Gap per observed guider\n");
     let _ = writeln!(
         s,
         "| window / model | guider | RMSE (mm) | max (mm) | x RMSE | y RMSE | z RMSE | θ RMSE / max (°) |\n|---|---:|---:|---:|---:|---:|---:|---:|"
     );
-    gap_rows(&mut s, "training, nominal", &out.nominal_train.0);
-    gap_rows(&mut s, "held-out, nominal", &out.nominal_holdout.0);
-    gap_rows(&mut s, "training, augmented", &out.augmented_train.0);
-    gap_rows(&mut s, "held-out, augmented", &out.augmented_holdout.0);
+    gap_rows(&mut s, "fitting, nominal", &out.nominal_train);
+    gap_rows(&mut s, "judging, nominal", &out.nominal_holdout);
+    gap_rows(&mut s, "fitting, augmented", &out.augmented_train);
+    gap_rows(&mut s, "judging, augmented", &out.augmented_holdout);
     s.push('\n');
+    if m.has_cables() {
+        let _ = writeln!(
+            s,
+            "| window / model | cable | length RMSE (mm, up to a constant) | tension RMSE (N) |\n|---|---:|---:|---:|"
+        );
+        for (label, g) in [
+            ("fitting, nominal", &out.nominal_train),
+            ("judging, nominal", &out.nominal_holdout),
+            ("fitting, augmented", &out.augmented_train),
+            ("judging, augmented", &out.augmented_holdout),
+        ] {
+            for c in &g.cables {
+                let f = |v: Option<f64>| v.map_or("–".into(), |v| format!("{v:.3}"));
+                let _ = writeln!(
+                    s,
+                    "| {label} | {} | {} | {} |",
+                    c.cable,
+                    f(c.len_rmse_mm),
+                    f(c.tension_rmse_n)
+                );
+            }
+        }
+        s.push('\n');
+    }
     let l = &out.localisation;
     let _ = writeln!(s, "## Where the nominal model disagrees (whole run)\n");
     class_table(&mut s, "phase", &l.phase);
@@ -300,7 +427,7 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
         l.best_shift_s * 1e3,
         l.best_shift_rmse_mm,
         if l.best_shift_s != 0.0 {
-            "; a shift that helps points to a delay or lag"
+            "; a shift that helps points to a delay, a lag or a clock offset"
         } else {
             ""
         }
@@ -310,23 +437,17 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
         "- Correlation of the residual (top observed guider, signed along its displacement) with its nominal velocity {:.2}, with its displacement {:.2}, with the total cable force {:.2}.\n",
         l.corr_velocity, l.corr_displacement, l.corr_force
     );
-    for (r, round) in out.rounds.iter().enumerate() {
-        let _ = writeln!(
-            s,
-            "## Candidates, round {}{}\n",
-            r + 1,
-            if round.base.is_empty() {
-                " (against the nominal model)".to_string()
-            } else {
-                format!(" (on top of {}, refitted jointly)", round.base.join(", "))
-            }
-        );
-        let _ = writeln!(
-            s,
-            "| rank | effect | parameters ± 95% CI | ΔBIC | held-out RMSE before → after (mm) | verdict |\n|---:|---|---|---:|---|---|"
-        );
-        for (i, c) in round.candidates.iter().enumerate() {
-            let verdict = if round.chosen == Some(i) {
+    let _ = writeln!(
+        s,
+        "## Fitted sets\n\nEvery set the screening shortlisted, fitted jointly against the nominal model.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| rank | effects | parameters ± 95% CI | ΔBIC (screening) | judging RMSE before → after (mm) | verdict |\n|---:|---|---|---:|---|---|"
+    );
+    for (i, c) in out.candidates.iter().enumerate() {
+        let verdict =
+            if out.chosen_set == Some(i) && out.kind != super::workflow::VerdictKind::Unexplained {
                 "**chosen**".to_string()
             } else if c.significant {
                 "significant".to_string()
@@ -335,31 +456,31 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
             } else {
                 format!("rejected: {}", c.rejected_because.join("; "))
             };
-            let _ = writeln!(
-                s,
-                "| {} | `{}` | {} | {:.1} | {:.2} → {:.2} | {} |",
-                i + 1,
-                c.effect,
-                c.params
-                    .iter()
-                    .map(fmt_param)
-                    .collect::<Vec<_>>()
-                    .join("; "),
-                c.delta_bic,
-                c.holdout_before_mm,
-                c.holdout_after_mm,
-                verdict
-            );
-        }
-        s.push('\n');
+        let _ = writeln!(
+            s,
+            "| {} | `{}` | {} | {:.1} ({:.1}) | {:.2} → {:.2} | {} |",
+            i + 1,
+            c.label(),
+            c.params
+                .iter()
+                .map(fmt_param)
+                .collect::<Vec<_>>()
+                .join("; "),
+            c.delta_bic,
+            c.screening_delta_bic,
+            c.holdout_before_mm,
+            c.holdout_after_mm,
+            verdict
+        );
     }
+    s.push('\n');
     let _ = writeln!(
         s,
-        "## Plots\n\n- Measured (grey), nominal (blue) and augmented (red), held-out window shaded:\n\n![tracks](tracks.png)\n\n- Position error over time:\n\n![residuals](residuals.png)\n\n- Residual against the quantity that exposes the effect:\n\n![exposure](exposure.png)\n"
+        "## Plots\n\n- Measured (grey), nominal (blue) and augmented (red), judging windows shaded:\n\n![tracks](tracks.png)\n\n- Position error over time:\n\n![residuals](residuals.png)\n\n- Residual against the quantity that exposes the effect:\n\n![exposure](exposure.png)\n"
     );
     let _ = writeln!(
         s,
-        "How the choice is made, and what the effects mean: `docs/discrepancy.md`."
+        "How the choice is made, the three verdicts and what the effects mean: `docs/discrepancy.md`."
     );
     s
 }
@@ -390,7 +511,7 @@ fn tracks_png(m: &Measured, out: &Outcome) -> image::RgbImage {
             panels.push(Panel {
                 title: format!("guider {g} {}", q.suffix()),
                 ylabel: "mm".into(),
-                shade: Some((out.split, f64::INFINITY)),
+                shade: out.validation.windows.clone(),
                 series: vec![
                     Series {
                         label: "measured".into(),
@@ -433,7 +554,7 @@ fn residuals_png(m: &Measured, out: &Outcome) -> image::RgbImage {
     let panel = Panel {
         title: format!("guider {g}: position error"),
         ylabel: "mm".into(),
-        shade: Some((out.split, f64::INFINITY)),
+        shade: out.validation.windows.clone(),
         series: vec![
             Series {
                 label: "nominal".into(),
@@ -517,7 +638,7 @@ fn exposure_png(sc: &Scenario, m: &Measured, out: &Outcome) -> image::RgbImage {
     let panel = Panel {
         title: format!("guider {g}: residual along {}", q.suffix()),
         ylabel: "mm".into(),
-        shade: None,
+        shade: Vec::new(),
         series: vec![
             Series {
                 label: "nominal".into(),
@@ -603,7 +724,7 @@ pub fn write_report(
         Ok(())
     };
     write("report.md", markdown(sc, m, out).as_bytes())?;
-    let json = serde_json::to_string_pretty(&summary(out)).map_err(std::io::Error::other)?;
+    let json = serde_json::to_string_pretty(&summary(m, out)).map_err(std::io::Error::other)?;
     write("summary.json", json.as_bytes())?;
     let mut aug = sc.clone();
     aug.effects = out.effects.clone();

@@ -7,13 +7,60 @@ use super::predict::predict;
 use super::rng::Rng;
 use crate::sim::{Effects, Scenario};
 
-/// Which guiders the "camera" sees.
+/// Which guiders the "camera" sees, and whether the motors report.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Observe {
-    /// The top guider's x, y, z (the paper's stereo camera).
+pub struct Observe {
+    /// Guider positions: none, the top guider's x, y, z (the paper's stereo
+    /// camera), or every guider's x, y, z and bending angle θ.
+    pub guiders: Guiders,
+    /// The motors' encoders and currents: `cable<k>_len` and
+    /// `cable<k>_tension` for every cable.
+    pub cables: bool,
+}
+
+/// Which guiders the camera sees.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Guiders {
+    None,
     Top,
-    /// Every guider's x, y, z and bending angle θ.
     All,
+}
+
+impl Observe {
+    /// The top guider's x, y, z.
+    #[allow(non_upper_case_globals)]
+    pub const Top: Observe = Observe {
+        guiders: Guiders::Top,
+        cables: false,
+    };
+    /// Every guider's x, y, z and θ.
+    #[allow(non_upper_case_globals)]
+    pub const All: Observe = Observe {
+        guiders: Guiders::All,
+        cables: false,
+    };
+
+    /// Parse `top`, `all`, `cables`, or a `+`/`,`-joined list of them
+    /// (`top+cables`).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let mut o = Observe {
+            guiders: Guiders::None,
+            cables: false,
+        };
+        for part in text.split(['+', ',']).map(str::trim) {
+            match part {
+                "top" if o.guiders == Guiders::None => o.guiders = Guiders::Top,
+                "all" if o.guiders == Guiders::None => o.guiders = Guiders::All,
+                "cables" if !o.cables => o.cables = true,
+                _ => {
+                    return Err(format!(
+                        "`{text}`: expected `top`, `all`, `cables` or a combination such as `top+cables`"
+                    ));
+                }
+            }
+        }
+        Ok(o)
+    }
 }
 
 /// Settings of the synthetic measurement.
@@ -25,6 +72,12 @@ pub struct SynthOptions {
     pub noise: f64,
     /// Standard deviation of the bending-angle noise, rad (default 0.003).
     pub noise_theta: f64,
+    /// Standard deviation of the cable-length noise, m (default 5e-5: an
+    /// encoder's resolution on the spool).
+    pub noise_cable_len: f64,
+    /// Standard deviation of the cable-tension noise, N (default 0.05: the
+    /// motor current's ripple).
+    pub noise_tension: f64,
     pub seed: u64,
     pub observe: Observe,
     /// Nominal sample rate, Hz (default 100).
@@ -43,6 +96,8 @@ impl Default for SynthOptions {
             effects: Effects::default(),
             noise: 3e-4,
             noise_theta: 3e-3,
+            noise_cable_len: 5e-5,
+            noise_tension: 0.05,
             seed: 1,
             observe: Observe::Top,
             rate: 100.0,
@@ -100,10 +155,25 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
         }
     }
     let pred = predict(&model, &sc, &times)?;
+    for (v, what) in [
+        (
+            opts.noise_cable_len,
+            "noise_cable_len: expected a standard deviation in m, ≥ 0",
+        ),
+        (
+            opts.noise_tension,
+            "noise_tension: expected a standard deviation in N, ≥ 0",
+        ),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return bad(what);
+        }
+    }
     let n = model.guiders();
-    let (guiders, quantities): (Vec<usize>, &[Quantity]) = match opts.observe {
-        Observe::Top => (vec![n], &[Quantity::X, Quantity::Y, Quantity::Z]),
-        Observe::All => (
+    let (guiders, quantities): (Vec<usize>, &[Quantity]) = match opts.observe.guiders {
+        Guiders::None => (Vec::new(), &[]),
+        Guiders::Top => (vec![n], &[Quantity::X, Quantity::Y, Quantity::Z]),
+        Guiders::All => (
             (1..=n).collect(),
             &[Quantity::X, Quantity::Y, Quantity::Z, Quantity::Theta],
         ),
@@ -118,10 +188,22 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
             });
         }
     }
-    for p in &pred {
+    let first_cable = channels.len();
+    if opts.observe.cables {
+        for k in 1..=3 {
+            for q in [Quantity::CableLen, Quantity::CableTension] {
+                channels.push(Channel {
+                    guider: k,
+                    quantity: q,
+                    values: Vec::with_capacity(times.len()),
+                });
+            }
+        }
+    }
+    for (k, p) in pred.guiders.iter().enumerate() {
         for &g in &guiders {
             let lost = rng.uniform() < opts.dropout;
-            for ch in channels.iter_mut().filter(|c| c.guider == g) {
+            for ch in channels[..first_cable].iter_mut().filter(|c| c.guider == g) {
                 let sigma = if ch.quantity.is_position() {
                     opts.noise
                 } else {
@@ -131,6 +213,19 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
                 ch.values.push(if lost { None } else { Some(v) });
             }
         }
+        // The motors report every cycle: no dropouts.
+        for ch in channels[first_cable..].iter_mut() {
+            let sigma = if ch.quantity == Quantity::CableLen {
+                opts.noise_cable_len
+            } else {
+                opts.noise_tension
+            };
+            let v = pred.cables[k][ch.guider - 1][ch.quantity.index()] + sigma * rng.normal();
+            ch.values.push(Some(v));
+        }
+    }
+    if channels.is_empty() {
+        return bad("observe: expected guiders, cables or both to be observed");
     }
     Ok(Measured { times, channels })
 }

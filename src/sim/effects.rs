@@ -10,8 +10,15 @@
 //!   [`InputShaper`], applied in that order by [`crate::sim::run`] and the
 //!   discrepancy workflow;
 //! - in the dynamics (`coulomb_friction`, `viscous_damping`, `stiffness_scale`,
-//!   `cubic_stiffness`, `payload_mass`, `base_tilt`), compiled into the model
-//!   by [`crate::sim::Model::with_effects`] (multibody formulation only).
+//!   `cubic_stiffness`, `payload_mass`, `base_tilt`, `cable_moment_arm`,
+//!   `segment_stiffness`, `axial_stiffness_scale`, `mass_scale`,
+//!   `eq37_friction`), compiled into the model by
+//!   [`crate::sim::Model::with_effects`] (multibody formulation only);
+//! - on the observation, not the robot (`clock_offset`, `measurement_frame`):
+//!   they describe how the measurement relates to the robot's own clock and
+//!   base frame, and act where a run is sampled for comparison with measured
+//!   data (`discrepancy::predict`). `srcbot simulate` writes the robot in its
+//!   own clock and frame and ignores them.
 
 use super::model::ParamError;
 use serde::{Deserialize, Serialize};
@@ -81,6 +88,40 @@ pub struct Effects {
     /// Rᵀ g with R = Ry(tilt_y) Rx(tilt_x).
     #[serde(skip_serializing_if = "zeros2")]
     pub base_tilt: [f64; 2],
+    /// Factors on each cable's hole radius D_c/2 (its moment arm about the
+    /// backbone), cables 1..3, dimensionless, each in [0.2, 3] (default
+    /// [1, 1, 1]): holes drilled off the nominal circle.
+    #[serde(skip_serializing_if = "ones3")]
+    pub cable_moment_arm: [f64; 3],
+    /// Factors on the bending stiffness EI of each chamber, segment 1 (bottom)
+    /// to n (top), dimensionless, each in [0.2, 5]; empty (the default) means
+    /// 1 for every chamber. Multiplies `stiffness_scale`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub segment_stiffness: Vec<f64>,
+    /// Factor on the axial stiffness K of every chamber, dimensionless, in
+    /// [0.05, 20] (default 1).
+    #[serde(skip_serializing_if = "one")]
+    pub axial_stiffness_scale: f64,
+    /// Factor on every guider's mass and with it its rotational inertias (same
+    /// shape, other material), dimensionless, in [0.1, 10] (default 1).
+    #[serde(skip_serializing_if = "one")]
+    pub mass_scale: f64,
+    /// Extra friction coefficient η of eqs 36-37, added to `robot.friction`,
+    /// dimensionless (default 0); the sum stays in [0, 1).
+    #[serde(skip_serializing_if = "zero")]
+    pub eq37_friction: f64,
+    /// Offset of the measurement's clock, s (default 0): a sample stamped t
+    /// was taken at robot time t - clock_offset (positive: the measured clock
+    /// runs ahead). Shifts everything, external pushes included, unlike
+    /// `actuation_delay`, which delays only the motor forces. Within ±1 s.
+    #[serde(skip_serializing_if = "zero")]
+    pub clock_offset: f64,
+    /// Pose of the robot's base in the measurement (camera) frame: translation
+    /// [x, y, z] in m (each within ±0.1 m), then rotation [about x, about y,
+    /// about z] in rad (each within ±0.3 rad), applied as
+    /// p_measured = Rz Ry Rx p + t to guider positions (default all 0).
+    #[serde(skip_serializing_if = "zeros6")]
+    pub measurement_frame: [f64; 6],
 }
 
 impl Default for Effects {
@@ -97,6 +138,13 @@ impl Default for Effects {
             payload_mass: 0.0,
             payload_guider: 0,
             base_tilt: [0.0, 0.0],
+            cable_moment_arm: [1.0; 3],
+            segment_stiffness: Vec::new(),
+            axial_stiffness_scale: 1.0,
+            mass_scale: 1.0,
+            eq37_friction: 0.0,
+            clock_offset: 0.0,
+            measurement_frame: [0.0; 6],
         }
     }
 }
@@ -113,6 +161,15 @@ fn ones2(v: &[f64; 2]) -> bool {
 }
 fn zeros2(v: &[f64; 2]) -> bool {
     *v == [0.0, 0.0]
+}
+fn one(v: &f64) -> bool {
+    *v == 1.0
+}
+fn ones3(v: &[f64; 3]) -> bool {
+    *v == [1.0; 3]
+}
+fn zeros6(v: &[f64; 6]) -> bool {
+    *v == [0.0; 6]
 }
 
 fn bad(key: &str, value: String, expected: &str) -> ParamError {
@@ -152,7 +209,42 @@ impl Effects {
         d.actuator_lag = 0.0;
         d.cable_slack = 0.0;
         d.hysteresis = 0.0;
+        d.clock_offset = 0.0;
+        d.measurement_frame = [0.0; 6];
+        // A list of ones is the same robot as no list.
+        if d.segment_stiffness.iter().all(|&f| f == 1.0) {
+            d.segment_stiffness.clear();
+        }
         !d.is_off()
+    }
+
+    /// Bending-stiffness factor of segment `i` (0-based) from
+    /// `segment_stiffness` (1 where the list is empty).
+    pub fn segment_factor(&self, i: usize) -> f64 {
+        self.segment_stiffness.get(i).copied().unwrap_or(1.0)
+    }
+
+    /// Where the robot time `t` (s) of a sample stamped `t` by the
+    /// measurement's clock lies: t - clock_offset.
+    pub fn robot_time(&self, t: f64) -> f64 {
+        t - self.clock_offset
+    }
+
+    /// A guider position in the robot's base frame (m) as the measurement
+    /// sees it under `measurement_frame`: Rz Ry Rx p + t.
+    pub fn to_measurement_frame(&self, p: [f64; 3]) -> [f64; 3] {
+        let f = &self.measurement_frame;
+        if *f == [0.0; 6] {
+            return p;
+        }
+        let (sx, cx) = f[3].sin_cos();
+        let (sy, cy) = f[4].sin_cos();
+        let (sz, cz) = f[5].sin_cos();
+        let rx = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, cx, -sx, 0.0, sx, cx);
+        let ry = nalgebra::Matrix3::new(cy, 0.0, sy, 0.0, 1.0, 0.0, -sy, 0.0, cy);
+        let rz = nalgebra::Matrix3::new(cz, -sz, 0.0, sz, cz, 0.0, 0.0, 0.0, 1.0);
+        let v = rz * ry * rx * nalgebra::Vector3::from(p);
+        [v.x + f[0], v.y + f[1], v.z + f[2]]
     }
 
     /// Check the values for a robot with `guiders` guiders whose bending
@@ -227,6 +319,65 @@ impl Effects {
                 a,
                 a.abs() <= std::f64::consts::FRAC_PI_2,
                 "two angles in rad, each within ±π/2",
+            )?;
+        }
+        for s in self.cable_moment_arm {
+            check(
+                "cable_moment_arm",
+                s,
+                (0.2..=3.0).contains(&s),
+                "three factors on the hole radius, each in [0.2, 3]",
+            )?;
+        }
+        if !self.segment_stiffness.is_empty() && self.segment_stiffness.len() != guiders {
+            return Err(bad(
+                "segment_stiffness",
+                format!("{} values", self.segment_stiffness.len()),
+                &format!("one factor per chamber: {guiders} values (or none)"),
+            ));
+        }
+        for &s in &self.segment_stiffness {
+            check(
+                "segment_stiffness",
+                s,
+                (0.2..=5.0).contains(&s),
+                "factors on each chamber's EI, each in [0.2, 5]",
+            )?;
+        }
+        check(
+            "axial_stiffness_scale",
+            self.axial_stiffness_scale,
+            (0.05..=20.0).contains(&self.axial_stiffness_scale),
+            "a factor on K in [0.05, 20]",
+        )?;
+        check(
+            "mass_scale",
+            self.mass_scale,
+            (0.1..=10.0).contains(&self.mass_scale),
+            "a factor on the guider mass in [0.1, 10]",
+        )?;
+        check(
+            "eq37_friction",
+            self.eq37_friction,
+            (0.0..1.0).contains(&self.eq37_friction),
+            "an extra eq 37 coefficient η in [0, 1) (with robot.friction below 1)",
+        )?;
+        check(
+            "clock_offset",
+            self.clock_offset,
+            self.clock_offset.abs() <= 1.0,
+            "a clock offset in s, within ±1",
+        )?;
+        for (i, v) in self.measurement_frame.iter().enumerate() {
+            let (lim, what) = if i < 3 { (0.1, "m") } else { (0.3, "rad") };
+            check(
+                "measurement_frame",
+                *v,
+                v.abs() <= lim,
+                &format!(
+                    "[x, y, z] in m within ±0.1, then [rx, ry, rz] in rad within ±0.3 (element {} is in {what})",
+                    i + 1
+                ),
             )?;
         }
         Ok(())

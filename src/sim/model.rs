@@ -309,20 +309,31 @@ impl Model {
             extra_mass = vec![0.0; p.guiders];
             extra_mass[e.payload_guider_index(p.guiders) - 1] = e.payload_mass;
         }
+        if p.friction + e.eq37_friction >= 1.0 {
+            return Err(ParamError {
+                key: "effects.eq37_friction".into(),
+                value: format!("{}", e.eq37_friction),
+                expected: format!(
+                    "robot.friction + effects.eq37_friction below 1 (robot.friction = {})",
+                    p.friction
+                ),
+            });
+        }
+        let ms = e.mass_scale;
         let mb = MbConsts {
             n: p.guiders,
-            mass: p.guider_mass,
+            mass: p.guider_mass * ms,
             inertia: Matrix3::from_diagonal(&Vector3::new(
-                p.inertia_bending,
-                p.inertia_bending,
-                p.inertia_rotation,
+                p.inertia_bending * ms,
+                p.inertia_bending * ms,
+                p.inertia_rotation * ms,
             )),
             joint: JointConsts {
                 k: [
                     p.bending_stiffness / l0 * e.stiffness_scale[0],
                     p.bending_stiffness / l0 * e.stiffness_scale[1],
                     p.torsional_stiffness / l0,
-                    p.linear_stiffness,
+                    p.linear_stiffness * e.axial_stiffness_scale,
                 ],
                 d: [
                     p.damping_bending + e.viscous_damping,
@@ -333,7 +344,13 @@ impl Model {
                 q0: [0.0, 0.0, 0.0, l0],
             },
             hole_radius: p.cable_circle_diameter / 2.0,
-            friction: p.friction,
+            hole_scale: e.cable_moment_arm,
+            segment_bend: if e.segment_stiffness.iter().all(|&f| f == 1.0) {
+                Vec::new()
+            } else {
+                e.segment_stiffness.clone()
+            },
+            friction: p.friction + e.eq37_friction,
             gravity: Vector3::from(e.tilted_gravity(p.gravity)),
             lock_factor: p.lock_stiffness_factor,
             extra_mass,
@@ -753,10 +770,11 @@ impl Model {
             let q = &state.q[dof * i..dof * i + dof];
             match self.formulation {
                 Formulation::Multibody => {
+                    let jk = self.mb.joint_k(i);
                     for k in 0..4 {
-                        e += 0.5 * j.k[k] * (q[k] - j.q0[k]).powi(2);
+                        e += 0.5 * jk[k] * (q[k] - j.q0[k]).powi(2);
                         if let Some(l) = &state.locks[i] {
-                            e += 0.5 * self.mb.lock_factor * j.k[k] * (q[k] - l[k]).powi(2);
+                            e += 0.5 * self.mb.lock_factor * jk[k] * (q[k] - l[k]).powi(2);
                         }
                     }
                 }
@@ -866,7 +884,7 @@ impl System for MbSystem<'_> {
     }
     fn factor_w(&mut self, gh: f64) {
         for (i, a) in self.arm.iter_mut().enumerate() {
-            let (k, d) = self.c.rates(&self.loads.locks[i]);
+            let (k, d) = self.c.rates(i, &self.loads.locks[i]);
             // Springs and locks only: the cable's geometric stiffness was tried
             // here and left out (no accuracy gain on Fig 6(b), 60% more cost).
             let mut kb = nalgebra::Matrix4::zeros();
@@ -917,7 +935,7 @@ impl System for MbSystem<'_> {
     }
     fn apply_kd(&self, gh: f64, rx: &[f64], rv: &[f64], out: &mut [f64]) {
         for i in 0..self.c.n {
-            let (_, d) = self.c.rates(&self.loads.locks[i]);
+            let (_, d) = self.c.rates(i, &self.loads.locks[i]);
             let kb = &self.kblk[i];
             for j in 0..4 {
                 let idx = 4 * i + j;

@@ -39,7 +39,15 @@ pub struct MbConsts {
     /// Rotational inertia about the centre in the guider frame, kg·m².
     pub inertia: Matrix3<f64>,
     pub joint: JointConsts,
+    /// Radius of the cable-hole circle, m.
     pub hole_radius: f64,
+    /// Factor on the hole radius of each cable (`effects.cable_moment_arm`;
+    /// [1, 1, 1] = nominal).
+    pub hole_scale: [f64; 3],
+    /// Factor on the bending rates of each segment (index 0 = segment 1);
+    /// empty when every factor is 1 (`effects.segment_stiffness`).
+    pub segment_bend: Vec<f64>,
+    /// Eq 37's η, dimensionless.
     pub friction: f64,
     pub gravity: Vector3<f64>,
     pub lock_factor: f64,
@@ -93,10 +101,10 @@ impl Default for JointFrame {
 /// The three cable holes of a guider at hole-circle radius r (m), from unit
 /// directions computed once.
 #[inline]
-fn holes(r: f64) -> [Vector3<f64>; 3] {
+fn holes(r: f64, scale: &[f64; 3]) -> [Vector3<f64>; 3] {
     static UNIT: std::sync::OnceLock<[Vector3<f64>; 3]> = std::sync::OnceLock::new();
-    UNIT.get_or_init(|| [0, 1, 2].map(|j| kinematics::hole(1.0, j)))
-        .map(|h| h * r)
+    let u = UNIT.get_or_init(|| [0, 1, 2].map(|j| kinematics::hole(1.0, j)));
+    [0, 1, 2].map(|j| u[j] * (r * scale[j]))
 }
 
 /// Length of the cable span from hole `h` of the lower guider to the same
@@ -369,15 +377,27 @@ impl MbConsts {
         inertia_world(&self.inertia, self.mass_of(i), r, o)
     }
 
-    /// Spring and damper rates of segment i (locks add theirs).
+    /// Spring rates of segment i (0-based): the joint's, with its
+    /// `segment_bend` factor on the two bending rates.
     #[inline]
-    pub fn rates(&self, lock: &Option<[f64; 4]>) -> ([f64; 4], [f64; 4]) {
+    pub fn joint_k(&self, i: usize) -> [f64; 4] {
+        let k = self.joint.k;
+        match self.segment_bend.get(i) {
+            None => k,
+            Some(f) => [k[0] * f, k[1] * f, k[2], k[3]],
+        }
+    }
+
+    /// Spring and damper rates of segment i (0-based; locks add theirs).
+    #[inline]
+    pub fn rates(&self, i: usize, lock: &Option<[f64; 4]>) -> ([f64; 4], [f64; 4]) {
         let j = &self.joint;
+        let k = self.joint_k(i);
         match lock {
-            None => (j.k, j.d),
+            None => (k, j.d),
             Some(_) => {
                 let f = 1.0 + self.lock_factor;
-                (j.k.map(|k| k * f), j.d.map(|d| d * f))
+                (k.map(|k| k * f), j.d.map(|d| d * f))
             }
         }
     }
@@ -503,7 +523,7 @@ impl MbWorkspace {
         }
         let n = self.bodies.len();
         let eta = c.friction;
-        let holes = holes(c.hole_radius);
+        let holes = holes(c.hole_radius, &c.hole_scale);
         // Eq 37's factor of one edge bent by half of segment i's angle (1
         // without friction, and then no sine is taken).
         let edge = |i: usize| {
@@ -555,7 +575,7 @@ impl MbWorkspace {
     ) {
         let n = self.bodies.len();
         let eta = c.friction;
-        let holes = holes(c.hole_radius);
+        let holes = holes(c.hole_radius, &c.hole_scale);
         let theta_of = |i: usize| (q[D * i] * q[D * i] + q[D * i + 1] * q[D * i + 1]).sqrt();
         // Span lengths, gradients and rates.
         let mut rate = vec![[0.0; 3]; n];
@@ -615,11 +635,12 @@ impl MbWorkspace {
         let j = &c.joint;
         for i in 0..q.len() / D {
             let lock = locks.get(i).copied().flatten();
+            let jk = c.joint_k(i);
             for k in 0..D {
                 let idx = D * i + k;
-                tau[idx] -= j.k[k] * (q[idx] - j.q0[k]) + j.d[k] * v[idx];
+                tau[idx] -= jk[k] * (q[idx] - j.q0[k]) + j.d[k] * v[idx];
                 if let Some(l) = lock {
-                    tau[idx] -= c.lock_factor * (j.k[k] * (q[idx] - l[k]) + j.d[k] * v[idx]);
+                    tau[idx] -= c.lock_factor * (jk[k] * (q[idx] - l[k]) + j.d[k] * v[idx]);
                 }
             }
             if c.cubic != 0.0 {
@@ -851,6 +872,8 @@ mod tests {
                 q0: [0.0, 0.0, 0.0, 0.057],
             },
             hole_radius: 0.02,
+            hole_scale: [1.0; 3],
+            segment_bend: vec![],
             friction: 0.1,
             gravity: Vector3::new(0.0, 0.0, -9.81),
             lock_factor: 0.0,
