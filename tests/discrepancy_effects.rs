@@ -384,3 +384,207 @@ fn effects_round_trip_through_toml() {
     assert_eq!(Scenario::from_toml(&text, "rt").unwrap(), sc);
     assert!(!builtin("fig6b").unwrap().to_toml().contains("[effects]"));
 }
+
+/// Tip deflection (m) of `m` under a tip force `f` (N), at equilibrium.
+fn tip_under(m: &Model, inputs: &Inputs) -> nalgebra::Vector3<f64> {
+    let mut ws = m.workspace();
+    let s = m.equilibrium(inputs).unwrap();
+    m.observe(&s, inputs, &mut ws).unwrap().tip_in_world()
+}
+
+/// Cable moment arm: under cable 1 alone every segment bends by about
+/// r F L0 / EI (notes in docs/model.md), linear in the hole radius r; a
+/// factor 0.85 on cable 1's radius must bend the robot 0.85 times as much
+/// (tolerance 2%: the chord shortening makes the bend slightly nonlinear),
+/// and a factor on cable 2's radius must change nothing under cable 1.
+#[test]
+fn cable_moment_arm_scales_each_cables_bend() {
+    let pull = Inputs {
+        motor_forces: [7.0, 0.0, 0.0],
+        ..Inputs::default()
+    };
+    let nominal = tip_under(&model(no_gravity(), Effects::default()), &pull).x;
+    let short = tip_under(
+        &model(
+            no_gravity(),
+            Effects {
+                cable_moment_arm: [0.85, 1.0, 1.0],
+                ..Effects::default()
+            },
+        ),
+        &pull,
+    )
+    .x;
+    let other = tip_under(
+        &model(
+            no_gravity(),
+            Effects {
+                cable_moment_arm: [1.0, 0.7, 1.0],
+                ..Effects::default()
+            },
+        ),
+        &pull,
+    )
+    .x;
+    assert!(nominal.abs() > 0.01, "cable 1 bends the robot: {nominal}");
+    assert!(
+        (short / nominal - 0.85).abs() < 0.02,
+        "{short} vs {nominal}"
+    );
+    assert!((other - nominal).abs() < 1e-12, "{other} vs {nominal}");
+}
+
+/// Per-chamber stiffness: a chamber twice as stiff takes half the bend of
+/// its neighbours under pure cable tension (constant curvature per chamber:
+/// θ_i = r F L0 / (f_i EI)); tolerance 2% (chord shortening).
+#[test]
+fn segment_stiffness_changes_one_chamber() {
+    let pull = Inputs {
+        motor_forces: [7.0, 0.0, 0.0],
+        ..Inputs::default()
+    };
+    let m = model(
+        no_gravity(),
+        Effects {
+            segment_stiffness: vec![1.0, 2.0, 1.0, 1.0, 1.0],
+            ..Effects::default()
+        },
+    );
+    let mut ws = m.workspace();
+    let s = m.equilibrium(&pull).unwrap();
+    let o = m.observe(&s, &pull, &mut ws).unwrap();
+    let th: Vec<f64> = o.segments.iter().map(|g| g.theta).collect();
+    assert!((th[1] / th[0] - 0.5).abs() < 0.02, "{th:?}");
+    assert!((th[2] / th[0] - 1.0).abs() < 0.02, "{th:?}");
+    // A list of the wrong length names the key and what was expected.
+    let bad = Effects {
+        segment_stiffness: vec![1.0, 2.0],
+        ..Effects::default()
+    };
+    let e = Model::with_all(
+        no_gravity(),
+        Formulation::Multibody,
+        &SimSettings::default(),
+        bad,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("segment_stiffness") && e.contains("5 values"),
+        "{e}"
+    );
+}
+
+/// Axial stiffness and guider mass: upright under gravity, chamber i
+/// shortens by (n - i + 1) m g / K (docs/model.md). With K scaled by 2 the
+/// bottom chamber shortens half as much; with the mass scaled by 2, twice as
+/// much. Tolerance 1e-3 relative (the chain is exactly linear axially up to
+/// the geometry's second order).
+#[test]
+fn axial_stiffness_and_mass_scale_the_sag() {
+    let sag = |fx: Effects| {
+        let m = model(RobotParams::default(), fx);
+        let s = m.equilibrium(&Inputs::default()).unwrap();
+        RobotParams::default().segment_length - m.chord(&s.q, 0)
+    };
+    let nominal = sag(Effects::default());
+    let p = RobotParams::default();
+    let expect = 5.0 * p.guider_mass * 9.81 / p.linear_stiffness;
+    assert!(
+        (nominal / expect - 1.0).abs() < 1e-2,
+        "{nominal} vs {expect}"
+    );
+    let stiff = sag(Effects {
+        axial_stiffness_scale: 2.0,
+        ..Effects::default()
+    });
+    let heavy = sag(Effects {
+        mass_scale: 2.0,
+        ..Effects::default()
+    });
+    assert!((stiff / nominal - 0.5).abs() < 1e-3, "{stiff} vs {nominal}");
+    assert!((heavy / nominal - 2.0).abs() < 1e-3, "{heavy} vs {nominal}");
+}
+
+/// Eq 37 friction as an effect is `robot.friction` by another name: a model
+/// with η = 0.1 in the robot and one with η = 0.1 as `eq37_friction` give the
+/// same equilibrium (tolerance 0: the same sum enters the same code).
+#[test]
+fn eq37_friction_adds_to_the_robots() {
+    let pull = Inputs {
+        motor_forces: [7.0, 0.0, 0.0],
+        ..Inputs::default()
+    };
+    let a = tip_under(
+        &model(
+            RobotParams {
+                friction: 0.1,
+                ..no_gravity()
+            },
+            Effects::default(),
+        ),
+        &pull,
+    );
+    let b = tip_under(
+        &model(
+            no_gravity(),
+            Effects {
+                eq37_friction: 0.1,
+                ..Effects::default()
+            },
+        ),
+        &pull,
+    );
+    assert_eq!(a, b);
+}
+
+/// Clock offset and camera frame act on the sampled observation only: a
+/// clock running 20 ms ahead samples the robot at t - 0.02 (reference: the
+/// same run sampled at shifted times, tolerance 1e-12 m), and a frame offset
+/// by (1, 2, 3) mm and rotated 0.1 rad about z maps every position by
+/// p' = Rz p + t (reference: that formula, tolerance 1e-12 m).
+#[test]
+fn clock_offset_and_measurement_frame_act_on_the_observation() {
+    use srcbot::discrepancy::predict::predict;
+    let mut sc = builtin("fig6b").unwrap();
+    sc.sim.duration = 1.0;
+    let times: Vec<f64> = (0..50).map(|k| 0.3 + 0.01 * k as f64).collect();
+    let plain = sc.model().unwrap();
+    let p0 = predict(
+        &plain,
+        &sc,
+        &times.iter().map(|t| t - 0.02).collect::<Vec<_>>(),
+    )
+    .unwrap();
+    let clock = plain
+        .with_effects(Effects {
+            clock_offset: 0.02,
+            ..Effects::default()
+        })
+        .unwrap();
+    let p1 = predict(&clock, &sc, &times).unwrap();
+    for k in 0..times.len() {
+        for q in 0..4 {
+            assert!((p1[k][4][q] - p0[k][4][q]).abs() < 1e-12, "k {k} q {q}");
+        }
+    }
+    let frame = plain
+        .with_effects(Effects {
+            measurement_frame: [0.001, 0.002, 0.003, 0.0, 0.0, 0.1],
+            ..Effects::default()
+        })
+        .unwrap();
+    let pf = predict(&frame, &sc, &times).unwrap();
+    let pn = predict(&plain, &sc, &times).unwrap();
+    let (s, c) = 0.1f64.sin_cos();
+    for k in 0..times.len() {
+        let [x, y, z, th] = pn[k][4];
+        let want = [c * x - s * y + 0.001, s * x + c * y + 0.002, z + 0.003, th];
+        for q in 0..4 {
+            assert!((pf[k][4][q] - want[q]).abs() < 1e-12, "k {k} q {q}");
+        }
+    }
+    // Neither changes the robot: `simulate` of such a file is the plain run.
+    assert!(!clock.effects().changes_dynamics());
+    assert!(!frame.effects().changes_dynamics());
+}

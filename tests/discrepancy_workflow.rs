@@ -483,3 +483,96 @@ fn the_report_does_not_depend_on_threads() {
     };
     assert_eq!(run(1), run(3));
 }
+
+/// A motor delay on a run whose cable forces never change after t = 0 (the
+/// §6.4 load run starts in the equilibrium of its cable force and only
+/// pushes the tip) leaves no trace: the right answer is "agrees", with the
+/// delay reported as not testable on this run.
+#[test]
+fn an_effect_without_trace_is_not_testable() {
+    let mut sc = builtin("load_30deg_top").expect("built in");
+    sc.sim.dt = 0.002;
+    sc.sim.integrator = srcbot::sim::IntegratorKind::Ros2;
+    let fx = Effects {
+        actuation_delay: 0.03,
+        ..Effects::default()
+    };
+    let m = synth_fig6b(&sc, fx, 5, Observe::Top);
+    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("load_30deg_top, delay 30 ms", &out);
+    assert_eq!(out.kind, VerdictKind::Agrees, "{}", out.verdict());
+    let t = out
+        .not_testable
+        .iter()
+        .find(|t| t.effect == "actuation_delay")
+        .expect("the delay is reported not testable");
+    assert!(t.reason.contains("cable-force steps"), "{}", t.reason);
+}
+
+/// Holes drilled on a circle of 34 mm instead of the file's 40 mm: every
+/// cable's moment arm is 0.85 of nominal, which `cable_moment_arm` names
+/// (each factor within 0.03 of 0.85: cables 2 and 3 pull together in
+/// Fig 6(b), so theirs are the less certain).
+#[test]
+fn fig6b_drilled_holes_are_a_moment_arm() {
+    let sc = fig6b();
+    let mut truth = sc.clone();
+    truth.robot.cable_circle_diameter = 0.034;
+    let m = synth_fig6b(&truth, Effects::default(), 2, Observe::Top);
+    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("cable circle 34 mm", &out);
+    assert_eq!(out.kind, VerdictKind::Explained, "{}", out.verdict());
+    assert!(
+        out.chosen.contains(&"cable_moment_arm".to_string()),
+        "{}",
+        out.verdict()
+    );
+    for (k, f) in out.effects.cable_moment_arm.iter().enumerate() {
+        if out
+            .params
+            .iter()
+            .any(|p| p.name == format!("cable_moment_arm[{k}]") && p.informed)
+        {
+            assert!((f - 0.85).abs() < 0.03, "cable {}: {f}", k + 1);
+        }
+    }
+}
+
+/// `--register`: a camera frame 3 mm and 0.02 rad off the base, nothing else
+/// hidden. The frame is fitted as a nuisance (within 0.5 mm and 2 mrad, a
+/// sixth of the offsets), and the model then agrees; no effect is named.
+#[test]
+fn register_fits_the_camera_frame() {
+    let sc = scenario();
+    let fx = Effects {
+        measurement_frame: [0.003, -0.002, 0.001, 0.0, 0.02, 0.0],
+        ..Effects::default()
+    };
+    let m = synth(
+        &sc,
+        &SynthOptions {
+            effects: fx.clone(),
+            seed: 8,
+            ..SynthOptions::default()
+        },
+    )
+    .expect("synthesis");
+    let opts = Options {
+        register: true,
+        ..Options::default()
+    };
+    let out = run_workflow(&sc, &m, &opts, &|_, _, _| {}).expect("workflow");
+    report("register, frame only", &out);
+    assert_eq!(out.kind, VerdictKind::Agrees, "{}", out.verdict());
+    assert_eq!(out.frame.len(), 6);
+    for (i, p) in out.frame.iter().enumerate() {
+        let tol = if i < 3 { 5e-4 } else { 2e-3 };
+        assert!(
+            (p.value - fx.measurement_frame[i]).abs() < tol,
+            "{}: {} vs {}",
+            p.name,
+            p.value,
+            fx.measurement_frame[i]
+        );
+    }
+}
