@@ -300,7 +300,10 @@ fn main() {
             continue;
         };
         if let Some(dt) = a.dt {
+            // Identification, not integrator accuracy, is under test: truth
+            // and fits share the coarser step and ROS2.
             sc.sim.dt = dt;
+            sc.sim.integrator = srcbot::sim::IntegratorKind::Ros2;
         }
         let effects: Vec<&str> = LIBRARY
             .iter()
@@ -342,12 +345,30 @@ fn main() {
                                 };
                                 named = if out.chosen.is_empty() {
                                     out.kind.as_str().to_string()
-                                } else {
+                                } else if out.equivalent.is_empty() {
                                     out.chosen.join("+")
+                                } else {
+                                    format!(
+                                        "{} (equivalent: {})",
+                                        out.chosen.join("+"),
+                                        out.equivalent
+                                            .iter()
+                                            .map(|q| q.effects.join("+"))
+                                            .collect::<Vec<_>>()
+                                            .join(", ")
+                                    )
                                 };
+                                // Named, or named as equivalent to the
+                                // chosen one on this run (which the data
+                                // cannot tell apart).
+                                let equivalent = out
+                                    .equivalent
+                                    .iter()
+                                    .any(|q| q.effects == vec![e.to_string()]);
                                 ok = out.kind == VerdictKind::Explained
-                                    && out.chosen == vec![e.to_string()]
-                                    && params_ok(&sc, &out.effects, &[(e.to_string(), v.clone())]);
+                                    && (out.chosen == vec![e.to_string()]
+                                        && params_ok(&sc, &out.effects, &[(e.to_string(), v.clone())])
+                                        || equivalent);
                                 single.add(ok);
                                 per_scenario.entry(name.clone()).or_default().add(ok);
                             }

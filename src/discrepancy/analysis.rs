@@ -528,6 +528,9 @@ fn position_rmse(m: &Measured, p: &Prediction, w: Window) -> f64 {
     }
 }
 
+/// The time shifts (ms) the localisation tries on the nominal run.
+pub const SHIFTS_MS: [i32; 5] = [-40, -20, 20, 40, 80];
+
 /// Localise the disagreement of prediction `p` (the nominal model).
 pub fn localise(
     m: &Measured,
@@ -624,7 +627,7 @@ pub fn localise(
         }
     }
     let (mut best_shift, mut best_rmse) = (0.0, position_rmse(m, p, w));
-    for lag_ms in [-40i32, -20, 20, 40, 80] {
+    for lag_ms in SHIFTS_MS {
         let lag = lag_ms as f64 * 1e-3;
         if let Some(ps) = shifted(lag) {
             let g = position_rmse(m, &ps, w);

@@ -90,13 +90,18 @@ pub struct StiffnessArgs {
     pub segment_length: f64,
 }
 
-fn progress_bar(done: usize, total: usize, round: usize) {
+fn progress_bar(done: usize, total: usize, stage: usize, max_effects: usize) {
     let width = 30;
     let filled = (done * width).checked_div(total).unwrap_or(width);
     let mut err = std::io::stderr();
+    let what = match stage {
+        1 => "screening the library".to_string(),
+        s if s <= max_effects + 1 => format!("fitting sets of {}", s - 1),
+        _ => "refitting the chosen set".to_string(),
+    };
     let _ = write!(
         err,
-        "\rround {round}: fitting candidates [{}{}] {done}/{total}",
+        "\r{what:<26} [{}{}] {done}/{total}",
         "#".repeat(filled),
         "-".repeat(width - filled)
     );
@@ -136,9 +141,10 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
         }
     }
     let quiet = a.quiet;
+    let max_effects = opts.max_effects;
     let progress = move |d: usize, t: usize, r: usize| {
         if !quiet {
-            progress_bar(d, t, r)
+            progress_bar(d, t, r, max_effects)
         }
     };
     let out = run_workflow(&sc, &m, &opts, &progress)

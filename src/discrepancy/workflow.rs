@@ -1026,10 +1026,31 @@ pub fn run_workflow(
         params,
         frame,
     };
+    // The nominal run at shifted times, for the localisation's best time
+    // shift: one simulation sampled at every shifted time at once.
+    let shifts = analysis::SHIFTS_MS.map(|ms| ms as f64 * 1e-3);
+    let mut all: Vec<(f64, usize, usize)> = Vec::new();
+    for (l, lag) in shifts.iter().enumerate() {
+        all.extend(m.times.iter().enumerate().map(|(k, t)| (t - lag, l, k)));
+    }
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let ts: Vec<f64> = all.iter().map(|a| a.0).collect();
+    sims.fetch_add(1, Ordering::Relaxed);
+    let merged = predict(&model, scenario, &ts).ok();
     let shifted = |lag: f64| {
-        ctx.sims.fetch_add(1, Ordering::Relaxed);
-        let ts: Vec<f64> = m.times.iter().map(|t| t - lag).collect();
-        predict(&model, scenario, &ts).ok()
+        let p = merged.as_ref()?;
+        let l = shifts.iter().position(|&s| s == lag)?;
+        let mut out = Prediction {
+            guiders: vec![Vec::new(); m.times.len()],
+            cables: vec![[[0.0; 2]; 3]; m.times.len()],
+        };
+        for (j, a) in all.iter().enumerate() {
+            if a.1 == l {
+                out.guiders[a.2] = p.guiders[j].clone();
+                out.cables[a.2] = p.cables[j];
+            }
+        }
+        Some(out)
     };
     let localisation = analysis::localise(m, &nominal, scenario, Window::All, shifted);
     let x_nom: Vec<f64> = ctx.params.iter().map(|p| p.spec.off).collect();
