@@ -367,7 +367,11 @@ fn main() {
                                     .any(|q| q.effects == vec![e.to_string()]);
                                 ok = out.kind == VerdictKind::Explained
                                     && (out.chosen == vec![e.to_string()]
-                                        && params_ok(&sc, &out.effects, &[(e.to_string(), v.clone())])
+                                        && params_ok(
+                                            &sc,
+                                            &out.effects,
+                                            &[(e.to_string(), v.clone())],
+                                        )
                                         || equivalent);
                                 single.add(ok);
                                 per_scenario.entry(name.clone()).or_default().add(ok);
@@ -391,8 +395,12 @@ fn main() {
                         }
                         *confusion.entry((e.to_string(), named.clone())).or_default() += 1;
                         println!(
-                            "CASE {name} noise={noise} seed={seed} truth={e}@{:.0}mm named={named} ok={ok}",
-                            target * 1e3
+                            "CASE {name} noise={noise} seed={seed} truth={e}@{:.0}mm value={:?} named={named} ok={ok}",
+                            target * 1e3,
+                            v.as_ref().map(|v| v
+                                .iter()
+                                .map(|x| (x * 1e5).round() / 1e5)
+                                .collect::<Vec<_>>())
                         );
                     }
                 }

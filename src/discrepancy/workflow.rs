@@ -13,7 +13,8 @@
 //!    transients and static poses that the fits did not see. `--validation
 //!    tail` holds out the end of the run instead.
 //! 2. **Screening**: one simulation per library parameter, at the nominal
-//!    value moved by the parameter's typical size, gives the sensitivity of
+//!    value moved by a quarter of the parameter's typical size, gives the
+//!    sensitivity of
 //!    every residual to it. An effect whose typical-size sensitivity on the
 //!    training or on the held-out samples is below [`TESTABLE_CHI2`] cannot be
 //!    judged on this run ("not testable", with the reason). The linearised
@@ -54,6 +55,9 @@ use std::time::Instant;
 /// this much (sum of squared whitened changes, i.e. 3 noise standard
 /// deviations in all) for the run to be able to test it.
 pub const TESTABLE_CHI2: f64 = 9.0;
+
+/// The screening step of each parameter, a fraction of its typical size.
+pub const SCREEN_STEP: f64 = 0.25;
 
 /// Whitened residual RMS up to which a model "agrees with the data": the
 /// residual is at most 25% above the estimated noise.
@@ -529,8 +533,11 @@ struct Screen {
     j_judge: Vec<Option<Vec<f64>>>,
 }
 
-/// The linearised fit of a set of parameters: SSE and the step.
-fn linear_fit(sc: &Screen, ctx: &Ctx, idx: &[usize]) -> Option<(f64, Vec<f64>)> {
+/// The linearised fit of a set of parameters from the base values `x_base`:
+/// SSE and the step, inside the parameters' bounds (a parameter whose free
+/// optimum lies outside is held on the bound and the others re-solved, one at
+/// a time: the data may want a negative payload, which no robot has).
+fn linear_fit(sc: &Screen, ctx: &Ctx, idx: &[usize], x_base: &[f64]) -> Option<(f64, Vec<f64>)> {
     let k = idx.len();
     let n = sc.r_train.len();
     let mut a = nalgebra::DMatrix::<f64>::zeros(k, k);
@@ -550,13 +557,59 @@ fn linear_fit(sc: &Screen, ctx: &Ctx, idx: &[usize]) -> Option<(f64, Vec<f64>)> 
         // A little ridge keeps collinear sets solvable (1e-9 of the diagonal).
         a[(p, p)] *= 1.0 + 1e-9;
     }
-    let chol = a.clone().cholesky()?;
-    // residual(δ) = r - J δ (the residual is measured - predicted, and the
-    // columns are d(residual)/dθ = -d(predicted)/dθ: r + J δ).
-    let d = chol.solve(&(-&g));
-    let mut s = sse(&sc.r_train);
-    // SSE(δ) = |r + J δ|² + Σ prior = |r|² + 2 gᵀδ + δᵀ A δ.
-    s += 2.0 * g.dot(&d) + (d.transpose() * &a * &d)[(0, 0)];
+    // The residual is measured - predicted and the columns are
+    // d(residual)/dθ, so residual(δ) = r + J δ and
+    // SSE(δ) = |r|² + 2 gᵀδ + δᵀ A δ (+ the priors, inside A).
+    let lim: Vec<(f64, f64)> = idx
+        .iter()
+        .map(|&i| {
+            let b = ctx.params[i].spec.bounds;
+            (b.0 - x_base[i], b.1 - x_base[i])
+        })
+        .collect();
+    let mut fixed: Vec<Option<f64>> = vec![None; k];
+    let mut d = nalgebra::DVector::<f64>::zeros(k);
+    for _ in 0..=k {
+        let free: Vec<usize> = (0..k).filter(|&p| fixed[p].is_none()).collect();
+        for p in 0..k {
+            d[p] = fixed[p].unwrap_or(0.0);
+        }
+        if !free.is_empty() {
+            let mut af = nalgebra::DMatrix::<f64>::zeros(free.len(), free.len());
+            let mut rhs = nalgebra::DVector::<f64>::zeros(free.len());
+            for (u, &p) in free.iter().enumerate() {
+                let mut v = -g[p];
+                for q in 0..k {
+                    if let Some(c) = fixed[q] {
+                        v -= a[(p, q)] * c;
+                    }
+                }
+                rhs[u] = v;
+                for (w, &q) in free.iter().enumerate() {
+                    af[(u, w)] = a[(p, q)];
+                }
+            }
+            let sol = af.cholesky()?.solve(&rhs);
+            for (u, &p) in free.iter().enumerate() {
+                d[p] = sol[u];
+            }
+        }
+        // The worst violation, in units of the parameter's typical size.
+        let worst = free
+            .iter()
+            .map(|&p| {
+                let s = ctx.params[idx[p]].spec.scale;
+                let over = (d[p] - lim[p].1).max(lim[p].0 - d[p]) / s;
+                (over, p)
+            })
+            .filter(|(o, _)| *o > 0.0)
+            .max_by(|x, y| x.0.total_cmp(&y.0));
+        match worst {
+            Some((_, p)) => fixed[p] = Some(d[p].clamp(lim[p].0, lim[p].1)),
+            None => break,
+        }
+    }
+    let s = sse(&sc.r_train) + 2.0 * g.dot(&d) + (d.transpose() * &a * &d)[(0, 0)];
     Some((s.max(0.0), d.iter().copied().collect()))
 }
 
@@ -1103,8 +1156,12 @@ pub fn run_workflow(
         &cand_params,
         opts.threads,
         |&i| {
+            // A quarter of the typical size: small enough that effects
+            // whose response saturates (hardening, friction) are screened by
+            // their slope near the nominal model, large enough to stay clear
+            // of the integrator's round-off.
             let s = &ctx.params[i].spec;
-            let mut h = s.scale;
+            let mut h = SCREEN_STEP * s.scale;
             if x_base[i] + h > s.bounds.1 {
                 h = -h;
             }
@@ -1199,7 +1256,7 @@ pub fn run_workflow(
             .into_iter()
             .filter(|i| !ctx.frame.contains(i))
             .collect();
-        match linear_fit(&screen, &ctx, &idx) {
+        match linear_fit(&screen, &ctx, &idx, &x_base) {
             Some((s, d)) => (
                 screen.r_train.len() as f64 * (s.max(1e-300) / sse0).ln() + idx.len() as f64 * ln_n,
                 Some(d),
