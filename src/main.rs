@@ -149,14 +149,16 @@ enum HwCommand {
         emulator: bool,
     },
     /// Send motor off (0x80) to every motor: the command-line emergency stop.
+    /// Without --can or --emulator it uses can0.
     Stop {
-        /// SocketCAN interface, e.g. can0.
+        /// SocketCAN interface (default can0).
         #[arg(long, conflicts_with = "emulator")]
         can: Option<String>,
         /// Stop the in-process emulator's motors instead.
         #[arg(long)]
         emulator: bool,
-        /// Hardware config file whose motor IDs to stop (default: IDs 1..=32).
+        /// Hardware config file whose motor IDs to stop (default: IDs 1..=32;
+        /// a config that does not load also gives IDs 1..=32).
         #[arg(long)]
         config: Option<PathBuf>,
     },
@@ -304,18 +306,29 @@ fn run(cli: Cli) -> Result<()> {
                 emulator,
                 config,
             } => {
-                let spec = transport_spec(can, emulator)?;
-                let ids: Vec<u8> = match config {
-                    Some(path) => srcbot::hw::config::HardwareConfig::load(&path)?
-                        .motor_ids
-                        .to_vec(),
-                    None => (1..=32).collect(),
+                let default_iface = can.is_none() && !emulator;
+                let spec = if default_iface {
+                    srcbot::hw::cli::DEFAULT_STOP_INTERFACE.to_owned()
+                } else {
+                    transport_spec(can, emulator)?
                 };
-                let mut t = srcbot::hw::cli::open_transport(&spec)
-                    .with_context(|| format!("opening {spec}"))?;
-                srcbot::hw::cli::stop_all(t.as_mut(), &ids)
+                let plan = srcbot::hw::cli::stop_plan(config.as_deref());
+                if let Some(e) = &plan.config_error {
+                    eprintln!(
+                        "warning: {e}\nwarning: the hardware config cannot be used, so motor off goes to {}",
+                        plan.describe()
+                    );
+                }
+                let mut t = srcbot::hw::cli::open_transport(&spec).with_context(|| {
+                    if default_iface {
+                        format!("opening {spec} (the default; name another with --can, or use --emulator)")
+                    } else {
+                        format!("opening {spec}")
+                    }
+                })?;
+                srcbot::hw::cli::stop_all(t.as_mut(), &plan.ids)
                     .with_context(|| format!("stopping motors on {spec}"))?;
-                println!("{spec}: sent motor off (0x80) to motors {ids:?}");
+                println!("{spec}: sent motor off (0x80) to {}", plan.describe());
                 Ok(())
             }
         },

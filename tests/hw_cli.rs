@@ -121,3 +121,61 @@ fn open_transport_specs() {
         Ok(_) => panic!("interface srcbotcan9 should not exist"),
     }
 }
+
+/// A config with one invalid field (efficiency above 1) still stops: every
+/// ID 1..=32 gets 0x80, so motors at any ID, including ones the broken file
+/// never names, end up off.
+#[test]
+fn stop_with_a_broken_config_stops_every_id() {
+    let dir = std::env::temp_dir().join(format!("srcbot_hw_stop_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("cfg.toml");
+    let text = std::fs::read_to_string("assets/hardware.toml")
+        .unwrap()
+        .replace("efficiency = 0.85", "efficiency = 1.5");
+    assert!(text.contains("efficiency = 1.5"), "the example config changed");
+    std::fs::write(&cfg, text).unwrap();
+    let plan = srcbot::hw::cli::stop_plan(Some(&cfg));
+    let err = plan.config_error.clone().expect("the config is invalid");
+    assert!(err.to_string().contains("`efficiency`"), "{err}");
+    assert_eq!(plan.ids, (1..=32).collect::<Vec<u8>>());
+    assert_eq!(plan.describe(), "every ID 1..=32");
+
+    let emu = Arc::new(Mutex::new(Emulator::new(Protocol::V1_62, &[4, 17, 32])));
+    let mut t = EmulatorTransport::manual(emu.clone());
+    for id in [4u8, 17, 32] {
+        let f = srcbot::hw::codec::encode_request(
+            Protocol::V1_62,
+            id,
+            srcbot::hw::codec::Request::Torque { current_a: 1.0 },
+        )
+        .unwrap();
+        t.send(&f).unwrap();
+    }
+    assert!(
+        lock_emulator(&emu)
+            .motors()
+            .iter()
+            .all(|m| m.drive_state() != DriveState::Off),
+        "the motors run before the stop"
+    );
+    stop_all(&mut t, &plan.ids).unwrap();
+    let e = lock_emulator(&emu);
+    assert!(
+        e.motors()
+            .iter()
+            .all(|m| m.drive_state() == DriveState::Off)
+    );
+    let offs = e.received().filter(|(_, f)| f.command() == 0x80).count();
+    assert_eq!(offs, 32, "one motor-off frame per ID 1..=32");
+
+    // A missing file is the same: every ID.
+    let plan = srcbot::hw::cli::stop_plan(Some(&dir.join("missing.toml")));
+    assert!(plan.config_error.is_some());
+    assert_eq!(plan.ids.len(), 32);
+    // A valid config stops its own three motors.
+    let plan = srcbot::hw::cli::stop_plan(Some(std::path::Path::new("assets/hardware.toml")));
+    assert_eq!(plan.config_error, None);
+    assert_eq!(plan.ids, [1, 2, 3]);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -92,6 +92,10 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         Some(p) => script::Script::load(p).map_err(AppError::Input)?,
         None => script::Script::default(),
     };
+    // A broken hardware config is found now, not at the first Connect.
+    if let Some(p) = &opts.hardware_config {
+        crate::hw::config::HardwareConfig::load(p).map_err(|e| AppError::Input(e.to_string()))?;
+    }
     let speed = match opts.speed {
         None => Speed::default(),
         Some(f) if f <= 0.0 => Speed::AsFastAsPossible,

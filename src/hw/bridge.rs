@@ -137,7 +137,15 @@ pub struct BridgeSnapshot {
 pub enum BridgeError {
     /// The config did not validate.
     #[error("invalid hardware config: {0}")]
-    Config(#[from] ConfigError),
+    Config(ConfigError),
+}
+
+// By hand rather than `#[from]`: the config error is in the message, and as a
+// source too it would print twice in an error chain.
+impl From<ConfigError> for BridgeError {
+    fn from(e: ConfigError) -> Self {
+        BridgeError::Config(e)
+    }
 }
 
 /// Why arming was refused.

@@ -1,5 +1,6 @@
 //! Library side of `srcbot hw probe` and `srcbot hw stop`.
 
+use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -7,6 +8,7 @@ use super::codec::{
     Feedback, MAX_MOTOR_ID, MIN_MOTOR_ID, Protocol, Reply, Request, Status1, decode_reply,
     encode_request,
 };
+use super::config::{ConfigError, HardwareConfig};
 use super::emulator::Emulator;
 use super::transport::{EmulatorTransport, Transport, TransportError};
 
@@ -122,6 +124,53 @@ pub fn stop_all(transport: &mut dyn Transport, ids: &[u8]) -> Result<(), Transpo
         }
     }
     first_err.map_or(Ok(()), Err)
+}
+
+/// The interface `srcbot hw stop` uses when given neither `--can` nor
+/// `--emulator`: a stop must not fail for want of a flag.
+pub const DEFAULT_STOP_INTERFACE: &str = "can0";
+
+/// The motors `srcbot hw stop` turns off, and why those.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StopPlan {
+    /// Motor IDs to send 0x80 to.
+    pub ids: Vec<u8>,
+    /// Why the config could not be used, when one was given and did not
+    /// load: the plan is then every ID 1..=32.
+    pub config_error: Option<ConfigError>,
+}
+
+impl StopPlan {
+    /// The IDs in words: `motors [1, 2, 3]` or `every ID 1..=32`.
+    pub fn describe(&self) -> String {
+        if self.ids == (MIN_MOTOR_ID..=MAX_MOTOR_ID).collect::<Vec<_>>() {
+            format!("every ID {MIN_MOTOR_ID}..={MAX_MOTOR_ID}")
+        } else {
+            format!("motors {:?}", self.ids)
+        }
+    }
+}
+
+/// The motors to stop for an optional hardware config file: the config's
+/// motor IDs when it loads and validates; every ID 1..=32 without a config
+/// or when it cannot be read or is invalid (a broken config must never
+/// prevent a stop: motor off to an ID no motor has is harmless).
+pub fn stop_plan(config: Option<&Path>) -> StopPlan {
+    let every = || (MIN_MOTOR_ID..=MAX_MOTOR_ID).collect();
+    match config.map(HardwareConfig::load) {
+        None => StopPlan {
+            ids: every(),
+            config_error: None,
+        },
+        Some(Ok(cfg)) => StopPlan {
+            ids: cfg.motor_ids.to_vec(),
+            config_error: None,
+        },
+        Some(Err(e)) => StopPlan {
+            ids: every(),
+            config_error: Some(e),
+        },
+    }
 }
 
 /// Opens a transport from a spec: `emulator` (V1.62 motors 1, 2, 3 on the

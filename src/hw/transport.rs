@@ -15,16 +15,17 @@ use super::emulator::Emulator;
 #[derive(Debug, Error)]
 pub enum TransportError {
     /// Opening the CAN interface failed.
-    #[error("cannot open CAN interface `{iface}`: {source}")]
+    #[error("cannot open CAN interface `{iface}`: {err}")]
     Open {
         /// Interface name, e.g. `can0`.
         iface: String,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (in the message; not a separate source, so an error
+        /// chain does not print it twice).
+        err: std::io::Error,
     },
     /// A send or receive failed.
     #[error("CAN bus I/O error: {0}")]
-    Io(#[from] std::io::Error),
+    Io(std::io::Error),
     /// This transport is not available on this platform or build.
     #[error("transport not available: {0}")]
     Unsupported(String),
@@ -33,6 +34,12 @@ pub enum TransportError {
         "bad transport spec `{0}`: expected an interface name such as `can0`, or `emulator`, `emulator:v1_62`, `emulator:v3_5`"
     )]
     BadSpec(String),
+}
+
+impl From<std::io::Error> for TransportError {
+    fn from(e: std::io::Error) -> Self {
+        TransportError::Io(e)
+    }
 }
 
 /// A CAN bus endpoint. Implementations never block longer than asked.
@@ -202,9 +209,9 @@ mod socketcan_impl {
         /// Opens a CAN interface by name, e.g. `can0` or `vcan0`. Error frames
         /// are not delivered; the socket does not receive its own frames.
         pub fn open(iface: &str) -> Result<Self, TransportError> {
-            let open_err = |source| TransportError::Open {
+            let open_err = |err| TransportError::Open {
                 iface: iface.to_owned(),
-                source,
+                err,
             };
             let socket = CanSocket::open(iface).map_err(open_err)?;
             socket.set_error_filter_drop_all().map_err(open_err)?;
