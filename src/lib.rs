@@ -17,8 +17,10 @@
 //! ```
 pub mod app;
 pub mod discrepancy;
+pub mod files;
 pub mod hw;
 pub mod render;
 pub mod rr;
 pub mod sim;
+pub mod text;
 pub mod viz;

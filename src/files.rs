@@ -1,0 +1,266 @@
+//! Output files: never written over one of the run's inputs, and written
+//! through a temporary file in the same folder that is renamed into place
+//! only when everything was written, so a failed run leaves neither a
+//! half-written nor an empty file (and an older file of that name stays as
+//! it was).
+
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Why an output file was not written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// The output names one of the inputs (the same file, by any path).
+    #[error(
+        "{}: this is the input {}; refusing to write over it (choose another output file)",
+        out.display(),
+        input.display()
+    )]
+    OverwritesInput {
+        /// The output path as given.
+        out: PathBuf,
+        /// The input it would replace, as given.
+        input: PathBuf,
+    },
+    /// Creating, writing or renaming failed.
+    #[error("cannot write {}: {err}", path.display())]
+    Io {
+        /// The output path as given.
+        path: PathBuf,
+        /// The operating system's error.
+        err: std::io::Error,
+    },
+}
+
+/// True when `a` and `b` name the same existing file (by device and inode on
+/// Unix, so hard links and symlinks count; by canonical path elsewhere).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+            return x.dev() == y.dev() && x.ino() == y.ino();
+        }
+        false
+    }
+    #[cfg(not(unix))]
+    {
+        match (a.canonicalize(), b.canonicalize()) {
+            (Ok(x), Ok(y)) => x == y,
+            _ => false,
+        }
+    }
+}
+
+/// Refuses an output that is one of `inputs`.
+pub fn check_not_input(out: &Path, inputs: &[&Path]) -> Result<(), OutputError> {
+    match inputs.iter().find(|i| same_file(out, i)) {
+        Some(i) => Err(OutputError::OverwritesInput {
+            out: out.to_path_buf(),
+            input: i.to_path_buf(),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// An output file being written: bytes go to a temporary file beside
+/// `path`; [`AtomicFile::commit`] renames it to `path`. Dropped without a
+/// commit (an error, a panic), the temporary file is removed. An existing
+/// `path` that is not a regular file (a terminal, `/dev/stdout`, a FIFO) is
+/// written directly.
+pub struct AtomicFile {
+    path: PathBuf,
+    tmp: Option<PathBuf>,
+    w: Option<BufWriter<std::fs::File>>,
+}
+
+impl AtomicFile {
+    /// Starts writing `path`, after checking that it is none of `inputs`.
+    pub fn create(path: &Path, inputs: &[&Path]) -> Result<AtomicFile, OutputError> {
+        check_not_input(path, inputs)?;
+        let io = |err| OutputError::Io {
+            path: path.to_path_buf(),
+            err,
+        };
+        let special = std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir());
+        if special {
+            let f = std::fs::OpenOptions::new()
+                .write(true)
+                .open(path)
+                .map_err(io)?;
+            return Ok(AtomicFile {
+                path: path.to_path_buf(),
+                tmp: None,
+                w: Some(BufWriter::new(f)),
+            });
+        }
+        if path.is_dir() {
+            return Err(io(std::io::Error::new(
+                std::io::ErrorKind::IsADirectory,
+                "is a folder, expected a file name",
+            )));
+        }
+        let name = path
+            .file_name()
+            .ok_or_else(|| {
+                io(std::io::Error::new(
+                    std::io::ErrorKind::InvalidInput,
+                    "expected a file name",
+                ))
+            })?
+            .to_string_lossy()
+            .into_owned();
+        let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+        let tmp_name = format!(".{name}.{}.partial", std::process::id());
+        let tmp = dir.map_or_else(|| PathBuf::from(&tmp_name), |d| d.join(&tmp_name));
+        let f = std::fs::File::create(&tmp).map_err(io)?;
+        Ok(AtomicFile {
+            path: path.to_path_buf(),
+            tmp: Some(tmp),
+            w: Some(BufWriter::new(f)),
+        })
+    }
+
+    /// The final path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Flushes and moves the file into place.
+    pub fn commit(mut self) -> Result<(), OutputError> {
+        let io = |err| OutputError::Io {
+            path: self.path.clone(),
+            err,
+        };
+        if let Some(w) = self.w.take() {
+            let f = w.into_inner().map_err(|e| io(e.into_error()))?;
+            f.sync_all()
+                .or_else(|e| {
+                    // Devices and pipes cannot sync; that is not a failure.
+                    if self.tmp.is_none() { Ok(()) } else { Err(e) }
+                })
+                .map_err(io)?;
+        }
+        if let Some(tmp) = self.tmp.take() {
+            if let Err(e) = std::fs::rename(&tmp, &self.path) {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(io(e));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match &mut self.w {
+            Some(w) => w.write(buf),
+            None => Err(std::io::Error::other("file already committed")),
+        }
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        match &mut self.w {
+            Some(w) => w.flush(),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        self.w = None;
+        if let Some(tmp) = self.tmp.take() {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
+/// Writes `path` in one go through [`AtomicFile`]: `write` produces the
+/// content; on any error nothing is left at `path` (an existing file there
+/// is kept as it was) and no temporary file remains.
+pub fn write_atomic(
+    path: &Path,
+    inputs: &[&Path],
+    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<(), OutputError> {
+    let mut f = AtomicFile::create(path, inputs)?;
+    write(&mut f).map_err(|err| OutputError::Io {
+        path: path.to_path_buf(),
+        err,
+    })?;
+    f.commit()
+}
+
+/// Largest input text file read (scenario, session, script, config), bytes.
+/// Real ones are a few kB; a larger file is a mistake (or a device such as
+/// `/dev/zero`) and would otherwise be read without bound.
+pub const MAX_INPUT_BYTES: u64 = 16 << 20;
+
+/// Reads a text input file of at most [`MAX_INPUT_BYTES`]; the error is in
+/// words (what the OS said, or that the file is too large or not UTF-8).
+pub fn read_input(path: &Path) -> Result<String, String> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).map_err(|e| format!("cannot read the file: {e}"))?;
+    let mut bytes = Vec::new();
+    f.take(MAX_INPUT_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot read the file: {e}"))?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(format!(
+            "larger than {} MiB: expected a text file of a few kB",
+            MAX_INPUT_BYTES >> 20
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        format!(
+            "not UTF-8 text (invalid byte at offset {}): expected a TOML text file",
+            e.utf8_error().valid_up_to()
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dir(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("srcbot_files_{}_{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn a_failed_write_leaves_nothing() {
+        let d = dir("fail");
+        let out = d.join("out.csv");
+        let e = write_atomic(&out, &[], |w| {
+            w.write_all(b"half")?;
+            Err(std::io::Error::other("disk on fire"))
+        })
+        .unwrap_err();
+        assert!(e.to_string().contains("disk on fire"), "{e}");
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0, "no file left");
+        // An older file of that name is kept as it was.
+        std::fs::write(&out, "old").unwrap();
+        let _ = write_atomic(&out, &[], |_| Err(std::io::Error::other("x")));
+        assert_eq!(std::fs::read_to_string(&out).unwrap(), "old");
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+        write_atomic(&out, &[], |w| w.write_all(b"new")).unwrap();
+        assert_eq!(std::fs::read_to_string(&out).unwrap(), "new");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn the_input_is_never_overwritten() {
+        let d = dir("input");
+        let input = d.join("X.toml");
+        std::fs::write(&input, "keep").unwrap();
+        let other_name = d.join(".").join("X.toml");
+        let e = write_atomic(&other_name, &[&input], |w| w.write_all(b"new")).unwrap_err();
+        assert!(matches!(e, OutputError::OverwritesInput { .. }), "{e}");
+        assert!(e.to_string().contains("refusing to write over"), "{e}");
+        assert_eq!(std::fs::read_to_string(&input).unwrap(), "keep");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}

@@ -1,0 +1,221 @@
+//! Text helpers shared by the file readers and error messages: numbers in a
+//! bounded width and input text with its encoding quirks removed.
+
+use std::borrow::Cow;
+
+/// `v` for a message: Rust's shortest round-trip form for ordinary
+/// magnitudes, scientific notation outside [1e-4, 1e6) so that a value such
+/// as 1e-300 prints as `1e-300` instead of 300 digits.
+pub fn num(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// [`num`] for an `f32`, in the f32's own shortest form (`1e-30`, not
+/// the digits of its f64 widening).
+pub fn num32(v: f32) -> String {
+    let a = v.abs();
+    if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// Text of an input file as the parsers expect it: without a leading UTF-8
+/// byte-order mark (which editors on Windows add and which is invisible in
+/// messages), and with old Mac line ends (a bare CR) turned into LF, so line
+/// numbers count and no raw CR reaches a message. CRLF is left as it is.
+pub fn source_text(raw: &str) -> Cow<'_, str> {
+    let s = raw.strip_prefix('\u{feff}').unwrap_or(raw);
+    let bare_cr = s
+        .as_bytes()
+        .iter()
+        .enumerate()
+        .any(|(i, &b)| b == b'\r' && s.as_bytes().get(i + 1) != Some(&b'\n'));
+    if !bare_cr {
+        return Cow::Borrowed(s);
+    }
+    let mut out = String::with_capacity(s.len());
+    let mut chars = s.chars().peekable();
+    while let Some(c) = chars.next() {
+        if c == '\r' {
+            if chars.peek() == Some(&'\n') {
+                out.push('\r');
+            } else {
+                out.push('\n');
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    Cow::Owned(out)
+}
+
+/// Where a TOML file's text holds more than its typed value kept.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShapeError {
+    /// Byte offset of the value at fault in the text.
+    pub offset: usize,
+    /// Dotted key path, e.g. `actuation.2.forces` or `robot.gravity`.
+    pub path: String,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+/// Compares the parsed text of a TOML file with `typed`, the value serde
+/// read from it, written back: an array in the text with another number of
+/// elements than the typed value holds (`forces = [1, 2, 3, 4]` read into
+/// three forces) is an error, and so is a key in the text that the typed
+/// value does not write back inside a table whose path starts with one of
+/// `unknown_under` (tables read through `#[serde(flatten)]`, where
+/// `deny_unknown_fields` does not act). Keys and arrays the typed value
+/// leaves out when writing (defaults skipped on output) are not compared.
+pub fn check_shape<T: serde::Serialize>(
+    src: &str,
+    typed: &T,
+    unknown_under: &[&str],
+) -> Result<(), ShapeError> {
+    let Ok(raw) = toml::de::DeTable::parse(src) else {
+        // Not TOML at all: serde has reported that already.
+        return Ok(());
+    };
+    let Ok(back) = toml::Table::try_from(typed) else {
+        return Ok(());
+    };
+    walk_table(raw.get_ref(), &back, "", unknown_under)
+}
+
+fn join(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_owned()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+fn walk_table(
+    raw: &toml::de::DeTable<'_>,
+    back: &toml::Table,
+    path: &str,
+    unknown_under: &[&str],
+) -> Result<(), ShapeError> {
+    for (k, v) in raw.iter() {
+        let key: &str = k.get_ref();
+        let here = join(path, key);
+        match back.get(key) {
+            Some(b) => walk_value(v, b, &here, unknown_under)?,
+            None if unknown_under.iter().any(|u| {
+                !path.is_empty() && (path == *u || path.starts_with(&format!("{u}.")))
+            }) =>
+            {
+                return Err(ShapeError {
+                    offset: k.span().start,
+                    path: here,
+                    message: format!("unknown key `{key}`"),
+                });
+            }
+            None => {}
+        }
+    }
+    Ok(())
+}
+
+fn walk_value(
+    raw: &toml::Spanned<toml::de::DeValue<'_>>,
+    back: &toml::Value,
+    path: &str,
+    unknown_under: &[&str],
+) -> Result<(), ShapeError> {
+    use toml::de::DeValue;
+    match (raw.get_ref(), back) {
+        (DeValue::Table(t), toml::Value::Table(b)) => walk_table(t, b, path, unknown_under),
+        (DeValue::Array(a), toml::Value::Array(b)) => {
+            if a.len() != b.len() {
+                return Err(ShapeError {
+                    offset: raw.span().start,
+                    path: path.to_owned(),
+                    message: format!(
+                        "`{}` has {} elements: expected {}",
+                        path.rsplit('.')
+                            .find(|p| p.parse::<usize>().is_err())
+                            .unwrap_or(path),
+                        a.len(),
+                        b.len()
+                    ),
+                });
+            }
+            for (i, (x, y)) in a.iter().zip(b).enumerate() {
+                walk_value(x, y, &join(path, &i.to_string()), unknown_under)?;
+            }
+            Ok(())
+        }
+        _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_stay_short() {
+        assert_eq!(num(1e-300), "1e-300");
+        assert_eq!(num(-2.5e200), "-2.5e200");
+        assert_eq!(num(0.001), "0.001");
+        assert_eq!(num(1.5), "1.5");
+        assert_eq!(num(0.0), "0");
+        assert_eq!(num(1e15), "1e15");
+        assert_eq!(num(1e9), "1e9");
+        assert_eq!(num(15.0), "15");
+        assert_eq!(num(f64::NAN), "NaN");
+        assert_eq!(num32(1e-30), "1e-30");
+        assert_eq!(num32(0.6), "0.6");
+        for v in [1e-300, 3.7e-5, 123.456, 999999.5, 9.99e14, 1e308, -1e-9] {
+            assert!(num(v).len() <= 24, "{}", num(v));
+            assert_eq!(num(v).parse::<f64>().unwrap(), v, "round trip");
+        }
+    }
+
+    #[derive(serde::Serialize, serde::Deserialize)]
+    struct Doc {
+        forces: [f64; 3],
+        #[serde(default)]
+        list: Vec<Item>,
+    }
+    #[derive(serde::Serialize, serde::Deserialize)]
+    struct Item {
+        x: [f64; 2],
+        #[serde(flatten)]
+        rest: std::collections::BTreeMap<String, f64>,
+    }
+
+    fn shape(src: &str) -> Result<(), ShapeError> {
+        let d: Doc = toml::from_str(src).expect("serde reads it");
+        check_shape(src, &d, &["list"])
+    }
+
+    #[test]
+    fn extra_array_elements_are_found() {
+        assert_eq!(shape("forces = [1, 2, 3]\n"), Ok(()));
+        let e = shape("forces = [1, 2, 3, 4]\n").unwrap_err();
+        assert_eq!((e.offset, e.path.as_str()), (9, "forces"));
+        assert_eq!(e.message, "`forces` has 4 elements: expected 3");
+        let src = "forces = [1, 2, 3]\n[[list]]\nx = [1, 2]\n[[list]]\nx = [1, 2, \"junk\"]\n";
+        let e = shape(src).unwrap_err();
+        assert_eq!(e.path, "list.1.x");
+        assert_eq!(e.message, "`x` has 3 elements: expected 2");
+    }
+
+    #[test]
+    fn bom_and_bare_cr_are_removed() {
+        assert_eq!(source_text("\u{feff}a = 1\n"), "a = 1\n");
+        assert_eq!(source_text("a = 1\rb = 2\r"), "a = 1\nb = 2\n");
+        assert_eq!(source_text("a = 1\r\nb = 2\r\n"), "a = 1\r\nb = 2\r\n");
+        assert!(matches!(source_text("plain\n"), Cow::Borrowed(_)));
+    }
+}
