@@ -3,7 +3,6 @@
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use srcbot::sim::{self, Formulation, IntegratorKind, Scenario};
-use std::io::Write;
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -267,6 +266,13 @@ fn run(cli: Cli) -> Result<()> {
             camera,
         }) => {
             let r = srcbot::viz::snapshot(&scenario, time, &out, size, camera)?;
+            if let Some(end) = r.past_end {
+                eprintln!(
+                    "note: t = {} s is after the scenario's end ({} s): its last inputs were held from there",
+                    srcbot::text::num(time),
+                    srcbot::text::num(end)
+                );
+            }
             println!(
                 "{}: t = {} s, {}x{} px, wrote {} (adapter: {})",
                 r.scenario,
@@ -337,38 +343,46 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::IdentifyStiffness(a)) => srcbot::discrepancy::cli::identify_stiffness(a),
         Some(Command::Check { file, print }) => {
             let s = Scenario::resolve(&file)?;
-            let model = s
-                .model()
-                .with_context(|| format!("{file}: invalid parameters"))?;
-            println!("{file}: ok");
+            let model = s.model().with_context(|| file.clone())?;
+            // With --print the summary lines are TOML comments, so that
+            // `check --print > f.toml` writes a loadable scenario.
+            let c = if print { "# " } else { "" };
+            println!("{c}{file}: ok");
             println!(
-                "  robot: {} guiders, L0 = {} m, D_c = {} m, m = {} kg, friction η = {}",
+                "{c}  robot: {} guiders, L0 = {} m, D_c = {} m, m = {} kg, friction η = {}",
                 s.robot.guiders,
-                s.robot.segment_length,
-                s.robot.cable_circle_diameter,
-                s.robot.guider_mass,
-                s.robot.friction
+                srcbot::text::num(s.robot.segment_length),
+                srcbot::text::num(s.robot.cable_circle_diameter),
+                srcbot::text::num(s.robot.guider_mass),
+                srcbot::text::num(s.robot.friction)
             );
             println!(
-                "  model: {}, integrator {} at dt = {} s, {} s, start: {:?}",
+                "{c}  model: {}, integrator {} at dt = {} s, {} s, start: {:?}",
                 model.formulation().name(),
                 s.sim.integrator.name(),
-                s.sim.dt,
-                s.sim.duration,
+                srcbot::text::num(s.sim.dt),
+                srcbot::text::num(s.sim.duration),
                 s.sim.initial
             );
+            if s.effects.is_off() {
+                println!("{c}  effects: none");
+            } else {
+                let t = toml::to_string(&s.effects).unwrap_or_default();
+                let list: Vec<&str> = t.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+                println!("{c}  effects: {}", list.join(", "));
+            }
             for a in &s.actuation {
-                println!("  t = {:>7.3} s  motor forces {:?} N", a.t, a.forces);
+                println!("{c}  t = {:>7.3} s  motor forces {:?} N", a.t, a.forces);
             }
             for e in &s.external {
                 println!(
-                    "  t = {:>7.3} .. {:.3} s  force {:?} N on guider {}",
+                    "{c}  t = {:>7.3} .. {:.3} s  force {:?} N on guider {}",
                     e.t_start, e.t_end, e.force, e.guider
                 );
             }
             for l in &s.lock {
                 println!(
-                    "  t = {:>7.3} s  {}",
+                    "{c}  t = {:>7.3} s  {}",
                     l.t,
                     if l.locked { "lock" } else { "unlock" }
                 );
@@ -411,50 +425,71 @@ fn simulate(
     if every == 0 {
         bail!("--every 0: expected a whole number ≥ 1");
     }
-    let model = sc
-        .model()
-        .with_context(|| format!("{name}: invalid parameters"))?;
+    let model = sc.model().with_context(|| name.clone())?;
+    // The input file (when the scenario is one) is never an output.
+    let input = std::path::Path::new(&name);
+    let inputs: Vec<&std::path::Path> = if sim::scenario::builtin(&name).is_none() {
+        vec![input]
+    } else {
+        Vec::new()
+    };
+    if let Some(rrd) = &record.rrd {
+        srcbot::files::check_not_input(rrd, &inputs)?;
+        if let Some(o) = &out {
+            srcbot::files::check_not_input(rrd, &[o.as_path()])?;
+        }
+    }
+    let mut csv = match &out {
+        Some(p) => {
+            let mut f = srcbot::files::AtomicFile::create(p, &inputs)?;
+            sim::run::write_csv_header(&mut f, model.guiders())
+                .with_context(|| format!("writing {}", p.display()))?;
+            Some(f)
+        }
+        None => None,
+    };
     let rec = record.recorder()?;
     let mut logger = rec
         .map(|r| srcbot::rr::LoggerThread::spawn(r, model.clone()))
         .transpose()?;
-    let res = if let Some(lg) = logger.as_mut() {
-        // Observe often enough for both outputs; the CSV keeps every `every`-th step.
-        let dt = model.integration().dt;
-        let steps = sim::run::step_count(sc.sim.duration, dt);
-        let sample = record.sample_every(out.as_ref().map(|_| every), dt);
-        let (start, mut csv, mut failed) = (std::time::Instant::now(), Vec::new(), false);
-        let mut res = sim::run::run_with(&model, &sc, sample, |state, obs| {
-            if !failed && lg.is_due(obs.t) {
-                let rtf = (state.step > 0).then(|| state.t / start.elapsed().as_secs_f64());
-                let inputs = sc.inputs_at(state.t);
-                failed = lg.offer(obs, &inputs, state.step, rtf).is_err();
-            }
-            if out.is_some() && (state.step % every == 0 || state.step == steps) {
-                csv.push(obs.clone());
-            }
-        })
-        .with_context(|| format!("simulating {name}"))?;
-        if out.is_some() {
-            res.observations = csv;
-        }
-        res
-    } else {
-        sim::run::run(&model, &sc, every).with_context(|| format!("simulating {name}"))?
+    let dt = model.integration().dt;
+    let steps = sim::run::checked_step_count(sc.sim.duration, dt, "duration")
+        .with_context(|| name.clone())?;
+    // Observe often enough for both outputs; the CSV keeps every `every`-th step.
+    let sample = match &logger {
+        Some(_) => record.sample_every(out.as_ref().map(|_| every), dt),
+        None => every,
     };
+    let start = std::time::Instant::now();
+    let (mut log_failed, mut write_err) = (false, None);
+    let res = sim::run::run_streaming(&model, &sc, sample, |state, obs| {
+        if let Some(lg) = logger.as_mut()
+            && !log_failed
+            && lg.is_due(obs.t)
+        {
+            let rtf = (state.step > 0).then(|| state.t / start.elapsed().as_secs_f64());
+            let inputs = sc.inputs_at(state.t);
+            log_failed = lg.offer(obs, &inputs, state.step, rtf).is_err();
+        }
+        if let Some(f) = csv.as_mut()
+            && write_err.is_none()
+            && (state.step % every == 0 || state.step == steps)
+            && let Err(e) = sim::run::write_csv_row(f, obs)
+        {
+            write_err = Some(e);
+        }
+    })
+    .with_context(|| format!("simulating {name}"))?;
     if let Some(lg) = logger {
         lg.finish().context("logging to rerun")?;
     }
-    if let Some(path) = &out {
-        let f = std::fs::File::create(path)
-            .with_context(|| format!("cannot create {}", path.display()))?;
-        let mut w = std::io::BufWriter::new(f);
-        sim::run::write_csv(&mut w, model.guiders(), &res.observations)
-            .and_then(|_| w.flush())
-            .with_context(|| format!("writing {}", path.display()))?;
+    if let (Some(f), Some(p)) = (csv, &out) {
+        if let Some(e) = write_err {
+            return Err(anyhow::anyhow!("cannot write {}: {e}", p.display()));
+        }
+        f.commit()?;
     }
-    let last = res.observations.last().context("no observation")?;
-    let tip = last.tip_in_world();
+    let tip = res.last.tip_in_world();
     let wall = res.wall.as_secs_f64();
     println!(
         "{name}: {} formulation, {} at dt = {} s, {:.3} s simulated in {} steps; tip at ({:.2}, {:.2}, {:.2}) mm; {}wall time {:.3} s, real-time factor {:.1}",

@@ -296,3 +296,50 @@ fn bad_logging_flags_are_refused() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Bytes appended after a complete recording are named as such, not as a
+/// truncation; a message header that claims more bytes than the file holds
+/// is refused before anything is decoded; a device is not read without end.
+#[test]
+fn trailing_data_and_oversized_claims_are_named() {
+    let dir = temp_dir("trailing");
+    let good = dir.join("good.rrd");
+    let out = srcbot(&[
+        "simulate",
+        "default",
+        "--duration",
+        "0.05",
+        "--rrd",
+        s(&good),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let bytes = std::fs::read(&good).unwrap();
+    let mut appended = bytes.clone();
+    appended.extend_from_slice(b"garbage after the footer\n");
+    let f = dir.join("appended.rrd");
+    std::fs::write(&f, &appended).unwrap();
+    let info = srcbot(&["rrd", "info", s(&f)]);
+    assert_clear_error(&info, &f, "appended");
+    let err = text(&info.stderr);
+    assert!(err.contains("25 bytes of trailing data"), "{err}");
+    assert!(!err.contains("truncated"), "{err}");
+    // The first message header (after the 12-byte stream header) claims
+    // 2^62 bytes.
+    let mut huge = bytes.clone();
+    huge[20..28].copy_from_slice(&(1u64 << 62).to_le_bytes());
+    let f = dir.join("huge.rrd");
+    std::fs::write(&f, &huge).unwrap();
+    let info = srcbot(&["rrd", "info", s(&f)]);
+    assert_clear_error(&info, &f, "huge claim");
+    assert!(
+        text(&info.stderr).contains("claims 4611686018427387904 bytes"),
+        "{}",
+        text(&info.stderr)
+    );
+    let zero = std::path::Path::new("/dev/zero");
+    let start = std::time::Instant::now();
+    let info = srcbot(&["rrd", "info", "/dev/zero"]);
+    assert_clear_error(&info, zero, "/dev/zero");
+    assert!(start.elapsed().as_secs() < 5, "read /dev/zero at once");
+    std::fs::remove_dir_all(&dir).ok();
+}

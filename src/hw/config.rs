@@ -168,6 +168,16 @@ struct RawConfig {
 /// Spans of keys (and of `motor_ids[i]` as `motor_ids.i`) in the source.
 type Spans = HashMap<String, Range<usize>>;
 
+/// Three decimals for ordinary magnitudes, a short scientific form for
+/// extreme ones (never hundreds of digits).
+fn fixed3(v: f64) -> String {
+    if v.is_finite() && (1e-3..1e6).contains(&v.abs()) {
+        format!("{v:.3}")
+    } else {
+        crate::text::num(v)
+    }
+}
+
 fn line_of(text: &str, offset: usize) -> usize {
     let end = offset.min(text.len());
     text.as_bytes()[..end]
@@ -404,7 +414,13 @@ impl HardwareConfig {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(ctx.err(key, format!("expected a positive number ({unit}), got {v}")))
+                Err(ctx.err(
+                    key,
+                    format!(
+                        "expected a positive number ({unit}), got {}",
+                        crate::text::num(v)
+                    ),
+                ))
             }
         };
         positive("spool_radius_m", self.spool_radius_m, "m")?;
@@ -425,7 +441,10 @@ impl HardwareConfig {
         if !(self.efficiency.is_finite() && self.efficiency > 0.0 && self.efficiency <= 1.0) {
             return Err(ctx.err(
                 "efficiency",
-                format!("expected a value in (0, 1], got {}", self.efficiency),
+                format!(
+                    "expected a value in (0, 1], got {}",
+                    crate::text::num(self.efficiency)
+                ),
             ));
         }
         positive("current_limit_a", self.current_limit_a, "A")?;
@@ -445,11 +464,12 @@ impl HardwareConfig {
             return Err(ctx.err(
                 "force_limit_n",
                 format!(
-                    "{} N needs {needed:.3} A (F·r/(Kt·η)), above current_limit_a = {} A; \
-                     lower force_limit_n to at most {:.3} N or raise current_limit_a",
-                    self.force_limit_n,
-                    self.current_limit_a,
-                    self.force_for_current(self.current_limit_a)
+                    "{} N needs {} A (F·r/(Kt·η)), above current_limit_a = {} A; \
+                     lower force_limit_n to at most {} N or raise current_limit_a",
+                    crate::text::num(self.force_limit_n),
+                    fixed3(needed),
+                    crate::text::num(self.current_limit_a),
+                    fixed3(self.force_for_current(self.current_limit_a))
                 ),
             ));
         }
@@ -462,7 +482,8 @@ impl HardwareConfig {
                 "pretension_n",
                 format!(
                     "expected a value in [0, force_limit_n = {}) N, got {}",
-                    self.force_limit_n, self.pretension_n
+                    crate::text::num(self.force_limit_n),
+                    crate::text::num(self.pretension_n)
                 ),
             ));
         }
@@ -501,7 +522,7 @@ impl HardwareConfig {
                 "max_temperature_c",
                 format!(
                     "expected a value in (0, 120] °C, got {}",
-                    self.max_temperature_c
+                    crate::text::num(self.max_temperature_c)
                 ),
             ));
         }

@@ -130,12 +130,12 @@ pub enum CompareError {
         tolerance: Tolerance,
     },
     /// Writing an image failed.
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {path}: {err}")]
     Write {
         /// Path written.
         path: PathBuf,
-        /// The encode / IO error.
-        source: image::ImageError,
+        /// The encode / IO error (in the message, not a separate source).
+        err: image::ImageError,
     },
 }
 
@@ -204,9 +204,9 @@ fn save(img: &RgbaImage, path: &Path) -> Result<(), CompareError> {
     if let Some(dir) = path.parent() {
         let _ = std::fs::create_dir_all(dir);
     }
-    img.save(path).map_err(|source| CompareError::Write {
+    img.save(path).map_err(|err| CompareError::Write {
         path: path.to_path_buf(),
-        source,
+        err,
     })
 }
 

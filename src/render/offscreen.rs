@@ -39,12 +39,12 @@ pub enum RenderError {
         available: String,
     },
     /// The adapter refused to create a device.
-    #[error("cannot create a device on adapter {adapter}: {source}")]
+    #[error("cannot create a device on adapter {adapter}: {err}")]
     RequestDevice {
         /// The adapter's description.
         adapter: String,
-        /// The wgpu error.
-        source: wgpu::RequestDeviceError,
+        /// The wgpu error (in the message, not a separate source).
+        err: wgpu::RequestDeviceError,
     },
     /// The requested image size is zero or exceeds the device limits.
     #[error("invalid image size {width}x{height} (maximum {max} per side)")]
@@ -180,9 +180,9 @@ impl Offscreen {
                 ..Default::default()
             })
             .await
-            .map_err(|source| RenderError::RequestDevice {
+            .map_err(|err| RenderError::RequestDevice {
                 adapter: adapter_description.clone(),
-                source,
+                err,
             })?;
         let sample_count = Renderer::best_sample_count(&adapter, OFFSCREEN_FORMAT);
         Ok(Self {

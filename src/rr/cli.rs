@@ -135,6 +135,12 @@ impl RrdCommand {
                 out: csv,
                 root,
             } => {
+                crate::files::check_not_input(csv, &[file.as_path()]).map_err(|e| {
+                    RrError::Write {
+                        path: csv.clone(),
+                        reason: e.to_string(),
+                    }
+                })?;
                 let rec = Recording::open(file)?;
                 let tip = paths::RobotPaths::new(root)?.tip();
                 let samples = rec.scalars(&tip);
@@ -144,15 +150,24 @@ impl RrdCommand {
                         reason: format!("no tip scalars at /{tip}"),
                     });
                 }
-                let f = std::fs::File::create(csv).map_err(io(csv))?;
-                let mut w = std::io::BufWriter::new(f);
-                writeln!(w, "t,step,x,y,z").map_err(io(csv))?;
-                for s in &samples {
-                    let step = s.step.map(|k| k.to_string()).unwrap_or_default();
-                    let v: Vec<String> = s.values.iter().map(|x| format!("{x}")).collect();
-                    writeln!(w, "{},{step},{}", s.t, v.join(",")).map_err(io(csv))?;
-                }
-                w.flush().map_err(io(csv))?;
+                let write = |w: &mut dyn Write| {
+                    writeln!(w, "t,step,x,y,z")?;
+                    for s in &samples {
+                        let step = s.step.map(|k| k.to_string()).unwrap_or_default();
+                        let v: Vec<String> = s.values.iter().map(|x| format!("{x}")).collect();
+                        writeln!(w, "{},{step},{}", s.t, v.join(","))?;
+                    }
+                    Ok(())
+                };
+                crate::files::write_atomic(csv, &[file.as_path()], write).map_err(|e| {
+                    RrError::Write {
+                        path: csv.clone(),
+                        reason: match e {
+                            crate::files::OutputError::Io { err, .. } => err.to_string(),
+                            other => other.to_string(),
+                        },
+                    }
+                })?;
                 writeln!(
                     out,
                     "{}: wrote {} tip samples to {}",

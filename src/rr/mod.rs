@@ -66,16 +66,30 @@ pub enum RrError {
     Write { path: PathBuf, reason: String },
     /// The SDK refused a log call.
     #[error("logging to rerun: {0}")]
-    Log(#[from] rerun::RecordingStreamError),
+    Log(rerun::RecordingStreamError),
     /// Flushing did not complete.
     #[error("flushing the recording: {0}")]
-    Flush(#[from] rerun::sink::SinkFlushError),
+    Flush(rerun::sink::SinkFlushError),
     /// The logger thread could not start or stopped.
     #[error("rerun logger thread: {0}")]
     Thread(String),
     /// A recording could not be read (missing, truncated, corrupt).
     #[error("{path}: {reason}")]
     Read { path: PathBuf, reason: String },
+}
+
+// By hand rather than `#[from]`: the SDK's error is in the message, and as a
+// source too it would print twice in an error chain.
+impl From<rerun::RecordingStreamError> for RrError {
+    fn from(e: rerun::RecordingStreamError) -> Self {
+        RrError::Log(e)
+    }
+}
+
+impl From<rerun::sink::SinkFlushError> for RrError {
+    fn from(e: rerun::sink::SinkFlushError) -> Self {
+        RrError::Flush(e)
+    }
 }
 
 /// Where a [`Recorder`] sends its data.

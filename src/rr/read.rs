@@ -20,6 +20,98 @@ const RRD_MAGIC: &[u8; 4] = b"RRF2";
 /// magic, `FOOT` and a little-endian u32 entry count (12 bytes).
 const FOOTER_TAIL: usize = 12;
 const FOOTER_MAGIC: &[u8; 8] = b"RRF2FOOT";
+/// The stream header: magic, version, encoding options.
+const STREAM_HEADER: usize = 12;
+/// A message header: kind (u64) and payload length (u64), little-endian.
+const MESSAGE_HEADER: usize = 16;
+/// Message kinds the format defines (0 = end of stream .. 3).
+const LAST_MESSAGE_KIND: u64 = 3;
+/// One entry of the stream footer, in bytes.
+const FOOTER_ENTRY: usize = 20;
+/// Largest recording read (from a pipe or device; a regular file is read at
+/// its size up to this), bytes.
+pub const MAX_RRD_BYTES: u64 = 16 << 30;
+
+/// What a walk over the stream's framing (headers and lengths only, no
+/// decoding) found.
+#[derive(Debug, PartialEq)]
+enum Framing {
+    /// One or more complete streams, each ending with its footer, and
+    /// nothing after.
+    Complete,
+    /// The data ends inside a message or before a stream's end marker.
+    Truncated,
+    /// A message header claims more bytes than the file has left.
+    ClaimTooLong { at: usize, len: u64, left: usize },
+    /// A message header of a kind the format does not have.
+    BadKind { at: usize, kind: u64 },
+    /// An end-of-stream marker followed by bytes that are neither its footer
+    /// nor a new stream.
+    NoFooter { at: usize },
+    /// Bytes after the last complete stream that start no new stream.
+    Trailing { at: usize, len: usize },
+}
+
+fn u64_at(b: &[u8], at: usize) -> Option<u64> {
+    b.get(at..at + 8)
+        .map(|x| u64::from_le_bytes(x.try_into().unwrap_or([0; 8])))
+}
+
+/// Walks the framing of `.rrd` bytes (which start with the magic): every
+/// message length is checked against what is left before anything is
+/// decoded, so a corrupt header can never make the decoder reserve more than
+/// the file holds.
+fn framing(b: &[u8]) -> Framing {
+    let mut pos = 0usize;
+    loop {
+        // A stream header.
+        if b.len() < pos + STREAM_HEADER {
+            return Framing::Truncated;
+        }
+        pos += STREAM_HEADER;
+        // Messages up to the end marker.
+        loop {
+            let (Some(kind), Some(len)) = (u64_at(b, pos), u64_at(b, pos + 8)) else {
+                return Framing::Truncated;
+            };
+            if kind > LAST_MESSAGE_KIND {
+                return Framing::BadKind { at: pos, kind };
+            }
+            let left = b.len() - pos - MESSAGE_HEADER;
+            if len > left as u64 {
+                return Framing::ClaimTooLong { at: pos, len, left };
+            }
+            pos += MESSAGE_HEADER + len as usize;
+            if kind == 0 {
+                break;
+            }
+        }
+        // The stream footer: entries, then magic, `FOOT` and the entry count.
+        let footer = (0..=4).find_map(|n: usize| {
+            let tail = pos + n * FOOTER_ENTRY;
+            let magic = b.get(tail..tail + FOOTER_MAGIC.len())?;
+            let count = b.get(tail + 8..tail + FOOTER_TAIL)?;
+            let count = u32::from_le_bytes(count.try_into().ok()?) as usize;
+            (magic == FOOTER_MAGIC && count == n).then_some(tail + FOOTER_TAIL)
+        });
+        match footer {
+            Some(end) => pos = end,
+            // An end marker without its footer: not closed properly.
+            None if pos == b.len() => return Framing::Truncated,
+            None if b[pos..].starts_with(RRD_MAGIC) => continue,
+            None => return Framing::NoFooter { at: pos },
+        }
+        if pos == b.len() {
+            return Framing::Complete;
+        }
+        if !b[pos..].starts_with(RRD_MAGIC) {
+            return Framing::Trailing {
+                at: pos,
+                len: b.len() - pos,
+            };
+        }
+    }
+}
 
 /// One logged row of one component: where, when and what.
 #[derive(Clone, Debug)]
@@ -73,10 +165,33 @@ fn read_err(path: &Path, reason: impl Into<String>) -> RrError {
 }
 
 impl Recording {
-    /// Loads the `.rrd` file at `path`.
+    /// Loads the `.rrd` file at `path`. The first bytes are checked before
+    /// the rest is read, and at most [`MAX_RRD_BYTES`] are read, so a device
+    /// or pipe (`/dev/zero`) is rejected at once instead of read without end.
     pub fn open(path: impl AsRef<Path>) -> Result<Self, RrError> {
         let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|e| read_err(path, format!("cannot read: {e}")))?;
+        let cannot = |e: std::io::Error| read_err(path, format!("cannot read: {e}"));
+        let mut f = std::fs::File::open(path).map_err(cannot)?;
+        let mut bytes = Vec::new();
+        (&mut f)
+            .take(RRD_MAGIC.len() as u64)
+            .read_to_end(&mut bytes)
+            .map_err(cannot)?;
+        if bytes.as_slice() != RRD_MAGIC {
+            return Err(read_err(
+                path,
+                "not a rerun recording (.rrd): the file does not start with the RRD header",
+            ));
+        }
+        f.take(MAX_RRD_BYTES)
+            .read_to_end(&mut bytes)
+            .map_err(cannot)?;
+        if bytes.len() as u64 > MAX_RRD_BYTES {
+            return Err(read_err(
+                path,
+                format!("larger than {} GiB: not read", MAX_RRD_BYTES >> 30),
+            ));
+        }
         Self::from_bytes(&bytes, path)
     }
 
@@ -90,14 +205,56 @@ impl Recording {
         }
         // The SDK's decoder stops quietly at a message cut short, so a
         // truncated file would read as a shorter run: require the footer that
-        // a closed recording ends with.
+        // a closed recording ends with, and check every message length
+        // against the bytes left before decoding.
         let tail = &bytes[bytes.len().saturating_sub(FOOTER_TAIL)..];
-        if tail.len() < FOOTER_TAIL || &tail[..FOOTER_MAGIC.len()] != FOOTER_MAGIC {
-            return Err(read_err(
+        let ends_with_footer =
+            tail.len() == FOOTER_TAIL && &tail[..FOOTER_MAGIC.len()] == FOOTER_MAGIC;
+        let truncated = || {
+            read_err(
                 path,
                 "truncated recording: it does not end with the RRD stream footer \
                  (cut short, or still being written by a recorder that was not closed)",
-            ));
+            )
+        };
+        match framing(bytes) {
+            Framing::Complete if ends_with_footer => {}
+            Framing::Complete | Framing::Truncated => return Err(truncated()),
+            Framing::ClaimTooLong { .. } | Framing::NoFooter { .. } if !ends_with_footer => {
+                return Err(truncated());
+            }
+            Framing::ClaimTooLong { at, len, left } => {
+                return Err(read_err(
+                    path,
+                    format!(
+                        "corrupt recording: the message header at byte {at} claims {len} bytes, but only {left} follow"
+                    ),
+                ));
+            }
+            Framing::BadKind { at, kind } => {
+                return Err(read_err(
+                    path,
+                    format!(
+                        "corrupt recording: the message header at byte {at} has kind {kind}, expected 0..={LAST_MESSAGE_KIND}"
+                    ),
+                ));
+            }
+            Framing::NoFooter { at } => {
+                return Err(read_err(
+                    path,
+                    format!(
+                        "corrupt recording: the end-of-stream marker before byte {at} is not followed by the stream footer"
+                    ),
+                ));
+            }
+            Framing::Trailing { at, len } => {
+                return Err(read_err(
+                    path,
+                    format!(
+                        "{len} bytes of trailing data after the recording's end at byte {at} (something was appended to a complete recording); remove them or re-record"
+                    ),
+                ));
+            }
         }
         let config = ChunkStoreConfig::ALL_DISABLED;
         // The decoder reports bad input as errors; the catch is a last line of

@@ -8,7 +8,9 @@ use super::integrate::{self, Buffers, Dopri5, System};
 use super::kinematics::{self, DOF_PER_SEGMENT};
 use super::multibody::{JointConsts, Loads, MbConsts, MbWorkspace};
 use super::paper::{PaperConsts, PaperWorkspace};
-use super::params::{Formulation, InitialCondition, IntegratorKind, RobotParams, SimSettings};
+use super::params::{
+    Formulation, InitialCondition, IntegratorKind, MAX_STEPS, RobotParams, SimSettings,
+};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -45,6 +47,12 @@ pub enum SimError {
         value: f64,
         limit: &'static str,
     },
+    /// The static equilibrium's Newton step could not be solved: the
+    /// Jacobian is singular (a direction without stiffness at this pose).
+    #[error(
+        "static equilibrium: singular Jacobian at Newton iteration {iteration} (residual {residual:.3e}); the pose or the loads leave a direction without stiffness"
+    )]
+    EquilibriumSingular { iteration: usize, residual: f64 },
     /// The static equilibrium solve did not converge.
     #[error(
         "static equilibrium did not converge after {iterations} Newton iterations (residual {residual:.3e})"
@@ -136,7 +144,7 @@ fn check(key: &str, v: f64, ok: bool, expected: &str) -> Result<(), ParamError> 
     } else {
         Err(ParamError {
             key: key.into(),
-            value: format!("{v}"),
+            value: crate::text::num(v),
             expected: expected.into(),
         })
     }
@@ -260,6 +268,22 @@ pub fn validate_settings(s: &SimSettings) -> Result<(), ParamError> {
         s.duration >= 0.0,
         "a duration in s, ≥ 0",
     )?;
+    let steps = s.duration / s.dt;
+    if steps > MAX_STEPS as f64 {
+        return Err(ParamError {
+            key: "sim.dt".into(),
+            value: format!(
+                "{} s with sim.duration = {} s",
+                crate::text::num(s.dt),
+                crate::text::num(s.duration)
+            ),
+            expected: format!(
+                "at most {} steps, but dt and duration give {} steps (a larger dt or a shorter duration)",
+                crate::text::num(MAX_STEPS as f64),
+                crate::text::num(steps)
+            ),
+        });
+    }
     check(
         "sim.rtol",
         s.rtol,
@@ -585,7 +609,7 @@ impl Model {
         let scale = self.static_scale();
         let max_iter = 60;
         let mut last = f64::INFINITY;
-        for _ in 0..max_iter {
+        for iteration in 1..=max_iter {
             self.static_residual(&mut ws, &state.q, &loads, &mut r);
             let norm = weighted_norm(&r, &scale);
             last = norm;
@@ -614,8 +638,8 @@ impl Model {
             }
             let rhs = DVector::from_column_slice(&r);
             let Some(dx) = jac.lu().solve(&rhs) else {
-                return Err(SimError::Equilibrium {
-                    iterations: 0,
+                return Err(SimError::EquilibriumSingular {
+                    iteration,
                     residual: norm,
                 });
             };

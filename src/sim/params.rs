@@ -190,6 +190,11 @@ pub enum InitialCondition {
 }
 
 /// Integration settings.
+/// Most fixed steps (or `dopri5` outputs) one run may take: 1e9 steps of the
+/// 5-guider robot take hours; more is a mistyped dt or duration, and would
+/// otherwise run for days or wrap the step counter.
+pub const MAX_STEPS: u64 = 1_000_000_000;
+
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimSettings {

@@ -29,14 +29,73 @@ impl RunResult {
     }
 }
 
-/// Number of fixed steps that cover `duration` at `dt`.
+/// Number of fixed steps that cover `duration` at `dt` (saturating; see
+/// [`checked_step_count`] for the bounded count every run uses).
 pub fn step_count(duration: f64, dt: f64) -> u64 {
     (duration / dt - 1e-9).ceil().max(0.0) as u64
 }
 
+pub use super::params::MAX_STEPS;
+
+/// A dt and a duration (or end time) that need more than [`MAX_STEPS`] steps.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "dt = {} s and {what} = {} s give {} steps: expected at most {} (a larger dt or a shorter {what})",
+    crate::text::num(*dt),
+    crate::text::num(*duration),
+    crate::text::num(*steps),
+    crate::text::num(MAX_STEPS as f64)
+)]
+pub struct StepCountError {
+    /// The step, s.
+    pub dt: f64,
+    /// The time to cover, s.
+    pub duration: f64,
+    /// Which time it is, in words (`duration`, `time`).
+    pub what: &'static str,
+    /// Steps needed (as a float: it may exceed any integer type).
+    pub steps: f64,
+}
+
+/// [`step_count`], rejecting counts above [`MAX_STEPS`] (and a dt or
+/// duration that is not a positive finite number, which gives no count).
+/// `what` names the time in the message (`duration`, `time`).
+pub fn checked_step_count(
+    duration: f64,
+    dt: f64,
+    what: &'static str,
+) -> Result<u64, StepCountError> {
+    let steps = duration / dt;
+    if !(steps.is_finite() && steps >= 0.0 && dt > 0.0) || steps > MAX_STEPS as f64 {
+        return Err(StepCountError {
+            dt,
+            duration,
+            what,
+            steps,
+        });
+    }
+    Ok(step_count(duration, dt))
+}
+
+/// A finished run whose observations went to a callback ([`run_streaming`]).
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    /// The last observation (at the final state).
+    pub last: Observation,
+    /// The final state.
+    pub final_state: State,
+    /// Steps taken.
+    pub steps: u64,
+    /// Wall time of the stepping alone (observations excluded).
+    pub step_wall: Duration,
+    /// Wall time of the whole run.
+    pub wall: Duration,
+}
+
 /// Run `scenario` on `model` (which may differ from `scenario.model()`, e.g.
 /// another dt or formulation) for its duration, observing every
-/// `sample_every` steps (≥ 1).
+/// `sample_every` steps (≥ 1). Memory grows with the number of observations:
+/// use [`run_streaming`] for long runs.
 pub fn run(model: &Model, scenario: &Scenario, sample_every: u64) -> Result<RunResult, SimError> {
     run_with(model, scenario, sample_every, |_, _| {})
 }
@@ -66,17 +125,41 @@ pub fn run_with(
     sample_every: u64,
     mut on_sample: impl FnMut(&State, &Observation),
 ) -> Result<RunResult, SimError> {
+    let mut observations = Vec::new();
+    let s = run_streaming(model, scenario, sample_every, |state, obs| {
+        on_sample(state, obs);
+        observations.push(obs.clone());
+    })?;
+    Ok(RunResult {
+        observations,
+        final_state: s.final_state,
+        steps: s.steps,
+        step_wall: s.step_wall,
+        wall: s.wall,
+    })
+}
+
+/// [`run_with`] without keeping the observations: each goes to
+/// `on_sample(state, observation)` (at t = 0, every `sample_every` steps and
+/// at the last step) and only the last is returned, so memory does not grow
+/// with the run's length. The step count is checked first
+/// ([`checked_step_count`]).
+pub fn run_streaming(
+    model: &Model,
+    scenario: &Scenario,
+    sample_every: u64,
+    mut on_sample: impl FnMut(&State, &Observation),
+) -> Result<RunSummary, SimError> {
     let start = Instant::now();
+    let dt = model.integration().dt;
+    let steps = checked_step_count(scenario.sim.duration, dt, "duration")
+        .map_err(|e| SimError::Input(e.to_string()))?;
     let mut ws = model.workspace();
     let (mut shaper, first) = shaper_for(model, scenario);
     let mut state = model.initial_state(scenario.sim.initial, &first)?;
-    let dt = model.integration().dt;
-    let steps = step_count(scenario.sim.duration, dt);
     let every = sample_every.max(1);
-    let mut observations = Vec::with_capacity((steps / every + 2) as usize);
-    let obs = model.observe(&state, &first, &mut ws)?;
-    on_sample(&state, &obs);
-    observations.push(obs);
+    let mut last = model.observe(&state, &first, &mut ws)?;
+    on_sample(&state, &last);
     let mut step_wall = Duration::ZERO;
     let mut inputs: Inputs;
     for k in 1..=steps {
@@ -92,18 +175,35 @@ pub fn run_with(
             } else {
                 scenario.inputs_at(state.t)
             };
-            let obs = model.observe(&state, &next, &mut ws)?;
-            on_sample(&state, &obs);
-            observations.push(obs);
+            last = model.observe(&state, &next, &mut ws)?;
+            on_sample(&state, &last);
         }
     }
-    Ok(RunResult {
-        observations,
+    Ok(RunSummary {
+        last,
         final_state: state,
         steps,
         step_wall,
         wall: start.elapsed(),
     })
+}
+
+/// Writes the CSV header (see [`csv_header`]).
+pub fn write_csv_header(w: &mut impl Write, n: usize) -> std::io::Result<()> {
+    writeln!(w, "{}", csv_header(n).join(","))
+}
+
+/// Writes one observation as a CSV row (see [`csv_row`]).
+pub fn write_csv_row(w: &mut impl Write, o: &Observation) -> std::io::Result<()> {
+    let row = csv_row(o);
+    let mut line = String::with_capacity(row.len() * 22);
+    for (i, v) in row.iter().enumerate() {
+        if i > 0 {
+            line.push(',');
+        }
+        line.push_str(&format!("{v}"));
+    }
+    writeln!(w, "{line}")
 }
 
 /// The CSV header for n guiders: `t`, per guider `g<i>_x,y,z` (m, world),
@@ -149,17 +249,9 @@ pub fn csv_row(o: &Observation) -> Vec<f64> {
 /// Write observations as CSV. Floats use Rust's shortest round-trip format,
 /// so reading the file back gives the same f64 values bit for bit.
 pub fn write_csv(w: &mut impl Write, n: usize, obs: &[Observation]) -> std::io::Result<()> {
-    writeln!(w, "{}", csv_header(n).join(","))?;
+    write_csv_header(w, n)?;
     for o in obs {
-        let row = csv_row(o);
-        let mut line = String::with_capacity(row.len() * 22);
-        for (i, v) in row.iter().enumerate() {
-            if i > 0 {
-                line.push(',');
-            }
-            line.push_str(&format!("{v}"));
-        }
-        writeln!(w, "{line}")?;
+        write_csv_row(w, o)?;
     }
     Ok(())
 }

@@ -280,6 +280,37 @@ pub fn parse_camera(s: &str) -> Result<CameraArg, String> {
     Ok(cam)
 }
 
+/// Refuses a camera that cannot show the robot: nearer than
+/// [`MIN_CAMERA_DISTANCE`] to its centre (inside it), or so far that the
+/// robot is under [`MIN_ROBOT_PIXELS`] high in an image `height` px high.
+pub fn check_camera_shows_robot(
+    scene: &Scene,
+    cam: &OrbitCamera,
+    height: u32,
+) -> Result<(), SnapshotError> {
+    let (lo, hi) = scene.robot_bounds();
+    let size = (hi - lo).length().max(1e-3);
+    let d = cam.distance;
+    if d < MIN_CAMERA_DISTANCE {
+        return Err(SnapshotError::Argument(format!(
+            "camera distance {} m: the camera would be inside the robot; expected at least {MIN_CAMERA_DISTANCE} m",
+            crate::text::num32(d)
+        )));
+    }
+    let half = (cam.fov_y * 0.5).tan();
+    let pixels = size / (2.0 * d * half) * height as f32;
+    if pixels < MIN_ROBOT_PIXELS {
+        let max = size * height as f32 / (2.0 * half * MIN_ROBOT_PIXELS);
+        return Err(SnapshotError::Argument(format!(
+            "camera distance {} m: the robot ({:.2} m across) would be under {MIN_ROBOT_PIXELS} px in a {height} px high image; expected at most {:.0} m",
+            crate::text::num32(d),
+            size,
+            max
+        )));
+    }
+    Ok(())
+}
+
 /// The camera for a scene: the default three-quarter view aimed at the
 /// robot's bounding box, or the given yaw/pitch/distance aimed at it.
 pub fn camera_for(scene: &Scene, arg: Option<CameraArg>) -> OrbitCamera {
@@ -315,21 +346,24 @@ pub enum SnapshotError {
     Params(#[from] crate::sim::ParamError),
     /// The simulation failed.
     #[error("simulation failed: {0}")]
-    Sim(#[from] SimError),
+    Sim(SimError),
     /// Rendering failed.
     #[error(transparent)]
     Render(#[from] render::RenderError),
-    /// Writing the PNG failed.
-    #[error("cannot write {path}: {source}")]
-    Write {
-        /// The output path.
-        path: PathBuf,
-        /// The image error.
-        source: image::ImageError,
-    },
+    /// Writing the PNG failed, or it would replace the input.
+    #[error(transparent)]
+    Write(#[from] crate::files::OutputError),
     /// An argument is out of range.
     #[error("{0}")]
     Argument(String),
+}
+
+// By hand rather than `#[from]`, which would also make the SimError the
+// source and print its text twice in an error chain.
+impl From<SimError> for SnapshotError {
+    fn from(e: SimError) -> Self {
+        SnapshotError::Sim(e)
+    }
 }
 
 /// What [`snapshot`] did.
@@ -339,6 +373,9 @@ pub struct SnapshotReport {
     pub scenario: String,
     /// Simulated time of the image (s).
     pub time: f64,
+    /// The scenario's duration (s) when the image is later than it: the
+    /// schedules' last inputs then hold past their planned end.
+    pub past_end: Option<f64>,
     /// Where the PNG went.
     pub out: PathBuf,
     /// Image size (px).
@@ -346,6 +383,17 @@ pub struct SnapshotReport {
     /// The adapter that rendered.
     pub adapter: String,
 }
+
+/// Most points of the tip path [`simulate_to`] keeps (memory stays bounded
+/// for any end time).
+pub const MAX_PATH_POINTS: u64 = 20_000;
+
+/// Closest camera distance `snapshot` accepts, m: nearer, the camera sits
+/// inside the robot (its guiders are 25 mm in radius) and sees nothing.
+pub const MIN_CAMERA_DISTANCE: f32 = 0.05;
+/// Smallest height of the robot in a snapshot, px: farther cameras are
+/// refused rather than writing an image with nothing to see.
+pub const MIN_ROBOT_PIXELS: f32 = 4.0;
 
 /// Simulates `scenario` (a built-in name or a TOML file) to time `time` (s)
 /// and returns the observation there with the inputs in force, plus the tip
@@ -363,7 +411,12 @@ pub fn simulate_to(
     let mut s = scenario.clone();
     s.sim.duration = time;
     let dt = model.integration().dt;
-    let every = ((0.01 / dt).round() as u64).max(1);
+    let steps = crate::sim::run::checked_step_count(time, dt, "time")
+        .map_err(|e| SnapshotError::Argument(e.to_string()))?;
+    // The tip path every 10 ms, thinned to at most MAX_PATH_POINTS points.
+    let every = ((0.01 / dt).round() as u64)
+        .max(steps / MAX_PATH_POINTS)
+        .max(1);
     let result = crate::sim::run::run(&model, &s, every)?;
     let mut observations = result.observations;
     let last = observations
@@ -409,11 +462,27 @@ pub fn snapshot(
     size: Option<(u32, u32)>,
     camera: Option<CameraArg>,
 ) -> Result<SnapshotReport, SnapshotError> {
+    let png = out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if !png {
+        return Err(SnapshotError::Argument(format!(
+            "--out {}: expected a file name ending in .png (snapshot writes PNG only)",
+            out.display()
+        )));
+    }
     let sc = Scenario::resolve(scenario)?;
+    let input = Path::new(scenario);
+    if crate::sim::scenario::builtin(scenario).is_none() {
+        crate::files::check_not_input(out, &[input])?;
+    }
     let (model, obs, inputs, observations) = simulate_to(&sc, time)?;
     let scene = snapshot_scene(&model, &obs, &inputs, &observations);
     let cam = camera_for(&scene, camera);
     let (w, h) = size.unwrap_or((800, 600));
+    if camera.is_some() {
+        check_camera_shows_robot(&scene, &cam, h)?;
+    }
     let mut off = render::Offscreen::new()?;
     let img = off.render(&scene, &cam, w, h)?;
     if let Some(dir) = out.parent()
@@ -421,10 +490,10 @@ pub fn snapshot(
     {
         let _ = std::fs::create_dir_all(dir);
     }
-    img.save(out).map_err(|source| SnapshotError::Write {
-        path: out.to_path_buf(),
-        source,
-    })?;
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut bytes, image::ImageFormat::Png)
+        .map_err(|e| SnapshotError::Argument(format!("cannot encode the PNG: {e}")))?;
+    crate::files::write_atomic(out, &[input], |w| w.write_all(bytes.get_ref()))?;
     Ok(SnapshotReport {
         scenario: if sc.name.is_empty() {
             scenario.to_string()
@@ -432,6 +501,7 @@ pub fn snapshot(
             sc.name.clone()
         },
         time: obs.t,
+        past_end: (time > sc.sim.duration + 1e-9).then_some(sc.sim.duration),
         out: out.to_path_buf(),
         size: (w, h),
         adapter: off.adapter_description().to_string(),
