@@ -17,7 +17,6 @@ struct Run {
     code: Option<i32>,
     stdout: String,
     stderr: String,
-    wall: Duration,
 }
 
 impl Run {
@@ -76,7 +75,6 @@ fn srcbot(dir: &Path, args: &[&str], limit: Duration) -> Run {
             code,
             stdout: so.join().unwrap_or_default(),
             stderr: se.join().unwrap_or_default(),
-            wall: start.elapsed(),
         }
     };
     out
@@ -106,13 +104,19 @@ fn check_invariants(what: &str, r: &Run, limit: Duration, echoes_non_finite: boo
         r.text()
     );
     let text = r.text();
-    for bad in ["panicked", "RUST_BACKTRACE", "stack backtrace", "memory allocation"] {
+    for bad in [
+        "panicked",
+        "RUST_BACKTRACE",
+        "stack backtrace",
+        "memory allocation",
+    ] {
         assert!(!text.contains(bad), "{what}: prints `{bad}`\n{text}");
     }
-    if code == 0 || !echoes_non_finite {
-        if let Some(w) = non_finite_word(&text) {
-            panic!("{what}: prints the non-finite number `{w}`\n{text}");
-        }
+    // A result (stdout) is never non-finite; a message may quote a `nan`
+    // the case itself typed.
+    let checked = if echoes_non_finite { &r.stdout } else { &text };
+    if let Some(w) = non_finite_word(checked) {
+        panic!("{what}: prints the non-finite number `{w}`\n{text}");
     }
 }
 
@@ -188,7 +192,11 @@ impl<'a> Case<'a> {
             assert_eq!(r.code, Some(c), "{what}: exit status\n{}", r.text());
         }
         for e in &self.expect {
-            assert!(r.text().contains(e), "{what}: expected `{e}` in\n{}", r.text());
+            assert!(
+                r.text().contains(e),
+                "{what}: expected `{e}` in\n{}",
+                r.text()
+            );
         }
         let after = listing(dir);
         for (p, content) in &before {
@@ -218,7 +226,11 @@ impl<'a> Case<'a> {
                 p.display(),
                 content.len()
             );
-            assert!(!content.is_empty(), "{what}: wrote an empty {}", p.display());
+            assert!(
+                !content.is_empty(),
+                "{what}: wrote an empty {}",
+                p.display()
+            );
         }
         r
     }
@@ -294,7 +306,11 @@ fn hw_stop_commands_of_the_docs_run() {
 #[test]
 fn app_checks_its_hardware_config_at_start_up() {
     let dir = scratch("app_hw");
-    std::fs::write(dir.join("bad.toml"), "protocol = \"v1_62\"\nefficiency = 1.5\n").unwrap();
+    std::fs::write(
+        dir.join("bad.toml"),
+        "protocol = \"v1_62\"\nefficiency = 1.5\n",
+    )
+    .unwrap();
     Case::new(
         "app --hardware-config bad.toml",
         &[
@@ -308,5 +324,648 @@ fn app_checks_its_hardware_config_at_start_up() {
     )
     .expect("bad.toml")
     .run(&dir);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+// ---------------------------------------------------------------------------
+// Named cases of the issue, each with the error text it must give.
+
+#[test]
+fn impossible_step_counts_are_refused_up_front() {
+    let dir = scratch("steps");
+    std::fs::write(dir.join("dt.toml"), "[sim]\ndt = 1e-12\n").unwrap();
+    for (name, args, expect) in [
+        (
+            "--dt 1e-12",
+            vec!["simulate", "fig6b", "--dt", "1e-12"],
+            "dt and duration give 1.5e13 steps",
+        ),
+        (
+            "--dt 1e-300",
+            vec!["simulate", "fig6b", "--dt", "1e-300"],
+            "dt and duration give 1.5e301 steps",
+        ),
+        (
+            "--dt 1e-9",
+            vec!["simulate", "fig6b", "--dt", "1e-9"],
+            "dt and duration give 1.5e10 steps",
+        ),
+        (
+            "--duration 1e9",
+            vec!["simulate", "fig6b", "--duration", "1e9"],
+            "dt and duration give 1e12 steps",
+        ),
+        (
+            "--duration 1e20",
+            vec!["simulate", "fig6b", "--duration", "1e20"],
+            "dt and duration give 1e23 steps",
+        ),
+        (
+            "snapshot --time 1e9",
+            vec!["snapshot", "fig6b", "--time", "1e9", "--out", "x.png"],
+            "give 1e12 steps",
+        ),
+        (
+            "dt = 1e-12 in a file",
+            vec!["check", "dt.toml"],
+            "dt.toml:2: `sim.dt`",
+        ),
+        (
+            "dt = 1e-12 simulated",
+            vec!["simulate", "dt.toml", "--out", "o.csv"],
+            "dt.toml:2",
+        ),
+    ] {
+        Case::new(name, &args).expect(expect).limit(10).run(&dir);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn app_numbers_that_would_panic_or_hang() {
+    let dir = scratch("app");
+    Case::new(
+        "--speed nan",
+        &["app", "--headless", "--speed", "nan", "--exit-after", "0.1"],
+    )
+    .expect("--speed NaN: expected")
+    .echoes()
+    .run(&dir);
+    Case::new(
+        "--exit-after nan",
+        &["app", "--headless", "--exit-after", "nan"],
+    )
+    .expect("--exit-after NaN: expected a sim time")
+    .echoes()
+    .run(&dir);
+    Case::new(
+        "--paused --exit-after 1",
+        &["app", "--headless", "--paused", "--exit-after", "1"],
+    )
+    .code(0)
+    .expect("nothing can resume the sim")
+    .limit(10)
+    .run(&dir);
+    std::fs::write(
+        dir.join("nan.toml"),
+        "[[action]]\nt = 0.2\ndrag = { guider = 5, anchor = [nan, 0.0, 0.2] }\n",
+    )
+    .unwrap();
+    Case::new(
+        "drag with a NaN anchor",
+        &[
+            "app",
+            "--headless",
+            "--script",
+            "nan.toml",
+            "--exit-after",
+            "1",
+        ],
+    )
+    .expect("nan.toml:3: action 1 (t = 0.2): drag anchor NaN")
+    .echoes()
+    .run(&dir);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Actions at sim times happen at their sim time at any speed: with
+/// `--speed 0` the forces of t = 0.5 s land on step 500 of the session, and
+/// `--exit-after 0.7` ends at step 700.
+#[test]
+fn scripted_actions_happen_at_their_sim_time_as_fast_as_possible() {
+    let dir = scratch("speed0");
+    std::fs::write(
+        dir.join("s.toml"),
+        "[[action]]\nt = 0.5\nforces = [5.0, 0.0, 0.0]\n",
+    )
+    .unwrap();
+    Case::new(
+        "--speed 0 with a script",
+        &[
+            "app",
+            "--headless",
+            "--speed",
+            "0",
+            "--script",
+            "s.toml",
+            "--exit-after",
+            "0.7",
+            "--session-out",
+            "sess.toml",
+        ],
+    )
+    .code(0)
+    .output("sess.toml")
+    .run(&dir);
+    let sess = srcbot::app::driver::Session::load(&dir.join("sess.toml")).unwrap();
+    assert_eq!(sess.end_step, 700, "--exit-after 0.7 s at dt = 1 ms");
+    let forces: Vec<u64> = sess
+        .events
+        .iter()
+        .filter(|e| matches!(e.command, srcbot::app::driver::Command::Forces { forces } if forces[0] == 5.0))
+        .map(|e| e.step)
+        .collect();
+    assert_eq!(forces, [500], "the action of t = 0.5 s at step 500");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn inputs_are_checked_and_never_overwritten() {
+    let dir = scratch("inputs");
+    let w = |name: &str, text: &str| std::fs::write(dir.join(name), text).unwrap();
+    w("f4.toml", "[[actuation]]\nt = 0\nforces = [1, 2, 3, 4]\n");
+    w("g.toml", "[robot]\ngravity = [0, 0, -9.81, \"junk\"]\n");
+    w("s3.toml", "[effects]\nstiffness_scale = [0.5, 1, 7]\n");
+    w(
+        "twice.toml",
+        "[[actuation]]\nt = 1\nforces = [1, 0, 0]\n[[actuation]]\nt = 1\nforces = [2, 0, 0]\n",
+    );
+    w("bom.toml", "\u{feff}[robot]\nguiders = 4\n");
+    w("cr.toml", "[robot]\rguiders = 0\r");
+    w(
+        "script4.toml",
+        "[[action]]\nt = 0.1\nforces = [1, 2, 3, 4]\n",
+    );
+    w(
+        "scriptneg.toml",
+        "[[action]]\nt = 0.1\nforces = [-1, 0, 0]\n",
+    );
+    w(
+        "script99.toml",
+        "[[action]]\nt = 0.1\ndrag = { guider = 99, anchor = [0, 0, 0.2] }\n",
+    );
+    w(
+        "script0.toml",
+        "[[action]]\nt = 0.1\ndrag = { guider = 0, anchor = [0, 0, 0.2] }\n",
+    );
+    w("X.toml", "[sim]\nduration = 0.01\n");
+    Case::new("forces = [1,2,3,4]", &["check", "f4.toml"])
+        .expect("f4.toml:3:10: `forces` has 4 elements: expected 3")
+        .run(&dir);
+    Case::new("gravity junk", &["check", "g.toml"])
+        .expect("g.toml:2:11: `gravity` has 4 elements: expected 3")
+        .run(&dir);
+    Case::new("stiffness_scale 3", &["check", "s3.toml"])
+        .expect("s3.toml:2:19: `stiffness_scale` has 3 elements: expected 2")
+        .run(&dir);
+    Case::new("two actuation entries at t = 1", &["check", "twice.toml"])
+        .expect("twice.toml:5: actuation entry 2: t = 1 is the previous entry's time too")
+        .run(&dir);
+    Case::new("BOM", &["check", "bom.toml"])
+        .code(0)
+        .expect("4 guiders")
+        .run(&dir);
+    let r = Case::new("CR-only", &["check", "cr.toml"])
+        .expect("cr.toml:2: `robot.guiders` = 0")
+        .run(&dir);
+    assert!(!r.stderr.contains('\r'), "a raw CR in {:?}", r.stderr);
+    for (f, e) in [
+        (
+            "script4.toml",
+            "script4.toml:3:10: `forces` has 4 elements: expected 3",
+        ),
+        (
+            "scriptneg.toml",
+            "scriptneg.toml:3: action 1 (t = 0.1): force -1 N",
+        ),
+        (
+            "script99.toml",
+            "script99.toml:2: action at t = 0.1: drag guider 99: expected a guider from 1 (bottom) to 5 (top)",
+        ),
+        (
+            "script0.toml",
+            "script0.toml:3: action 1 (t = 0.1): drag guider 0",
+        ),
+    ] {
+        Case::new(
+            f,
+            &["app", "--headless", "--script", f, "--exit-after", "0.2"],
+        )
+        .expect(e)
+        .run(&dir);
+    }
+    Case::new(
+        "simulate X.toml --out X.toml",
+        &["simulate", "X.toml", "--out", "X.toml"],
+    )
+    .expect("X.toml: this is the input X.toml; refusing to write over it")
+    .run(&dir);
+    Case::new("simulate --out", &["simulate", "X.toml", "--out", "o.csv"])
+        .code(0)
+        .output("o.csv")
+        .run(&dir);
+    Case::new(
+        "simulate --out a missing folder",
+        &["simulate", "X.toml", "--out", "no/such/o.csv"],
+    )
+    .expect("cannot write no/such/o.csv")
+    .run(&dir);
+    Case::new("check --print", &["check", "X.toml", "--print"])
+        .code(0)
+        .run(&dir);
+    let printed = srcbot(
+        &dir,
+        &["check", "X.toml", "--print"],
+        Duration::from_secs(10),
+    )
+    .stdout;
+    srcbot::sim::Scenario::from_toml(&printed, "printed.toml").expect("check --print output loads");
+    assert!(
+        printed.contains("# X.toml: ok") && printed.contains("#   effects: none"),
+        "{printed}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn sessions_are_validated_like_scenario_files() {
+    let dir = scratch("sessions");
+    let mut s =
+        srcbot::app::driver::Session::from_scenario(&srcbot::sim::scenario::fig6b()).unwrap();
+    s.end_step = 100;
+    let good = s.to_toml();
+    std::fs::write(dir.join("good.toml"), &good).unwrap();
+    let cases = [
+        (
+            "guiders = 0",
+            "guiders = 5",
+            "guiders = 0",
+            "`robot.guiders` = 0",
+        ),
+        (
+            "guider_mass = -1",
+            "guider_mass = 0.042",
+            "guider_mass = -1.0",
+            "`robot.guider_mass` = -1",
+        ),
+        ("dt = 0", "dt = 0.001", "dt = 0.0", "`sim.dt` = 0"),
+        (
+            "dt = 1e-12",
+            "dt = 0.001",
+            "dt = 1e-12",
+            "dt and duration give 1.5e13 steps",
+        ),
+        (
+            "negative force",
+            "forces = [7.0, 0.0, 0.0]",
+            "forces = [-7.0, 0.0, 0.0]",
+            "motor force -7 N",
+        ),
+        (
+            "guider 99",
+            "guider = 5",
+            "guider = 99",
+            "guider 99 does not exist",
+        ),
+        (
+            "unknown key in an event",
+            "kind = \"lock\"",
+            "kind = \"lock\"\nbogus = 1",
+            "unknown key `bogus`",
+        ),
+        (
+            "unknown key in the scenario",
+            "[scenario.robot]",
+            "[scenario.robot]\nbogus = 1",
+            "unknown field `bogus`",
+        ),
+    ];
+    for (k, (name, from, to, expect)) in cases.iter().enumerate() {
+        assert!(good.contains(from), "{name}: the session has `{from}`");
+        let f = format!("s{k}.toml");
+        std::fs::write(dir.join(&f), good.replacen(from, to, 1)).unwrap();
+        let located = format!("s{k}.toml:");
+        Case::new(
+            name,
+            &["app", "--headless", "--replay", &f, "--exit-after", "0.05"],
+        )
+        .expect(&located)
+        .expect(expect)
+        .run(&dir);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn snapshot_and_stiffness_results_never_lie() {
+    let dir = scratch("results");
+    Case::new(
+        "--camera 0,0,1e-30",
+        &[
+            "snapshot",
+            "fig6b",
+            "--camera",
+            "0,0,1e-30",
+            "--out",
+            "a.png",
+        ],
+    )
+    .expect("camera distance 1e-30 m: the camera would be inside the robot")
+    .run(&dir);
+    Case::new(
+        "--camera 0,0,1e30",
+        &[
+            "snapshot", "fig6b", "--camera", "0,0,1e30", "--out", "a.png",
+        ],
+    )
+    .expect("camera distance 1e30 m: the robot")
+    .run(&dir);
+    Case::new("--out x.jpg", &["snapshot", "fig6b", "--out", "x.jpg"])
+        .expect("expected a file name ending in .png")
+        .run(&dir);
+    let w = |name: &str, text: &str| std::fs::write(dir.join(name), text).unwrap();
+    w(
+        "big.csv",
+        "kind,load,displacement\nbending,1e200,0.1\nbending,2e200,0.2\nbending,3.1e200,0.3\n",
+    );
+    w(
+        "zero.csv",
+        "kind,load,displacement\nbending,0,0.1\nbending,0,0.2\n",
+    );
+    w(
+        "neg.csv",
+        "kind,load,displacement\nbending,-0.17,0.1\nbending,-0.36,0.2\nbending,-0.52,0.3\n",
+    );
+    w(
+        "same.csv",
+        "kind,load,displacement\nbending,0.17,0.1\nbending,0.17,0.1\nbending,0.17,0.1\n",
+    );
+    w(
+        "ok.csv",
+        "kind,load,displacement\nbending,0.17,0.1\nbending,0.36,0.2\nbending,0.52,0.3\n",
+    );
+    w(
+        "bom.csv",
+        "\u{feff}kind,load,displacement\nbending,0.17,0.1\nbending,0.36,0.2\n",
+    );
+    let r = Case::new("loads of 1e200", &["identify-stiffness", "big.csv"])
+        .code(0)
+        .expect("EI = 5.8")
+        .run(&dir);
+    assert!(
+        r.stdout.contains("EI = 5.822143e199"),
+        "EI = 5.8e200 N·m/rad · 0.057 m: {}",
+        r.stdout
+    );
+    Case::new("all-zero loads", &["identify-stiffness", "zero.csv"])
+        .expect("every bending load is 0")
+        .run(&dir);
+    Case::new("negative EI", &["identify-stiffness", "neg.csv"])
+        .code(0)
+        .expect("warning: bending EI = -")
+        .run(&dir);
+    Case::new(
+        "three identical points",
+        &["identify-stiffness", "same.csv"],
+    )
+    .code(0)
+    .expect("no 95% interval: all 3 points are at one displacement")
+    .run(&dir);
+    Case::new(
+        "--segment-length 1e308",
+        &["identify-stiffness", "ok.csv", "--segment-length", "1e308"],
+    )
+    .expect("--segment-length 1e308: expected a positive length in m, at most 10 m")
+    .run(&dir);
+    Case::new(
+        "stiffness CSV with a BOM",
+        &["identify-stiffness", "bom.csv"],
+    )
+    .code(0)
+    .expect("EI =")
+    .run(&dir);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn error_messages_are_short_and_say_it_once() {
+    let dir = scratch("messages");
+    let text = std::fs::read_to_string("assets/hardware.toml")
+        .unwrap()
+        .replace("efficiency = 0.85", "efficiency = 1e-300");
+    std::fs::write(dir.join("tiny.toml"), text).unwrap();
+    let r = Case::new(
+        "efficiency = 1e-300",
+        &["hw", "stop", "--emulator", "--config", "tiny.toml"],
+    )
+    .code(0)
+    .expect("tiny.toml:31: `force_limit_n`")
+    .run(&dir);
+    assert!(r.text().lines().all(|l| l.len() < 300), "{}", r.text());
+    let r = Case::new("no CAN interface", &["hw", "probe", "--can", "srcbotcan9"]).run(&dir);
+    let n = r.stderr.matches("No such device").count();
+    assert!(n <= 1, "said {n} times: {}", r.stderr);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+// ---------------------------------------------------------------------------
+// Generated cases: the file formats and numbers above, mutated from a seed.
+
+/// A small deterministic generator (SplitMix64), so that the cases are the
+/// same on every run and a failure names its seed.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn pick<'a, T>(&mut self, v: &'a [T]) -> &'a T {
+        &v[(self.next() % v.len() as u64) as usize]
+    }
+}
+
+const NUMBERS: &[&str] = &[
+    "0", "-0", "1", "-1", "0.5", "1e-300", "1e300", "1e308", "-1e308", "nan", "inf", "-inf",
+    "1e-12", "1e9", "1e20", "99", "0.001", "15", "-5", "3.5e-7", "1e18",
+];
+
+/// A scenario text with one mutation: a bad number, an extra array element,
+/// a stray key or a cut.
+fn mutated_scenario(rng: &mut Rng) -> String {
+    let base = "[robot]\nguiders = 5\nguider_mass = 0.042\nbending_stiffness = 0.1006\n\
+                [sim]\ndt = 0.001\nduration = 0.02\n\
+                [[actuation]]\nt = 0.0\nforces = [7.0, 0.0, 0.0]\n\
+                [[external]]\nt_start = 0.005\nt_end = 0.01\nguider = 5\nforce = [1.0, 0.0, 0.0]\n";
+    let keys = [
+        "guiders",
+        "guider_mass",
+        "bending_stiffness",
+        "dt",
+        "duration",
+        "t",
+        "t_start",
+        "t_end",
+        "guider",
+    ];
+    let mut s = base.to_string();
+    match rng.next() % 5 {
+        0 | 1 => {
+            let k = rng.pick(&keys);
+            let v = rng.pick(NUMBERS);
+            let line = s
+                .lines()
+                .find(|l| l.starts_with(&format!("{k} =")))
+                .unwrap()
+                .to_string();
+            s = s.replacen(&line, &format!("{k} = {v}"), 1);
+        }
+        2 => {
+            s = s.replacen(
+                "[7.0, 0.0, 0.0]",
+                &format!("[7.0, 0.0, 0.0, {}]", rng.pick(NUMBERS)),
+                1,
+            )
+        }
+        3 => {
+            s = s.replacen(
+                "[1.0, 0.0, 0.0]",
+                &format!("[{}, 0.0, 0.0]", rng.pick(NUMBERS)),
+                1,
+            )
+        }
+        _ => {
+            let cut = (rng.next() as usize) % s.len();
+            s.truncate(cut);
+        }
+    }
+    s
+}
+
+#[test]
+fn generated_cases_keep_the_invariants() {
+    let seed = 16u64;
+    let mut rng = Rng(seed);
+    let dir = scratch("generated");
+    let start = Instant::now();
+    let mut cases = 0;
+    for k in 0..160 {
+        let what = rng.next() % 6;
+        let f = format!("in{k}.toml");
+        let (args, outputs): (Vec<String>, Vec<&str>) = match what {
+            0 | 1 => {
+                std::fs::write(dir.join(&f), mutated_scenario(&mut rng)).unwrap();
+                let cmd = if what == 0 { "check" } else { "simulate" };
+                let mut a = vec![cmd.to_string(), f.clone()];
+                if cmd == "simulate" {
+                    a.extend(["--out".into(), "out.csv".into()]);
+                }
+                (a, vec!["out.csv"])
+            }
+            2 => {
+                let flag = *rng.pick(&["--dt", "--duration", "--every"]);
+                let v = rng.pick(NUMBERS).to_string();
+                (
+                    vec![
+                        "simulate".into(),
+                        "default".into(),
+                        "--duration".into(),
+                        "0.02".into(),
+                        flag.into(),
+                        v,
+                        "--out".into(),
+                        "o.csv".into(),
+                    ],
+                    vec!["o.csv"],
+                )
+            }
+            3 => {
+                let t = *rng.pick(NUMBERS);
+                let (f0, g, a0) = (
+                    *rng.pick(NUMBERS),
+                    *rng.pick(&["0", "1", "5", "99"]),
+                    *rng.pick(NUMBERS),
+                );
+                let actions = [
+                    format!("forces = [{f0}, 0, 0]"),
+                    format!("drag = {{ guider = {g}, anchor = [0, 0, 0.2] }}"),
+                    format!("drag = {{ guider = 5, anchor = [{a0}, 0, 0.2] }}"),
+                    "quit = true".to_string(),
+                ];
+                let body = format!("[[action]]\nt = {t}\n{}\n", rng.pick(&actions));
+                std::fs::write(dir.join(&f), body).unwrap();
+                (
+                    vec![
+                        "app".into(),
+                        "--headless".into(),
+                        "--speed".into(),
+                        "0".into(),
+                        "--script".into(),
+                        f.clone(),
+                        "--exit-after".into(),
+                        "0.03".into(),
+                    ],
+                    vec![],
+                )
+            }
+            4 => {
+                let mut rows = Vec::new();
+                for _ in 0..(rng.next() % 4) {
+                    let kind = *rng.pick(&["bending", "torsion", "linear", "x"]);
+                    let (l, d) = (*rng.pick(NUMBERS), *rng.pick(NUMBERS));
+                    rows.push(format!("{kind},{l},{d}"));
+                }
+                let csv = format!("kind,load,displacement\n{}\n", rows.join("\n"));
+                let c = format!("in{k}.csv");
+                std::fs::write(dir.join(&c), csv).unwrap();
+                (vec!["identify-stiffness".into(), c], vec![])
+            }
+            _ => {
+                let text = std::fs::read_to_string("assets/hardware.toml").unwrap();
+                let keys = [
+                    "efficiency",
+                    "spool_radius_m",
+                    "current_limit_a",
+                    "force_limit_n",
+                    "cycle_ms",
+                ];
+                let key = rng.pick(&keys);
+                let line = text
+                    .lines()
+                    .find(|l| l.starts_with(&format!("{key} =")))
+                    .unwrap()
+                    .to_string();
+                let text = text.replacen(&line, &format!("{key} = {}", rng.pick(NUMBERS)), 1);
+                std::fs::write(dir.join(&f), text).unwrap();
+                (
+                    vec![
+                        "hw".into(),
+                        "stop".into(),
+                        "--emulator".into(),
+                        "--config".into(),
+                        f.clone(),
+                    ],
+                    vec![],
+                )
+            }
+        };
+        let args_ref: Vec<&str> = args.iter().map(String::as_str).collect();
+        let mut case = Case::new("generated", &args_ref).limit(20);
+        case.code = None;
+        case.echoes_non_finite = true;
+        case.outputs = outputs;
+        let r = case.run(&dir);
+        if what == 5 {
+            assert_eq!(
+                r.code,
+                Some(0),
+                "seed {seed} case {k}: hw stop always stops\n{}",
+                r.text()
+            );
+        }
+        // Outputs of one case are not inputs of the next.
+        let _ = std::fs::remove_file(dir.join("out.csv"));
+        let _ = std::fs::remove_file(dir.join("o.csv"));
+        cases += 1;
+    }
+    assert_eq!(cases, 160);
+    assert!(
+        start.elapsed() < Duration::from_secs(120),
+        "{:?} for {cases} cases",
+        start.elapsed()
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

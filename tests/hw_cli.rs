@@ -133,7 +133,10 @@ fn stop_with_a_broken_config_stops_every_id() {
     let text = std::fs::read_to_string("assets/hardware.toml")
         .unwrap()
         .replace("efficiency = 0.85", "efficiency = 1.5");
-    assert!(text.contains("efficiency = 1.5"), "the example config changed");
+    assert!(
+        text.contains("efficiency = 1.5"),
+        "the example config changed"
+    );
     std::fs::write(&cfg, text).unwrap();
     let plan = srcbot::hw::cli::stop_plan(Some(&cfg));
     let err = plan.config_error.clone().expect("the config is invalid");

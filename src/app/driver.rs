@@ -86,6 +86,89 @@ pub enum Command {
     Reset,
 }
 
+impl Command {
+    /// The command's `kind` in a session file.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Command::Forces { .. } => "forces",
+            Command::Lock { .. } => "lock",
+            Command::Loads { .. } => "loads",
+            Command::Drag { .. } => "drag",
+            Command::Pins { .. } => "pins",
+            Command::Params { .. } => "params",
+            Command::Reset => "reset",
+        }
+    }
+}
+
+/// Checks a command against a robot of `n` guiders; on error the session
+/// key at fault and what was expected. `strict` (sessions, scripts) also
+/// refuses negative motor forces, which the live controls treat as 0.
+pub fn check_command(c: &Command, n: usize, strict: bool) -> Result<(), (&'static str, String)> {
+    let guider = |g: usize| {
+        if g >= 1 && g <= n {
+            Ok(())
+        } else {
+            Err((
+                "guider",
+                format!("guider {g} does not exist: expected 1 (bottom) to {n} (top)"),
+            ))
+        }
+    };
+    let finite = |key: &'static str, v: &[f64], what: &str| match v.iter().find(|x| !x.is_finite())
+    {
+        Some(x) => Err((
+            key,
+            format!("{what} {}: expected a finite number", crate::text::num(*x)),
+        )),
+        None => Ok(()),
+    };
+    let spring = |s: &Spring| {
+        guider(s.guider)?;
+        finite("anchor_in_world", &s.anchor_in_world, "anchor (m)")?;
+        for (key, v) in [("stiffness", s.stiffness), ("max_force", s.max_force)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err((
+                    key,
+                    format!(
+                        "{key} = {}: expected a finite number ≥ 0",
+                        crate::text::num(v)
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    };
+    match c {
+        Command::Forces { forces } => {
+            finite("forces", forces, "motor force (N)")?;
+            if strict && let Some(f) = forces.iter().find(|f| **f < 0.0) {
+                return Err((
+                    "forces",
+                    format!(
+                        "motor force {} N: expected forces ≥ 0 N (cables only pull)",
+                        crate::text::num(*f)
+                    ),
+                ));
+            }
+            Ok(())
+        }
+        Command::Lock { .. } | Command::Reset => Ok(()),
+        Command::Loads { loads } => {
+            for l in loads {
+                guider(l.guider)?;
+                finite("force", &l.force, "load (N)")?;
+            }
+            Ok(())
+        }
+        Command::Drag { spring: s } => s.as_ref().map_or(Ok(()), spring),
+        Command::Pins { springs } => springs.iter().try_for_each(spring),
+        Command::Params { robot } => {
+            crate::sim::model::validate_robot(robot).map_err(|e| ("robot", e.to_string()))
+        }
+    }
+}
+
 /// A command and the step index at which it took effect.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Event {
@@ -100,6 +183,7 @@ pub struct Event {
 
 /// A recorded session: the scenario it started from and every command.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Session {
     /// File format version.
     pub version: u32,
@@ -146,8 +230,31 @@ impl Session {
         let mut last = Inputs::default();
         let mut first = true;
         // Inputs are held over each step; `simulate` evaluates them at the
-        // step's start time.
-        for k in 0..end_step {
+        // step's start time. They change only at the schedule's event times
+        // (within inputs_at's 1e-9 s tolerance), so only the steps next to
+        // those are compared with the step before: the cost is linear in the
+        // number of events, not of steps.
+        let mut candidates = vec![0u64];
+        for te in scenario.event_times() {
+            let lo = ((te - 2e-9) / dt).floor().max(1.0);
+            let hi = ((te + 2e-9) / dt).ceil() + 1.0;
+            if lo >= end_step as f64 {
+                continue;
+            }
+            let hi = hi.min(end_step as f64 - 1.0);
+            let mut k = lo as u64;
+            while k as f64 <= hi {
+                candidates.push(k);
+                k += 1;
+            }
+        }
+        candidates.sort_unstable();
+        candidates.dedup();
+        candidates.retain(|&k| k < end_step);
+        for k in candidates {
+            if k > 0 {
+                last = scenario.inputs_at((k - 1) as f64 * dt);
+            }
             let t = k as f64 * dt;
             let inputs = scenario.inputs_at(t);
             if first || inputs.motor_forces != last.motor_forces {
@@ -197,13 +304,17 @@ impl Session {
 
     /// Reads a session file (TOML).
     pub fn load(path: &std::path::Path) -> Result<Session, DriverError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| DriverError::Session(format!("{}: cannot read: {e}", path.display())))?;
+        let text = crate::files::read_input(path)
+            .map_err(|e| DriverError::Session(format!("{}: {e}", path.display())))?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
-    /// Parses a session from TOML text; `file` names it in errors.
+    /// Parses a session from TOML text; `file` names it in errors. The
+    /// embedded scenario is validated as a scenario file is, and every event
+    /// as the command line would check it: finite forces ≥ 0, guiders that
+    /// exist, valid robot parameters, no unknown keys.
     pub fn from_toml(text: &str, file: &str) -> Result<Session, DriverError> {
+        let text = &*crate::text::source_text(text);
         let s: Session = toml::from_str(text).map_err(|e| {
             let (line, col) = e
                 .span()
@@ -217,10 +328,37 @@ impl Session {
                 s.version
             )));
         }
-        if s.events.windows(2).any(|w| w[1].step < w[0].step) {
+        if let Some(i) = s.events.windows(2).position(|w| w[1].step < w[0].step) {
+            let line = crate::sim::scenario::find_key_line(text, "events", i + 1, "step");
             return Err(DriverError::Session(format!(
-                "{file}: events must be in step order"
+                "{file}{}: event {}: step {} is before the previous event's {}: expected events in step order",
+                crate::sim::scenario::location(line, None),
+                i + 2,
+                s.events[i + 1].step,
+                s.events[i].step
             )));
+        }
+        let bad = |e: crate::sim::ScenarioError| DriverError::Session(e.to_string());
+        crate::sim::scenario::shape_error(text, file, &s, &["events"]).map_err(bad)?;
+        s.scenario.check_in(text, file, "scenario").map_err(bad)?;
+        if let Err(e) = s.scenario.model() {
+            return Err(DriverError::Session(format!("{file}: [scenario]: {e}")));
+        }
+        let mut n = s.scenario.robot.guiders;
+        for (i, ev) in s.events.iter().enumerate() {
+            if let Err((key, msg)) = check_command(&ev.command, n, true) {
+                let line = crate::sim::scenario::find_key_line(text, "events", i, key);
+                return Err(DriverError::Session(format!(
+                    "{file}{}: event {} ({} at step {}): {msg}",
+                    crate::sim::scenario::location(line, None),
+                    i + 1,
+                    ev.command.kind(),
+                    ev.step
+                )));
+            }
+            if let Command::Params { robot } = &ev.command {
+                n = robot.guiders;
+            }
         }
         Ok(s)
     }
@@ -351,13 +489,21 @@ impl Driver {
                 Err(DriverError::Guider { guider: g, n })
             }
         };
+        // Guider numbers first (their own error), then finite values.
+        let guiders: Vec<usize> = match &command {
+            Command::Loads { loads } => loads.iter().map(|l| l.guider).collect(),
+            Command::Drag { spring } => spring.iter().map(|s| s.guider).collect(),
+            Command::Pins { springs } => springs.iter().map(|s| s.guider).collect(),
+            _ => Vec::new(),
+        };
+        guiders.into_iter().try_for_each(check)?;
+        if !matches!(command, Command::Params { .. })
+            && let Err((_, msg)) = check_command(&command, n, false)
+        {
+            return Err(DriverError::Params(msg));
+        }
         match &command {
             Command::Forces { forces } => {
-                if forces.iter().any(|f| !f.is_finite()) {
-                    return Err(DriverError::Params(format!(
-                        "motor forces must be finite, got {forces:?}"
-                    )));
-                }
                 self.controls.forces = *forces;
             }
             Command::Lock { locked } => self.controls.lock = *locked,

@@ -92,9 +92,28 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         Some(p) => script::Script::load(p).map_err(AppError::Input)?,
         None => script::Script::default(),
     };
+    script
+        .check_guiders(scenario.robot.guiders)
+        .map_err(AppError::Input)?;
     // A broken hardware config is found now, not at the first Connect.
     if let Some(p) = &opts.hardware_config {
         crate::hw::config::HardwareConfig::load(p).map_err(|e| AppError::Input(e.to_string()))?;
+    }
+    if let Some(f) = opts.speed
+        && !(f.is_finite() && f >= 0.0)
+    {
+        return Err(AppError::Input(format!(
+            "--speed {}: expected sim s per wall s, 0.1 to 10 (0 = as fast as possible)",
+            crate::text::num(f)
+        )));
+    }
+    if let Some(e) = opts.exit_after
+        && !(e.is_finite() && e >= 0.0)
+    {
+        return Err(AppError::Input(format!(
+            "--exit-after {}: expected a sim time ≥ 0 in s",
+            crate::text::num(e)
+        )));
     }
     let speed = match opts.speed {
         None => Speed::default(),
@@ -106,6 +125,10 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         SimOptions {
             paused: opts.paused,
             speed,
+            hold: match (script.next_time(), opts.exit_after) {
+                (Some(a), Some(e)) => Some(a.min(e)),
+                (a, e) => a.or(e),
+            },
             ..SimOptions::default()
         },
     )
@@ -124,6 +147,9 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
     }
     if let Some(p) = &opts.replay {
         let s = driver::Session::load(p).map_err(|e| AppError::Input(e.to_string()))?;
+        script
+            .check_guiders(s.scenario.robot.guiders)
+            .map_err(AppError::Input)?;
         sim.send(sim_thread::SimMessage::Replay {
             session: Box::new(s),
             step: 0,
@@ -192,6 +218,7 @@ fn run_headless(
         if tick.quit || finish.due(t) {
             break;
         }
+        script.sync_hold(&ui, finish.exit_after);
         if let Some(p) = ui.screenshot_request.take() {
             eprintln!(
                 "srcbot: screenshot {} skipped: --headless has no window to capture (run under xvfb-run instead)",
@@ -214,6 +241,15 @@ fn run_headless(
             && e.starts_with("the simulation stopped")
         {
             return Err(AppError::Input(e));
+        }
+        if ui.paused && ui.latest.as_ref().is_some_and(|p| p.paused) {
+            // Without a window nothing can resume the sim: sim time, the
+            // script's later actions and --exit-after would never come.
+            eprintln!(
+                "srcbot: paused without a window (--paused --headless): nothing can resume the sim, so the run ends at t = {} s",
+                crate::text::num(t)
+            );
+            break;
         }
         let el = frame_start.elapsed();
         if el < Duration::from_millis(16) {

@@ -20,13 +20,13 @@
 //! quit = true
 //! ```
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use super::driver::Command;
 use super::ui::AppUi;
 
 /// A drag of one guider toward a world point.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ScriptDrag {
     /// Guider, 1-based.
@@ -36,7 +36,7 @@ pub struct ScriptDrag {
 }
 
 /// One action; exactly one of the optional fields is set.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Action {
     /// When, s of sim time.
@@ -56,13 +56,22 @@ pub struct Action {
 }
 
 /// A script file.
-#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Script {
     #[serde(default)]
     pub action: Vec<Action>,
     #[serde(skip)]
     next: usize,
+    /// The hold time last sent to the sim thread.
+    #[serde(skip)]
+    sent_hold: Option<Option<f64>>,
+    /// Line of each action's `[[action]]` header in the file (for errors
+    /// found after loading), in file order.
+    #[serde(skip)]
+    lines: Vec<Option<usize>>,
+    #[serde(skip)]
+    file: String,
 }
 
 /// What the window layer must do after a script tick.
@@ -72,14 +81,57 @@ pub struct Tick {
 }
 
 impl Script {
-    /// Parses a script; errors carry file:line:column.
+    /// Parses a script; errors carry file:line:column. Times must be finite
+    /// and ≥ 0, forces finite and ≥ 0 N, drag anchors finite, drag guiders
+    /// ≥ 1 (see [`Script::check_guiders`] for the robot's top), arrays of
+    /// exactly three numbers.
     pub fn from_toml(text: &str, file: &str) -> Result<Script, String> {
+        use crate::sim::scenario::{find_key_line, location};
+        let text = &*crate::text::source_text(text);
         let mut s: Script = toml::from_str(text).map_err(|e| {
             let (line, col) = e
                 .span()
                 .map_or((0, 0), |sp| crate::sim::scenario::line_col(text, sp.start));
             format!("{file}:{line}:{col}: {}", e.message().trim_end())
         })?;
+        crate::sim::scenario::shape_error(text, file, &s, &[]).map_err(|e| e.to_string())?;
+        let at = |i: usize, key: &str| location(find_key_line(text, "action", i, key), None);
+        for (i, a) in s.action.iter().enumerate() {
+            if let Some(f) = a.forces
+                && let Some(bad) = f.iter().find(|x| !(x.is_finite() && **x >= 0.0))
+            {
+                return Err(format!(
+                    "{file}{}: action {} (t = {}): force {} N: expected forces ≥ 0 N (cables only pull)",
+                    at(i, "forces"),
+                    i + 1,
+                    crate::text::num(a.t),
+                    crate::text::num(*bad)
+                ));
+            }
+            if let Some(d) = &a.drag {
+                if let Some(bad) = d.anchor.iter().find(|x| !x.is_finite()) {
+                    return Err(format!(
+                        "{file}{}: action {} (t = {}): drag anchor {}: expected a finite point in m",
+                        at(i, "drag"),
+                        i + 1,
+                        crate::text::num(a.t),
+                        crate::text::num(*bad)
+                    ));
+                }
+                if d.guider == 0 {
+                    return Err(format!(
+                        "{file}{}: action {} (t = {}): drag guider 0: expected a guider from 1 (bottom)",
+                        at(i, "drag"),
+                        i + 1,
+                        crate::text::num(a.t)
+                    ));
+                }
+            }
+        }
+        s.lines = (0..s.action.len())
+            .map(|i| find_key_line(text, "action", i, "t"))
+            .collect();
+        s.file = file.to_owned();
         for (i, a) in s.action.iter().enumerate() {
             let set = [
                 a.drag.is_some(),
@@ -103,15 +155,56 @@ impl Script {
                 return Err(format!("{file}: action {}: t must be ≥ 0 s", i + 1));
             }
         }
-        s.action.sort_by(|a, b| a.t.total_cmp(&b.t));
+        // Sort by time; the lines follow their actions.
+        let mut order: Vec<usize> = (0..s.action.len()).collect();
+        order.sort_by(|&x, &y| s.action[x].t.total_cmp(&s.action[y].t));
+        s.action = order.iter().map(|&k| s.action[k].clone()).collect();
+        s.lines = order.iter().map(|&k| s.lines[k]).collect();
         s.next = 0;
         Ok(s)
     }
 
+    /// Refuses drags of guiders the robot (of `n` guiders) does not have.
+    pub fn check_guiders(&self, n: usize) -> Result<(), String> {
+        for (a, line) in self.action.iter().zip(&self.lines) {
+            if let Some(d) = &a.drag
+                && d.guider > n
+            {
+                return Err(format!(
+                    "{}{}: action at t = {}: drag guider {}: expected a guider from 1 (bottom) to {n} (top)",
+                    self.file,
+                    crate::sim::scenario::location(*line, None),
+                    crate::text::num(a.t),
+                    d.guider
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Sim time of the next action not yet run, s.
+    pub fn next_time(&self) -> Option<f64> {
+        self.action.get(self.next).map(|a| a.t)
+    }
+
+    /// Tells the sim thread to wait at the next action's time (or at
+    /// `exit_after`, whichever is first), so that each action happens at
+    /// its sim time however fast the sim runs.
+    pub fn sync_hold(&mut self, ui: &AppUi, exit_after: Option<f64>) {
+        let hold = match (self.next_time(), exit_after) {
+            (Some(a), Some(e)) => Some(a.min(e)),
+            (a, e) => a.or(e),
+        };
+        if self.sent_hold != Some(hold) {
+            ui.sim.send(super::sim_thread::SimMessage::HoldAt(hold));
+            self.sent_hold = Some(hold);
+        }
+    }
+
     /// Loads a script file.
     pub fn load(path: &std::path::Path) -> Result<Script, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        let text =
+            crate::files::read_input(path).map_err(|e| format!("{}: {e}", path.display()))?;
         Self::from_toml(&text, &path.display().to_string())
     }
 

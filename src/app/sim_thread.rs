@@ -46,6 +46,11 @@ pub enum SimMessage {
         step: u64,
         params: Option<Box<RobotParams>>,
     },
+    /// Do not step past this sim time (s) until the next `HoldAt`: the sim
+    /// waits at the first step boundary at or after it, so the UI can act
+    /// there (a script's action, `--exit-after`) at any speed. `None`
+    /// releases.
+    HoldAt(Option<f64>),
     /// Send the recorded session back on the given channel.
     TakeSession(SyncSender<Session>),
     /// Start logging to rerun with this logger (an `.rrd` file and/or a
@@ -164,6 +169,10 @@ pub struct SimOptions {
     pub sample_every: f64,
     /// Publish period, s of wall time.
     pub publish_every: Duration,
+    /// Initial hold time, s of sim time (see [`SimMessage::HoldAt`]): the
+    /// first scripted action, so that the sim cannot pass it before the UI
+    /// runs.
+    pub hold: Option<f64>,
 }
 
 impl Default for SimOptions {
@@ -173,6 +182,7 @@ impl Default for SimOptions {
             speed: Speed::default(),
             sample_every: 0.01,
             publish_every: Duration::from_millis(8),
+            hold: None,
         }
     }
 }
@@ -285,6 +295,8 @@ struct SimLoop {
     behind: f64,
     logger: Option<crate::rr::LoggerThread>,
     recording_note: Option<String>,
+    /// Sim time not to step past (see [`SimMessage::HoldAt`]).
+    hold: Option<f64>,
 }
 
 /// Sliding measurement of real-time factor and step cost.
@@ -307,6 +319,7 @@ impl SimLoop {
     ) -> Self {
         let now = Instant::now();
         let t = driver.state().t;
+        let hold = options.hold;
         SimLoop {
             driver,
             rx,
@@ -331,6 +344,7 @@ impl SimLoop {
             behind: 0.0,
             logger: None,
             recording_note: None,
+            hold,
         }
     }
 
@@ -409,6 +423,12 @@ impl SimLoop {
                 Ok(d) => self.replace_driver(d),
                 Err(e) => self.error = Some(format!("replay failed: {e}")),
             },
+            SimMessage::HoldAt(h) => {
+                if self.hold != h {
+                    self.hold = h;
+                    self.reanchor();
+                }
+            }
             SimMessage::TakeSession(tx) => {
                 let _ = tx.try_send(self.driver.session());
             }
@@ -424,6 +444,11 @@ impl SimLoop {
         }
         self.last_publish = Instant::now() - Duration::from_secs(1);
         true
+    }
+
+    /// At or past the hold time: no further step until it moves.
+    fn is_held(&self) -> bool {
+        self.hold.is_some_and(|h| self.driver.state().t >= h)
     }
 
     fn step_once(&mut self) -> bool {
@@ -533,7 +558,14 @@ impl SimLoop {
             if self.last_publish.elapsed() >= self.options.publish_every {
                 self.publish();
             }
-            if self.paused {
+            let held = self.hold.is_some_and(|h| self.driver.state().t >= h);
+            if held && !self.paused {
+                // Publish the held state at once: the UI acts on it.
+                if self.last_publish.elapsed() >= Duration::from_millis(1) {
+                    self.publish();
+                }
+            }
+            if self.paused || held {
                 self.behind = 0.0;
                 match self.rx.recv_timeout(Duration::from_millis(20)) {
                     Ok(m) => {
@@ -551,7 +583,7 @@ impl SimLoop {
             match self.speed {
                 Speed::AsFastAsPossible => {
                     self.behind = 0.0;
-                    while burst_start.elapsed() < BURST {
+                    while burst_start.elapsed() < BURST && !self.is_held() {
                         if !self.step_once() {
                             break;
                         }
@@ -559,7 +591,11 @@ impl SimLoop {
                     self.reanchor();
                 }
                 Speed::Factor(f) => {
-                    let f = f.clamp(0.01, 100.0);
+                    let f = if f.is_finite() {
+                        f.clamp(0.01, 100.0)
+                    } else {
+                        1.0
+                    };
                     let target =
                         self.anchor.1 + f * burst_start.duration_since(self.anchor.0).as_secs_f64();
                     let lag = target - self.driver.state().t;
@@ -574,6 +610,7 @@ impl SimLoop {
                     let mut stepped = false;
                     while self.driver.state().t + dt <= target + 1e-12
                         && burst_start.elapsed() < BURST
+                        && !self.is_held()
                     {
                         stepped = true;
                         if !self.step_once() {
@@ -583,7 +620,8 @@ impl SimLoop {
                     if !stepped {
                         // Sleep until the next step is due (or a command comes).
                         let due = (self.driver.state().t + dt - target) / f;
-                        let wait = Duration::from_secs_f64(due.clamp(0.0, 0.005));
+                        let wait = Duration::try_from_secs_f64(due.clamp(0.0, 0.005))
+                            .unwrap_or(Duration::ZERO);
                         match self.rx.recv_timeout(wait) {
                             Ok(m) => {
                                 if !self.handle(m) {

@@ -111,10 +111,29 @@ pub fn line_col(src: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
+/// [`crate::text::check_shape`] of a typed value read from `src`, as a
+/// [`ScenarioError`] at the line and column of the value at fault.
+pub fn shape_error<T: Serialize>(
+    src: &str,
+    file: &str,
+    typed: &T,
+    unknown_under: &[&str],
+) -> Result<(), ScenarioError> {
+    crate::text::check_shape(src, typed, unknown_under).map_err(|e| {
+        let (l, c) = line_col(src, e.offset);
+        ScenarioError {
+            file: file.into(),
+            line: Some(l),
+            column: Some(c),
+            message: e.message,
+        }
+    })
+}
+
 /// Find the line of `key` in table `section` (the `index`-th occurrence for
 /// arrays of tables; "" for top-level keys). A plain scan that understands
 /// `[table]` and `[[array]]` headers, enough to point at a value.
-fn find_key_line(src: &str, section: &str, index: usize, key: &str) -> Option<usize> {
+pub fn find_key_line(src: &str, section: &str, index: usize, key: &str) -> Option<usize> {
     let mut current = String::new();
     let mut counts: std::collections::HashMap<String, usize> = Default::default();
     let mut occurrence = 0usize;
@@ -168,6 +187,7 @@ impl Scenario {
 
     /// Parse and validate a scenario from TOML text; `file` names it in errors.
     pub fn from_toml(src: &str, file: &str) -> Result<Self, ScenarioError> {
+        let src = &*crate::text::source_text(src);
         let sc: Scenario = toml::from_str(src).map_err(|e| {
             let (line, column) = match e.span() {
                 Some(s) => {
@@ -183,24 +203,39 @@ impl Scenario {
                 message: e.message().trim().to_string(),
             }
         })?;
-        sc.validate()
-            .map_err(|(section, index, key, message)| ScenarioError {
+        shape_error(src, file, &sc, &[])?;
+        sc.check_in(src, file, "")?;
+        Ok(sc)
+    }
+
+    /// Validates a scenario read from `src` (the whole file's text) as a
+    /// scenario file is validated, where its tables sit under `prefix` in
+    /// that file (`""` for a scenario file, `"scenario"` inside a session):
+    /// the error names the file and the line of the key at fault.
+    pub fn check_in(&self, src: &str, file: &str, prefix: &str) -> Result<(), ScenarioError> {
+        self.validate().map_err(|(section, index, key, message)| {
+            let section = match (prefix.is_empty(), section.is_empty()) {
+                (true, _) => section,
+                (false, true) => prefix.to_owned(),
+                (false, false) => format!("{prefix}.{section}"),
+            };
+            ScenarioError {
                 file: file.into(),
                 line: find_key_line(src, &section, index, &key),
                 column: None,
                 message,
-            })?;
-        Ok(sc)
+            }
+        })
     }
 
     /// Read a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let file = path.display().to_string();
-        let src = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+        let src = crate::files::read_input(path).map_err(|message| ScenarioError {
             file: file.clone(),
             line: None,
             column: None,
-            message: format!("cannot read the file: {e}"),
+            message,
         })?;
         Self::from_toml(&src, &file)
     }
@@ -282,6 +317,18 @@ impl Scenario {
                         i + 1,
                         a.t,
                         last
+                    ),
+                );
+            }
+            if a.t == last {
+                return err(
+                    "actuation",
+                    i,
+                    "t",
+                    format!(
+                        "actuation entry {}: t = {} is the previous entry's time too: expected one entry per time (the later one would hide the earlier)",
+                        i + 1,
+                        a.t
                     ),
                 );
             }
