@@ -141,11 +141,11 @@ impl AtomicFile {
                 })
                 .map_err(io)?;
         }
-        if let Some(tmp) = self.tmp.take() {
-            if let Err(e) = std::fs::rename(&tmp, &self.path) {
-                let _ = std::fs::remove_file(&tmp);
-                return Err(io(e));
-            }
+        if let Some(tmp) = self.tmp.take()
+            && let Err(e) = std::fs::rename(&tmp, &self.path)
+        {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(io(e));
         }
         Ok(())
     }

@@ -47,7 +47,7 @@ fn srcbot(dir: &Path, args: &[&str], limit: Duration) -> Run {
         .stderr(Stdio::piped())
         .spawn()
         .expect("the srcbot binary runs");
-    let out = {
+    {
         let mut stdout = child.stdout.take().unwrap();
         let mut stderr = child.stderr.take().unwrap();
         let so = std::thread::spawn(move || {
@@ -76,8 +76,7 @@ fn srcbot(dir: &Path, args: &[&str], limit: Duration) -> Run {
             stdout: so.join().unwrap_or_default(),
             stderr: se.join().unwrap_or_default(),
         }
-    };
-    out
+    }
 }
 
 /// A word of `text` that is a non-finite number (`NaN`, `inf`, `-inf`).
