@@ -359,6 +359,26 @@ fn bad_effect_values_are_file_errors() {
     )
     .unwrap_err();
     assert!(e.message.contains("multibody"), "{e}");
+    // A list of the wrong length, even one whose first elements are the
+    // defaults, is an error on its line (never silently cut).
+    for (src, want) in [
+        (
+            "[effects]\nstiffness_scale = [1, 1, 7]\n",
+            "expected exactly 2",
+        ),
+        (
+            "[effects]\ncable_moment_arm = [1, 0.9]\n",
+            "expected exactly 3",
+        ),
+        (
+            "[effects]\nmeasurement_frame = [0, 0, 0, 0, 0, 0, 1]\n",
+            "expected exactly 6",
+        ),
+    ] {
+        let e = Scenario::from_toml(src, "l.toml").unwrap_err();
+        assert_eq!(e.line, Some(2), "{e}");
+        assert!(e.to_string().contains(want), "{e}");
+    }
     // Input-side effects work with the paper formulation.
     Scenario::from_toml(
         "[model]\nformulation = \"paper\"\n[effects]\nactuator_lag = 0.01\n",

@@ -252,3 +252,120 @@ fn cli_synth_then_discrepancy_writes_the_report() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("EI ="));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Bad measured data and synth options end in an error that names the
+/// problem, never in NaN, inf, a fake 0 or an overwritten input.
+#[test]
+fn bad_inputs_to_the_workflow_are_errors_not_lies() {
+    let dir = std::env::temp_dir().join(format!("srcbot-disc-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |args: &[&str]| {
+        let out = bin().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        let text = format!("{}{err}", String::from_utf8_lossy(&out.stdout));
+        assert!(!text.contains("panicked"), "{args:?}: {text}");
+        (out.status.code(), text)
+    };
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    };
+    let rep = dir.join("rep").display().to_string();
+    // A value of 1e300 m: an error with its line and column.
+    let huge = write("huge.csv", "t,g5_x\n0,0.01\n0.1,1e300\n0.2,0.01\n");
+    let (code, text) = run(&["discrepancy", "fig6b", &huge, "--out", &rep]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("huge.csv:3:5") && text.contains("magnitude"),
+        "{text}"
+    );
+    // Three rows: too few to fit and judge.
+    let few = write("few.csv", "t,g5_x\n0,0.01\n0.1,0.01\n0.2,0.01\n");
+    let (code, text) = run(&["discrepancy", "fig6b", &few, "--out", &rep]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("3 samples") && text.contains("at least 10"),
+        "{text}"
+    );
+    // Times in ms: outside the scenario's 15 s, both spans named.
+    let mut ms = String::from("t,g5_x\n");
+    for k in 0..20 {
+        ms.push_str(&format!("{},0.01\n", k * 100));
+    }
+    let ms = write("ms.csv", &ms);
+    let (code, text) = run(&["discrepancy", "fig6b", &ms, "--out", &rep]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("0 s to 1900 s") && text.contains("0 to 15 s"),
+        "{text}"
+    );
+    // `g+5_x` is not guider 5.
+    let plus = write("plus.csv", "t,g+5_x\n0,0.01\n0.1,0.01\n");
+    let (code, text) = run(&["discrepancy", "fig6b", &plus, "--out", &rep]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("unknown column `g+5_x`"), "{text}");
+    // A byte-order mark is accepted (the first column is `t`).
+    let m =
+        srcbot::discrepancy::Measured::from_csv("\u{feff}t,g5_x\n0,0.01\n0.1,0.02\n", "bom.csv")
+            .expect("a BOM is accepted");
+    assert_eq!(m.times, vec![0.0, 0.1]);
+    // Synth: a rate that gives one sample, a noise of 1e300, an effect twice.
+    let out_csv = dir.join("s.csv").display().to_string();
+    let (code, text) = run(&["synth", "fig6b", "--rate", "1e-9", "--out", &out_csv]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("sample(s)") && text.contains("at least 10"),
+        "{text}"
+    );
+    let (code, text) = run(&["synth", "fig6b", "--noise", "1e300", "--out", &out_csv]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("noise") && text.contains("[0, 1]"), "{text}");
+    let (code, text) = run(&[
+        "synth",
+        "fig6b",
+        "--effect",
+        "payload_mass=0.01",
+        "--effect",
+        "payload_mass=0.02",
+        "--out",
+        &out_csv,
+    ]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("given twice"), "{text}");
+    assert!(
+        !std::path::Path::new(&out_csv).exists(),
+        "no output left behind"
+    );
+    // Synth refuses to write over its scenario file.
+    let mut sc = builtin("fig6b").unwrap();
+    sc.sim.duration = 0.5;
+    let scen = write("sc.toml", &sc.to_toml());
+    let before = std::fs::read_to_string(&scen).unwrap();
+    let (code, text) = run(&["synth", &scen, "--out", &scen]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("refusing to write over"), "{text}");
+    assert_eq!(std::fs::read_to_string(&scen).unwrap(), before);
+    // --out naming an existing file says so.
+    let (code, text) = run(&["discrepancy", "fig6b", &few, "--out", &huge]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("a file of that name exists"), "{text}");
+    // θ-only data: the gap is in degrees, not a fake 0.00 mm.
+    let theta = dir.join("theta.csv").display().to_string();
+    let (code, text) = run(&["synth", &scen, "--observe", "all", "--out", &theta]);
+    assert_eq!(code, Some(0), "{text}");
+    let src = std::fs::read_to_string(&theta).unwrap();
+    let mut m = srcbot::discrepancy::Measured::from_csv(&src, "theta.csv").unwrap();
+    m.channels
+        .retain(|c| c.quantity == srcbot::discrepancy::Quantity::Theta);
+    let out = srcbot::discrepancy::run_workflow(
+        &sc,
+        &m,
+        &srcbot::discrepancy::Options::default(),
+        &|_, _, _| {},
+    )
+    .expect("θ-only data is valid");
+    assert_eq!(out.nominal_holdout.overall_unit, "°");
+    assert!(out.nominal_holdout.overall_mm > 0.0 && out.nominal_holdout.overall_mm.is_finite());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -213,8 +213,11 @@ pub struct Gaps {
     pub cables: Vec<CableGap>,
     /// RMS over the observed guiders of their position RMS errors, mm; when
     /// no position was measured, the RMS over the cables of their length
-    /// errors, mm; 0 when neither was measured.
+    /// errors (mm), else of the guiders' θ errors (degrees), else of the
+    /// cable tensions (N): see `overall_unit`.
     pub overall_mm: f64,
+    /// The unit of `overall_mm`: "mm", "°" or "N".
+    pub overall_unit: &'static str,
     /// RMS of the whitened residual of every channel (1 = at the noise).
     pub whitened_rms: f64,
     /// Samples (cells) in the window.
@@ -309,13 +312,19 @@ pub fn gaps(m: &Measured, p: &Prediction, noise: &Noise, w: Window) -> Gaps {
         .map(|g| g.rmse_mm)
         .collect();
     let lens: Vec<f64> = cables.iter().filter_map(|c| c.len_rmse_mm).collect();
+    let thetas: Vec<f64> = out.iter().filter_map(|g| g.theta_rmse_deg).collect();
+    let tensions: Vec<f64> = cables.iter().filter_map(|c| c.tension_rmse_n).collect();
     let rms_of = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
-    let overall = if !pos.is_empty() {
-        rms_of(&pos)
+    let (overall, overall_unit) = if !pos.is_empty() {
+        (rms_of(&pos), "mm")
     } else if !lens.is_empty() {
-        rms_of(&lens)
+        (rms_of(&lens), "mm")
+    } else if !thetas.is_empty() {
+        (rms_of(&thetas), "°")
+    } else if !tensions.is_empty() {
+        (rms_of(&tensions), "N")
     } else {
-        0.0
+        (0.0, "mm")
     };
     let wr = whitened(m, p, noise, w);
     let whitened_rms = if wr.is_empty() {
@@ -327,6 +336,7 @@ pub fn gaps(m: &Measured, p: &Prediction, noise: &Noise, w: Window) -> Gaps {
         guiders: out,
         cables,
         overall_mm: overall,
+        overall_unit,
         whitened_rms,
         cells: wr.len(),
     }

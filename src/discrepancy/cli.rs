@@ -113,6 +113,12 @@ fn progress_bar(done: usize, total: usize, stage: usize, max_effects: usize) {
 
 /// Run `srcbot discrepancy`.
 pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
+    if a.out.exists() && !a.out.is_dir() {
+        bail!(
+            "--out {}: a file of that name exists; expected a folder for the report (it is created if missing)",
+            a.out.display()
+        );
+    }
     let sc = Scenario::resolve(&a.scenario)?;
     let m = Measured::load(&a.measured)?;
     m.check_guiders(sc.robot.guiders, &a.measured.display().to_string())?;
@@ -149,16 +155,18 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
     };
     let out = run_workflow(&sc, &m, &opts, &progress)
         .with_context(|| format!("discrepancy workflow on {}", a.scenario))?;
-    let files = super::report::write_report(&a.out, &sc, &m, &out)
+    let inputs = [std::path::Path::new(&a.scenario), a.measured.as_path()];
+    let files = super::report::write_report(&a.out, &sc, &m, &out, &inputs)
         .with_context(|| format!("writing the report to {}", a.out.display()))?;
     println!(
-        "{}: held-out gap {:.2} mm -> {:.2} mm ({} simulations, {:.1} s); wrote {}",
+        "{}: judging-window gap {:.2} {u} -> {:.2} {u} ({} simulations, {:.1} s); wrote {}",
         out.verdict(),
         out.nominal_holdout.overall_mm,
         out.augmented_holdout.overall_mm,
         out.simulations,
         out.wall_s,
-        files.join(", ")
+        files.join(", "),
+        u = out.nominal_holdout.overall_unit
     );
     Ok(())
 }
@@ -167,7 +175,13 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
 pub fn synth_cmd(a: SynthArgs) -> Result<()> {
     let sc = Scenario::resolve(&a.scenario)?;
     let mut effects = Effects::default();
+    let mut seen: Vec<&str> = Vec::new();
     for e in &a.effects {
+        let name = e.split_once('=').map_or(e.as_str(), |(n, _)| n).trim();
+        if seen.contains(&name) {
+            bail!("--effect {name} is given twice: expected each effect at most once");
+        }
+        seen.push(name);
         library::parse_assignment(&mut effects, e, &sc.robot)
             .map_err(|m| anyhow::anyhow!("--effect {m}"))?;
     }
@@ -185,8 +199,10 @@ pub fn synth_cmd(a: SynthArgs) -> Result<()> {
         dropout: a.dropout,
         ..SynthOptions::default()
     };
+    let input = std::path::Path::new(&a.scenario);
+    crate::files::check_not_input(&a.out, &[input])?;
     let m = synth(&sc, &opts).with_context(|| format!("synthesising {}", a.scenario))?;
-    std::fs::write(&a.out, m.to_csv()).with_context(|| format!("writing {}", a.out.display()))?;
+    crate::files::write_atomic(&a.out, &[input], |w| w.write_all(m.to_csv().as_bytes()))?;
     println!(
         "{}: {} samples of {} columns, wrote {}",
         a.scenario,

@@ -122,6 +122,14 @@ pub struct MeasuredError {
 
 use crate::sim::scenario::location;
 
+/// Largest magnitude of a measured value, in its unit (m, rad, N): anything
+/// larger is a unit or parsing mistake, and would overflow the squares of
+/// the residuals.
+pub const MAX_MAGNITUDE: f64 = 1e4;
+
+/// Largest measured file read, bytes (512 MiB).
+pub const MAX_FILE_BYTES: u64 = 512 << 20;
+
 /// Parse a column name: `Ok(Some((guider, quantity)))` for a measured
 /// coordinate, `Ok(None)` for a known column that is ignored, `Err` otherwise.
 fn parse_column(name: &str) -> Result<Option<(usize, Quantity)>, ()> {
@@ -145,6 +153,10 @@ fn parse_column(name: &str) -> Result<Option<(usize, Quantity)>, ()> {
     let Some((i, what)) = rest.split_once('_') else {
         return Err(());
     };
+    // Digits only (`g+5_x` is not guider 5).
+    if i.is_empty() || !i.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(());
+    }
     let Ok(i) = i.parse::<usize>() else {
         return Err(());
     };
@@ -165,6 +177,9 @@ fn parse_column(name: &str) -> Result<Option<(usize, Quantity)>, ()> {
 impl Measured {
     /// Parse CSV text; `file` names it in errors.
     pub fn from_csv(src: &str, file: &str) -> Result<Self, MeasuredError> {
+        // A leading byte-order mark and bare-CR line ends are accepted.
+        let src = crate::text::source_text(src);
+        let src: &str = &src;
         let err = |line: usize, column: Option<usize>, message: String| MeasuredError {
             file: file.into(),
             line: Some(line),
@@ -265,12 +280,12 @@ impl Measured {
                     let t: f64 = text
                         .parse()
                         .ok()
-                        .filter(|t: &f64| t.is_finite())
+                        .filter(|t: &f64| t.is_finite() && t.abs() <= 1e9)
                         .ok_or_else(|| {
                             err(
                                 no,
                                 Some(c),
-                                format!("t = `{text}`: expected a time in s (a finite number)"),
+                                format!("t = `{text}`: expected a time in s (a finite number within ±1e9)"),
                             )
                         })?;
                     if let Some(&prev) = times.last()
@@ -292,7 +307,20 @@ impl Measured {
                     None
                 } else {
                     match text.parse::<f64>() {
-                        Ok(v) if v.is_finite() => Some(v),
+                        Ok(v) if v.is_finite() && v.abs() <= MAX_MAGNITUDE => Some(v),
+                        Ok(v) if v.is_finite() => {
+                            return Err(err(
+                                no,
+                                Some(c),
+                                format!(
+                                    "{} = {}: expected a magnitude of at most {} {} (a robot's positions, angles and cable forces are far smaller; is the unit right?)",
+                                    channels[ch].name(),
+                                    crate::text::num(v),
+                                    crate::text::num(MAX_MAGNITUDE),
+                                    channels[ch].quantity.unit()
+                                ),
+                            ));
+                        }
                         _ => {
                             return Err(err(
                                 no,
@@ -332,12 +360,31 @@ impl Measured {
 
     /// Read a measured CSV file.
     pub fn load(path: &Path) -> Result<Self, MeasuredError> {
+        use std::io::Read;
         let file = path.display().to_string();
-        let src = std::fs::read_to_string(path).map_err(|e| MeasuredError {
+        let fail = |message: String| MeasuredError {
             file: file.clone(),
             line: None,
             column: None,
-            message: format!("cannot read the file: {e}"),
+            message,
+        };
+        let f =
+            std::fs::File::open(path).map_err(|e| fail(format!("cannot read the file: {e}")))?;
+        let mut bytes = Vec::new();
+        f.take(MAX_FILE_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(|e| fail(format!("cannot read the file: {e}")))?;
+        if bytes.len() as u64 > MAX_FILE_BYTES {
+            return Err(fail(format!(
+                "larger than {} MiB: expected a measured run's CSV (hours at camera rates stay far below)",
+                MAX_FILE_BYTES >> 20
+            )));
+        }
+        let src = String::from_utf8(bytes).map_err(|e| {
+            fail(format!(
+                "not UTF-8 text (byte {}): expected a CSV file",
+                e.utf8_error().valid_up_to()
+            ))
         })?;
         Self::from_csv(&src, &file)
     }

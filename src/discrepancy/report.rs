@@ -715,12 +715,17 @@ pub fn write_report(
     sc: &Scenario,
     m: &Measured,
     out: &Outcome,
+    inputs: &[&Path],
 ) -> std::io::Result<Vec<String>> {
     std::fs::create_dir_all(dir)?;
     let mut files = Vec::new();
+    // Each file through a temporary one renamed into place, never over one
+    // of the run's inputs.
     let mut write = |name: &str, bytes: &[u8]| -> std::io::Result<()> {
-        std::fs::write(dir.join(name), bytes)?;
-        files.push(dir.join(name).display().to_string());
+        let path = dir.join(name);
+        crate::files::write_atomic(&path, inputs, |w| w.write_all(bytes))
+            .map_err(std::io::Error::other)?;
+        files.push(path.display().to_string());
         Ok(())
     };
     write("report.md", markdown(sc, m, out).as_bytes())?;
@@ -744,7 +749,13 @@ pub fn write_report(
     write("residuals.png", &png(residuals_png(m, out))?)?;
     write("exposure.png", &png(exposure_png(sc, m, out))?)?;
     let rrd = dir.join("runs.rrd");
-    write_rrd(&rrd, sc, m, out).map_err(std::io::Error::other)?;
+    crate::files::check_not_input(&rrd, inputs).map_err(std::io::Error::other)?;
+    let partial = dir.join("runs.rrd.partial");
+    if let Err(e) = write_rrd(&partial, sc, m, out) {
+        let _ = std::fs::remove_file(&partial);
+        return Err(std::io::Error::other(e));
+    }
+    std::fs::rename(&partial, &rrd)?;
     files.push(rrd.display().to_string());
     Ok(files)
 }

@@ -113,19 +113,33 @@ pub enum SynthError {
     #[error("invalid option {0}")]
     Option(String),
     #[error(transparent)]
-    Param(#[from] crate::sim::ParamError),
+    Param(crate::sim::ParamError),
     #[error("simulating the truth model: {0}")]
-    Sim(#[from] crate::sim::SimError),
+    Sim(crate::sim::SimError),
+}
+
+// The messages embed their cause, so it is not also a `source` (an error
+// chain would print it twice).
+impl From<crate::sim::ParamError> for SynthError {
+    fn from(e: crate::sim::ParamError) -> Self {
+        Self::Param(e)
+    }
+}
+
+impl From<crate::sim::SimError> for SynthError {
+    fn from(e: crate::sim::SimError) -> Self {
+        Self::Sim(e)
+    }
 }
 
 /// Simulate `scenario` with `opts.effects` switched on and measure it.
 pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, SynthError> {
     let bad = |s: &str| Err(SynthError::Option(s.into()));
-    if !(opts.noise.is_finite() && opts.noise >= 0.0) {
-        return bad("noise: expected a standard deviation in m, ≥ 0");
+    if !(opts.noise.is_finite() && (0.0..=1.0).contains(&opts.noise)) {
+        return bad("noise: expected a standard deviation in m, in [0, 1]");
     }
-    if !(opts.noise_theta.is_finite() && opts.noise_theta >= 0.0) {
-        return bad("noise_theta: expected a standard deviation in rad, ≥ 0");
+    if !(opts.noise_theta.is_finite() && (0.0..=1.0).contains(&opts.noise_theta)) {
+        return bad("noise_theta: expected a standard deviation in rad, in [0, 1]");
     }
     if !(opts.rate.is_finite() && opts.rate > 0.0 && opts.rate <= 10_000.0) {
         return bad("rate: expected a sample rate in Hz, in (0, 10000]");
@@ -141,7 +155,25 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
     let model = sc.model()?;
     let mut rng = Rng::new(opts.seed);
     let period = 1.0 / opts.rate;
-    let count = (sc.sim.duration / period).floor() as usize;
+    let samples = (sc.sim.duration / period).floor();
+    if samples + 1.0 < crate::discrepancy::workflow::MIN_SAMPLES as f64 {
+        return Err(SynthError::Option(format!(
+            "rate: {} Hz over the run's {} s gives {} sample(s); expected at least {} (a higher rate)",
+            crate::text::num(opts.rate),
+            crate::text::num(sc.sim.duration),
+            samples as u64 + 1,
+            crate::discrepancy::workflow::MIN_SAMPLES
+        )));
+    }
+    if samples > 1e8 {
+        return Err(SynthError::Option(format!(
+            "rate: {} Hz over {} s gives {} samples; expected at most 1e8",
+            crate::text::num(opts.rate),
+            crate::text::num(sc.sim.duration),
+            crate::text::num(samples)
+        )));
+    }
+    let count = samples as usize;
     let mut times = Vec::with_capacity(count + 1);
     for k in 0..=count {
         let j = if k == 0 {
@@ -155,17 +187,19 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
         }
     }
     let pred = predict(&model, &sc, &times)?;
-    for (v, what) in [
+    for (v, max, what) in [
         (
             opts.noise_cable_len,
-            "noise_cable_len: expected a standard deviation in m, ≥ 0",
+            1.0,
+            "noise_cable_len: expected a standard deviation in m, in [0, 1]",
         ),
         (
             opts.noise_tension,
-            "noise_tension: expected a standard deviation in N, ≥ 0",
+            100.0,
+            "noise_tension: expected a standard deviation in N, in [0, 100]",
         ),
     ] {
-        if !(v.is_finite() && v >= 0.0) {
+        if !(v.is_finite() && (0.0..=max).contains(&v)) {
             return bad(what);
         }
     }

@@ -56,6 +56,9 @@ use std::time::Instant;
 /// deviations in all) for the run to be able to test it.
 pub const TESTABLE_CHI2: f64 = 9.0;
 
+/// Fewest measured samples the workflow takes.
+pub const MIN_SAMPLES: usize = 10;
+
 /// The screening step of each parameter, a fraction of its typical size.
 pub const SCREEN_STEP: f64 = 0.25;
 
@@ -382,11 +385,25 @@ pub type Progress<'a> = &'a (dyn Fn(usize, usize, usize) + Sync);
 #[derive(Debug, thiserror::Error)]
 pub enum WorkflowError {
     #[error("invalid model: {0}")]
-    Param(#[from] crate::sim::ParamError),
+    Param(crate::sim::ParamError),
     #[error("the nominal model cannot be simulated on this run: {0}")]
-    Sim(#[from] crate::sim::SimError),
+    Sim(crate::sim::SimError),
     #[error("{0}")]
     Data(String),
+}
+
+// The messages embed their cause, so it is not also a `source` (an error
+// chain would print it twice).
+impl From<crate::sim::ParamError> for WorkflowError {
+    fn from(e: crate::sim::ParamError) -> Self {
+        Self::Param(e)
+    }
+}
+
+impl From<crate::sim::SimError> for WorkflowError {
+    fn from(e: crate::sim::SimError) -> Self {
+        Self::Sim(e)
+    }
 }
 
 /// Map `f` over `items` on `threads` workers; the results come back in the
@@ -1003,6 +1020,12 @@ pub fn run_workflow(
             opts.max_effects
         )));
     }
+    if m.times.len() < MIN_SAMPLES {
+        return Err(WorkflowError::Data(format!(
+            "{} samples: expected at least {MIN_SAMPLES} to fit on some and judge on others",
+            m.times.len()
+        )));
+    }
     let model = scenario.model()?;
     m.check_guiders(model.guiders(), "measured data")
         .map_err(|e| WorkflowError::Data(e.to_string()))?;
@@ -1012,9 +1035,9 @@ pub fn run_workflow(
     if t0 < -slack || t1 > dur + slack || t1 <= 0.0 {
         return Err(WorkflowError::Data(format!(
             "the measured times span {} s to {} s, but the scenario runs from 0 to {} s: expected samples inside the scenario's run (times in s, on the commands' clock)",
-            fmt_num(t0),
-            fmt_num(t1),
-            fmt_num(dur)
+            crate::text::num(t0),
+            crate::text::num(t1),
+            crate::text::num(dur)
         )));
     }
     let val = match opts.validation {

@@ -52,6 +52,7 @@ pub struct Effects {
     /// [u_x, u_y], dimensionless, each > 0 (default [1, 1]): a stiffness that
     /// differs with the bending direction.
     #[serde(skip_serializing_if = "ones2")]
+    #[serde(deserialize_with = "exactly")]
     pub stiffness_scale: [f64; 2],
     /// Hardening of the bending springs k3, N·m/rad³ (default 0): each
     /// segment's bending torque becomes (EI/L0) u + k3 |u|² u.
@@ -87,11 +88,13 @@ pub struct Effects {
     /// the gravity vector in the base (= world, observation) frame becomes
     /// Rᵀ g with R = Ry(tilt_y) Rx(tilt_x).
     #[serde(skip_serializing_if = "zeros2")]
+    #[serde(deserialize_with = "exactly")]
     pub base_tilt: [f64; 2],
     /// Factors on each cable's hole radius D_c/2 (its moment arm about the
     /// backbone), cables 1..3, dimensionless, each in [0.2, 3] (default
     /// [1, 1, 1]): holes drilled off the nominal circle.
     #[serde(skip_serializing_if = "ones3")]
+    #[serde(deserialize_with = "exactly")]
     pub cable_moment_arm: [f64; 3],
     /// Factors on the bending stiffness EI of each chamber, segment 1 (bottom)
     /// to n (top), dimensionless, each in [0.2, 5]; empty (the default) means
@@ -121,6 +124,7 @@ pub struct Effects {
     /// about z] in rad (each within ±0.3 rad), applied as
     /// p_measured = Rz Ry Rx p + t to guider positions (default all 0).
     #[serde(skip_serializing_if = "zeros6")]
+    #[serde(deserialize_with = "exactly")]
     pub measurement_frame: [f64; 6],
 }
 
@@ -147,6 +151,17 @@ impl Default for Effects {
             measurement_frame: [0.0; 6],
         }
     }
+}
+
+/// A fixed-length list of numbers that refuses a list of another length
+/// (serde's arrays would drop extra elements without a word).
+fn exactly<'de, D, const N: usize>(d: D) -> Result<[f64; N], D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    let v: Vec<f64> = Vec::deserialize(d)?;
+    <[f64; N]>::try_from(v.as_slice())
+        .map_err(|_| serde::de::Error::custom(format!("{} numbers: expected exactly {N}", v.len())))
 }
 
 // Only the keys of effects that are on are written.
