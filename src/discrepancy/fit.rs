@@ -144,3 +144,121 @@ pub fn confidence(jac: &DMatrix<f64>, sse: f64, n: usize) -> Vec<f64> {
         None => vec![f64::INFINITY; k],
     }
 }
+
+/// Minimise |r(x)|² over one parameter from `x0` inside `bounds`: a
+/// bracketing walk (steps of a quarter of `scale`, doubling) then a
+/// golden-section search to `tol` (same unit). Robust where the residual is
+/// not smooth in the parameter (friction's stick/slip, a dead zone's kink),
+/// which can stall a Gauss-Newton step. The interval is from the
+/// forward-difference slope at the optimum, as in [`levenberg_marquardt`].
+pub fn minimize_1d(
+    mut residual: impl FnMut(&[f64]) -> Option<Vec<f64>>,
+    x0: f64,
+    bounds: (f64, f64),
+    scale: f64,
+    tol: f64,
+) -> Option<FitResult> {
+    let (lo, hi) = bounds;
+    let mut evals = 0;
+    let mut eval = |x: f64, evals: &mut usize| -> f64 {
+        *evals += 1;
+        residual(&[x])
+            .map(|r| r.iter().map(|v| v * v).sum::<f64>())
+            .filter(|s| s.is_finite())
+            .unwrap_or(f64::INFINITY)
+    };
+    let x0 = x0.clamp(lo, hi);
+    let f0 = eval(x0, &mut evals);
+    if !f0.is_finite() {
+        return None;
+    }
+    // Bracket: walk downhill from x0 in the better direction.
+    let h0 = 0.25 * scale;
+    let (xp, xm) = ((x0 + h0).min(hi), (x0 - h0).max(lo));
+    let (fp, fm) = (eval(xp, &mut evals), eval(xm, &mut evals));
+    let (mut a, mut b);
+    if fp >= f0 && fm >= f0 {
+        a = xm;
+        b = xp;
+    } else {
+        let dir = if fp < fm { 1.0 } else { -1.0 };
+        let (mut x_prev, mut x_cur, mut f_cur) = (x0, if dir > 0.0 { xp } else { xm }, fp.min(fm));
+        let mut h = h0;
+        loop {
+            h *= 2.0;
+            let x_next = (x_cur + dir * h).clamp(lo, hi);
+            if x_next == x_cur {
+                // On a bound: the bracket ends there.
+                break;
+            }
+            let f_next = eval(x_next, &mut evals);
+            if f_next >= f_cur || evals > 40 {
+                x_prev = x_cur;
+                x_cur = x_next;
+                break;
+            }
+            x_prev = x_cur;
+            x_cur = x_next;
+            f_cur = f_next;
+        }
+        a = x_prev.min(x_cur);
+        b = x_prev.max(x_cur);
+        // The best point so far may sit at the bracket's edge (a bound).
+        a = a.min(x_cur - 2.0 * h).max(lo);
+        b = b.max(x_cur + 2.0 * h).min(hi);
+        if dir > 0.0 {
+            a = a.max(x0);
+        } else {
+            b = b.min(x0);
+        }
+    }
+    // Golden section on [a, b].
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+    let (mut fc, mut fd) = (eval(c, &mut evals), eval(d, &mut evals));
+    while (b - a) > tol && evals < 80 {
+        if fc < fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - g * (b - a);
+            fc = eval(c, &mut evals);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + g * (b - a);
+            fd = eval(d, &mut evals);
+        }
+    }
+    // The best of everything evaluated at the ends, the start and the
+    // two inner points.
+    let mut best = (f0, x0);
+    for (f, x) in [(fc, c), (fd, d), (fp, xp), (fm, xm)] {
+        if f < best.0 {
+            best = (f, x);
+        }
+    }
+    let x = best.1;
+    evals += 1;
+    let r = residual(&[x])?;
+    let n = r.len();
+    let sse = r.iter().map(|v| v * v).sum::<f64>();
+    let mut h = 0.01 * scale;
+    if x + h > hi {
+        h = -h;
+    }
+    evals += 1;
+    let rp = residual(&[x + h])?;
+    let mut jac = DMatrix::zeros(n, 1);
+    for i in 0..n {
+        jac[(i, 0)] = (rp[i] - r[i]) / h;
+    }
+    Some(FitResult {
+        x: vec![x],
+        sse,
+        n,
+        ci95: confidence(&jac, sse, n),
+        evals,
+    })
+}

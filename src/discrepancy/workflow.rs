@@ -42,7 +42,7 @@
 use super::analysis::{
     self, Gaps, Localisation, Noise, Window, estimate_noise, gaps, is_structured, whitened,
 };
-use super::fit::levenberg_marquardt;
+use super::fit::{levenberg_marquardt, minimize_1d};
 use super::library::{self, EffectSpec, LIBRARY, ParamSpec};
 use super::measured::Measured;
 use super::predict::{Prediction, predict};
@@ -745,7 +745,14 @@ fn fit_set(
         cand.evals = evals.load(Ordering::Relaxed);
         return cand;
     };
-    let Some(fit) = levenberg_marquardt(&residual, &x0, &bounds, &scale, opts.max_iter) else {
+    // One parameter: a bracketing line search, robust to kinks; several:
+    // Levenberg-Marquardt.
+    let fit = if idx.len() == 1 {
+        minimize_1d(&residual, x0[0], bounds[0], scale[0], 1e-3 * scale[0])
+    } else {
+        levenberg_marquardt(&residual, &x0, &bounds, &scale, opts.max_iter)
+    };
+    let Some(fit) = fit else {
         cand.error = Some("the model could not be simulated during the fit".into());
         cand.evals = evals.load(Ordering::Relaxed);
         return cand;
