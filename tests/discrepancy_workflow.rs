@@ -576,3 +576,43 @@ fn register_fits_the_camera_frame() {
         );
     }
 }
+
+/// §6.3's in-plane run pulls cables 2 and 3 only: with their holes on a
+/// circle 10% too small, `cable_moment_arm` is named with factors 0.9
+/// (within 0.01, ten times their 95% intervals here), and cable 1's factor,
+/// which the run never moves, is reported not informed and kept at 1,
+/// without hiding the two it does inform.
+#[test]
+fn a_parameter_the_run_never_moves_hides_no_other() {
+    let mut sc = builtin("inplane_a").expect("built in");
+    sc.sim.dt = 0.002;
+    sc.sim.integrator = srcbot::sim::IntegratorKind::Ros2;
+    let fx = Effects {
+        cable_moment_arm: [1.0, 0.9, 0.9],
+        ..Effects::default()
+    };
+    let m = synth(
+        &sc,
+        &SynthOptions {
+            effects: fx,
+            seed: 1,
+            ..SynthOptions::default()
+        },
+    )
+    .expect("synthesis");
+    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("inplane_a, moment arms 1, 0.9, 0.9", &out);
+    assert_eq!(
+        out.chosen,
+        vec!["cable_moment_arm".to_string()],
+        "{}",
+        out.verdict()
+    );
+    let [a1, a2, a3] = out.effects.cable_moment_arm;
+    assert_eq!(a1, 1.0);
+    assert!(
+        (a2 - 0.9).abs() < 0.01 && (a3 - 0.9).abs() < 0.01,
+        "{a2} {a3}"
+    );
+    assert!(!out.params[0].informed && out.params[1].informed && out.params[2].informed);
+}

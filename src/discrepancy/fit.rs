@@ -124,25 +124,33 @@ pub fn levenberg_marquardt(
     })
 }
 
-/// 95% half-widths from J at the optimum.
+/// 95% half-widths from J at the optimum. A parameter the residual does not
+/// depend on (a column of zeros, e.g. a cable never pulled) gets an infinite
+/// interval, and the others are computed without it, so that one such
+/// parameter does not leave every other one undetermined too.
 pub fn confidence(jac: &DMatrix<f64>, sse: f64, n: usize) -> Vec<f64> {
     let k = jac.ncols();
     let dof = n.saturating_sub(k).max(1) as f64;
     let s2 = sse / dof;
     let a = jac.transpose() * jac;
-    match a.clone().try_inverse() {
-        Some(inv) => (0..k)
-            .map(|i| {
-                let v = inv[(i, i)] * s2;
-                if v.is_finite() && v >= 0.0 {
-                    1.96 * v.sqrt()
-                } else {
-                    f64::INFINITY
-                }
-            })
-            .collect(),
-        None => vec![f64::INFINITY; k],
+    let max_diag = (0..k).map(|i| a[(i, i)]).fold(0.0, f64::max);
+    let live: Vec<usize> = (0..k)
+        .filter(|&i| a[(i, i)] > 1e-14 * max_diag && a[(i, i)] > 0.0)
+        .collect();
+    let mut out = vec![f64::INFINITY; k];
+    if live.is_empty() {
+        return out;
     }
+    let sub = DMatrix::from_fn(live.len(), live.len(), |r, c| a[(live[r], live[c])]);
+    if let Some(inv) = sub.try_inverse() {
+        for (r, &i) in live.iter().enumerate() {
+            let v = inv[(r, r)] * s2;
+            if v.is_finite() && v >= 0.0 {
+                out[i] = 1.96 * v.sqrt();
+            }
+        }
+    }
+    out
 }
 
 /// Minimise |r(x)|² over one parameter from `x0` inside `bounds`: a

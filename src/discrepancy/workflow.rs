@@ -93,7 +93,8 @@ pub struct Options {
     pub bic_threshold: f64,
     /// Required relative fall of the held-out mean square error (default 0.05).
     pub holdout_gain: f64,
-    /// ΔBIC within which two sets explain the data equally (default 10).
+    /// Difference of N ln(SSE/SSE₀) within which two sets of the same size
+    /// explain the data equally (default 10).
     pub ambiguity: f64,
     /// Levenberg-Marquardt iterations per fit (default 8).
     pub max_iter: usize,
@@ -226,6 +227,9 @@ pub struct Candidate {
     pub delta_bic: f64,
     /// ΔBIC of the linearised screening.
     pub screening_delta_bic: f64,
+    /// The fit part of ΔBIC, N ln(SSE/SSE₀), without the parameter count:
+    /// two sets within `ambiguity` of each other in it fit the data equally.
+    pub fit_term: f64,
     /// Whitened training SSE (priors included).
     pub sse: f64,
     /// Training and held-out gaps, mm.
@@ -571,8 +575,13 @@ fn linear_fit(sc: &Screen, ctx: &Ctx, idx: &[usize], x_base: &[f64]) -> Option<(
         if let Some(sd) = ctx.params[i].spec.prior_sd {
             a[(p, p)] += 1.0 / (sd * sd);
         }
-        // A little ridge keeps collinear sets solvable (1e-9 of the diagonal).
-        a[(p, p)] *= 1.0 + 1e-9;
+    }
+    // A little ridge keeps collinear sets, and parameters the run does not
+    // move at all (a cable never pulled), solvable: 1e-9 of the largest
+    // diagonal entry on every one.
+    let ridge = 1e-9 * (0..k).map(|p| a[(p, p)]).fold(0.0, f64::max) + 1e-300;
+    for p in 0..k {
+        a[(p, p)] += ridge;
     }
     // The residual is measured - predicted and the columns are
     // d(residual)/dθ, so residual(δ) = r + J δ and
@@ -726,6 +735,7 @@ fn fit_set(
         params: Vec::new(),
         delta_bic: f64::INFINITY,
         screening_delta_bic: screening,
+        fit_term: f64::INFINITY,
         sse: f64::INFINITY,
         train_gap_mm: f64::NAN,
         holdout_before_mm: nominal.holdout_gap,
@@ -857,7 +867,8 @@ fn fit_set(
     let k_free = notes.iter().filter(|n| n.is_none()).count();
     let k_new = k_free.saturating_sub(nominal.k);
     cand.sse = sse_fit;
-    cand.delta_bic = n * (sse_fit / nominal.sse).ln() + k_new as f64 * n.ln();
+    cand.fit_term = n * (sse_fit / nominal.sse).ln();
+    cand.delta_bic = cand.fit_term + k_new as f64 * n.ln();
     cand.train_gap_mm = gaps(ctx.m, &pred, &ctx.noise, ctx.val.train()).overall_mm;
     cand.holdout_after_mm = gaps(ctx.m, &pred, &ctx.noise, ctx.val.judge()).overall_mm;
     cand.holdout_mse = ctx.holdout_mse(&pred);
@@ -1462,7 +1473,7 @@ pub fn run_workflow(
             if j != ci
                 && o.significant
                 && o.effects.len() == c.effects.len()
-                && o.delta_bic - c.delta_bic <= opts.ambiguity
+                && (o.fit_term - c.fit_term).abs() <= opts.ambiguity
             {
                 let hint = |names: &[String]| {
                     names
