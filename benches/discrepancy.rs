@@ -452,8 +452,10 @@ fn main() {
                         );
                     }
                 }
-                if want("null") {
-                    if let Some(out) = run(&sc, Effects::default(), noise, seed) {
+                if want("null")
+                    && let Some(out) = run(&sc, Effects::default(), noise, seed)
+                {
+                    {
                         let ok = out.kind == VerdictKind::Agrees;
                         nulls.add(ok);
                         println!(
@@ -466,8 +468,20 @@ fn main() {
                     for case in OUT_OF_LIBRARY {
                         let truth = out_of_library(&sc, case);
                         if let Some(out) = run(&truth, Effects::default(), noise, seed) {
-                            let ok = out.kind == VerdictKind::Unexplained;
-                            outs.add(ok);
+                            // A robot change the run cannot see (a torsional
+                            // stiffness on a run that never twists) is right
+                            // to "agree": counted apart.
+                            let visible = out.nominal_holdout.whitened_rms > 1.5;
+                            let ok = if visible {
+                                out.kind == VerdictKind::Unexplained
+                            } else {
+                                out.kind != VerdictKind::Explained
+                            };
+                            if visible {
+                                outs.add(ok);
+                            } else {
+                                notrace.add(ok);
+                            }
                             println!(
                                 "CASE {name} noise={noise} seed={seed} truth=out:{case} named={} ok={ok}",
                                 out.verdict()

@@ -930,19 +930,27 @@ struct Base {
     holdout_gap: f64,
 }
 
+/// `a < b`, false when either is NaN (a NaN statistic fails its safeguard).
+fn below(a: f64, b: f64) -> bool {
+    a < b
+}
+
+/// A set to fit: its effects, the linear screening's step, its screening ΔBIC.
+type Todo = (Vec<usize>, Option<Vec<f64>>, f64);
+
 /// Check the safeguards of `c` against the nominal model and its subsets.
 fn judge(c: &mut Candidate, all: &[Candidate], opts: &Options, ctx: &Ctx) {
     let mut why = Vec::new();
     if let Some(e) = &c.error {
         why.push(e.clone());
     }
-    if !(c.delta_bic < -opts.bic_threshold) {
+    if !below(c.delta_bic, -opts.bic_threshold) {
         why.push(format!(
             "ΔBIC = {:.1} is not below -{}",
             c.delta_bic, opts.bic_threshold
         ));
     }
-    if !(c.holdout_ratio < 1.0 - opts.holdout_gain) {
+    if !below(c.holdout_ratio, 1.0 - opts.holdout_gain) {
         why.push(format!(
             "held-out mean square error falls by {:.1}%, less than {:.0}%",
             100.0 * (1.0 - c.holdout_ratio),
@@ -980,14 +988,14 @@ fn judge(c: &mut Candidate, all: &[Candidate], opts: &Options, ctx: &Ctx) {
             });
             match found {
                 Some(o) if o.error.is_none() => {
-                    if !(c.delta_bic - o.delta_bic < -opts.bic_threshold) {
+                    if !below(c.delta_bic - o.delta_bic, -opts.bic_threshold) {
                         why.push(format!(
                             "{drop} adds too little to {} (ΔBIC {:.1} vs {:.1})",
                             o.label(),
                             c.delta_bic,
                             o.delta_bic
                         ));
-                    } else if !(c.holdout_mse < o.holdout_mse) {
+                    } else if !below(c.holdout_mse, o.holdout_mse) {
                         why.push(format!(
                             "{drop} does not improve the held-out error of {}",
                             o.label()
@@ -1323,11 +1331,8 @@ pub fn run_workflow(
                 .collect();
         ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then_with(|| a.1.cmp(&b.1)));
         // The shortlist and every subset of it not fitted yet.
-        let mut todo: Vec<(Vec<usize>, Option<Vec<f64>>, f64)> = Vec::new();
-        let add = |set: Vec<usize>,
-                   d: Option<Vec<f64>>,
-                   dbic: f64,
-                   todo: &mut Vec<(Vec<usize>, Option<Vec<f64>>, f64)>| {
+        let mut todo: Vec<Todo> = Vec::new();
+        let add = |set: Vec<usize>, d: Option<Vec<f64>>, dbic: f64, todo: &mut Vec<Todo>| {
             if !fitted_sets.contains(&set) && !todo.iter().any(|t| t.0 == set) {
                 todo.push((set, d, dbic));
             }
