@@ -455,14 +455,12 @@ fn main() {
                 if want("null")
                     && let Some(out) = run(&sc, Effects::default(), noise, seed)
                 {
-                    {
-                        let ok = out.kind == VerdictKind::Agrees;
-                        nulls.add(ok);
-                        println!(
-                            "CASE {name} noise={noise} seed={seed} truth=none named={} ok={ok}",
-                            out.verdict()
-                        );
-                    }
+                    let ok = out.kind == VerdictKind::Agrees;
+                    nulls.add(ok);
+                    println!(
+                        "CASE {name} noise={noise} seed={seed} truth=none named={} ok={ok}",
+                        out.verdict()
+                    );
                 }
                 if want("out") {
                     for case in OUT_OF_LIBRARY {
