@@ -173,6 +173,7 @@ fn cli_synth_then_discrepancy_writes_the_report() {
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(rep.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["effect"], "actuation_delay");
+    assert_eq!(s["verdict_kind"], "explained");
     assert!(s["gap_after_mm"].as_f64().unwrap() < 0.5 * s["gap_before_mm"].as_f64().unwrap());
     let d = s["parameters"]["actuation_delay"].as_f64().unwrap();
     assert!((d - 0.005).abs() < 0.0005, "{d}");
