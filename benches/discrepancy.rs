@@ -375,11 +375,7 @@ fn main() {
                                     .any(|q| q.effects == vec![e.to_string()]);
                                 ok = out.kind == VerdictKind::Explained
                                     && (out.chosen == vec![e.to_string()]
-                                        && params_ok(
-                                            &sc,
-                                            &out.effects,
-                                            &[(e.to_string(), v.clone())],
-                                        )
+                                        && params_ok(&sc, &out, &[(e.to_string(), v.clone())])
                                         || equivalent);
                                 single.add(ok);
                                 per_scenario.entry(name.clone()).or_default().add(ok);
