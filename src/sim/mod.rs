@@ -16,6 +16,7 @@
 pub mod effects;
 pub mod integrate;
 pub mod kinematics;
+pub mod krylov;
 pub mod math;
 pub mod model;
 pub mod multibody;
@@ -27,7 +28,7 @@ pub mod scenario;
 pub use effects::{Effects, InputShaper};
 pub use model::{
     Energy, ExternalForce, Inputs, Model, Observation, ParamError, Pose, SegmentObs, SimError,
-    State, Workspace, step,
+    State, StaticSolver, Workspace, step,
 };
 pub use params::{Formulation, InitialCondition, IntegratorKind, RobotParams, SimSettings};
 pub use scenario::{Scenario, ScenarioError};
