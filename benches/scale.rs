@@ -1,0 +1,175 @@
+//! `cargo bench --bench scale`: memory and start-up time of long chains.
+//!
+//! Prints, for the default multibody formulation, the peak resident memory
+//! (`VmHWM` of `/proc/self/status`) of runs with many guiders, and the wall
+//! time of the start at the static equilibrium under gravity. Each case runs
+//! in a child process of this binary, so the peaks of different cases do not
+//! mix. Targets (checked by reading the figures, not asserted): a
+//! 2000-guider run under 100 MB, the gravity start of 500 guiders under 1 s.
+//! `cargo bench --bench scale -- CASE..` runs only the named cases (e.g.
+//! `bent_start:500`; the kinds are in `run_case`). Asserts nothing: time is noisy on a shared
+//! machine.
+
+use srcbot::sim::run::run_streaming;
+use srcbot::sim::{
+    ExternalForce, InitialCondition, Inputs, Model, RobotParams, Scenario, SimSettings,
+    StaticSolver,
+};
+use std::process::Command;
+use std::time::Instant;
+
+/// The environment variable naming the case a child process runs.
+const CASE_VAR: &str = "SRCBOT_SCALE_CASE";
+
+/// Peak resident set size of this process, bytes (Linux `VmHWM`).
+fn peak_rss() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// The default robot with n guiders, standing on its base (gravity −z) or
+/// hanging from it (gravity +z: the chain in tension, whose equilibrium
+/// exists for any n; standing, the bottom chamber would close entirely
+/// beyond about 700 guiders, n m g > K L0).
+fn model(n: usize, hanging: bool) -> Model {
+    let p = RobotParams {
+        guiders: n,
+        gravity: [0.0, 0.0, if hanging { 9.81 } else { -9.81 }],
+        ..RobotParams::default()
+    };
+    Model::new(p, Default::default(), &SimSettings::default()).expect("valid model")
+}
+
+/// Cables pulling unequally and a sideways load on the top guider: a
+/// spatial bend whose Jacobian couples every segment through gravity.
+fn bending_inputs(n: usize) -> Inputs {
+    Inputs {
+        motor_forces: [3.0, 1.0, 0.5],
+        external: vec![ExternalForce {
+            guider: n,
+            force: [0.05, 0.03, 0.0],
+        }],
+        lock: false,
+    }
+}
+
+/// One case, in this process: prints one line.
+fn run_case(case: &str) {
+    let (kind, n) = case.split_once(':').expect("case is kind:n");
+    let n: usize = n.parse().expect("guider count");
+    match kind {
+        // A run of 0.1 s (100 steps of 1 ms, ROS34PW2) from the given start,
+        // observed every step and the observations dropped.
+        "run_standing" | "run_hanging" | "run_straight" => {
+            let mut sc = Scenario::empty("scale");
+            sc.robot.guiders = n;
+            if kind == "run_hanging" {
+                sc.robot.gravity = [0.0, 0.0, 9.81];
+            }
+            sc.sim.duration = 0.1;
+            sc.sim.initial = if kind == "run_straight" {
+                InitialCondition::Straight
+            } else {
+                InitialCondition::Gravity
+            };
+            let m = sc.model().expect("valid model");
+            let t = Instant::now();
+            let mut samples = 0u64;
+            let r = run_streaming(&m, &sc, 1, |_, _| samples += 1);
+            let wall = t.elapsed().as_secs_f64();
+            let peak = peak_rss().map_or(f64::NAN, |b| b as f64 / 1e6);
+            match r {
+                Ok(s) => println!(
+                    "  {kind:<13} n = {n:>5}: peak RSS {peak:>7.1} MB, {} steps, {samples} observations, {wall:.2} s wall",
+                    s.steps
+                ),
+                Err(e) => println!(
+                    "  {kind:<13} n = {n:>5}: failed ({e}); peak RSS {peak:.1} MB, {wall:.2} s wall"
+                ),
+            }
+        }
+        // A static equilibrium from the straight pose: under gravity alone
+        // (standing or hanging), or hanging and bent by `bending_inputs`.
+        "standing_start" | "hanging_start" | "bent_start" | "bent_start_dense" => {
+            let m = model(n, kind != "standing_start");
+            let inputs = if kind.starts_with("bent") {
+                bending_inputs(n)
+            } else {
+                Inputs::default()
+            };
+            let solver = if kind == "bent_start_dense" {
+                StaticSolver::Dense
+            } else {
+                StaticSolver::Auto
+            };
+            let t = Instant::now();
+            let r = m.equilibrium_with(&m.straight_state(), &inputs, solver);
+            let wall = t.elapsed().as_secs_f64();
+            let peak = peak_rss().map_or(f64::NAN, |b| b as f64 / 1e6);
+            match r {
+                Ok(s) => {
+                    let o = m.observe(&s, &inputs, &mut m.workspace()).expect("observe");
+                    let tip = o.tip_in_world();
+                    println!(
+                        "  {kind:<16} n = {n:>5}: {wall:>8.3} s wall, peak RSS {peak:>7.1} MB, tip ({:.6}, {:.6}, {:.6}) m",
+                        tip.x, tip.y, tip.z
+                    )
+                }
+                Err(e) => println!("  {kind:<16} n = {n:>5}: {wall:>8.3} s wall to the error: {e}"),
+            }
+        }
+        _ => panic!("unknown case {case}"),
+    }
+}
+
+fn main() {
+    if let Ok(case) = std::env::var(CASE_VAR) {
+        run_case(&case);
+        return;
+    }
+    // `cargo bench --bench scale -- CASE..` runs only the named cases.
+    let named: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    let cases: Vec<String> = if named.is_empty() {
+        [
+            "run_straight:2000",
+            "run_hanging:2000",
+            "run_straight:1000",
+            "run_standing:500",
+            "standing_start:200",
+            "standing_start:500",
+            "standing_start:1000",
+            "hanging_start:1000",
+            "hanging_start:2000",
+            "bent_start_dense:200",
+            "bent_start:200",
+            "bent_start:500",
+            "bent_start:1000",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    } else {
+        named
+    };
+    let exe = std::env::current_exe().expect("own path");
+    println!("Long chains, multibody formulation (each case in its own process):");
+    for case in cases {
+        let out = Command::new(&exe)
+            .env(CASE_VAR, &case)
+            .output()
+            .expect("run a case");
+        print!("{}", String::from_utf8_lossy(&out.stdout));
+        if !out.status.success() {
+            println!(
+                "  {case}: the child failed ({}): {}",
+                out.status,
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
+        }
+    }
+}
