@@ -22,7 +22,11 @@
 //! - The angular accelerations ω̇_θvi, ω̇_φvi "relative to the base" are the sums
 //!   of the relative ones below: Σ_{k≤i} θ̈_k and Σ_{k≤i} φ̈_k.
 //!
-//! Dense O(n³) linear algebra: this formulation is for comparisons.
+//! Dense: its workspace holds 3n × 3n matrices (the system, K, D, the
+//! Jacobian of the guider positions and an LU factor: O(n²) memory, about
+//! 0.4 GB at 1000 guiders) and each step factors the system (O(n³) time), and its static equilibrium forms the dense Jacobian too. This
+//! formulation is for comparisons on short chains; the multibody one is O(n)
+//! in time and memory.
 
 use super::integrate::System;
 use super::math::{Dual, HyperDual, M3, Real, V3, angle_fns, cross, dot, mat_mul, mat_vec};
@@ -141,7 +145,8 @@ fn chain<T: Real>(q: &[T], n: usize) -> (Vec<M3<T>>, Vec<V3<T>>) {
     (rs, ps)
 }
 
-/// Scratch space of the paper formulation.
+/// Scratch space of the paper formulation: dense 3n × 3n matrices, O(n²)
+/// memory (made only for a model of this formulation).
 #[derive(Clone, Debug)]
 pub struct PaperWorkspace {
     n: usize,

@@ -91,7 +91,7 @@ pub enum Formulation {
     Multibody,
     /// The paper's eqs 21/22, 28 and 33 read as `notes/model.md` says, with
     /// three coordinates per segment (θ, φ, L), for comparison with the paper's
-    /// SIMULINK model.
+    /// SIMULINK model. Dense: O(n²) memory and O(n³) time per step.
     Paper,
 }
 
