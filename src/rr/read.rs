@@ -26,6 +26,12 @@ const STREAM_HEADER: usize = 12;
 const MESSAGE_HEADER: usize = 16;
 /// Message kinds the format defines (0 = end of stream .. 3).
 const LAST_MESSAGE_KIND: u64 = 3;
+/// The message kind that carries Arrow data (rerun's `ArrowMsg`).
+const ARROW_MSG_KIND: u64 = 2;
+/// An LZ4 block expands at most about 255-fold.
+const LZ4_MAX_RATIO: u64 = 255;
+/// Largest uncompressed Arrow payload of one message accepted, bytes.
+const MAX_ARROW_PAYLOAD: u64 = 4 << 30;
 /// One entry of the stream footer, in bytes.
 const FOOTER_ENTRY: usize = 20;
 /// Largest recording read (from a pipe or device; a regular file is read at
@@ -61,7 +67,7 @@ fn u64_at(b: &[u8], at: usize) -> Option<u64> {
 /// message length is checked against what is left before anything is
 /// decoded, so a corrupt header can never make the decoder reserve more than
 /// the file holds.
-fn framing(b: &[u8]) -> Framing {
+fn framing(b: &[u8], arrow_msgs: &mut Vec<(usize, std::ops::Range<usize>)>) -> Framing {
     let mut pos = 0usize;
     loop {
         // A stream header.
@@ -80,6 +86,10 @@ fn framing(b: &[u8]) -> Framing {
             let left = b.len() - pos - MESSAGE_HEADER;
             if len > left as u64 {
                 return Framing::ClaimTooLong { at: pos, len, left };
+            }
+            if kind == ARROW_MSG_KIND {
+                let start = pos + MESSAGE_HEADER;
+                arrow_msgs.push((pos, start..start + len as usize));
             }
             pos += MESSAGE_HEADER + len as usize;
             if kind == 0 {
@@ -111,6 +121,124 @@ fn framing(b: &[u8]) -> Framing {
             };
         }
     }
+}
+
+/// A protobuf varint at `*pos`, advancing it.
+fn varint(b: &[u8], pos: &mut usize) -> Option<u64> {
+    let mut v = 0u64;
+    for shift in (0..64).step_by(7) {
+        let byte = *b.get(*pos)?;
+        *pos += 1;
+        v |= u64::from(byte & 0x7f) << shift;
+        if byte & 0x80 == 0 {
+            return Some(v);
+        }
+    }
+    None
+}
+
+/// The size fields of an `ArrowMsg` protobuf (compression = field 2,
+/// uncompressed size = 3, payload = 5), read with the protobuf wire format
+/// alone; `None` when the bytes are not a protobuf message.
+fn arrow_msg_fields(b: &[u8]) -> Option<(u64, u64, &[u8])> {
+    let (mut compression, mut size, mut payload) = (0, 0, &b[..0]);
+    let mut pos = 0;
+    while pos < b.len() {
+        let key = varint(b, &mut pos)?;
+        let tag = key >> 3;
+        match key & 7 {
+            0 => {
+                let v = varint(b, &mut pos)?;
+                match tag {
+                    2 => compression = v,
+                    3 => size = v,
+                    _ => {}
+                }
+            }
+            1 => pos = pos.checked_add(8)?,
+            2 => {
+                let len = usize::try_from(varint(b, &mut pos)?).ok()?;
+                let end = pos.checked_add(len)?;
+                let field = b.get(pos..end)?;
+                if tag == 5 {
+                    payload = field;
+                }
+                pos = end;
+            }
+            5 => pos = pos.checked_add(4)?,
+            _ => return None,
+        }
+    }
+    (pos == b.len()).then_some((compression, size, payload))
+}
+
+/// Checks the sizes that rerun's decoder and Arrow's IPC reader allocate
+/// without checking: the uncompressed size an `ArrowMsg` claims (at most what
+/// LZ4 can expand its payload to) and the header and body lengths of every
+/// Arrow IPC message in the payload (at most the bytes that follow). A
+/// corrupt size would otherwise make them allocate it (and abort the process
+/// when that fails).
+fn check_arrow_sizes(msg: &[u8]) -> Result<(), String> {
+    let (compression, size, payload) =
+        arrow_msg_fields(msg).ok_or("is not a valid Arrow message")?;
+    let decompressed;
+    let ipc: &[u8] = match compression {
+        // Lz4 in rerun's `Compression`; 0 and 1 are unspecified and none.
+        2 => {
+            let most = (payload.len() as u64 * LZ4_MAX_RATIO + 64).min(MAX_ARROW_PAYLOAD);
+            if size > most {
+                return Err(format!(
+                    "claims {size} bytes uncompressed from {} compressed (at most {most})",
+                    payload.len()
+                ));
+            }
+            let mut out = vec![0u8; size as usize];
+            lz4_flex::block::decompress_into(payload, &mut out)
+                .map_err(|e| format!("does not decompress: {e}"))?;
+            decompressed = out;
+            &decompressed
+        }
+        _ => payload,
+    };
+    // Arrow IPC stream: [0xFFFFFFFF] metadata length (u32), the flatbuffer
+    // `Message`, then its body of `bodyLength` bytes; length 0 ends it.
+    let u32_at = |at: usize| {
+        ipc.get(at..at + 4)
+            .map(|x| u32::from_le_bytes([x[0], x[1], x[2], x[3]]) as usize)
+    };
+    let mut pos = 0;
+    while let Some(mut len) = u32_at(pos) {
+        pos += 4;
+        if len == 0xffff_ffff {
+            let Some(l) = u32_at(pos) else { break };
+            len = l;
+            pos += 4;
+        }
+        if len == 0 {
+            break;
+        }
+        let Some(meta) = ipc.get(pos..pos.saturating_add(len)) else {
+            return Err(format!(
+                "holds an Arrow message whose header claims {len} bytes, but only {} follow",
+                ipc.len() - pos.min(ipc.len())
+            ));
+        };
+        pos += len;
+        // A header that is not a valid flatbuffer is left to the decoder,
+        // which rejects it.
+        let Ok(m) = rerun::external::arrow::ipc::root_as_message(meta) else {
+            break;
+        };
+        let body = m.bodyLength();
+        let left = ipc.len() - pos;
+        if body < 0 || body as u64 > left as u64 {
+            return Err(format!(
+                "holds an Arrow message whose body claims {body} bytes, but only {left} follow"
+            ));
+        }
+        pos += body as usize;
+    }
+    Ok(())
 }
 
 /// One logged row of one component: where, when and what.
@@ -217,7 +345,8 @@ impl Recording {
                  (cut short, or still being written by a recorder that was not closed)",
             )
         };
-        match framing(bytes) {
+        let mut arrow_msgs = Vec::new();
+        match framing(bytes, &mut arrow_msgs) {
             Framing::Complete if ends_with_footer => {}
             Framing::Complete | Framing::Truncated => return Err(truncated()),
             Framing::ClaimTooLong { .. } | Framing::NoFooter { .. } if !ends_with_footer => {
@@ -255,6 +384,14 @@ impl Recording {
                     ),
                 ));
             }
+        }
+        for (at, range) in arrow_msgs {
+            check_arrow_sizes(&bytes[range]).map_err(|why| {
+                read_err(
+                    path,
+                    format!("corrupt recording: the message at byte {at} {why}"),
+                )
+            })?;
         }
         let config = ChunkStoreConfig::ALL_DISABLED;
         // The decoder reports bad input as errors; the catch is a last line of
@@ -412,4 +549,106 @@ fn error_chain(e: &rerun::external::anyhow::Error) -> String {
         }
     }
     out.join(": ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rerun::external::arrow::ipc::writer::StreamWriter;
+    use rerun::external::arrow::record_batch::RecordBatch;
+    use std::sync::Arc;
+
+    fn push_varint(out: &mut Vec<u8>, mut v: u64) {
+        while v >= 0x80 {
+            out.push((v as u8) | 0x80);
+            v >>= 7;
+        }
+        out.push(v as u8);
+    }
+
+    /// An `ArrowMsg` protobuf: compression (field 2), uncompressed size (3),
+    /// payload (5).
+    fn arrow_msg(compression: u64, size: u64, payload: &[u8]) -> Vec<u8> {
+        let mut m = vec![0x10];
+        push_varint(&mut m, compression);
+        m.push(0x18);
+        push_varint(&mut m, size);
+        m.push(0x2a);
+        push_varint(&mut m, payload.len() as u64);
+        m.extend_from_slice(payload);
+        m
+    }
+
+    /// An Arrow IPC stream of one batch of four f64 (a schema message with
+    /// an empty body, then a batch with a 32-byte body).
+    fn ipc_stream() -> Vec<u8> {
+        let col: ArrayRef = Arc::new(Float64Array::from(vec![1.0, 2.0, 3.0, 4.0]));
+        let batch = RecordBatch::try_from_iter(vec![("x", col)]).unwrap();
+        let mut out = Vec::new();
+        let mut w = StreamWriter::try_new(&mut out, &batch.schema()).unwrap();
+        w.write(&batch).unwrap();
+        w.finish().unwrap();
+        drop(w);
+        out
+    }
+
+    /// An LZ4 payload that claims 2⁶⁰ bytes uncompressed from 4 is refused
+    /// before anything is allocated (reference: LZ4's 255-fold bound).
+    #[test]
+    fn an_impossible_uncompressed_size_is_refused() {
+        let e = check_arrow_sizes(&arrow_msg(2, 1 << 60, &[0; 4])).unwrap_err();
+        assert!(e.contains("claims 1152921504606846976 bytes uncompressed"), "{e}");
+    }
+
+    /// A real IPC stream passes; the same stream with its batch's
+    /// `bodyLength` raised to 2⁵⁰ is refused, naming the claim (reference:
+    /// the bytes that follow the header).
+    #[test]
+    fn an_arrow_body_longer_than_the_message_is_refused() {
+        let ipc = ipc_stream();
+        assert_eq!(check_arrow_sizes(&arrow_msg(1, 0, &ipc)), Ok(()));
+        // The batch header: the second message; its bodyLength is an i64
+        // in the flatbuffer, found by value and patched.
+        let meta_len = |at: usize| u32::from_le_bytes(ipc[at..at + 4].try_into().unwrap()) as usize;
+        let first = 8 + meta_len(4);
+        let batch_meta = first + 8..first + 8 + meta_len(first + 4);
+        let body = rerun::external::arrow::ipc::root_as_message(&ipc[batch_meta.clone()])
+            .unwrap()
+            .bodyLength();
+        assert!(body > 0, "the batch has a body");
+        // The value may also be a buffer length: patch the occurrence that
+        // changes bodyLength.
+        let huge = 1i64 << 50;
+        let bad = (batch_meta.start..batch_meta.end - 8)
+            .filter(|&at| ipc[at..at + 8] == body.to_le_bytes())
+            .map(|at| {
+                let mut b = ipc.clone();
+                b[at..at + 8].copy_from_slice(&huge.to_le_bytes());
+                b
+            })
+            .find(|b| {
+                rerun::external::arrow::ipc::root_as_message(&b[batch_meta.clone()])
+                    .is_ok_and(|m| m.bodyLength() == huge)
+            })
+            .expect("bodyLength found");
+        let e = check_arrow_sizes(&arrow_msg(1, 0, &bad)).unwrap_err();
+        assert!(e.contains("body claims 1125899906842624 bytes"), "{e}");
+    }
+
+    /// A header length beyond the payload is refused (reference: the bytes
+    /// that follow it).
+    #[test]
+    fn an_arrow_header_longer_than_the_message_is_refused() {
+        let mut ipc = ipc_stream();
+        ipc[4..8].copy_from_slice(&0x7000_0000u32.to_le_bytes());
+        let e = check_arrow_sizes(&arrow_msg(1, 0, &ipc)).unwrap_err();
+        assert!(e.contains("header claims 1879048192 bytes"), "{e}");
+    }
+
+    /// Bytes that are not a protobuf message are refused as such.
+    #[test]
+    fn a_payload_that_is_not_protobuf_is_refused() {
+        let e = check_arrow_sizes(&[0x0f, 0xff]).unwrap_err();
+        assert!(e.contains("not a valid Arrow message"), "{e}");
+    }
 }
