@@ -597,7 +597,10 @@ mod tests {
     #[test]
     fn an_impossible_uncompressed_size_is_refused() {
         let e = check_arrow_sizes(&arrow_msg(2, 1 << 60, &[0; 4])).unwrap_err();
-        assert!(e.contains("claims 1152921504606846976 bytes uncompressed"), "{e}");
+        assert!(
+            e.contains("claims 1152921504606846976 bytes uncompressed"),
+            "{e}"
+        );
     }
 
     /// A real IPC stream passes; the same stream with its batch's

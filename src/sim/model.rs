@@ -893,7 +893,8 @@ impl Model {
         let mut z = vec![0.0; nq];
         let restart = nq.min(KRYLOV_RESTART);
         let out = krylov::gmres(apply, &b, &mut z, restart, KRYLOV_MAX_PRODUCTS, rtol);
-        if !(out.relative_residual < 0.999) {
+        // No progress (or a NaN residual): no usable Newton direction.
+        if out.relative_residual.is_nan() || out.relative_residual >= 0.999 {
             return Err(SimError::EquilibriumKrylov {
                 iteration,
                 residual,
