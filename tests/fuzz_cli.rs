@@ -505,7 +505,7 @@ fn inputs_are_checked_and_never_overwritten() {
         .expect("g.toml:2:11: `gravity` has 4 elements: expected 3")
         .run(&dir);
     Case::new("stiffness_scale 3", &["check", "s3.toml"])
-        .expect("s3.toml:2:19: `stiffness_scale` has 3 elements: expected 2")
+        .expect("s3.toml:2:19: 3 numbers: expected exactly 2")
         .run(&dir);
     Case::new("two actuation entries at t = 1", &["check", "twice.toml"])
         .expect("twice.toml:5: actuation entry 2: t = 1 is the previous entry's time too")
