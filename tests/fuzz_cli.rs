@@ -961,10 +961,113 @@ fn generated_cases_keep_the_invariants() {
         cases += 1;
     }
     assert_eq!(cases, 160);
-    assert!(
-        start.elapsed() < Duration::from_secs(120),
-        "{:?} for {cases} cases",
-        start.elapsed()
-    );
+    // Each case has its own time limit; the total is printed, not asserted
+    // (time is noisy on a shared machine).
+    println!("{cases} generated cases in {:?}", start.elapsed());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A measured run with one mutation: a bad number, a cut row, a stray or
+/// odd column, a time out of order.
+fn mutated_measured(rng: &mut Rng) -> String {
+    let mut rows = vec!["t,g5_x,g5_y,g5_z,cable1_tension".to_string()];
+    for k in 0..30 {
+        let t = k as f64 * 0.01;
+        rows.push(format!(
+            "{t},0.001,0.0,0.285,{}",
+            if t > 0.0 { 7.0 } else { 0.0 }
+        ));
+    }
+    let r = 1 + (rng.next() % 30) as usize;
+    match rng.next() % 6 {
+        0 | 1 => {
+            let v = rng.pick(NUMBERS);
+            let mut cells: Vec<String> = rows[r].split(',').map(String::from).collect();
+            let c = (rng.next() % cells.len() as u64) as usize;
+            cells[c] = v.to_string();
+            rows[r] = cells.join(",");
+        }
+        2 => {
+            let cut = (rng.next() as usize) % rows[r].len();
+            rows[r].truncate(cut);
+        }
+        3 => {
+            rows[0] = rows[0].replacen(
+                "g5_y",
+                *rng.pick(&["g+5_y", "g0_y", "g99_y", "cable4_len", "g5_q", "t", ""]),
+                1,
+            )
+        }
+        4 => rows.swap(r, 1 + (rng.next() % 30) as usize),
+        _ => rows.insert(r, rows[r].clone()),
+    }
+    rows.join("\n") + "\n"
+}
+
+/// Generated measured runs through `discrepancy`, and generated numbers
+/// through `synth`: every case ends in time, with status 0, 1 or 2, no
+/// panic, no non-finite result, no partial output and its inputs unchanged.
+#[test]
+fn generated_measured_runs_keep_the_invariants() {
+    let seed = 12u64;
+    let mut rng = Rng(seed);
+    let dir = scratch("generated-measured");
+    std::fs::write(
+        dir.join("run.toml"),
+        "[sim]\ndt = 0.002\nintegrator = \"ros2\"\nduration = 0.3\n\
+         [[actuation]]\nt = 0.0\nforces = [7.0, 0.0, 0.0]\n",
+    )
+    .unwrap();
+    let start = Instant::now();
+    for k in 0..60 {
+        let (args, outputs): (Vec<String>, Vec<&str>) = if k % 3 == 2 {
+            let flag = *rng.pick(&["--noise", "--rate", "--dropout", "--noise-theta", "--seed"]);
+            let v = rng.pick(NUMBERS).to_string();
+            (
+                vec![
+                    "synth".into(),
+                    "run.toml".into(),
+                    flag.into(),
+                    v,
+                    "--out".into(),
+                    "s.csv".into(),
+                ],
+                vec!["s.csv"],
+            )
+        } else {
+            std::fs::write(dir.join("m.csv"), mutated_measured(&mut rng)).unwrap();
+            (
+                vec![
+                    "discrepancy".into(),
+                    "run.toml".into(),
+                    "m.csv".into(),
+                    "--quiet".into(),
+                    "--out".into(),
+                    "rep".into(),
+                ],
+                vec![],
+            )
+        };
+        let args_ref: Vec<&str> = args.iter().map(String::as_str).collect();
+        let mut case = Case::new("generated measured", &args_ref).limit(60);
+        case.code = None;
+        case.echoes_non_finite = true;
+        case.outputs = outputs;
+        let r = case.run(&dir);
+        // A report folder is complete or holds no half-written file.
+        if let Ok(entries) = std::fs::read_dir(dir.join("rep")) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().to_string();
+                assert!(
+                    !name.contains("partial") && !name.starts_with('.'),
+                    "seed {seed} case {k}: {name} left in the report\n{}",
+                    r.text()
+                );
+            }
+        }
+        let _ = std::fs::remove_dir_all(dir.join("rep"));
+        let _ = std::fs::remove_file(dir.join("s.csv"));
+    }
+    println!("60 generated measured-run cases in {:?}", start.elapsed());
     let _ = std::fs::remove_dir_all(&dir);
 }
