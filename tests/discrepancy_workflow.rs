@@ -1,4 +1,4 @@
-//! The discrepancy workflow on data with a hidden effect (issue #7): for each
+//! The discrepancy workflow on data with a hidden effect: for each
 //! effect of the library, data synthesised from a truth model with that effect
 //! at a realistic magnitude (a few mm at the tip), camera-like noise (0.3 mm
 //! per axis at 100 Hz with timing jitter and 2% dropouts), three seeds each:

@@ -1,4 +1,4 @@
-//! The discrepancy workflow (issue #7, `docs/discrepancy.md`): given what was
+//! The discrepancy workflow (`docs/discrepancy.md`): given what was
 //! commanded (a scenario) and what was measured (a CSV of guider positions),
 //! find where and how the simulation is wrong, name the missing effect from a
 //! library of model extensions ([`crate::sim::effects`]), add it, and show the

@@ -1,4 +1,4 @@
-//! Hardware mode (issue 6): the three RMD-X8 cable motors on a CAN bus.
+//! Hardware mode: the three RMD-X8 cable motors on a CAN bus.
 //!
 //! Code map:
 //! * [`codec`]: CAN frames of both protocol generations (V1.62, V3.5).
