@@ -108,18 +108,12 @@ fn args() -> Args {
     a
 }
 
-/// A tiny seeded generator for the draws of the matrix (SplitMix64).
-struct Draw(u64);
+/// The seeded draws of the matrix (pairs and triples), from the library's
+/// generator.
+struct Draw(srcbot::discrepancy::rng::Rng);
 impl Draw {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
     fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
+        (self.0.next_u64() % n as u64) as usize
     }
 }
 
@@ -300,7 +294,7 @@ fn main() {
     let mut notrace = Tally::default();
     let mut confusion: BTreeMap<(String, String), usize> = BTreeMap::new();
     let mut per_scenario: BTreeMap<String, Tally> = BTreeMap::new();
-    let mut draw = Draw(42);
+    let mut draw = Draw(srcbot::discrepancy::rng::Rng::new(42));
     let started = Instant::now();
     for name in &a.scenarios {
         let Some(mut sc) = builtin(name) else {
