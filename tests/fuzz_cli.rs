@@ -992,11 +992,9 @@ fn mutated_measured(rng: &mut Rng) -> String {
             rows[r].truncate(cut);
         }
         3 => {
-            rows[0] = rows[0].replacen(
-                "g5_y",
-                *rng.pick(&["g+5_y", "g0_y", "g99_y", "cable4_len", "g5_q", "t", ""]),
-                1,
-            )
+            let names = ["g+5_y", "g0_y", "g99_y", "cable4_len", "g5_q", "t", ""];
+            let name = *rng.pick(&names);
+            rows[0] = rows[0].replacen("g5_y", name, 1)
         }
         4 => rows.swap(r, 1 + (rng.next() % 30) as usize),
         _ => rows.insert(r, rows[r].clone()),
