@@ -113,7 +113,7 @@ fn slack_and_hysteresis() {
 }
 
 /// Stiffness per direction: a small tip force deflects the discrete chain by
-/// F L0³/EI (n³/3 - n/12) (notes/model.md: 7.5936 mm for 0.1 N). With
+/// F L0³/EI (n³/3 - n/12) (docs/model.md: 7.5936 mm for 0.1 N). With
 /// `stiffness_scale = [1, 0.5]` the deflection along x (which bends u_x) keeps
 /// that value and the one along y (which bends u_y) doubles. Tolerance 1%: the
 /// formula is the small-force limit and 0.1 N deflects by 7.6 mm.
@@ -184,7 +184,7 @@ fn cubic_stiffness_hardens_the_bend() {
 }
 
 /// Payload: upright under gravity chamber i shortens by (n - i + 1) m g / K
-/// (notes/model.md); a payload M on the top guider adds M g / K to every
+/// (docs/model.md); a payload M on the top guider adds M g / K to every
 /// chamber. Tolerance 1e-6 relative (the axial spring is linear; the residual
 /// is the equilibrium solver's).
 #[test]

@@ -34,7 +34,7 @@ fn observe(m: &Model, s: &State) -> Observation {
 }
 
 /// Discrete chain of n springs EI/L0 whose guiders sit at the chord ends:
-/// δ = F L0³/EI · (n³/3 − n/12) (`notes/model.md`: 7.5936 mm for 0.1 N, n = 5).
+/// δ = F L0³/EI · (n³/3 − n/12) (`docs/model.md`: 7.5936 mm for 0.1 N, n = 5).
 fn discrete_chain(f: f64, l0: f64, ei: f64, n: usize) -> f64 {
     let n = n as f64;
     f * l0.powi(3) / ei * (n.powi(3) / 3.0 - n / 12.0)
@@ -280,7 +280,7 @@ fn three_cables_are_symmetric() {
 
 /// At the straight pose a force along y bends the robot as much as one along
 /// x, statically and in a dynamic step: no parametrisation singularity
-/// (`notes/model.md`: the paper's (θ, φ) gives zero deflection along y).
+/// (`docs/model.md`: the paper's (θ, φ) gives zero deflection along y).
 #[test]
 fn straight_pose_bends_along_y() {
     let m = model(no_gravity(), Formulation::Multibody);
@@ -672,7 +672,7 @@ fn explosion_is_reported() {
 
 /// The paper formulation double counts loads (eqs 11, 15, 20): under a small
 /// tip load it deflects about 1.8x the multibody one and never bends the top
-/// segment (`notes/model.md`; tolerance ±0.15 on the ratio, the note's "about").
+/// segment (`docs/model.md`; tolerance ±0.15 on the ratio, the note's "about").
 #[test]
 fn paper_formulation_overdeforms_under_tip_load() {
     let p = no_gravity();

@@ -1,5 +1,5 @@
 //! Kinematics of the SRC-Bot (paper eqs 1-8, in the multibody reading of
-//! `notes/model.md`).
+//! `docs/model.md`).
 //!
 //! A segment's coordinates are `[u_x, u_y, ψ, C]`: the bending vector (rad),
 //! the twist ψ (rad) and the chord length C (m). The segment bends by
@@ -179,7 +179,7 @@ pub fn constant_curvature_tip(length: f64, theta: f64, phi: f64) -> Vector3<f64>
     Vector3::new(r * phi.cos(), r * phi.sin(), length * f.a)
 }
 
-/// Driven kinematics of eq 8 with the sign of `notes/model.md` (a pulled cable
+/// Driven kinematics of eq 8 with the sign of `docs/model.md` (a pulled cable
 /// shortens) and cable k at angle β_k = 0°, 120°, 240°:
 /// L_dk = L_v - (D_c/2) θ_v cos(φ_v - β_k), m.
 pub fn cable_lengths_eq8(theta_v: f64, phi_v: f64, length_v: f64, dc: f64) -> [f64; 3] {

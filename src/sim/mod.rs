@@ -1,4 +1,4 @@
-//! The dynamic model of the SRC-Bot (paper eqs 1-38, read as `notes/model.md`
+//! The dynamic model of the SRC-Bot (paper eqs 1-38, read as `docs/model.md`
 //! says), stepped at a fixed dt, deterministic.
 //!
 //! Shape: an immutable, validated [`Model`], a plain-data [`State`], per-step

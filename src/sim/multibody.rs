@@ -1,4 +1,4 @@
-//! The multibody formulation (`notes/model.md`): a Lagrangian chain of n
+//! The multibody formulation (`docs/model.md`): a Lagrangian chain of n
 //! guiders, each joined to the one below by a four-coordinate joint
 //! `[u_x, u_y, ψ, C]`, solved in O(n) with Featherstone's articulated-body
 //! algorithm (ABA).
@@ -508,7 +508,7 @@ impl MbWorkspace {
     }
 
     /// Cable tensions span by span (eq 36-37 applied span by span, see
-    /// `notes/model.md`) and the generalised cable forces added into `tau`.
+    /// `docs/model.md`) and the generalised cable forces added into `tau`.
     fn cable_forces(
         &mut self,
         c: &MbConsts,

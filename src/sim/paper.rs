@@ -1,6 +1,6 @@
 //! The paper-literal formulation: eqs 21/22 (bending), 28 (linear) and 33
 //! (rotation) with three coordinates per segment `[θ, φ, L]`, read as
-//! `notes/model.md` says:
+//! `docs/model.md` says:
 //!
 //! - eq 5 per segment: M_i = Rz(φ_i) Ry(θ_i); eqs 7 and 14 chain the segments
 //!   below; eq 16: gravity is the model's gravity vector (−m g e_z by default).

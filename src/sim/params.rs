@@ -84,12 +84,12 @@ impl Default for RobotParams {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Formulation {
-    /// Energy-consistent Lagrangian chain (`notes/model.md`): four coordinates
+    /// Energy-consistent Lagrangian chain (`docs/model.md`): four coordinates
     /// per segment (bending vector u_x, u_y, twist ψ, chord C), solved in O(n)
     /// by the articulated-body algorithm.
     #[default]
     Multibody,
-    /// The paper's eqs 21/22, 28 and 33 read as `notes/model.md` says, with
+    /// The paper's eqs 21/22, 28 and 33 read as `docs/model.md` says, with
     /// three coordinates per segment (θ, φ, L), for comparison with the paper's
     /// SIMULINK model. Dense: O(n²) memory and O(n³) time per step.
     Paper,
