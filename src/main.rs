@@ -1,7 +1,7 @@
 //! The `srcbot` command line: the binary's edge, where errors become messages.
 
 use anyhow::{Context, Result, bail};
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
 use srcbot::sim::{self, Formulation, IntegratorKind, Scenario};
 use std::path::PathBuf;
 
@@ -29,15 +29,15 @@ enum Command {
         /// Output CSV (default: no file, summary only).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Override the formulation: multibody | paper.
-        #[arg(long, value_parser = parse_formulation)]
-        formulation: Option<Formulation>,
+        /// Override the formulation.
+        #[arg(long, value_enum)]
+        formulation: Option<FormulationArg>,
         /// Override the step, s.
         #[arg(long)]
         dt: Option<f64>,
-        /// Override the integrator: auto | ros34pw2 | ros23 | ros2 | ros2x | rk4 | dopri5.
-        #[arg(long, value_parser = parse_integrator)]
-        integrator: Option<IntegratorKind>,
+        /// Override the integrator.
+        #[arg(long, value_enum)]
+        integrator: Option<IntegratorArg>,
         /// Override the duration, s.
         #[arg(long)]
         duration: Option<f64>,
@@ -171,26 +171,54 @@ fn transport_spec(can: Option<String>, emulator: bool) -> Result<String> {
     }
 }
 
-fn parse_formulation(s: &str) -> Result<Formulation, String> {
-    match s {
-        "multibody" => Ok(Formulation::Multibody),
-        "paper" => Ok(Formulation::Paper),
-        _ => Err(format!("`{s}`: expected `multibody` or `paper`")),
+/// `--formulation` values (clap's view of [`Formulation`]).
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum FormulationArg {
+    /// The energy-consistent multibody chain (default).
+    Multibody,
+    /// The paper's equations, for comparison with its SIMULINK model.
+    Paper,
+}
+
+impl From<FormulationArg> for Formulation {
+    fn from(f: FormulationArg) -> Self {
+        match f {
+            FormulationArg::Multibody => Formulation::Multibody,
+            FormulationArg::Paper => Formulation::Paper,
+        }
     }
 }
 
-fn parse_integrator(s: &str) -> Result<IntegratorKind, String> {
-    match s {
-        "auto" => Ok(IntegratorKind::Auto),
-        "ros2" => Ok(IntegratorKind::Ros2),
-        "ros2x" => Ok(IntegratorKind::Ros2x),
-        "ros34pw2" => Ok(IntegratorKind::Ros34pw2),
-        "ros23" => Ok(IntegratorKind::Ros23),
-        "rk4" => Ok(IntegratorKind::Rk4),
-        "dopri5" => Ok(IntegratorKind::Dopri5),
-        _ => Err(format!(
-            "`{s}`: expected `auto`, `ros34pw2`, `ros23`, `ros2`, `ros2x`, `rk4` or `dopri5`"
-        )),
+/// `--integrator` values (clap's view of [`IntegratorKind`]).
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum IntegratorArg {
+    /// The formulation's default.
+    Auto,
+    /// Four-stage Rosenbrock-W, third order.
+    Ros34pw2,
+    /// Two-stage Rosenbrock-W, second order (third with the exact Jacobian).
+    Ros23,
+    /// Two-stage Rosenbrock-W ROS2, second order.
+    Ros2,
+    /// ROS2 with Richardson extrapolation.
+    Ros2x,
+    /// Classical explicit RK4.
+    Rk4,
+    /// Adaptive Dormand-Prince 5(4).
+    Dopri5,
+}
+
+impl From<IntegratorArg> for IntegratorKind {
+    fn from(i: IntegratorArg) -> Self {
+        match i {
+            IntegratorArg::Auto => IntegratorKind::Auto,
+            IntegratorArg::Ros34pw2 => IntegratorKind::Ros34pw2,
+            IntegratorArg::Ros23 => IntegratorKind::Ros23,
+            IntegratorArg::Ros2 => IntegratorKind::Ros2,
+            IntegratorArg::Ros2x => IntegratorKind::Ros2x,
+            IntegratorArg::Rk4 => IntegratorKind::Rk4,
+            IntegratorArg::Dopri5 => IntegratorKind::Dopri5,
+        }
     }
 }
 
@@ -243,9 +271,9 @@ fn run(cli: Cli) -> Result<()> {
         }) => simulate(
             scenario,
             out,
-            formulation,
+            formulation.map(Formulation::from),
             dt,
-            integrator,
+            integrator.map(IntegratorKind::from),
             duration,
             every,
             record,
