@@ -29,6 +29,8 @@
 //! triple,null,out,speed` (default all), `--dt S` (default: the scenario's),
 //! `--threads N` (default 2).
 
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use srcbot::discrepancy::library::{self, LIBRARY};
 use srcbot::discrepancy::synth::{SynthOptions, synth};
 use srcbot::discrepancy::workflow::VerdictKind;
@@ -110,10 +112,10 @@ fn args() -> Args {
 
 /// The seeded draws of the matrix (pairs and triples), from the library's
 /// generator.
-struct Draw(srcbot::discrepancy::rng::Rng);
+struct Draw(ChaCha8Rng);
 impl Draw {
     fn below(&mut self, n: usize) -> usize {
-        (self.0.next_u64() % n as u64) as usize
+        self.0.random_range(0..n)
     }
 }
 
@@ -294,7 +296,7 @@ fn main() {
     let mut notrace = Tally::default();
     let mut confusion: BTreeMap<(String, String), usize> = BTreeMap::new();
     let mut per_scenario: BTreeMap<String, Tally> = BTreeMap::new();
-    let mut draw = Draw(srcbot::discrepancy::rng::Rng::new(42));
+    let mut draw = Draw(ChaCha8Rng::seed_from_u64(42));
     let started = Instant::now();
     for name in &a.scenarios {
         let Some(mut sc) = builtin(name) else {

@@ -16,6 +16,8 @@
 #[path = "../fuzz/targets.rs"]
 mod targets;
 
+use rand::{Rng as _, RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -100,23 +102,19 @@ const HANG: Duration = Duration::from_secs(30);
 /// Resident memory above this is an unbounded allocation: saved, and the child ends.
 const MAX_RSS: u64 = 2 << 30;
 
-/// xorshift64*: a small deterministic generator (the runs are reproducible
-/// from the seed, apart from how many executions fit in the time).
-struct Rng(u64);
+/// A seeded generator (ChaCha8): the runs are reproducible from the seed,
+/// apart from how many executions fit in the time.
+struct Rng(ChaCha8Rng);
 
 impl Rng {
+    fn new(seed: u64) -> Self {
+        Self(ChaCha8Rng::seed_from_u64(seed))
+    }
     fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+        self.0.next_u64()
     }
     fn below(&mut self, n: usize) -> usize {
-        if n == 0 {
-            0
-        } else {
-            (self.next() % n as u64) as usize
-        }
+        if n == 0 { 0 } else { self.0.random_range(0..n) }
     }
 }
 
@@ -379,7 +377,7 @@ fn run_target(name: &str, f: targets::Target, seconds: f64) {
             }
         }));
     }
-    let mut rng = Rng(0x5eed_0000_0000_0001 ^ name.len() as u64);
+    let mut rng = Rng::new(0x5eed_0000_0000_0001 ^ name.len() as u64);
     let mut pool: Vec<Vec<u8>> = seeds.clone();
     let deadline = Duration::from_secs_f64(seconds);
     let mut execs = 0u64;

@@ -51,7 +51,10 @@ pub fn session_toml(data: &[u8]) -> bool {
     let Ok(s) = srcbot::app::driver::Session::from_toml(&src, "fuzz.toml") else {
         return false;
     };
-    let back = s.to_toml();
+    let back = match s.to_toml() {
+        Ok(t) => t,
+        Err(e) => panic!("a parsed session cannot be written back: {e}"),
+    };
     if let Err(e) = srcbot::app::driver::Session::from_toml(&back, "written.toml") {
         panic!("a parsed session, written back, does not parse: {e}\n{back}");
     }

@@ -16,6 +16,7 @@
 //! assert!(tip.x > 0.01, "cable 1 bends the robot toward +x");
 //! ```
 pub mod app;
+pub mod csvio;
 pub mod discrepancy;
 pub mod files;
 pub mod hw;

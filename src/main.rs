@@ -416,7 +416,7 @@ fn run(cli: Cli) -> Result<()> {
                 );
             }
             if print {
-                println!("{}", s.to_toml());
+                println!("{}", s.to_toml()?);
             }
             Ok(())
         }
@@ -469,10 +469,10 @@ fn simulate(
     }
     let mut csv = match &out {
         Some(p) => {
-            let mut f = srcbot::files::AtomicFile::create(p, &inputs)?;
-            sim::run::write_csv_header(&mut f, model.guiders())
+            let f = srcbot::files::AtomicFile::create(p, &inputs)?;
+            let sink = sim::run::CsvSink::new(f, model.guiders())
                 .with_context(|| format!("writing {}", p.display()))?;
-            Some(f)
+            Some(sink)
         }
         None => None,
     };
@@ -502,7 +502,7 @@ fn simulate(
         if let Some(f) = csv.as_mut()
             && write_err.is_none()
             && (state.step % every == 0 || state.step == steps)
-            && let Err(e) = sim::run::write_csv_row(f, obs)
+            && let Err(e) = f.row(obs)
         {
             write_err = Some(e);
         }
@@ -515,7 +515,9 @@ fn simulate(
         if let Some(e) = write_err {
             return Err(anyhow::anyhow!("cannot write {}: {e}", p.display()));
         }
-        f.commit()?;
+        f.into_inner()
+            .with_context(|| format!("writing {}", p.display()))?
+            .commit()?;
     }
     let tip = res.last.tip_in_world();
     let wall = res.wall.as_secs_f64();

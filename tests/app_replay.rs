@@ -80,7 +80,7 @@ fn a_replayed_session_is_bit_identical() {
     let live = live_run();
     let session = live.session();
     // Through the file format too: TOML floats round-trip exactly.
-    let text = session.to_toml();
+    let text = session.to_toml().unwrap();
     let parsed = Session::from_toml(&text, "session.toml").unwrap();
     assert_eq!(parsed, session);
     let mut replay = Driver::from_session(&parsed).unwrap();

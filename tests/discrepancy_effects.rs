@@ -395,14 +395,20 @@ fn effects_round_trip_through_toml() {
     let mut sc = builtin("excite").unwrap();
     sc.effects.actuation_delay = 0.03;
     sc.effects.stiffness_scale = [0.9, 1.1];
-    let text = sc.to_toml();
+    let text = sc.to_toml().unwrap();
     assert!(
         text.contains("[effects]") && text.contains("actuation_delay = 0.03"),
         "{text}"
     );
     assert!(!text.contains("cable_slack"), "{text}");
     assert_eq!(Scenario::from_toml(&text, "rt").unwrap(), sc);
-    assert!(!builtin("fig6b").unwrap().to_toml().contains("[effects]"));
+    assert!(
+        !builtin("fig6b")
+            .unwrap()
+            .to_toml()
+            .unwrap()
+            .contains("[effects]")
+    );
 }
 
 /// Tip deflection (m) of `m` under a tip force `f` (N), at equilibrium.

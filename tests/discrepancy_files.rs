@@ -114,7 +114,7 @@ fn cli_synth_then_discrepancy_writes_the_report() {
     let mut sc = builtin("excite").unwrap();
     sc.sim.dt = 0.002;
     let scen = dir.join("excite.toml");
-    std::fs::write(&scen, sc.to_toml()).unwrap();
+    std::fs::write(&scen, sc.to_toml().unwrap()).unwrap();
     let csv = dir.join("m.csv");
     let out = bin()
         .args([
@@ -166,6 +166,9 @@ fn cli_synth_then_discrepancy_writes_the_report() {
         "tracks.png",
         "residuals.png",
         "exposure.png",
+        "tracks.svg",
+        "residuals.svg",
+        "exposure.svg",
         "runs.rrd",
     ] {
         assert!(rep.join(f).exists(), "{f}");
@@ -341,7 +344,7 @@ fn bad_inputs_to_the_workflow_are_errors_not_lies() {
     // Synth refuses to write over its scenario file.
     let mut sc = builtin("fig6b").unwrap();
     sc.sim.duration = 0.5;
-    let scen = write("sc.toml", &sc.to_toml());
+    let scen = write("sc.toml", &sc.to_toml().unwrap());
     let before = std::fs::read_to_string(&scen).unwrap();
     let (code, text) = run(&["synth", &scen, "--out", &scen]);
     assert_eq!(code, Some(1), "{text}");

@@ -4,6 +4,9 @@
 //! backtrace, print no NaN or inf as a result, leave no partial output file
 //! and never modify its inputs.
 
+use rand::seq::IndexedRandom;
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -582,7 +585,7 @@ fn sessions_are_validated_like_scenario_files() {
     let mut s =
         srcbot::app::driver::Session::from_scenario(&srcbot::sim::scenario::fig6b()).unwrap();
     s.end_step = 100;
-    let good = s.to_toml();
+    let good = s.to_toml().unwrap();
     std::fs::write(dir.join("good.toml"), &good).unwrap();
     let cases = [
         (
@@ -760,20 +763,19 @@ fn error_messages_are_short_and_say_it_once() {
 // ---------------------------------------------------------------------------
 // Generated cases: the file formats and numbers above, mutated from a seed.
 
-/// A small deterministic generator (SplitMix64), so that the cases are the
-/// same on every run and a failure names its seed.
-struct Rng(u64);
+/// A seeded generator (ChaCha8, portable), so that the cases are the same on
+/// every run and a failure names its seed.
+struct Rng(ChaCha8Rng);
 
 impl Rng {
+    fn new(seed: u64) -> Self {
+        Self(ChaCha8Rng::seed_from_u64(seed))
+    }
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
     fn pick<'a, T>(&mut self, v: &'a [T]) -> &'a T {
-        &v[(self.next() % v.len() as u64) as usize]
+        v.choose(&mut self.0).expect("a non-empty list")
     }
 }
 
@@ -837,7 +839,7 @@ fn mutated_scenario(rng: &mut Rng) -> String {
 #[test]
 fn generated_cases_keep_the_invariants() {
     let seed = 16u64;
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let dir = scratch("generated");
     let start = Instant::now();
     let mut cases = 0;
@@ -1008,7 +1010,7 @@ fn mutated_measured(rng: &mut Rng) -> String {
 #[test]
 fn generated_measured_runs_keep_the_invariants() {
     let seed = 12u64;
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let dir = scratch("generated-measured");
     std::fs::write(
         dir.join("run.toml"),

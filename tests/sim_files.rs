@@ -111,7 +111,7 @@ fn missing_file_is_a_clear_error() {
 fn builtins_round_trip_through_toml() {
     for name in builtin_names() {
         let s = builtin(name).unwrap();
-        let text = s.to_toml();
+        let text = s.to_toml().unwrap();
         let back = Scenario::from_toml(&text, name).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(back, s, "{name}");
         s.model().unwrap();

@@ -865,12 +865,13 @@ fn long_chain_accelerations_satisfy_lagrange() {
     assert!(worst < 1e-6 * scale, "residual {worst:e} vs {scale:e}");
 }
 
-/// The long-chain case that used to diverge (n = 30, gravity off, straight
+/// A long chain under cables, the case most sensitive to an articulated
+/// inertia that is not exactly symmetric (n = 30, gravity off, straight
 /// start, constant cable forces 0.5, 0.2, 0.1 N, default damping, ROS2 at
 /// 1 ms): it runs 1.5 s, and H = E + Σ F_k L_k (the potential of constant
 /// cable forces, L_k the cable lengths) never rises between samples 25 ms
-/// apart (tolerance 1e-8 J for the integrator; it rose by 6e-4 J before the
-/// fix, then the run diverged at 1.3 s). The mean bend is near the static
+/// apart (tolerance 1e-8 J for the integrator; an asymmetric inertia makes
+/// it rise by about 6e-4 J and the run diverge at 1.3 s). The mean bend is near the static
 /// r |Σ F_k e^{iβ_k}| L0/EI = 0.234° per segment (within 50%: the slow
 /// bending modes of a 1.7 m chain are still ringing; 0.179° at 1.5 s) and no
 /// segment bends more than twice that.

@@ -363,9 +363,10 @@ impl Session {
         Ok(s)
     }
 
-    /// The session as TOML text (floats round-trip exactly).
-    pub fn to_toml(&self) -> String {
-        toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialise session: {e}\n"))
+    /// The session as TOML text (floats round-trip exactly), or why TOML
+    /// cannot hold it.
+    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(self)
     }
 }
 

@@ -193,8 +193,13 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
             .sim
             .take_session(Duration::from_secs(5))
             .ok_or_else(|| AppError::Input("the sim thread did not return its session".into()))?;
-        std::fs::write(p, s.to_toml())
-            .map_err(|e| AppError::Input(format!("{}: {e}", p.display())))?;
+        let text = s.to_toml().map_err(|e| {
+            AppError::Input(format!(
+                "{}: cannot serialise the session: {e}",
+                p.display()
+            ))
+        })?;
+        std::fs::write(p, text).map_err(|e| AppError::Input(format!("{}: {e}", p.display())))?;
     }
     ui.hardware.disconnect();
     ui.sim.shutdown();

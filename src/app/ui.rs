@@ -689,9 +689,12 @@ impl AppUi {
                 let mut sc = Scenario::empty("saved from srcbot app");
                 sc.robot = self.params.clone();
                 sc.model.formulation = self.formulation;
-                self.status = match std::fs::write(&self.params_path, sc.to_toml()) {
-                    Ok(()) => format!("saved {}", self.params_path),
-                    Err(e) => format!("cannot write {}: {e}", self.params_path),
+                self.status = match sc.to_toml() {
+                    Ok(text) => match std::fs::write(&self.params_path, text) {
+                        Ok(()) => format!("saved {}", self.params_path),
+                        Err(e) => format!("cannot write {}: {e}", self.params_path),
+                    },
+                    Err(e) => format!("cannot save the robot file: {e}"),
                 };
             }
         });
@@ -710,11 +713,12 @@ impl AppUi {
         ui.horizontal(|ui| {
             if ui.button("Save session").clicked() {
                 self.status = match self.sim.take_session(Duration::from_secs(2)) {
-                    Some(s) => match std::fs::write(&self.session_path, s.to_toml()) {
-                        Ok(()) => {
+                    Some(s) => match s.to_toml().map(|t| std::fs::write(&self.session_path, t)) {
+                        Ok(Ok(())) => {
                             format!("saved {} ({} commands)", self.session_path, s.events.len())
                         }
-                        Err(e) => format!("cannot write {}: {e}", self.session_path),
+                        Ok(Err(e)) => format!("cannot write {}: {e}", self.session_path),
+                        Err(e) => format!("cannot save the session: {e}"),
                     },
                     None => "the sim thread did not answer".into(),
                 };

@@ -8,7 +8,7 @@ use super::synth::{Observe, SynthOptions, synth};
 use super::workflow::{Options, ValidationScheme, run_workflow};
 use crate::sim::{Effects, Scenario};
 use anyhow::{Context, Result, bail};
-use std::io::Write;
+use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
 /// `srcbot discrepancy`.
@@ -90,25 +90,57 @@ pub struct StiffnessArgs {
     pub segment_length: f64,
 }
 
-fn progress_bar(done: usize, total: usize, stage: usize, max_effects: usize) {
-    let width = 30;
-    let filled = (done * width).checked_div(total).unwrap_or(width);
-    let mut err = std::io::stderr();
-    let what = match stage {
-        1 => "screening the library".to_string(),
-        s if s <= max_effects + 1 => format!("fitting sets of {}", s - 1),
-        _ => "refitting the chosen set".to_string(),
-    };
-    let _ = write!(
-        err,
-        "\r{what:<26} [{}{}] {done}/{total}",
-        "#".repeat(filled),
-        "-".repeat(width - filled)
-    );
-    if done == total {
-        let _ = writeln!(err);
+/// The workflow's progress on stderr: one bar per stage (screening, fits of
+/// each set size, the final refit), each left on its own line when done.
+/// Nothing is drawn when stderr is not a terminal.
+struct StageBars {
+    max_effects: usize,
+    current: std::sync::Mutex<Option<(usize, ProgressBar)>>,
+}
+
+impl StageBars {
+    fn new(max_effects: usize) -> Self {
+        Self {
+            max_effects,
+            current: std::sync::Mutex::new(None),
+        }
     }
-    let _ = err.flush();
+
+    fn stage_name(&self, stage: usize) -> String {
+        match stage {
+            1 => "screening the library".to_string(),
+            s if s <= self.max_effects + 1 => format!("fitting sets of {}", s - 1),
+            _ => "refitting the chosen set".to_string(),
+        }
+    }
+
+    fn update(&self, done: usize, total: usize, stage: usize) {
+        // A poisoned lock only means another progress call panicked: the bar
+        // is still usable.
+        let mut cur = self
+            .current
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if cur.as_ref().is_none_or(|(s, _)| *s != stage) {
+            if let Some((_, old)) = cur.take() {
+                old.finish();
+            }
+            let bar = ProgressBar::new(total as u64).with_style(
+                ProgressStyle::with_template("{msg:<26} [{bar:30}] {pos}/{len}")
+                    .expect("a valid template")
+                    .progress_chars("#-"),
+            );
+            bar.set_message(self.stage_name(stage));
+            *cur = Some((stage, bar));
+        }
+        if let Some((_, bar)) = cur.as_ref() {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+            if done >= total {
+                bar.finish();
+            }
+        }
+    }
 }
 
 /// Run `srcbot discrepancy`.
@@ -147,10 +179,10 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
         }
     }
     let quiet = a.quiet;
-    let max_effects = opts.max_effects;
-    let progress = move |d: usize, t: usize, r: usize| {
+    let bars = StageBars::new(opts.max_effects);
+    let progress = |d: usize, t: usize, r: usize| {
         if !quiet {
-            progress_bar(d, t, r, max_effects)
+            bars.update(d, t, r)
         }
     };
     let out = run_workflow(&sc, &m, &opts, &progress)

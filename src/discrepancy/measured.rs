@@ -14,7 +14,6 @@
 //! increase strictly but need not be evenly spaced. Lines starting with `#`
 //! and blank lines are skipped.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// What a column measures.
@@ -186,27 +185,26 @@ impl Measured {
             column,
             message,
         };
-        let mut lines = src
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l.trim_end_matches('\r')))
-            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-        let Some((hline, header)) = lines.next() else {
-            return Err(MeasuredError {
-                file: file.into(),
-                line: None,
-                column: None,
-                message: "empty file: expected a header line such as `t,g5_x,g5_y,g5_z`".into(),
-            });
+        let mut rows = crate::csvio::rows(src);
+        let row_err = |e: crate::csvio::RowError| err(e.line, None, e.message);
+        let header = match rows.next() {
+            None => {
+                return Err(MeasuredError {
+                    file: file.into(),
+                    line: None,
+                    column: None,
+                    message: "empty file: expected a header line such as `t,g5_x,g5_y,g5_z`".into(),
+                });
+            }
+            Some(r) => r.map_err(row_err)?,
         };
+        let hline = header.line;
         let mut t_col = None;
         let mut cols: Vec<Option<usize>> = Vec::new(); // cell -> channel index
         let mut channels: Vec<Channel> = Vec::new();
-        let mut offset = 0usize;
-        for (k, raw) in header.split(',').enumerate() {
-            let name = raw.trim();
-            let col = offset + 1 + (raw.len() - raw.trim_start().len());
-            offset += raw.chars().count() + 1;
+        for (k, cell) in header.cells.iter().enumerate() {
+            let name = cell.text.as_str();
+            let col = cell.column;
             if name == "t" {
                 if t_col.is_some() {
                     return Err(err(hline, Some(col), "column `t` appears twice".into()));
@@ -258,24 +256,23 @@ impl Measured {
             ));
         }
         let mut times = Vec::new();
-        for (no, line) in lines {
-            let cells: Vec<&str> = line.split(',').collect();
-            if cells.len() != cols.len() {
+        for row in rows {
+            let row = row.map_err(row_err)?;
+            let no = row.line;
+            if row.cells.len() != cols.len() {
                 return Err(err(
                     no,
                     None,
                     format!(
                         "{} cells: expected {} (one per header column)",
-                        cells.len(),
+                        row.cells.len(),
                         cols.len()
                     ),
                 ));
             }
-            let mut col = 1usize;
-            for (k, cell) in cells.iter().enumerate() {
-                let c = col + (cell.len() - cell.trim_start().len());
-                col += cell.chars().count() + 1;
-                let text = cell.trim();
+            for (k, cell) in row.cells.iter().enumerate() {
+                let c = cell.column;
+                let text = cell.text.as_str();
                 if k == t_col {
                     let t: f64 = text
                         .parse()
@@ -434,22 +431,16 @@ impl Measured {
 
     /// Write as CSV (shortest round-trip floats; empty cells for missing).
     pub fn to_csv(&self) -> String {
-        let mut s = String::from("t");
-        for c in &self.channels {
-            s.push(',');
-            s.push_str(&c.name());
-        }
-        s.push('\n');
+        // Writing into memory cannot fail, and names and numbers are ASCII.
+        const IN_MEMORY: &str = "CSV written into memory";
+        let mut w = crate::csvio::Writer::new(Vec::new());
+        let mut names = vec!["t".to_string()];
+        names.extend(self.channels.iter().map(Channel::name));
+        w.names(&names).expect(IN_MEMORY);
         for (k, t) in self.times.iter().enumerate() {
-            let _ = write!(s, "{t}");
-            for c in &self.channels {
-                s.push(',');
-                if let Some(v) = c.values[k] {
-                    let _ = write!(s, "{v}");
-                }
-            }
-            s.push('\n');
+            let row = std::iter::once(Some(*t)).chain(self.channels.iter().map(|c| c.values[k]));
+            w.values(row).expect(IN_MEMORY);
         }
-        s
+        String::from_utf8(w.into_inner().expect(IN_MEMORY)).expect(IN_MEMORY)
     }
 }

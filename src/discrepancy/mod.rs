@@ -30,7 +30,6 @@ pub mod measured;
 pub mod plot;
 pub mod predict;
 pub mod report;
-pub mod rng;
 pub mod stiffness;
 pub mod synth;
 pub mod workflow;

@@ -1,8 +1,12 @@
-//! PNG plots drawn with `image`: stacked panels with axes, ticks, polylines or
-//! points, a shaded interval, a legend, and a tiny built-in 5x7 bitmap font
-//! (upper case, digits and a little punctuation; lower case prints as upper).
+//! Report figures drawn with `plotters`: stacked panels sharing the x axis,
+//! each with axes, ticks, lines or points, shaded intervals and a legend.
+//! Every figure is written twice from the same drawing code: a PNG (bitmap
+//! backend, text in the Hack font that egui bundles) and an SVG.
 
-use image::{Rgb, RgbImage};
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
 
 /// How a series is drawn.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -11,7 +15,7 @@ pub enum Style {
     Points,
 }
 
-/// One data series. NaN values break a line.
+/// One data series. NaN values break a line and are skipped as points.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Series {
     pub label: String,
@@ -25,9 +29,10 @@ pub struct Series {
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Panel {
     pub title: String,
+    /// The y axis' label with its unit, e.g. "mm".
     pub ylabel: String,
     pub series: Vec<Series>,
-    /// X intervals to shade (e.g. the held-out windows).
+    /// X intervals to shade (e.g. the judging windows).
     pub shade: Vec<(f64, f64)>,
 }
 
@@ -36,158 +41,37 @@ pub const BLUE: [u8; 3] = [31, 119, 180];
 pub const RED: [u8; 3] = [214, 39, 40];
 pub const GREEN: [u8; 3] = [44, 160, 44];
 
-/// 5x7 glyphs, one byte per row, bit 4 = leftmost column.
-fn glyph(c: char) -> [u8; 7] {
-    match c.to_ascii_uppercase() {
-        '0' => [0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E],
-        '1' => [0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E],
-        '2' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F],
-        '3' => [0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E],
-        '4' => [0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02],
-        '5' => [0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E],
-        '6' => [0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E],
-        '7' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08],
-        '8' => [0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E],
-        '9' => [0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C],
-        'A' => [0x0E, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
-        'B' => [0x1E, 0x11, 0x11, 0x1E, 0x11, 0x11, 0x1E],
-        'C' => [0x0E, 0x11, 0x10, 0x10, 0x10, 0x11, 0x0E],
-        'D' => [0x1C, 0x12, 0x11, 0x11, 0x11, 0x12, 0x1C],
-        'E' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x1F],
-        'F' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x10],
-        'G' => [0x0E, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0F],
-        'H' => [0x11, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
-        'I' => [0x0E, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E],
-        'J' => [0x07, 0x02, 0x02, 0x02, 0x02, 0x12, 0x0C],
-        'K' => [0x11, 0x12, 0x14, 0x18, 0x14, 0x12, 0x11],
-        'L' => [0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1F],
-        'M' => [0x11, 0x1B, 0x15, 0x15, 0x11, 0x11, 0x11],
-        'N' => [0x11, 0x11, 0x19, 0x15, 0x13, 0x11, 0x11],
-        'O' => [0x0E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
-        'P' => [0x1E, 0x11, 0x11, 0x1E, 0x10, 0x10, 0x10],
-        'Q' => [0x0E, 0x11, 0x11, 0x11, 0x15, 0x12, 0x0D],
-        'R' => [0x1E, 0x11, 0x11, 0x1E, 0x14, 0x12, 0x11],
-        'S' => [0x0F, 0x10, 0x10, 0x0E, 0x01, 0x01, 0x1E],
-        'T' => [0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04],
-        'U' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
-        'V' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x0A, 0x04],
-        'W' => [0x11, 0x11, 0x11, 0x15, 0x15, 0x15, 0x0A],
-        'X' => [0x11, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x11],
-        'Y' => [0x11, 0x11, 0x11, 0x0A, 0x04, 0x04, 0x04],
-        'Z' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1F],
-        '.' => [0, 0, 0, 0, 0, 0x0C, 0x0C],
-        ',' => [0, 0, 0, 0, 0x0C, 0x04, 0x08],
-        '-' => [0, 0, 0, 0x1F, 0, 0, 0],
-        '+' => [0, 0x04, 0x04, 0x1F, 0x04, 0x04, 0],
-        ':' => [0, 0x0C, 0x0C, 0, 0x0C, 0x0C, 0],
-        '(' => [0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02],
-        ')' => [0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08],
-        '[' => [0x0E, 0x08, 0x08, 0x08, 0x08, 0x08, 0x0E],
-        ']' => [0x0E, 0x02, 0x02, 0x02, 0x02, 0x02, 0x0E],
-        '/' => [0, 0x01, 0x02, 0x04, 0x08, 0x10, 0],
-        '_' => [0, 0, 0, 0, 0, 0, 0x1F],
-        '=' => [0, 0, 0x1F, 0, 0x1F, 0, 0],
-        '%' => [0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03],
-        '>' => [0x08, 0x04, 0x02, 0x01, 0x02, 0x04, 0x08],
-        '<' => [0x02, 0x04, 0x08, 0x10, 0x08, 0x04, 0x02],
-        '*' => [0, 0x04, 0x15, 0x0E, 0x15, 0x04, 0],
-        '\'' => [0x04, 0x04, 0x08, 0, 0, 0, 0],
-        '|' => [0x04; 7],
-        '?' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0, 0x04],
-        _ => [0; 7],
-    }
+/// A figure could not be drawn (a backend error, text as plotters gives it).
+#[derive(Debug, thiserror::Error)]
+#[error("drawing a plot: {0}")]
+pub struct PlotError(String);
+
+/// A figure in both formats.
+pub struct Figure {
+    pub png: image::RgbImage,
+    pub svg: String,
 }
 
-/// Draw `text` with its top-left corner at (x, y), glyphs scaled by `s`.
-pub fn text(img: &mut RgbImage, x: i32, y: i32, s: i32, color: [u8; 3], text: &str) {
-    for (i, c) in text.chars().enumerate() {
-        let g = glyph(c);
-        let x0 = x + i as i32 * 6 * s;
-        for (row, bits) in g.iter().enumerate() {
-            for col in 0..5 {
-                if bits & (0x10 >> col) != 0 {
-                    for dy in 0..s {
-                        for dx in 0..s {
-                            put(img, x0 + col * s + dx, y + row as i32 * s + dy, color);
-                        }
-                    }
-                }
-            }
-        }
-    }
+/// The font family every text of a figure uses.
+const FONT: &str = "sans-serif";
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // Hack is a complete Latin font (lower case, digits, µ, °); the bytes
+        // are egui's, so no font file ships with srcbot. A font that fails to
+        // parse leaves plotters without one, and drawing text then reports
+        // an error instead of panicking.
+        let _ = plotters::style::register_font(
+            FONT,
+            FontStyle::Normal,
+            epaint_default_fonts::HACK_REGULAR,
+        );
+    });
 }
 
-/// Width of `text` in pixels at scale `s`.
-pub fn text_width(text: &str, s: i32) -> i32 {
-    text.chars().count() as i32 * 6 * s
-}
-
-fn put(img: &mut RgbImage, x: i32, y: i32, c: [u8; 3]) {
-    if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
-        img.put_pixel(x as u32, y as u32, Rgb(c));
-    }
-}
-
-fn line(img: &mut RgbImage, (x0, y0): (i32, i32), (x1, y1): (i32, i32), c: [u8; 3]) {
-    let (dx, dy) = ((x1 - x0).abs(), -(y1 - y0).abs());
-    let (sx, sy) = (if x0 < x1 { 1 } else { -1 }, if y0 < y1 { 1 } else { -1 });
-    let (mut x, mut y, mut err) = (x0, y0, dx + dy);
-    let mut guard = 0;
-    loop {
-        put(img, x, y, c);
-        if (x == x1 && y == y1) || guard > 20_000 {
-            break;
-        }
-        guard += 1;
-        let e2 = 2 * err;
-        if e2 >= dy {
-            err += dy;
-            x += sx;
-        }
-        if e2 <= dx {
-            err += dx;
-            y += sy;
-        }
-    }
-}
-
-/// About five round tick values covering [lo, hi].
-pub fn ticks(lo: f64, hi: f64) -> Vec<f64> {
-    let ordered = hi > lo;
-    if !ordered || !lo.is_finite() || !hi.is_finite() {
-        return vec![lo];
-    }
-    let raw = (hi - lo) / 5.0;
-    let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0]
-        .iter()
-        .map(|m| m * mag)
-        .find(|s| *s >= raw)
-        .unwrap_or(10.0 * mag);
-    let mut v = (lo / step).ceil() * step;
-    let mut out = Vec::new();
-    while v <= hi + 1e-9 * step && out.len() < 20 {
-        out.push(if v.abs() < 1e-12 * step { 0.0 } else { v });
-        v += step;
-    }
-    out
-}
-
-fn fmt_tick(v: f64) -> String {
-    let a = v.abs();
-    if a == 0.0 {
-        "0".into()
-    } else if !(0.01..1000.0).contains(&a) {
-        format!("{v:.1e}")
-    } else if a >= 10.0 {
-        format!("{v:.0}")
-    } else if a >= 1.0 {
-        format!("{v:.1}")
-    } else {
-        format!("{v:.2}")
-    }
-}
-
+/// The data range of `vals` padded by 5% (a unit range when empty, a small
+/// one around a constant).
 fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in vals.filter(|v| v.is_finite()) {
@@ -205,103 +89,226 @@ fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Draw stacked panels sharing the x axis; `width` × `panel_height` each.
-pub fn figure(panels: &[Panel], xlabel: &str, width: u32, panel_height: u32) -> RgbImage {
-    let top_pad = 8;
-    let h = panel_height * panels.len().max(1) as u32 + 30;
-    let mut img = RgbImage::from_pixel(width, h, Rgb([255, 255, 255]));
-    let (left, right) = (78i32, 12i32);
+fn rgb(c: [u8; 3]) -> RGBColor {
+    RGBColor(c[0], c[1], c[2])
+}
+
+/// Runs of consecutive finite points (a NaN ends a run).
+fn runs(xs: &[f64], ys: &[f64]) -> Vec<Vec<(f64, f64)>> {
+    let mut out: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+    for (&x, &y) in xs.iter().zip(ys) {
+        if x.is_finite() && y.is_finite() {
+            out.last_mut().expect("never empty").push((x, y));
+        } else if !out.last().expect("never empty").is_empty() {
+            out.push(Vec::new());
+        }
+    }
+    out.retain(|r| !r.is_empty());
+    out
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    panels: &[Panel],
+    xlabel: &str,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    root.fill(&WHITE)?;
     let (xlo, xhi) = range(
         panels
             .iter()
             .flat_map(|p| p.series.iter().flat_map(|s| s.xs.iter().copied())),
     );
-    let (xlo, xhi) = (
-        xlo + 0.05 / 1.1 * (xhi - xlo),
-        xhi - 0.05 / 1.1 * (xhi - xlo),
-    );
-    let axis = [60, 60, 60];
-    for (pi, p) in panels.iter().enumerate() {
-        let y0 = pi as i32 * panel_height as i32 + top_pad + 14;
-        let y1 = y0 + panel_height as i32 - 40;
-        let (x0, x1) = (left, width as i32 - right);
+    let areas = root.split_evenly((panels.len().max(1), 1));
+    let last = panels.len().saturating_sub(1);
+    for (pi, (p, area)) in panels.iter().zip(&areas).enumerate() {
         let (ylo, yhi) = range(p.series.iter().flat_map(|s| s.ys.iter().copied()));
-        let px = |x: f64| x0 + ((x - xlo) / (xhi - xlo) * (x1 - x0) as f64).round() as i32;
-        let py = |y: f64| y1 - ((y - ylo) / (yhi - ylo) * (y1 - y0) as f64).round() as i32;
-        for &(a, b) in &p.shade {
-            let (ax, bx) = (px(a.max(xlo)), px(b.min(xhi)));
-            for x in ax.max(x0)..=bx.min(x1) {
-                for y in y0..=y1 {
-                    put(&mut img, x, y, [238, 238, 245]);
-                }
-            }
+        let mut chart = ChartBuilder::on(area)
+            .caption(&p.title, (FONT, 15))
+            .margin(6)
+            .margin_right(140)
+            .x_label_area_size(if pi == last { 38 } else { 22 })
+            .y_label_area_size(64)
+            .build_cartesian_2d(xlo..xhi, ylo..yhi)?;
+        let mut mesh = chart.configure_mesh();
+        mesh.light_line_style(RGBColor(235, 235, 235))
+            .bold_line_style(RGBColor(215, 215, 215))
+            .label_style((FONT, 12))
+            .axis_desc_style((FONT, 13))
+            .y_desc(p.ylabel.as_str())
+            .x_labels(8)
+            .y_labels(5);
+        if pi == last {
+            mesh.x_desc(xlabel);
         }
-        for t in ticks(ylo, yhi) {
-            let y = py(t);
-            for x in (x0..x1).step_by(4) {
-                put(&mut img, x, y, [225, 225, 225]);
-            }
-            line(&mut img, (x0 - 4, y), (x0, y), axis);
-            let s = fmt_tick(t);
-            text(&mut img, x0 - 6 - text_width(&s, 1), y - 3, 1, axis, &s);
-        }
-        for t in ticks(xlo, xhi) {
-            let x = px(t);
-            line(&mut img, (x, y1), (x, y1 + 4), axis);
-            let s = fmt_tick(t);
-            text(&mut img, x - text_width(&s, 1) / 2, y1 + 7, 1, axis, &s);
-        }
-        line(&mut img, (x0, y0), (x0, y1), axis);
-        line(&mut img, (x0, y1), (x1, y1), axis);
-        line(&mut img, (x0, y0), (x1, y0), [200, 200, 200]);
-        line(&mut img, (x1, y0), (x1, y1), [200, 200, 200]);
-        text(&mut img, x0, y0 - 12, 1, [0, 0, 0], &p.title);
-        // y label, written horizontally at the top left.
-        text(&mut img, 2, y0 - 12, 1, axis, &p.ylabel);
+        mesh.draw()?;
+        chart.draw_series(p.shade.iter().map(|&(a, b)| {
+            Rectangle::new(
+                [(a.max(xlo), ylo), (b.min(xhi), yhi)],
+                RGBColor(230, 230, 242).filled(),
+            )
+        }))?;
         for s in &p.series {
-            let mut last: Option<(i32, i32)> = None;
-            for (x, y) in s.xs.iter().zip(&s.ys) {
-                if !(x.is_finite() && y.is_finite()) {
-                    last = None;
-                    continue;
-                }
-                let pt = (px(*x).clamp(x0, x1), py(*y).clamp(y0, y1));
-                match s.style {
-                    Style::Points => {
-                        put(&mut img, pt.0, pt.1, s.color);
-                        put(&mut img, pt.0 + 1, pt.1, s.color);
-                        put(&mut img, pt.0, pt.1 + 1, s.color);
-                    }
-                    Style::Line => {
-                        if let Some(l) = last {
-                            line(&mut img, l, pt, s.color);
-                        }
+            let color = rgb(s.color);
+            match s.style {
+                Style::Line => {
+                    for run in runs(&s.xs, &s.ys) {
+                        chart.draw_series(LineSeries::new(run, color.stroke_width(1)))?;
                     }
                 }
-                last = Some(pt);
+                Style::Points => {
+                    let pts = runs(&s.xs, &s.ys).into_iter().flatten();
+                    chart.draw_series(pts.map(|pt| Circle::new(pt, 1, color.filled())))?;
+                }
             }
         }
-        // Legend, top right.
-        let mut ly = y0 + 4;
-        for s in &p.series {
-            let w = text_width(&s.label, 1);
-            let lx = x1 - w - 26;
-            for x in lx..lx + 14 {
-                put(&mut img, x, ly + 3, s.color);
-                put(&mut img, x, ly + 4, s.color);
-            }
-            text(&mut img, lx + 18, ly, 1, [0, 0, 0], &s.label);
-            ly += 11;
+        // The legend sits in the right margin, beside the curves, drawn on
+        // the panel's own area in pixels.
+        let x = area.dim_in_pixel().0 as i32 - 134;
+        for (k, s) in p.series.iter().enumerate() {
+            let y = 34 + 16 * k as i32;
+            let color = rgb(s.color);
+            area.draw(&PathElement::new(
+                vec![(x, y), (x + 16, y)],
+                color.stroke_width(3),
+            ))?;
+            area.draw(&Text::new(
+                s.label.as_str(),
+                (x + 22, y - 7),
+                (FONT, 12).into_font().color(&BLACK),
+            ))?;
         }
     }
-    let w = text_width(xlabel, 1);
-    text(
-        &mut img,
-        (width as i32 - w) / 2,
-        h as i32 - 12,
-        1,
-        [0, 0, 0],
-        xlabel,
-    );
-    img
+    root.present()?;
+    Ok(())
+}
+
+/// Draw stacked panels sharing the x axis, `width` × `panel_height` pixels
+/// each, as a PNG image and an SVG document.
+pub fn figure(
+    panels: &[Panel],
+    xlabel: &str,
+    width: u32,
+    panel_height: u32,
+) -> Result<Figure, PlotError> {
+    register_font();
+    let size = (width, panel_height * panels.len().max(1) as u32);
+    let mut buf = vec![255u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+        draw(&root, panels, xlabel).map_err(|e| PlotError(e.to_string()))?;
+    }
+    let png = image::RgbImage::from_raw(size.0, size.1, buf)
+        .ok_or_else(|| PlotError("the bitmap has the wrong size".into()))?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        draw(&root, panels, xlabel).map_err(|e| PlotError(e.to_string()))?;
+    }
+    Ok(Figure { png, svg })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn panel() -> Panel {
+        Panel {
+            title: "guider 5 x".into(),
+            ylabel: "mm".into(),
+            shade: vec![(0.2, 0.4)],
+            series: vec![
+                Series {
+                    label: "measured".into(),
+                    color: GREY,
+                    style: Style::Points,
+                    xs: (0..50).map(|k| k as f64 * 0.02).collect(),
+                    ys: (0..50).map(|k| (k as f64 * 0.1).sin()).collect(),
+                },
+                Series {
+                    label: "nominal".into(),
+                    color: BLUE,
+                    style: Style::Line,
+                    xs: vec![0.0, 0.5, f64::NAN, 0.7, 1.0],
+                    ys: vec![0.0, 1.0, 0.0, 0.5, -1.0],
+                },
+            ],
+        }
+    }
+
+    #[test]
+    fn runs_break_at_nan() {
+        let r = runs(
+            &[0.0, 1.0, f64::NAN, 2.0, 3.0, 4.0],
+            &[0.0, 1.0, 0.0, 2.0, f64::NAN, 4.0],
+        );
+        assert_eq!(
+            r,
+            vec![
+                vec![(0.0, 0.0), (1.0, 1.0)],
+                vec![(2.0, 2.0)],
+                vec![(4.0, 4.0)]
+            ]
+        );
+    }
+
+    /// Both formats come out of one drawing: the PNG has the requested size
+    /// and the series' colours; the SVG carries the lower-case units, the
+    /// title and the legend as text.
+    #[test]
+    fn figure_draws_png_and_svg() {
+        let f = figure(&[panel(), panel()], "t (s)", 600, 200).unwrap();
+        if let Ok(dir) = std::env::var("SRCBOT_PLOT_DUMP") {
+            f.png
+                .save(std::path::Path::new(&dir).join("plot_test.png"))
+                .unwrap();
+        }
+        assert_eq!(f.png.dimensions(), (600, 400));
+        // Lines are anti-aliased: count pixels near the series' colour.
+        let near = |p: &image::Rgb<u8>, c: [u8; 3]| {
+            p.0.iter()
+                .zip(c)
+                .map(|(&a, b)| (a as i32 - b as i32).abs())
+                .sum::<i32>()
+                < 60
+        };
+        // Left of the legend (which starts 134 px from the right edge), the
+        // two panels' lines cross about 560 pixel columns; an anti-aliased
+        // 1 px line leaves at least one near-colour pixel in a third of them.
+        let blue = f
+            .png
+            .enumerate_pixels()
+            .filter(|(x, _, p)| *x < 600 - 140 && near(p, BLUE))
+            .count();
+        assert!(blue > 100, "{blue} blue pixels: the line was not drawn");
+        // Text is drawn: dark pixels well beyond the axes' lines.
+        let dark = f
+            .png
+            .pixels()
+            .filter(|p| p.0.iter().all(|&c| c < 80))
+            .count();
+        assert!(dark > 500, "{dark} dark pixels: no text");
+        for needle in ["t (s)", "mm", "guider 5 x", "measured", "nominal"] {
+            assert!(f.svg.contains(needle), "`{needle}` missing from the SVG");
+        }
+    }
+
+    #[test]
+    fn empty_and_constant_data_still_draw() {
+        let empty = Panel {
+            title: "nothing".into(),
+            ..Panel::default()
+        };
+        let flat = Panel {
+            series: vec![Series {
+                label: "flat".into(),
+                color: RED,
+                style: Style::Line,
+                xs: vec![1.0, 1.0],
+                ys: vec![2.0, 2.0],
+            }],
+            ..Panel::default()
+        };
+        assert!(figure(&[empty, flat], "t (s)", 300, 150).is_ok());
+        assert!(figure(&[], "t (s)", 300, 150).is_ok());
+    }
 }

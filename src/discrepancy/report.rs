@@ -493,7 +493,7 @@ fn capitalise(s: &str) -> String {
     }
 }
 
-fn tracks_png(m: &Measured, out: &Outcome) -> image::RgbImage {
+fn tracks_figure(m: &Measured, out: &Outcome) -> Result<plot::Figure, plot::PlotError> {
     let runs = ReportRuns::new(m, out);
     let mut panels = Vec::new();
     // The top observed guider first, then at most two more.
@@ -538,7 +538,7 @@ fn tracks_png(m: &Measured, out: &Outcome) -> image::RgbImage {
             });
         }
     }
-    plot::figure(&panels, "T (S)", 1100, 190)
+    plot::figure(&panels, "t (s)", 1100, 190)
 }
 
 fn error_norm(m: &Measured, p: &super::predict::Prediction, g: usize) -> Vec<f64> {
@@ -549,7 +549,7 @@ fn error_norm(m: &Measured, p: &super::predict::Prediction, g: usize) -> Vec<f64
         .collect()
 }
 
-fn residuals_png(m: &Measured, out: &Outcome) -> image::RgbImage {
+fn residuals_figure(m: &Measured, out: &Outcome) -> Result<plot::Figure, plot::PlotError> {
     let g = *m.guiders().last().unwrap_or(&1);
     let panel = Panel {
         title: format!("guider {g}: position error"),
@@ -572,10 +572,14 @@ fn residuals_png(m: &Measured, out: &Outcome) -> image::RgbImage {
             },
         ],
     };
-    plot::figure(&[panel], "T (S)", 1100, 300)
+    plot::figure(&[panel], "t (s)", 1100, 300)
 }
 
-fn exposure_png(sc: &Scenario, m: &Measured, out: &Outcome) -> image::RgbImage {
+fn exposure_figure(
+    sc: &Scenario,
+    m: &Measured,
+    out: &Outcome,
+) -> Result<plot::Figure, plot::PlotError> {
     let g = *m.guiders().last().unwrap_or(&1);
     let exposure = out
         .chosen
@@ -605,14 +609,14 @@ fn exposure_png(sc: &Scenario, m: &Measured, out: &Outcome) -> image::RgbImage {
     let ch = m.channels.iter().find(|c| c.guider == g && c.quantity == q);
     let (label, xs): (String, Vec<f64>) = match exposure {
         Exposure::Velocity => (
-            format!("NOMINAL VELOCITY OF GUIDER {g} ALONG {} (M/S)", q.suffix()),
+            format!("nominal velocity of guider {g} along {} (m/s)", q.suffix()),
             (0..m.times.len())
                 .map(|k| velocity(m, &out.nominal, g, a, k))
                 .collect(),
         ),
         Exposure::Displacement => (
             format!(
-                "NOMINAL DISPLACEMENT OF GUIDER {g} ALONG {} (MM)",
+                "nominal displacement of guider {g} along {} (mm)",
                 q.suffix()
             ),
             (0..m.times.len())
@@ -620,7 +624,7 @@ fn exposure_png(sc: &Scenario, m: &Measured, out: &Outcome) -> image::RgbImage {
                 .collect(),
         ),
         Exposure::Force => (
-            "TOTAL COMMANDED CABLE FORCE (N)".into(),
+            "total commanded cable force (N)".into(),
             m.times
                 .iter()
                 .map(|t| sc.inputs_at(*t).motor_forces.iter().sum())
@@ -736,18 +740,23 @@ pub fn write_report(
     let text = format!(
         "# Augmented by `srcbot discrepancy`: {}\n{}",
         out.verdict(),
-        aug.to_toml()
+        aug.to_toml().map_err(std::io::Error::other)?
     );
     write("augmented.toml", text.as_bytes())?;
-    let png = |img: image::RgbImage| -> std::io::Result<Vec<u8>> {
-        let mut buf = std::io::Cursor::new(Vec::new());
-        img.write_to(&mut buf, image::ImageFormat::Png)
+    let figures = [
+        ("tracks", tracks_figure(m, out)),
+        ("residuals", residuals_figure(m, out)),
+        ("exposure", exposure_figure(sc, m, out)),
+    ];
+    for (name, fig) in figures {
+        let fig = fig.map_err(std::io::Error::other)?;
+        let mut png = std::io::Cursor::new(Vec::new());
+        fig.png
+            .write_to(&mut png, image::ImageFormat::Png)
             .map_err(std::io::Error::other)?;
-        Ok(buf.into_inner())
-    };
-    write("tracks.png", &png(tracks_png(m, out))?)?;
-    write("residuals.png", &png(residuals_png(m, out))?)?;
-    write("exposure.png", &png(exposure_png(sc, m, out))?)?;
+        write(&format!("{name}.png"), png.get_ref())?;
+        write(&format!("{name}.svg"), fig.svg.as_bytes())?;
+    }
     let rrd = dir.join("runs.rrd");
     crate::files::check_not_input(&rrd, inputs).map_err(std::io::Error::other)?;
     let partial = dir.join("runs.rrd.partial");

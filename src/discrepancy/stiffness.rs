@@ -63,23 +63,20 @@ pub fn parse(src: &str, file: &str) -> Result<Vec<(Kind, f64, f64)>, MeasuredErr
     };
     let mut rows = Vec::new();
     let mut header_seen = false;
-    for (i, raw) in src.lines().enumerate() {
-        let no = i + 1;
-        let line = raw.trim_end_matches('\r');
-        if line.trim().is_empty() || line.trim_start().starts_with('#') {
-            continue;
-        }
-        let cells: Vec<&str> = line.split(',').collect();
+    for row in crate::csvio::rows(src) {
+        let row = row.map_err(|e| err(e.line, None, e.message))?;
+        let no = row.line;
+        let cells = &row.cells;
         if !header_seen {
             header_seen = true;
-            let names: Vec<&str> = cells.iter().map(|c| c.trim()).collect();
+            let names: Vec<&str> = cells.iter().map(|c| c.text.as_str()).collect();
             if names != ["kind", "load", "displacement"] {
                 return Err(err(
                     no,
                     Some(1),
                     format!(
                         "header `{}`: expected `kind,load,displacement`",
-                        line.trim()
+                        names.join(",")
                     ),
                 ));
             }
@@ -92,33 +89,31 @@ pub fn parse(src: &str, file: &str) -> Result<Vec<(Kind, f64, f64)>, MeasuredErr
                 format!("{} cells: expected 3 (kind,load,displacement)", cells.len()),
             ));
         }
-        let col2 = cells[0].chars().count() + 2;
-        let col3 = col2 + cells[1].chars().count() + 1;
-        let kind = match cells[0].trim() {
+        let kind = match cells[0].text.as_str() {
             "bending" => Kind::Bending,
             "torsion" => Kind::Torsion,
             "linear" => Kind::Linear,
             k => {
                 return Err(err(
                     no,
-                    Some(1),
+                    Some(cells[0].column),
                     format!("kind `{k}`: expected `bending`, `torsion` or `linear`"),
                 ));
             }
         };
-        let num = |s: &str, col: usize, what: &str| {
-            s.trim()
+        let num = |c: &crate::csvio::Cell, what: &str| {
+            c.text
                 .parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| err(no, Some(col), format!("`{}`: expected {what}", s.trim())))
+                .ok_or_else(|| err(no, Some(c.column), format!("`{}`: expected {what}", c.text)))
         };
         let (lu, du) = match kind {
             Kind::Linear => ("a force in N", "an elongation in m"),
             _ => ("a torque in N·m", "an angle in rad"),
         };
-        let load = num(cells[1], col2, lu)?;
-        let disp = num(cells[2], col3, du)?;
+        let load = num(&cells[1], lu)?;
+        let disp = num(&cells[2], du)?;
         rows.push((kind, load, disp));
     }
     if !header_seen {
@@ -221,40 +216,46 @@ fn distinct_displacements(rows: &[(Kind, f64, f64)], kind: Kind) -> usize {
 /// a finite number); says when the interval cannot be estimated (all points
 /// at one displacement, or residuals exactly 0) and warns of a negative
 /// stiffness (load and displacement of opposite signs: a sign convention).
-pub fn identify_file(path: &Path, segment_length: f64) -> anyhow::Result<String> {
+pub fn identify_file(path: &Path, segment_length: f64) -> Result<String, MeasuredError> {
+    let file = path.display().to_string();
+    let fail = |message: String| MeasuredError {
+        file: file.clone(),
+        line: None,
+        column: None,
+        message,
+    };
     if !(segment_length.is_finite() && segment_length > 0.0 && segment_length <= 10.0) {
-        anyhow::bail!(
+        return Err(fail(format!(
             "--segment-length {}: expected a positive length in m, at most 10 m (L0 of the paper's unit is 0.057 m)",
             crate::text::num(segment_length)
-        );
+        )));
     }
-    let file = path.display().to_string();
-    let src = crate::files::read_input(path).map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+    let src = crate::files::read_input(path).map_err(fail)?;
     let src = crate::text::source_text(&src);
     let rows = parse(&src, &file)?;
     for kind in [Kind::Bending, Kind::Torsion, Kind::Linear] {
         let mut it = rows.iter().filter(|r| r.0 == kind).peekable();
         if it.peek().is_some() && it.all(|r| r.1 == 0.0) {
-            anyhow::bail!(
-                "{file}: every {} load is 0: expected measured loads (a stiffness needs a load that is not 0)",
+            return Err(fail(format!(
+                "every {} load is 0: expected measured loads (a stiffness needs a load that is not 0)",
                 kind.name()
-            );
+            )));
         }
     }
     let ids = identify(&rows, segment_length);
     for i in &ids {
         let values = [i.stiffness, i.mean_ratio, i.r2, i.rmse, i.intercept];
         if values.iter().any(|v| !v.is_finite()) || i.ci95.is_nan() {
-            anyhow::bail!(
-                "{file}: {}: the fit gives no finite stiffness (loads far larger than the displacements, or L0 too large): expected loads in N·m or N and displacements in rad or m",
+            return Err(fail(format!(
+                "{}: the fit gives no finite stiffness (loads far larger than the displacements, or L0 too large): expected loads in N·m or N and displacements in rad or m",
                 i.kind.name()
-            );
+            )));
         }
     }
     if ids.is_empty() {
-        anyhow::bail!(
-            "{file}: no kind has two points with a non-zero displacement: expected at least two rows of bending, torsion or linear"
-        );
+        return Err(fail(
+            "no kind has two points with a non-zero displacement: expected at least two rows of bending, torsion or linear".into(),
+        ));
     }
     let mut s = String::new();
     for i in &ids {

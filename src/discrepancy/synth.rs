@@ -4,8 +4,10 @@
 
 use super::measured::{Channel, Measured, Quantity};
 use super::predict::predict;
-use super::rng::Rng;
 use crate::sim::{Effects, Scenario};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 
 /// Which guiders the "camera" sees, and whether the motors report.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -153,7 +155,7 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
     let mut sc = scenario.clone();
     sc.effects = opts.effects.clone();
     let model = sc.model()?;
-    let mut rng = Rng::new(opts.seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let period = 1.0 / opts.rate;
     let samples = (sc.sim.duration / period).floor();
     if samples + 1.0 < crate::discrepancy::workflow::MIN_SAMPLES as f64 {
@@ -179,7 +181,7 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
         let j = if k == 0 {
             0.0
         } else {
-            opts.jitter * (rng.uniform() - 0.5)
+            opts.jitter * (rng.random::<f64>() - 0.5)
         };
         let t = ((k as f64 + j) * period).min(sc.sim.duration);
         if times.last().is_none_or(|&p| t > p) {
@@ -236,14 +238,15 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
     }
     for (k, p) in pred.guiders.iter().enumerate() {
         for &g in &guiders {
-            let lost = rng.uniform() < opts.dropout;
+            let lost = rng.random::<f64>() < opts.dropout;
             for ch in channels[..first_cable].iter_mut().filter(|c| c.guider == g) {
                 let sigma = if ch.quantity.is_position() {
                     opts.noise
                 } else {
                     opts.noise_theta
                 };
-                let v = p[g - 1][ch.quantity.index()] + sigma * rng.normal();
+                let v =
+                    p[g - 1][ch.quantity.index()] + sigma * rng.sample::<f64, _>(StandardNormal);
                 ch.values.push(if lost { None } else { Some(v) });
             }
         }
@@ -254,7 +257,8 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
             } else {
                 opts.noise_tension
             };
-            let v = pred.cables[k][ch.guider - 1][ch.quantity.index()] + sigma * rng.normal();
+            let v = pred.cables[k][ch.guider - 1][ch.quantity.index()]
+                + sigma * rng.sample::<f64, _>(StandardNormal);
             ch.values.push(Some(v));
         }
     }

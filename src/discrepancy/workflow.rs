@@ -411,7 +411,8 @@ impl From<crate::sim::SimError> for WorkflowError {
 }
 
 /// Map `f` over `items` on `threads` workers; the results come back in the
-/// order of `items`, whatever the timing.
+/// order of `items`, whatever the timing. Each worker keeps its own results
+/// (no shared lock); a worker's panic is raised again here.
 fn par_map<T: Sync, R: Send>(
     items: &[T],
     threads: usize,
@@ -420,33 +421,36 @@ fn par_map<T: Sync, R: Send>(
 ) -> Vec<R> {
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let mut slots: Vec<Option<R>> = (0..items.len()).map(|_| None).collect();
-    let slots_ptr = std::sync::Mutex::new(&mut slots);
-    std::thread::scope(|s| {
-        for _ in 0..threads.clamp(1, 16).min(items.len().max(1)) {
-            s.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= items.len() {
-                        break;
+    let workers = threads.clamp(1, 16).min(items.len().max(1));
+    let parts: Vec<Vec<(usize, R)>> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                s.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        if i >= items.len() {
+                            break;
+                        }
+                        mine.push((i, f(&items[i])));
+                        progress(done.fetch_add(1, Ordering::Relaxed) + 1);
                     }
-                    let r = f(&items[i]);
-                    // A worker that panicked poisons the lock; the others keep
-                    // their results (the panic itself re-raises at the scope's end).
-                    let mut g = match slots_ptr.lock() {
-                        Ok(g) => g,
-                        Err(p) => p.into_inner(),
-                    };
-                    g[i] = Some(r);
-                    drop(g);
-                    progress(done.fetch_add(1, Ordering::Relaxed) + 1);
-                }
-            });
-        }
+                    mine
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
     });
+    let mut slots: Vec<Option<R>> = (0..items.len()).map(|_| None).collect();
+    for (i, r) in parts.into_iter().flatten() {
+        slots[i] = Some(r);
+    }
     slots
         .into_iter()
-        .map(|r| r.expect("every item was mapped"))
+        .map(|r| r.expect("every index below items.len() is taken by exactly one worker"))
         .collect()
 }
 

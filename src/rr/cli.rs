@@ -151,13 +151,16 @@ impl RrdCommand {
                     });
                 }
                 let write = |w: &mut dyn Write| {
-                    writeln!(w, "t,step,x,y,z")?;
+                    let mut csv = crate::csvio::Writer::new(w);
+                    csv.names(&["t", "step", "x", "y", "z"])?;
                     for s in &samples {
-                        let step = s.step.map(|k| k.to_string()).unwrap_or_default();
-                        let v: Vec<String> = s.values.iter().map(|x| format!("{x}")).collect();
-                        writeln!(w, "{},{step},{}", s.t, v.join(","))?;
+                        let step = s.step.map(|k| k as f64);
+                        let row = [Some(s.t), step]
+                            .into_iter()
+                            .chain(s.values.iter().map(|&x| Some(x)));
+                        csv.values(row)?;
                     }
-                    Ok(())
+                    csv.into_inner().map(|_| ())
                 };
                 crate::files::write_atomic(csv, &[file.as_path()], write).map_err(|e| {
                     RrError::Write {

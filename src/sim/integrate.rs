@@ -69,8 +69,10 @@ pub const ROS2_GAMMA: f64 = 1.0 - std::f64::consts::FRAC_1_SQRT_2;
 /// poor approximation of the Jacobian (the paper formulation).
 pub const ROS2_GAMMA_ROBUST: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
 
-/// Scratch buffers of the integrators.
-#[derive(Clone, Debug, Default)]
+/// Scratch buffers of the integrators, sized for one system by
+/// [`Buffers::new`] (there is no empty default: every buffer has the
+/// system's length).
+#[derive(Clone, Debug)]
 pub struct Buffers {
     a: Vec<f64>,
     k1x: Vec<f64>,
@@ -80,8 +82,13 @@ pub struct Buffers {
     q2: Vec<f64>,
     v2: Vec<f64>,
     tmp: Vec<f64>,
-    stages: Vec<Vec<f64>>,
+    /// Stage vectors of length 2n (positions and velocities).
+    stages: [Vec<f64>; STAGE_BUFFERS],
 }
+
+/// How many stage vectors [`Buffers`] holds (the Rosenbrock-W steps use up
+/// to nine).
+const STAGE_BUFFERS: usize = 9;
 
 impl Buffers {
     pub fn new(n: usize) -> Self {
@@ -95,7 +102,7 @@ impl Buffers {
             q2: z.clone(),
             v2: z.clone(),
             tmp: z.clone(),
-            stages: vec![vec![0.0; 2 * n]; 9],
+            stages: std::array::from_fn(|_| vec![0.0; 2 * n]),
         }
     }
 }
@@ -322,9 +329,7 @@ pub fn rosw_step<S: System>(
     let g = tab.gamma;
     let gh = g * h;
     let ns = tab.stages;
-    let [.., s2, s3, s4, s5, _, _, _] = &mut b.stages[..] else {
-        unreachable!("9 stage buffers")
-    };
+    let [_, _, s2, s3, s4, s5, _, _, _] = &mut b.stages;
     let mut u: [&mut Vec<f64>; 4] = [s2, s3, s4, s5];
     // Stage 0 at y0 (it also factors W).
     {
@@ -396,9 +401,7 @@ fn deriv<S: System>(sys: &mut S, y: &[f64], dy: &mut [f64]) {
 /// One classical RK4 step of size h.
 pub fn rk4_step<S: System>(sys: &mut S, q: &mut [f64], v: &mut [f64], h: f64, b: &mut Buffers) {
     let n = q.len();
-    let [y, k1, k2, k3, k4, yt, ..] = &mut b.stages[..] else {
-        unreachable!("9 stage buffers")
-    };
+    let [y, k1, k2, k3, k4, yt, ..] = &mut b.stages;
     y[..n].copy_from_slice(q);
     y[n..].copy_from_slice(v);
     deriv(sys, y, k1);

@@ -262,9 +262,8 @@ fn cholesky_inverse4(d: &[[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
 /// W = Iᴬ S L⁻ᵀ and L⁻¹ with L Lᵀ = Sᵀ Iᴬ S + arm, and the inertia it
 /// passes to its parent, Iᴬ − W Wᵀ: entry (a, b) and (b, a) of W Wᵀ are the
 /// same products in the same order, so it is exactly symmetric (an
-/// antisymmetric rounding part would otherwise grow from body to body:
-/// about 3-6 times per body for these joints, which made long chains
-/// diverge before).
+/// antisymmetric rounding part would otherwise grow from body to body,
+/// about 3-6 times per body for these joints, and long chains diverge).
 #[inline]
 fn articulate(
     ia: &Matrix6<f64>,
@@ -303,7 +302,11 @@ fn articulate(
             }
         }
     }
-    let l = cholesky_inverse4(&d).unwrap_or([[0.0; 4]; 4]);
+    // A joint inertia that is not positive definite (a degenerate pose or
+    // non-physical inertias) has no factor. NaN, not zero, then flows into
+    // every acceleration, so `step` reports a non-finite state for this
+    // guider instead of integrating a silent q̈ = 0.
+    let l = cholesky_inverse4(&d).unwrap_or([[f64::NAN; 4]; 4]);
     // W = U L⁻ᵀ: column j of W is Σ_{k ≤ j} L⁻¹_jk U_k.
     let mut w = [0.0f64; 24];
     for j in 0..4 {
@@ -881,6 +884,23 @@ mod tests {
             cubic: 0.0,
             coulomb: 0.0,
         }
+    }
+
+    /// A joint inertia with no Cholesky factor (here a body without mass or
+    /// inertia) gives NaN, never zero, so the step's finiteness check
+    /// reports it instead of integrating q̈ = 0.
+    #[test]
+    fn singular_joint_inertia_is_not_silent() {
+        let mut s = Matrix6x4::zeros();
+        for k in 0..4 {
+            s[(k, k)] = 1.0;
+        }
+        let (w, linv, proj) = articulate(&Matrix6::zeros(), &s, None);
+        assert!(linv.iter().all(|x| x.is_nan()), "{linv}");
+        assert!(w.iter().any(|x| x.is_nan()) && proj.iter().any(|x| x.is_nan()));
+        // A positive definite one factors to finite numbers.
+        let (_, linv, _) = articulate(&Matrix6::identity(), &s, None);
+        assert!(linv.iter().all(|x| x.is_finite()));
     }
 
     /// Inverse dynamics and the ABA agree: the generalised force F of

@@ -188,22 +188,29 @@ pub fn run_streaming(
     })
 }
 
-/// Writes the CSV header (see [`csv_header`]).
-pub fn write_csv_header(w: &mut impl Write, n: usize) -> std::io::Result<()> {
-    writeln!(w, "{}", csv_header(n).join(","))
+/// A trajectory CSV being written: the header of [`csv_header`] first, then
+/// one row of [`csv_row`] per call.
+pub struct CsvSink<W: Write> {
+    w: crate::csvio::Writer<W>,
 }
 
-/// Writes one observation as a CSV row (see [`csv_row`]).
-pub fn write_csv_row(w: &mut impl Write, o: &Observation) -> std::io::Result<()> {
-    let row = csv_row(o);
-    let mut line = String::with_capacity(row.len() * 22);
-    for (i, v) in row.iter().enumerate() {
-        if i > 0 {
-            line.push(',');
-        }
-        line.push_str(&format!("{v}"));
+impl<W: Write> CsvSink<W> {
+    /// Start the file for a robot of `n` guiders (writes the header).
+    pub fn new(w: W, n: usize) -> std::io::Result<Self> {
+        let mut w = crate::csvio::Writer::new(w);
+        w.names(&csv_header(n))?;
+        Ok(Self { w })
     }
-    writeln!(w, "{line}")
+
+    /// One observation as a row.
+    pub fn row(&mut self, o: &Observation) -> std::io::Result<()> {
+        self.w.values(csv_row(o).into_iter().map(Some))
+    }
+
+    /// Flush and give back the underlying writer.
+    pub fn into_inner(self) -> std::io::Result<W> {
+        self.w.into_inner()
+    }
 }
 
 /// The CSV header for n guiders: `t`, per guider `g<i>_x,y,z` (m, world),
@@ -249,9 +256,9 @@ pub fn csv_row(o: &Observation) -> Vec<f64> {
 /// Write observations as CSV. Floats use Rust's shortest round-trip format,
 /// so reading the file back gives the same f64 values bit for bit.
 pub fn write_csv(w: &mut impl Write, n: usize, obs: &[Observation]) -> std::io::Result<()> {
-    write_csv_header(w, n)?;
+    let mut sink = CsvSink::new(w, n)?;
     for o in obs {
-        write_csv_row(w, o)?;
+        sink.row(o)?;
     }
-    Ok(())
+    sink.into_inner().map(|_| ())
 }

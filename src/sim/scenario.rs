@@ -260,9 +260,11 @@ impl Scenario {
         })
     }
 
-    /// Serialise to TOML (every key written).
-    pub fn to_toml(&self) -> String {
-        toml::to_string(self).unwrap_or_default()
+    /// Serialise to TOML (every key written; floats round-trip exactly).
+    /// An error here means a value TOML cannot hold; it is returned rather
+    /// than written as an empty file.
+    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(self)
     }
 
     /// Check the values; on error (section, index, key, message).
