@@ -134,6 +134,14 @@ struct AppArgs {
     /// Rerun logging from the start (the app's Rerun panel starts and stops it too).
     #[command(flatten)]
     record: srcbot::rr::cli::RecordArgs,
+    /// A measured run (the CSV `srcbot discrepancy` reads) to play with the
+    /// sim: a ghost of the measured guiders and the residual plot.
+    #[arg(long)]
+    measured: Option<PathBuf>,
+    /// A report folder of `srcbot discrepancy --out`: its scenario and
+    /// measured run, with a switch between the nominal and augmented model.
+    #[arg(long)]
+    report: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -209,6 +217,8 @@ fn run_app(a: AppArgs) -> Result<()> {
         max_force: a.max_force,
         hardware_config: a.hardware_config,
         record: a.record,
+        measured: a.measured,
+        report: a.report,
     };
     srcbot::app::run(&opts)?;
     Ok(())

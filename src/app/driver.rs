@@ -386,7 +386,9 @@ pub struct Controls {
     pub pins: Vec<Spring>,
 }
 
-/// Owns a model and its state; applies commands and steps.
+/// Owns a model and its state; applies commands and steps. A clone is an
+/// independent copy that steps on bit for bit as the original would.
+#[derive(Clone)]
 pub struct Driver {
     /// The scenario the run started from (what a session replays from).
     start: Scenario,
@@ -477,6 +479,19 @@ impl Driver {
             end_step: self.state.step,
             events: self.log.clone(),
         }
+    }
+
+    /// The whole plan of this run: the commands applied so far and the
+    /// scheduled ones still to come, as a session; replaying it to any step
+    /// gives the state this run has (or will have) there.
+    pub fn plan(&self) -> Session {
+        let mut s = self.session();
+        s.events.extend(self.pending.iter().cloned());
+        s.end_step = s
+            .events
+            .last()
+            .map_or(s.end_step, |e| e.step.max(s.end_step));
+        s
     }
 
     /// Applies `command` now (at the current step boundary) and logs it.

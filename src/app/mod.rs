@@ -6,12 +6,20 @@
 //! - [`camera`]: orbit / pan / zoom, picking rays, the drag plane.
 //! - [`teleop`]: inverse statics for task-space teleop.
 //! - [`hw_panel`]: the hardware panel over [`crate::hw`].
+//! - [`measured`]: a measured run played with the sim, its ghost, the
+//!   residual tracker (sim thread) and panel.
+//! - [`report_view`]: a discrepancy report opened in the app (nominal ↔
+//!   augmented model).
+//! - [`plots`]: the bottom panel's plots, legends outside the curves.
 //! - [`script`]: scripted UI actions for unattended runs.
 //! - [`window`]: winit, wgpu surface, scene texture, screenshots.
 
 pub mod camera;
 pub mod driver;
 pub mod hw_panel;
+pub mod measured;
+pub mod plots;
+pub mod report_view;
 pub mod script;
 pub mod sim_thread;
 pub mod teleop;
@@ -83,11 +91,32 @@ pub struct AppOptions {
     pub hardware_config: Option<PathBuf>,
     /// Rerun logging from the start (`--rrd`, `--rerun`, `--rerun-url`, `--log-every`).
     pub record: crate::rr::cli::RecordArgs,
+    /// A measured run (CSV) to play with the sim.
+    pub measured: Option<PathBuf>,
+    /// A discrepancy report folder to open (its scenario replaces `scenario`).
+    pub report: Option<PathBuf>,
 }
 
 /// Runs the app until its window closes or its script ends.
 pub fn run(opts: &AppOptions) -> Result<(), AppError> {
-    let scenario = Scenario::resolve(&opts.scenario).map_err(|e| AppError::Input(e.to_string()))?;
+    let report = match &opts.report {
+        Some(dir) => {
+            Some(report_view::ReportView::load(dir).map_err(|e| AppError::Input(e.to_string()))?)
+        }
+        None => None,
+    };
+    let scenario = match &report {
+        Some(r) => r.nominal.clone(),
+        None => Scenario::resolve(&opts.scenario).map_err(|e| AppError::Input(e.to_string()))?,
+    };
+    // A broken measured file is found now, with its line, not in the window.
+    let measured = match &opts.measured {
+        Some(p) => Some(std::sync::Arc::new(
+            measured::MeasuredRun::load(p, scenario.robot.guiders)
+                .map_err(|e| AppError::Input(e.to_string()))?,
+        )),
+        None => None,
+    };
     let script = match &opts.script {
         Some(p) => script::Script::load(p).map_err(AppError::Input)?,
         None => script::Script::default(),
@@ -176,6 +205,17 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         ui.log_every = e;
     }
     ui.paused = opts.paused;
+    if let Some(r) = report {
+        ui.open_report(r);
+    }
+    if let Some(run) = measured {
+        // Playing from t = 0: the sim has just started (or restarted on the
+        // report's scenario), so the tracker sees every step.
+        let tracker = ui.measured.attach(run);
+        ui.sim
+            .send(sim_thread::SimMessage::Measured(Some(Box::new(tracker))));
+        ui.sim.send(sim_thread::SimMessage::Seek(0.0));
+    }
     let finish = Finish {
         exit_after: opts.exit_after,
     };

@@ -58,6 +58,13 @@ pub enum SimMessage {
     /// are taken from the state after each step at the logger's rate
     /// (default every 10 ms of sim time), never inside the integrator.
     Record(Option<Box<crate::rr::LoggerThread>>),
+    /// Compare the run with a measured run from now on (None: stop). The
+    /// tracker restarts with every restart of the run.
+    Measured(Option<Box<super::measured::Tracker>>),
+    /// Jump to this sim time, s: the run's plan (every command so far and
+    /// the schedule still to come) is re-simulated from the start (as fast as
+    /// possible, plot samples and residuals included) to the step nearest it.
+    Seek(f64),
     /// Stop the thread.
     Shutdown,
 }
@@ -297,6 +304,8 @@ struct SimLoop {
     recording_note: Option<String>,
     /// Sim time not to step past (see [`SimMessage::HoldAt`]).
     hold: Option<f64>,
+    /// The measured run the steps are compared with.
+    measured: Option<super::measured::Tracker>,
 }
 
 /// Sliding measurement of real-time factor and step cost.
@@ -345,6 +354,7 @@ impl SimLoop {
             logger: None,
             recording_note: None,
             hold,
+            measured: None,
         }
     }
 
@@ -384,6 +394,9 @@ impl SimLoop {
         // Sim time restarts: a recording cannot go back in time, so it ends here.
         self.stop_recording("the run restarted");
         self.driver = d;
+        if let Some(m) = &mut self.measured {
+            m.reset();
+        }
         self.next_sample = self.driver.state().t;
         self.error = None;
         self.reanchor();
@@ -440,10 +453,34 @@ impl SimLoop {
                     self.log_frame();
                 }
             }
+            SimMessage::Measured(m) => self.measured = m.map(|m| *m),
+            SimMessage::Seek(t) => self.seek(t),
             SimMessage::Shutdown => return false,
         }
         self.last_publish = Instant::now() - Duration::from_secs(1);
         true
+    }
+
+    /// See [`SimMessage::Seek`].
+    fn seek(&mut self, t: f64) {
+        let dt = self.driver.model().integration().dt;
+        let target = if t.is_finite() && t > 0.0 {
+            (t / dt).round() as u64
+        } else {
+            0
+        };
+        match Driver::from_session(&self.driver.plan()) {
+            Ok(d) => {
+                self.replace_driver(d);
+                while self.driver.state().step < target {
+                    if !self.step_once() {
+                        break;
+                    }
+                }
+                self.reanchor();
+            }
+            Err(e) => self.error = Some(format!("cannot jump to {t} s: {e}")),
+        }
     }
 
     /// At or past the hold time: no further step until it moves.
@@ -453,7 +490,10 @@ impl SimLoop {
 
     fn step_once(&mut self) -> bool {
         let t0 = Instant::now();
-        let r = self.driver.step();
+        let r = match &mut self.measured {
+            Some(m) => m.step(&mut self.driver),
+            None => self.driver.step(),
+        };
         self.window.step_time += t0.elapsed();
         self.window.steps += 1;
         match r {

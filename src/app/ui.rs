@@ -9,12 +9,14 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use egui::{Align2, Color32, FontId, PointerButton, Rect, Sense, Vec2 as EVec2, pos2};
-use egui_plot::{Legend, Line, Plot, PlotPoints};
 use glam::{Vec2, Vec3};
 
 use super::camera;
 use super::driver::{Command, DRAG_MAX_FORCE, DRAG_STIFFNESS, Load, Session, Spring};
 use super::hw_panel::HwPanel;
+use super::measured::{MeasuredAction, MeasuredPanel};
+use super::plots::PlotsPanel;
+use super::report_view::{ModelChoice, ReportView};
 use super::sim_thread::{Published, Sample, SimHandle, SimMessage, Speed};
 use super::teleop::{TeleopRequest, TeleopSolution, TeleopWorker};
 use crate::render::{OrbitCamera, Scene, TargetMarker};
@@ -117,6 +119,12 @@ pub struct AppUi {
     pub rerun_url: String,
     /// Log one frame per this much sim time, s.
     pub log_every: f64,
+    /// The measured run played with the sim.
+    pub measured: MeasuredPanel,
+    /// The discrepancy report, when one is open.
+    pub report: Option<ReportView>,
+    /// Which plots the bottom panel shows.
+    pub plots_panel: PlotsPanel,
 }
 
 impl AppUi {
@@ -157,7 +165,77 @@ impl AppUi {
             rrd_path: "srcbot.rrd".into(),
             rerun_url: crate::rr::DEFAULT_URL.into(),
             log_every: crate::rr::DEFAULT_LOG_EVERY,
+            measured: MeasuredPanel::default(),
+            report: None,
+            plots_panel: PlotsPanel::default(),
             options,
+        }
+    }
+
+    /// Guiders of the robot the sim runs now.
+    fn guiders(&self) -> usize {
+        self.latest
+            .as_ref()
+            .map_or(self.params.guiders, |p| p.model.guiders())
+    }
+
+    /// Loads a measured run and plays it with the sim from the start (the
+    /// run's plan is re-simulated from t = 0). A bad file leaves everything
+    /// as it was and says why in the panel and the status line.
+    pub fn open_measured(&mut self, path: &std::path::Path) -> Result<(), String> {
+        match self.measured.open(path, self.guiders()) {
+            Ok(tracker) => {
+                self.sim.send(SimMessage::Measured(Some(Box::new(tracker))));
+                self.sim.send(SimMessage::Seek(0.0));
+                self.status = format!("playing {} with the sim", path.display());
+                Ok(())
+            }
+            Err(e) => {
+                self.status = e.clone();
+                Err(e)
+            }
+        }
+    }
+
+    /// Opens a discrepancy report: its nominal scenario runs from the start
+    /// with its measured run; the report panel switches the model.
+    pub fn open_report(&mut self, report: ReportView) {
+        let tracker = self.measured.attach(report.run.clone());
+        self.preset = report.nominal.name.clone();
+        self.load_scenario(report.scenario(report.model).clone());
+        self.sim.send(SimMessage::Measured(Some(Box::new(tracker))));
+        self.status = format!("report {}", report.dir.display());
+        self.report = Some(report);
+    }
+
+    /// Runs the report's nominal or augmented model, re-simulated up to the
+    /// current sim time.
+    pub fn switch_model(&mut self, choice: ModelChoice) {
+        let Some(r) = &mut self.report else { return };
+        r.model = choice;
+        let sc = r.scenario(choice).clone();
+        let t = self.latest.as_ref().map_or(0.0, |p| p.observation.t);
+        self.load_scenario(sc);
+        self.sim.send(SimMessage::Seek(t));
+    }
+
+    fn measured_action(&mut self, a: MeasuredAction) {
+        match a {
+            MeasuredAction::Open(p) => {
+                let _ = self.open_measured(std::path::Path::new(&p));
+            }
+            MeasuredAction::Close => {
+                self.measured.close();
+                self.sim.send(SimMessage::Measured(None));
+            }
+            MeasuredAction::Seek(t) => self.sim.send(SimMessage::Seek(t)),
+            MeasuredAction::OpenReport(dir) => match ReportView::load(std::path::Path::new(&dir)) {
+                Ok(r) => self.open_report(r),
+                Err(e) => {
+                    self.measured.error = Some(e.to_string());
+                    self.status = e.to_string();
+                }
+            },
         }
     }
 
@@ -186,6 +264,7 @@ impl AppUi {
             }
             self.history.push_back(s);
         }
+        self.measured.poll();
         let keep = self.plot_window.max(1.0) * 2.0;
         if let Some(t_end) = self.history.back().map(|s| s.t) {
             while self.history.front().is_some_and(|s| s.t < t_end - keep) {
@@ -251,7 +330,7 @@ impl AppUi {
             });
         egui::Panel::bottom("plots")
             .resizable(true)
-            .default_size(220.0)
+            .default_size(260.0)
             .show(ui, |ui| self.plots(ui));
         egui::Panel::right("readouts")
             .resizable(true)
@@ -417,6 +496,26 @@ impl AppUi {
         }
 
         ui.separator();
+        let t_now = self.latest.as_ref().map_or(0.0, |p| p.observation.t);
+        if let Some(r) = &mut self.report {
+            let choice = egui::CollapsingHeader::new("Discrepancy report")
+                .default_open(true)
+                .show(ui, |ui| r.ui(ui))
+                .body_returned
+                .flatten();
+            if let Some(c) = choice {
+                self.switch_model(c);
+            }
+        }
+        let action = egui::CollapsingHeader::new("Measured run")
+            .default_open(self.measured.run.is_some())
+            .open(self.measured.take_reveal().then_some(true))
+            .show(ui, |ui| self.measured.ui(ui, t_now))
+            .body_returned
+            .flatten();
+        if let Some(a) = action {
+            self.measured_action(a);
+        }
         egui::CollapsingHeader::new("External forces")
             .default_open(true)
             .show(ui, |ui| self.loads_editor(ui));
@@ -885,73 +984,8 @@ impl AppUi {
     }
 
     fn plots(&mut self, ui: &mut egui::Ui) {
-        ui.horizontal(|ui| {
-            ui.label("window");
-            ui.add(
-                egui::DragValue::new(&mut self.plot_window)
-                    .range(0.5..=120.0)
-                    .suffix(" s"),
-            );
-        });
-        let t_end = self.history.back().map_or(0.0, |s| s.t);
-        let t0 = t_end - self.plot_window;
-        let h: Vec<&Sample> = self.history.iter().filter(|s| s.t >= t0).collect();
-        let height = (ui.available_height() - 8.0).max(60.0);
-        let width = (ui.available_width() / 4.0 - 8.0).max(80.0);
-        ui.horizontal(|ui| {
-            let series = |f: &dyn Fn(&Sample) -> f64| -> PlotPoints<'static> {
-                h.iter().map(|s| [s.t, f(s)]).collect::<Vec<_>>().into()
-            };
-            let n = h.first().map_or(0, |s| s.theta.len());
-            Plot::new("bend")
-                .width(width)
-                .height(height)
-                .legend(Legend::default())
-                .y_axis_label("θ (°)")
-                .show(ui, |pu| {
-                    for i in 0..n {
-                        pu.line(Line::new(
-                            format!("θ{}", i + 1),
-                            series(&|s: &Sample| {
-                                s.theta.get(i).copied().unwrap_or(0.0).to_degrees()
-                            }),
-                        ));
-                    }
-                });
-            Plot::new("tip")
-                .width(width)
-                .height(height)
-                .legend(Legend::default())
-                .y_axis_label("tip (mm)")
-                .show(ui, |pu| {
-                    for (k, name) in ["x", "y", "z"].iter().enumerate() {
-                        pu.line(Line::new(
-                            name.to_string(),
-                            series(&|s: &Sample| s.tip_in_world[k] * 1e3),
-                        ));
-                    }
-                });
-            Plot::new("tension")
-                .width(width)
-                .height(height)
-                .legend(Legend::default())
-                .y_axis_label("tension (N)")
-                .show(ui, |pu| {
-                    for k in 0..3 {
-                        pu.line(Line::new(
-                            format!("T{}", k + 1),
-                            series(&|s: &Sample| s.tension[k]),
-                        ));
-                    }
-                });
-            Plot::new("energy")
-                .width(width)
-                .height(height)
-                .y_axis_label("energy (J)")
-                .show(ui, |pu| {
-                    pu.line(Line::new("E", series(&|s: &Sample| s.energy)));
-                });
-        });
+        self.plots_panel
+            .ui(ui, &self.history, &mut self.plot_window, &self.measured);
     }
 
     /// Guider centres of the latest state, m, world.
@@ -1140,6 +1174,7 @@ impl AppUi {
             ..SceneOptions::default()
         };
         let mut scene = build_scene(&p.model, &p.observation, &p.inputs, &opts);
+        self.measured.add_to_scene(&mut scene, p);
         if let Some(DragMode::Guider(g)) = self.drag {
             scene.targets.push(TargetMarker {
                 position: g.anchor,

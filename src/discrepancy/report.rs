@@ -1,6 +1,7 @@
 //! The report of a workflow run: `report.md`, `summary.json`, PNG plots
-//! (`tracks.png`, `residuals.png`, `exposure.png`) and `augmented.toml` (the
-//! scenario with the chosen effects as `[effects]` keys). The three runs
+//! (`tracks.png`, `residuals.png`, `exposure.png`), `augmented.toml` (the
+//! scenario with the chosen effects as `[effects]` keys), and the run it was
+//! given (`scenario.toml`, `measured.csv`), so the folder stands alone. The three runs
 //! (measured, nominal, augmented) are also available as plain data,
 //! [`ReportRuns`], for other sinks (e.g. a rerun `.rrd`).
 
@@ -739,6 +740,16 @@ pub fn write_report(
         aug.to_toml()
     );
     write("augmented.toml", text.as_bytes())?;
+    // The run itself, so that the folder stands alone (`srcbot app --report`);
+    // where an input already is that file, it stays as it is.
+    for (name, text) in [
+        ("scenario.toml", sc.to_toml()),
+        ("measured.csv", m.to_csv()),
+    ] {
+        if crate::files::check_not_input(&dir.join(name), inputs).is_ok() {
+            write(name, text.as_bytes())?;
+        }
+    }
     let png = |img: image::RgbImage| -> std::io::Result<Vec<u8>> {
         let mut buf = std::io::Cursor::new(Vec::new());
         img.write_to(&mut buf, image::ImageFormat::Png)

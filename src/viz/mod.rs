@@ -208,6 +208,55 @@ pub fn ghost(obs: &Observation, color: Color) -> Ghost {
     }
 }
 
+/// A ghost of measured guider positions `points` ((guider 1-based, centre
+/// in m, world)): a disc per measured guider in the orientation of its
+/// simulated counterpart in `obs` (a camera gives centres, not
+/// orientations), and a line from each to that counterpart's centre. The
+/// backbone runs through the measured centres when every guider was measured
+/// and is left out otherwise (a partial set would draw a false shape).
+pub fn measured_ghost(
+    points: &[(usize, [f64; 3])],
+    obs: &Observation,
+    color: Color,
+    line_color: Color,
+) -> (Ghost, Vec<Polyline>) {
+    let n = obs.world_from_guider.len();
+    let mut guiders = Vec::new();
+    let mut lines = Vec::new();
+    for &(i, p) in points {
+        if i == 0 || i > n {
+            continue;
+        }
+        let sim = guider_pose(obs, i);
+        let at = Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32);
+        let mut g = GuiderVis::new(i - 1, Pose::new(at, sim.rotation));
+        g.radius = GUIDER_RADIUS;
+        g.thickness = GUIDER_THICKNESS;
+        guiders.push(g);
+        lines.push(Polyline {
+            points_in_world: vec![at, sim.position],
+            radius: 0.0008,
+            color: line_color,
+        });
+    }
+    let complete = n > 0 && guiders.len() == n;
+    let backbone_in_world = if complete {
+        std::iter::once(Vec3::ZERO)
+            .chain(guiders.iter().map(|g| g.world_from_guider.position))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    (
+        Ghost {
+            guiders,
+            backbone_in_world,
+            color,
+        },
+        lines,
+    )
+}
+
 /// The tip (top guider centre) path through a sequence of observations.
 pub fn tip_trajectory(observations: &[Observation], color: Color) -> Polyline {
     Polyline {

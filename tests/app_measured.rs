@@ -1,0 +1,414 @@
+//! Measured runs and discrepancy reports in the app: the residual tracker
+//! against the workflow's own gap, seeking, and the UI (egui_kittest) with a
+//! real sim thread: opening a measured run shows the ghost and the residual
+//! plot, a bad file shows its line, and a report's augmented model shows a
+//! smaller residual than its nominal one. Plus a headless snapshot of the
+//! measured ghost and its residual lines.
+//!
+//! The case: the `excite` scenario cut to 3 s at dt = 2 ms, "measured" by
+//! `synth` from a robot 20% softer about u_x (`stiffness_scale = [0.8, 1]`),
+//! every guider's x, y, z, θ at 100 Hz with 0.3 mm noise.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::{By, NodeT, Queryable};
+use srcbot::app::driver::Driver;
+use srcbot::app::measured::{MeasuredRun, Tracker};
+use srcbot::app::report_view::ReportView;
+use srcbot::app::sim_thread::{SimHandle, SimOptions, Speed};
+use srcbot::app::ui::{AppUi, UiOptions};
+use srcbot::discrepancy::analysis::{Window, estimate_noise, gaps};
+use srcbot::discrepancy::synth::{Observe, SynthOptions, synth};
+use srcbot::discrepancy::{Measured, Options, run_workflow};
+use srcbot::sim::Scenario;
+use srcbot::sim::scenario::builtin;
+
+fn case() -> Scenario {
+    let mut sc = builtin("excite").expect("built-in excite");
+    sc.sim.duration = 3.0;
+    sc.sim.dt = 0.002;
+    sc
+}
+
+fn measured(sc: &Scenario) -> Measured {
+    let mut opts = SynthOptions {
+        seed: 7,
+        observe: Observe::parse("all").expect("observe all"),
+        ..SynthOptions::default()
+    };
+    opts.effects.stiffness_scale = [0.8, 1.0];
+    synth(sc, &opts).expect("synth")
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("srcbot-app-measured-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+/// The tracker's RMSE over the whole run, m.
+fn tracked_rmse(sc: &Scenario, m: &Measured) -> f64 {
+    let run = Arc::new(MeasuredRun::new(m.clone(), "m.csv", sc.robot.guiders).expect("run"));
+    let (mut tracker, _rx, slot) = Tracker::new(run);
+    let mut d = Driver::from_scenario(sc).expect("driver");
+    let last = *m.times.last().expect("samples");
+    while d.state().t <= last + 0.01 {
+        tracker.step(&mut d).expect("step");
+    }
+    let s = slot.get().expect("status published");
+    assert_eq!(s.samples, m.times.len(), "every sample compared once");
+    s.rmse().expect("rmse")
+}
+
+#[test]
+fn the_tracker_gives_the_workflows_gap_of_the_same_model() {
+    // Reference: the discrepancy workflow's own numbers, `gaps(predict(..),
+    // Window::All).overall_mm` of the nominal model. The tracker steps the
+    // app's driver (the scenario's schedule as commands) and interpolates
+    // between the same two steps as `predict`, so the two agree to rounding;
+    // 1e-6 mm allows for the last bits of the command timing.
+    let sc = case();
+    let m = measured(&sc);
+    let model = sc.model().expect("model");
+    let p = srcbot::discrepancy::predict::predict(&model, &sc, &m.times).expect("predict");
+    let want = gaps(&m, &p, &estimate_noise(&m), Window::All).overall_mm;
+    let got = tracked_rmse(&sc, &m) * 1e3;
+    assert!(
+        (got - want).abs() < 1e-6,
+        "tracker {got} mm, workflow {want} mm"
+    );
+    // The hidden 20% softer stiffness shows: well above the 0.3 mm noise
+    // per axis (0.52 mm in 3-D).
+    assert!(want > 2.0, "nominal gap {want} mm");
+}
+
+#[test]
+fn a_clock_offset_and_frame_move_the_comparison_as_the_workflow_does() {
+    // The observation-side effects act in the tracker as in `predict`:
+    // same reference and tolerance as above.
+    let mut sc = case();
+    sc.effects.clock_offset = 0.02;
+    sc.effects.measurement_frame = [0.003, -0.002, 0.001, 0.02, -0.01, 0.05];
+    let m = measured(&case());
+    let model = sc.model().expect("model");
+    let p = srcbot::discrepancy::predict::predict(&model, &sc, &m.times).expect("predict");
+    let want = gaps(&m, &p, &estimate_noise(&m), Window::All).overall_mm;
+    let got = tracked_rmse(&sc, &m) * 1e3;
+    assert!(
+        (got - want).abs() < 1e-6,
+        "tracker {got} mm, workflow {want} mm"
+    );
+    // The ghost is drawn in the robot's frame: the inverse of the frame maps
+    // a measured point back onto the robot point that produced it (exact up
+    // to rounding, 1e-12 m).
+    let run = MeasuredRun::new(m.clone(), "m.csv", sc.robot.guiders).expect("run");
+    let tau = m.times[10];
+    let world = run.positions_at(tau, &sc.effects);
+    let raw = run.positions_at(tau, &srcbot::sim::Effects::default());
+    for ((g, w), (_, r)) in world.iter().zip(&raw) {
+        let back = sc.effects.to_measurement_frame(*w);
+        for k in 0..3 {
+            assert!(
+                (back[k] - r[k]).abs() < 1e-12,
+                "guider {g}: {back:?} vs {r:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn replaying_the_plan_reaches_the_same_state_bit_for_bit() {
+    // Seeking re-simulates `Driver::plan` from the start: it must land on the
+    // state the run had there (the sim is deterministic; exact comparison).
+    let sc = case();
+    let mut a = Driver::from_scenario(&sc).expect("driver");
+    a.run_to(700).expect("run");
+    let at_700 = a.state().clone();
+    a.run_to(1200).expect("run");
+    let mut b = Driver::from_session(&a.plan()).expect("replay");
+    b.run_to(700).expect("replay run");
+    assert_eq!(*b.state(), at_700);
+    // And forward past where the run was: the schedule still to come plays.
+    let mut c = Driver::from_session(&a.plan()).expect("replay");
+    c.run_to(1400).expect("replay run");
+    a.run_to(1400).expect("run");
+    assert_eq!(c.state(), a.state());
+}
+
+fn harness(app: AppUi) -> Harness<'static, AppUi> {
+    Harness::builder()
+        .with_size([1400.0, 900.0])
+        .build_ui_state(|ui, app: &mut AppUi| app.show(ui, None), app)
+}
+
+fn wait_until(h: &mut Harness<'static, AppUi>, what: &str, cond: impl Fn(&AppUi) -> bool) {
+    let t0 = Instant::now();
+    loop {
+        h.step();
+        if cond(h.state()) {
+            return;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "timed out waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn app_on(sc: &Scenario) -> AppUi {
+    let sim = SimHandle::spawn(
+        sc,
+        SimOptions {
+            speed: Speed::AsFastAsPossible,
+            ..SimOptions::default()
+        },
+    )
+    .expect("sim");
+    AppUi::new(sim, UiOptions::default(), &sc.name)
+}
+
+/// Every measured sample of the current generation compared.
+fn all_compared(a: &AppUi, n: usize) -> bool {
+    a.measured.status.as_ref().is_some_and(|s| s.samples == n)
+}
+
+/// The residual RMSE the panel shows, mm.
+fn shown_rmse(h: &Harness<'static, AppUi>) -> f64 {
+    let node = h.get_by_label_contains("residual RMSE so far");
+    let n = node.accesskit_node();
+    let text = n.label().or_else(|| n.value()).unwrap_or_default();
+    let num = text
+        .trim_start_matches("residual RMSE so far")
+        .trim()
+        .trim_end_matches("mm")
+        .trim();
+    num.parse()
+        .unwrap_or_else(|_| panic!("cannot read the RMSE in {text:?}"))
+}
+
+#[test]
+fn opening_a_measured_run_shows_the_ghost_and_the_residual_plot() {
+    let sc = case();
+    let m = measured(&sc);
+    let dir = temp_dir("open");
+    let good = dir.join("run.csv");
+    std::fs::write(&good, m.to_csv()).expect("write csv");
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "t,g5_x,g5_y,g5_z\n0,0,0,0.3\n0.01,abc,0,0.3\n").expect("write bad");
+
+    let mut h = harness(app_on(&sc));
+    wait_until(&mut h, "the first published state", |a| a.latest.is_some());
+    h.get_by_label("Measured run").click();
+    h.run_steps(2);
+
+    // A bad file: its line and what was expected, in the panel; no panic,
+    // no run loaded.
+    h.state_mut().measured.path = bad.display().to_string();
+    h.get_by_label("Open measured run").click();
+    h.run_steps(2);
+    let err = h.state().measured.error.clone().unwrap_or_default();
+    assert!(
+        err.contains("bad.csv:3:") && err.contains("expected a number (m)"),
+        "{err}"
+    );
+    // Shown in the panel and on the status line.
+    assert_eq!(h.get_all_by_label_contains("bad.csv:3:").count(), 2);
+    assert!(h.state().measured.run.is_none());
+
+    h.state_mut().measured.path = good.display().to_string();
+    h.get_by_label("Open measured run").click();
+    wait_until(&mut h, "every sample compared", |a| {
+        all_compared(a, m.times.len())
+    });
+    h.run_steps(2);
+    // The sim runs on past the measured run's end: pause and jump back
+    // into it with the time slider.
+    h.get_by_label("Pause").click();
+    h.run_steps(2);
+    h.get(
+        By::new()
+            .label("jump to (s)")
+            .role(egui::accesskit::Role::Slider),
+    )
+    .set_value_accesskit(1.5);
+    h.run_steps(1);
+    wait_until(&mut h, "the jump to 1.5 s", |a| {
+        a.latest
+            .as_ref()
+            .is_some_and(|p| p.paused && (p.observation.t - 1.5).abs() < 0.003)
+    });
+    let scene = h.state().scene().expect("scene");
+    let n = sc.robot.guiders;
+    assert_eq!(scene.ghosts.len(), 1, "the measured ghost");
+    assert_eq!(scene.ghosts[0].guiders.len(), n, "every guider measured");
+    let red: Vec<_> = scene
+        .trajectories
+        .iter()
+        .filter(|t| t.color == srcbot::app::measured::LINE_COLOR)
+        .collect();
+    assert_eq!(
+        red.len(),
+        n,
+        "a line from each measured guider to the sim's"
+    );
+    // The lines join the measured and the simulated centre: one end on a
+    // simulated guider (exact: the same numbers).
+    for (l, g) in red.iter().zip(&scene.guiders) {
+        assert_eq!(l.points_in_world[1], g.world_from_guider.position);
+    }
+    // The residual plot and its RMSE so far (the samples up to 1.5 s).
+    h.get_by_label_contains("residual, RMSE so far");
+    let shown = shown_rmse(&h);
+    assert!(shown > 0.5, "RMSE shown {shown} mm");
+    let series = &h.state().measured.series;
+    assert_eq!(series.len(), n);
+    assert!(
+        series.iter().all(|s| !s.is_empty()),
+        "a residual series per guider"
+    );
+
+    // The toggle hides the ghost and its lines.
+    h.get_by_label_contains("show the measured ghost").click();
+    h.run_steps(2);
+    let scene = h.state().scene().expect("scene");
+    assert!(scene.ghosts.is_empty());
+    assert!(
+        scene
+            .trajectories
+            .iter()
+            .all(|t| t.color != srcbot::app::measured::LINE_COLOR)
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+fn write_report(dir: &Path) -> (Measured, srcbot::discrepancy::Outcome) {
+    let sc = case();
+    let m = measured(&sc);
+    let opts = Options {
+        candidates: vec!["stiffness_scale"],
+        max_effects: 1,
+        ..Options::default()
+    };
+    let out = run_workflow(&sc, &m, &opts, &|_, _, _| {}).expect("workflow");
+    srcbot::discrepancy::report::write_report(dir, &sc, &m, &out, &[]).expect("report");
+    (m, out)
+}
+
+#[test]
+fn a_report_switches_nominal_and_augmented_and_the_residual_drops() {
+    let dir = temp_dir("report");
+    let (m, out) = write_report(&dir);
+    assert_eq!(
+        out.chosen,
+        vec!["stiffness_scale".to_string()],
+        "the workflow names the hidden effect"
+    );
+    let mut h = harness(app_on(&builtin("default").expect("default")));
+    wait_until(&mut h, "the first published state", |a| a.latest.is_some());
+    h.get_by_label("Measured run").click();
+    h.run_steps(2);
+    h.state_mut().measured.report_dir = dir.display().to_string();
+    h.get_by_label("Open report").click();
+    let n = m.times.len();
+    wait_until(&mut h, "the nominal run compared", |a| {
+        all_compared(a, n) && a.latest.as_ref().is_some_and(|p| p.model.guiders() == 5)
+    });
+    h.run_steps(2);
+    h.get_by_label("effects: stiffness_scale");
+    let nominal = shown_rmse(&h);
+    // Reference: the workflow's whole-run gap of each model (the tracker
+    // equals it to rounding, see the first test); the label has 2 decimals.
+    let noise = &out.noise;
+    let want_nominal = gaps(&m, &out.nominal, noise, Window::All).overall_mm;
+    let want_aug = gaps(&m, &out.augmented, noise, Window::All).overall_mm;
+    assert!(
+        (nominal - want_nominal).abs() <= 0.006,
+        "nominal shown {nominal} mm, workflow {want_nominal} mm"
+    );
+
+    h.get_by_label("augmented").click();
+    let gen0 = h.state().measured.status.as_ref().map(|s| s.generation);
+    wait_until(&mut h, "the augmented run compared", |a| {
+        a.measured
+            .status
+            .as_ref()
+            .is_some_and(|s| Some(s.generation) > gen0 && s.samples == n)
+    });
+    h.run_steps(2);
+    let aug = shown_rmse(&h);
+    assert!(
+        (aug - want_aug).abs() <= 0.006,
+        "augmented shown {aug} mm, workflow {want_aug} mm"
+    );
+    eprintln!("residual RMSE shown: nominal {nominal} mm, augmented {aug} mm");
+    assert!(
+        aug < 0.5 * nominal,
+        "the gap shrinks: nominal {nominal} mm, augmented {aug} mm"
+    );
+    // And back.
+    h.get_by_label("nominal").click();
+    let gen1 = h.state().measured.status.as_ref().map(|s| s.generation);
+    wait_until(&mut h, "the nominal run again", |a| {
+        a.measured
+            .status
+            .as_ref()
+            .is_some_and(|s| Some(s.generation) > gen1 && s.samples == n)
+    });
+    h.run_steps(2);
+    assert!((shown_rmse(&h) - nominal).abs() < 1e-9);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_broken_report_folder_says_which_file() {
+    let dir = temp_dir("broken");
+    let e = ReportView::load(&dir).unwrap_err().to_string();
+    assert!(e.contains("scenario.toml") && e.contains("missing"), "{e}");
+    let (_, _) = write_report(&dir);
+    std::fs::write(dir.join("summary.json"), "{\n  \"verdict_kind\": 3\n}\n").expect("write");
+    let e = ReportView::load(&dir).unwrap_err().to_string();
+    assert!(e.contains("summary.json:2:"), "{e}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn snapshot_measured_ghost_with_residual_lines() {
+    use srcbot::render::{AdapterPreference, Offscreen, Tolerance, assert_snapshot};
+    let sc = case();
+    let m = measured(&sc);
+    // At 2.8 s the softer robot lags the nominal one by about 44 mm at the top.
+    let t = 2.8;
+    let (model, obs, inputs, _) = srcbot::viz::simulate_to(&sc, t).expect("simulate");
+    let mut scene =
+        srcbot::viz::build_scene(&model, &obs, &inputs, &srcbot::viz::SceneOptions::default());
+    let run = MeasuredRun::new(m, "m.csv", sc.robot.guiders).expect("run");
+    let points = run.positions_at(t, &sc.effects);
+    assert_eq!(
+        points.len(),
+        sc.robot.guiders,
+        "every guider measured at {t} s"
+    );
+    let (ghost, lines) = srcbot::viz::measured_ghost(
+        &points,
+        &obs,
+        srcbot::app::measured::GHOST_COLOR,
+        srcbot::app::measured::LINE_COLOR,
+    );
+    scene.ghosts.push(ghost);
+    scene.trajectories.extend(lines);
+    let mut o = Offscreen::with_preference(AdapterPreference::Software)
+        .unwrap_or_else(|e| panic!("no adapter for headless rendering: {e}"));
+    let camera = srcbot::viz::camera_for(&scene, None);
+    let img = o.render(&scene, &camera, 320, 240).expect("render");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("headless_snapshots")
+        .join("sim_measured_ghost.png");
+    if let Err(e) = assert_snapshot(&img, &path, &Tolerance::default()) {
+        panic!("{e}");
+    }
+}
