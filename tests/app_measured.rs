@@ -262,7 +262,7 @@ fn opening_a_measured_run_shows_the_ghost_and_the_residual_plot() {
         assert_eq!(l.points_in_world[1], g.world_from_guider.position);
     }
     // The residual plot and its RMSE so far (the samples up to 1.5 s).
-    h.get_by_label_contains("residual, RMSE so far");
+    h.get_by_label_contains("residual (mm), RMSE");
     let shown = shown_rmse(&h);
     assert!(shown > 0.5, "RMSE shown {shown} mm");
     let series = &h.state().measured.series;
@@ -411,4 +411,65 @@ fn snapshot_measured_ghost_with_residual_lines() {
     if let Err(e) = assert_snapshot(&img, &path, &Tolerance::default()) {
         panic!("{e}");
     }
+}
+
+#[test]
+fn the_command_line_opens_a_report_and_refuses_a_bad_measured_file() {
+    use std::process::Command;
+    let bin = env!("CARGO_BIN_EXE_srcbot");
+    let dir = temp_dir("cli");
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "t,g5_x\n0,0.01\n0.01,0.0x\n").expect("write");
+    let out = Command::new(bin)
+        .args([
+            "app",
+            "excite",
+            "--headless",
+            "--exit-after",
+            "0.1",
+            "--measured",
+        ])
+        .arg(&bad)
+        .output()
+        .expect("run srcbot");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "a bad file must fail: {err}");
+    assert!(
+        err.contains("bad.csv:3:") && err.contains("expected a number"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let rep = dir.join("rep");
+    write_report(&rep);
+    let out = Command::new(bin)
+        .args([
+            "app",
+            "--headless",
+            "--speed",
+            "0",
+            "--exit-after",
+            "1",
+            "--report",
+        ])
+        .arg(&rep)
+        .arg("--trajectory-out")
+        .arg(dir.join("traj.csv"))
+        .output()
+        .expect("run srcbot");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The report's scenario ran (excite moves the tip within its first
+    // second; the default scenario would stand still).
+    let traj = std::fs::read_to_string(dir.join("traj.csv")).expect("trajectory");
+    let xs: Vec<f64> = traj
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').nth(1)?.parse().ok())
+        .collect();
+    let max = xs.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    assert!(max > 0.01, "tip x reached {max} m");
+    let _ = std::fs::remove_dir_all(dir);
 }

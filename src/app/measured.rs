@@ -664,9 +664,9 @@ impl MeasuredPanel {
             let guiders = self.run.as_ref().map(|r| r.guiders()).unwrap_or_default();
             let rmse = self
                 .rmse_mm()
-                .map_or("none yet".to_string(), |r| format!("{r:.2} mm"));
+                .map_or("-".to_string(), |r| format!("{r:.2}"));
             ui.horizontal(|ui| {
-                ui.label(format!("residual, RMSE so far {rmse}:"));
+                ui.label(format!("residual (mm), RMSE {rmse}:"));
                 for (k, g) in guiders.iter().enumerate() {
                     ui.colored_label(super::plots::series_color(k), format!("g{g}"));
                 }

@@ -186,11 +186,24 @@ impl ReportView {
 
 fn json_num(v: &serde_json::Value) -> String {
     match v {
-        serde_json::Value::Number(n) => n.as_f64().map_or(n.to_string(), crate::text::num),
+        serde_json::Value::Number(n) => n.as_f64().map_or(n.to_string(), significant),
         serde_json::Value::Array(a) => format!(
             "[{}]",
             a.iter().map(json_num).collect::<Vec<_>>().join(", ")
         ),
         other => other.to_string(),
     }
+}
+
+/// `x` to 4 significant digits (the panel's numbers; the file keeps all).
+fn significant(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let mag = x.abs().log10().floor();
+    if !(-4.0..6.0).contains(&mag) {
+        return format!("{x:.3e}");
+    }
+    let decimals = (3.0 - mag).max(0.0) as usize;
+    format!("{x:.decimals$}")
 }
