@@ -473,3 +473,88 @@ fn the_command_line_opens_a_report_and_refuses_a_bad_measured_file() {
     assert!(max > 0.01, "tip x reached {max} m");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn a_jump_from_a_cached_state_lands_where_a_jump_from_the_start_does() {
+    use srcbot::app::timeline::Checkpoints;
+    // Exact comparisons: a cached copy steps on bit for bit (the sim is
+    // deterministic and the copy holds the whole driver and tracker).
+    let sc = case();
+    let m = measured(&sc);
+    let run = Arc::new(MeasuredRun::new(m, "m.csv", sc.robot.guiders).expect("run"));
+    let (mut tracker, _rx, _slot) = Tracker::new(run);
+    let mut d = Driver::from_scenario(&sc).expect("driver");
+    let mut cache = Checkpoints::new(100, 300);
+    while d.state().step < 1400 {
+        tracker.step(&mut d).expect("step");
+        cache.offer(&d, Some(&tracker));
+    }
+    assert_eq!(cache.len(), 14, "a copy every 100 steps");
+    let (want_state, want_status) = (d.state().clone(), tracker.status().clone());
+    // Jump to 1400 again: the latest copy at or before 1400 - 300.
+    let (saved_d, saved_t) = cache.before(1400).expect("a copy").clone();
+    assert_eq!(saved_d.state().step, 1100);
+    let mut d2 = saved_d;
+    let mut t2 = tracker.clone();
+    t2.resume(saved_t.as_ref().expect("tracker copy"));
+    while d2.state().step < 1400 {
+        t2.step(&mut d2).expect("step");
+    }
+    assert_eq!(*d2.state(), want_state);
+    let mut got = t2.status().clone();
+    assert_eq!(
+        got.generation,
+        want_status.generation + 1,
+        "a new generation"
+    );
+    got.generation = want_status.generation;
+    assert_eq!(got, want_status, "the same comparisons so far");
+    assert!(
+        cache.before(299).is_none(),
+        "nothing 300 steps before step 299"
+    );
+    cache.clear();
+    assert!(cache.is_empty());
+}
+
+#[test]
+fn the_sim_thread_jumps_back_and_forth_onto_the_same_states() {
+    use srcbot::app::sim_thread::SimMessage;
+    // A 14 s run at dt = 2 ms: a jump back to 13 s can start from the cached
+    // state at 3 s. Reference: a fresh driver run to the same step, compared
+    // exactly.
+    let sc = case();
+    let sim = SimHandle::spawn(
+        &sc,
+        SimOptions {
+            paused: true,
+            speed: Speed::AsFastAsPossible,
+            ..SimOptions::default()
+        },
+    )
+    .expect("sim");
+    let wait_step = |step: u64| {
+        let t0 = Instant::now();
+        loop {
+            if let Some(p) = sim.latest()
+                && p.step == step
+            {
+                return p;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "no state at step {step}"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    };
+    for (t, step) in [(14.0, 7000), (13.0, 6500), (2.0, 1000), (13.0, 6500)] {
+        sim.send(SimMessage::Seek(t));
+        let p = wait_step(step);
+        let mut d = Driver::from_scenario(&sc).expect("driver");
+        d.run_to(step).expect("run");
+        let (o, _) = d.observe().expect("observe");
+        assert_eq!(p.observation, o, "jump to {t} s");
+        assert!(p.paused, "a jump keeps the sim paused");
+    }
+}

@@ -302,6 +302,16 @@ impl Tracker {
         self.slot.publish(self.status.clone());
     }
 
+    /// Continues from `saved`, a copy of this tracker taken earlier in the
+    /// same run (a cached state): its comparisons so far, under a new
+    /// generation.
+    pub fn resume(&mut self, saved: &Tracker) {
+        let generation = self.status.generation + 1;
+        *self = saved.clone();
+        self.status.generation = generation;
+        self.slot.publish(self.status.clone());
+    }
+
     /// What was compared so far.
     pub fn status(&self) -> &ResidualStatus {
         &self.status

@@ -11,6 +11,7 @@
 //! - [`report_view`]: a discrepancy report opened in the app (nominal ↔
 //!   augmented model).
 //! - [`plots`]: the bottom panel's plots, legends outside the curves.
+//! - [`timeline`]: cached states that make a jump in time cheap.
 //! - [`script`]: scripted UI actions for unattended runs.
 //! - [`window`]: winit, wgpu surface, scene texture, screenshots.
 
@@ -23,6 +24,7 @@ pub mod report_view;
 pub mod script;
 pub mod sim_thread;
 pub mod teleop;
+pub mod timeline;
 pub mod ui;
 pub mod window;
 

@@ -62,8 +62,10 @@ pub enum SimMessage {
     /// tracker restarts with every restart of the run.
     Measured(Option<Box<super::measured::Tracker>>),
     /// Jump to this sim time, s: the run's plan (every command so far and
-    /// the schedule still to come) is re-simulated from the start (as fast as
-    /// possible, plot samples and residuals included) to the step nearest it.
+    /// the schedule still to come) is re-simulated, as fast as possible and
+    /// with plot samples and residuals, to the step nearest it: from the
+    /// start, or from a cached state of the same plan (the same state bit
+    /// for bit, see [`super::timeline`]).
     Seek(f64),
     /// Stop the thread.
     Shutdown,
@@ -306,6 +308,19 @@ struct SimLoop {
     hold: Option<f64>,
     /// The measured run the steps are compared with.
     measured: Option<super::measured::Tracker>,
+    /// Cached states of the current plan, for [`SimMessage::Seek`].
+    checkpoints: super::timeline::Checkpoints,
+}
+
+/// Sim time between cached states, s.
+const CHECKPOINT_EVERY: f64 = 1.0;
+/// Sim time a jump re-simulates before its target at least (the plots'
+/// history), s.
+const SEEK_CONTEXT: f64 = 10.0;
+
+fn checkpoints_for(dt: f64) -> super::timeline::Checkpoints {
+    let steps = |t: f64| (t / dt).round().max(1.0) as u64;
+    super::timeline::Checkpoints::new(steps(CHECKPOINT_EVERY), steps(SEEK_CONTEXT))
 }
 
 /// Sliding measurement of real-time factor and step cost.
@@ -329,6 +344,7 @@ impl SimLoop {
         let now = Instant::now();
         let t = driver.state().t;
         let hold = options.hold;
+        let driver_dt = driver.model().integration().dt;
         SimLoop {
             driver,
             rx,
@@ -355,6 +371,7 @@ impl SimLoop {
             recording_note: None,
             hold,
             measured: None,
+            checkpoints: checkpoints_for(driver_dt),
         }
     }
 
@@ -393,6 +410,10 @@ impl SimLoop {
     fn replace_driver(&mut self, d: Driver) {
         // Sim time restarts: a recording cannot go back in time, so it ends here.
         self.stop_recording("the run restarted");
+        let dt = d.model().integration().dt;
+        if dt != self.driver.model().integration().dt {
+            self.checkpoints = checkpoints_for(dt);
+        }
         self.driver = d;
         if let Some(m) = &mut self.measured {
             m.reset();
@@ -407,6 +428,8 @@ impl SimLoop {
     fn handle(&mut self, m: SimMessage) -> bool {
         match m {
             SimMessage::Command(c) => {
+                // The plan changes: cached states no longer lie on it.
+                self.checkpoints.clear();
                 if let Err(e) = self.driver.apply(c) {
                     self.error = Some(e.to_string());
                 }
@@ -425,7 +448,10 @@ impl SimLoop {
                 self.reanchor();
             }
             SimMessage::LoadScenario(sc) => match Driver::from_scenario(&sc) {
-                Ok(d) => self.replace_driver(d),
+                Ok(d) => {
+                    self.checkpoints.clear();
+                    self.replace_driver(d)
+                }
                 Err(e) => self.error = Some(format!("cannot load {}: {e}", sc.name)),
             },
             SimMessage::Replay {
@@ -433,7 +459,10 @@ impl SimLoop {
                 step,
                 params,
             } => match Driver::rerun_from(&session, step, params.map(|p| *p)) {
-                Ok(d) => self.replace_driver(d),
+                Ok(d) => {
+                    self.checkpoints.clear();
+                    self.replace_driver(d)
+                }
                 Err(e) => self.error = Some(format!("replay failed: {e}")),
             },
             SimMessage::HoldAt(h) => {
@@ -453,7 +482,10 @@ impl SimLoop {
                     self.log_frame();
                 }
             }
-            SimMessage::Measured(m) => self.measured = m.map(|m| *m),
+            SimMessage::Measured(m) => {
+                self.checkpoints.clear();
+                self.measured = m.map(|m| *m);
+            }
             SimMessage::Seek(t) => self.seek(t),
             SimMessage::Shutdown => return false,
         }
@@ -461,7 +493,8 @@ impl SimLoop {
         true
     }
 
-    /// See [`SimMessage::Seek`].
+    /// See [`SimMessage::Seek`]: from the latest cached state at least
+    /// [`SEEK_CONTEXT`] before the target, else from the start.
     fn seek(&mut self, t: f64) {
         let dt = self.driver.model().integration().dt;
         let target = if t.is_finite() && t > 0.0 {
@@ -469,18 +502,26 @@ impl SimLoop {
         } else {
             0
         };
-        match Driver::from_session(&self.driver.plan()) {
-            Ok(d) => {
-                self.replace_driver(d);
-                while self.driver.state().step < target {
-                    if !self.step_once() {
-                        break;
-                    }
-                }
-                self.reanchor();
+        if let Some((d, tracker)) = self.checkpoints.before(target).cloned() {
+            self.replace_driver(d);
+            if let (Some(m), Some(saved)) = (&mut self.measured, &tracker) {
+                m.resume(saved);
             }
-            Err(e) => self.error = Some(format!("cannot jump to {t} s: {e}")),
+        } else {
+            match Driver::from_session(&self.driver.plan()) {
+                Ok(d) => self.replace_driver(d),
+                Err(e) => {
+                    self.error = Some(format!("cannot jump to {t} s: {e}"));
+                    return;
+                }
+            }
         }
+        while self.driver.state().step < target {
+            if !self.step_once() {
+                break;
+            }
+        }
+        self.reanchor();
     }
 
     /// At or past the hold time: no further step until it moves.
@@ -498,6 +539,7 @@ impl SimLoop {
         self.window.steps += 1;
         match r {
             Ok(()) => {
+                self.checkpoints.offer(&self.driver, self.measured.as_ref());
                 if self.logger.is_some() {
                     self.log_frame();
                 }
