@@ -558,3 +558,64 @@ fn the_sim_thread_jumps_back_and_forth_onto_the_same_states() {
         assert!(p.paused, "a jump keeps the sim paused");
     }
 }
+
+#[test]
+fn cable_channels_are_compared_as_the_workflow_compares_them() {
+    // Reference: the workflow's per-cable gaps over the whole run (lengths
+    // up to their mean offset, tensions at the motor). The tracker uses the
+    // same interpolation and the same applied motor forces, so they agree to
+    // rounding (1e-9 mm, 1e-9 N).
+    let sc = case();
+    let opts = SynthOptions {
+        seed: 11,
+        observe: Observe::parse("cables").expect("observe cables"),
+        effects: srcbot::sim::Effects {
+            actuation_delay: 0.03,
+            ..Default::default()
+        },
+        ..SynthOptions::default()
+    };
+    let m = synth(&sc, &opts).expect("synth");
+    let model = sc.model().expect("model");
+    let p = srcbot::discrepancy::predict::predict(&model, &sc, &m.times).expect("predict");
+    let want = gaps(&m, &p, &estimate_noise(&m), Window::All);
+    let run = Arc::new(MeasuredRun::new(m.clone(), "c.csv", sc.robot.guiders).expect("run"));
+    assert!(
+        run.guiders().is_empty(),
+        "no guider positions in a cables file"
+    );
+    let (mut tracker, _rx, _slot) = Tracker::new(run);
+    let mut d = Driver::from_scenario(&sc).expect("driver");
+    while d.state().t <= m.times.last().copied().unwrap_or(0.0) + 0.01 {
+        tracker.step(&mut d).expect("step");
+    }
+    let got = &tracker.status().cables;
+    assert_eq!(got.len(), 3);
+    for (g, w) in got.iter().zip(&want.cables) {
+        assert_eq!(g.cable, w.cable);
+        let (gl, wl) = (
+            g.len_rmse().expect("len") * 1e3,
+            w.len_rmse_mm.expect("len"),
+        );
+        let (gt, wt) = (
+            g.tension_rmse().expect("tension"),
+            w.tension_rmse_n.expect("tension"),
+        );
+        assert!(
+            (gl - wl).abs() < 1e-9,
+            "cable {}: length {gl} vs {wl} mm",
+            g.cable
+        );
+        assert!(
+            (gt - wt).abs() < 1e-9,
+            "cable {}: tension {gt} vs {wt} N",
+            g.cable
+        );
+    }
+    // The hidden 30 ms delay shows in the tensions: above the 0.05 N noise.
+    let worst = got
+        .iter()
+        .filter_map(|c| c.tension_rmse())
+        .fold(0.0, f64::max);
+    assert!(worst > 0.1, "tension RMSE {worst} N");
+}

@@ -406,6 +406,9 @@ pub struct Driver {
     /// The model's input-side effects (delay, lag, play, slack) on the motor
     /// forces; identity unless the scenario's `[effects]` switch them on.
     shaper: crate::sim::InputShaper,
+    /// The motor forces the last step applied, after the input-side effects
+    /// and clamped at 0 (cables only pull), N: the pull at each motor.
+    applied: [f64; 3],
 }
 
 impl Driver {
@@ -430,6 +433,7 @@ impl Driver {
             pending: Default::default(),
             positions: None,
             shaper,
+            applied: [0.0; 3],
         })
     }
 
@@ -457,6 +461,11 @@ impl Driver {
     /// Every command applied so far, with its step.
     pub fn log(&self) -> &[Event] {
         &self.log
+    }
+    /// The motor forces the last step applied (after the input-side
+    /// effects, clamped at 0), N; 0 before the first step.
+    pub fn applied_forces(&self) -> [f64; 3] {
+        self.applied
     }
     /// Scheduled events not applied yet.
     pub fn pending(&self) -> usize {
@@ -650,6 +659,7 @@ impl Driver {
         let mut inputs = self.inputs()?;
         let dt = self.model.integration().dt;
         inputs.motor_forces = self.shaper.apply(self.state.t, dt, inputs.motor_forces);
+        self.applied = inputs.motor_forces.map(|f| f.max(0.0));
         step(&self.model, &mut self.state, &inputs, &mut self.ws)?;
         self.positions = None;
         Ok(())

@@ -42,6 +42,17 @@ pub struct MeasuredRun {
     /// The samples.
     pub data: Measured,
     tracks: Vec<Track>,
+    cables: Vec<CableTrack>,
+}
+
+/// One measured cable: the channels of its length and tension.
+#[derive(Clone, Debug, PartialEq)]
+struct CableTrack {
+    /// Cable, 1-based.
+    cable: usize,
+    /// Index into `Measured::channels` of the length and the tension.
+    len: Option<usize>,
+    tension: Option<usize>,
 }
 
 impl MeasuredRun {
@@ -55,7 +66,27 @@ impl MeasuredRun {
     pub fn new(data: Measured, name: &str, guiders: usize) -> Result<MeasuredRun, MeasuredError> {
         data.check_guiders(guiders, name)?;
         let mut tracks: Vec<Track> = Vec::new();
+        let mut cables: Vec<CableTrack> = Vec::new();
         for (ci, c) in data.channels.iter().enumerate() {
+            if c.quantity.is_cable() {
+                let i = match cables.iter().position(|t| t.cable == c.guider) {
+                    Some(i) => i,
+                    None => {
+                        cables.push(CableTrack {
+                            cable: c.guider,
+                            len: None,
+                            tension: None,
+                        });
+                        cables.len() - 1
+                    }
+                };
+                if c.quantity == crate::discrepancy::Quantity::CableLen {
+                    cables[i].len = Some(ci);
+                } else {
+                    cables[i].tension = Some(ci);
+                }
+                continue;
+            }
             if !c.quantity.is_position() {
                 continue;
             }
@@ -72,10 +103,12 @@ impl MeasuredRun {
             tracks[i].axes[c.quantity.index()] = Some(ci);
         }
         tracks.sort_by_key(|t| t.guider);
+        cables.sort_by_key(|t| t.cable);
         Ok(MeasuredRun {
             name: name.to_string(),
             data,
             tracks,
+            cables,
         })
     }
 
@@ -231,6 +264,40 @@ pub struct ResidualStatus {
     pub t: f64,
     /// Per measured guider.
     pub guiders: Vec<GuiderResidual>,
+    /// Per measured cable.
+    pub cables: Vec<CableResidual>,
+}
+
+/// The residual so far of one measured cable.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CableResidual {
+    /// Cable, 1-based.
+    pub cable: usize,
+    /// Length residuals measured − simulated: sum (m), sum of squares (m²),
+    /// count.
+    pub len_sum: f64,
+    pub len_sum_sq: f64,
+    pub len_count: usize,
+    /// Tension residuals: sum of squares (N²), count.
+    pub tension_sum_sq: f64,
+    pub tension_count: usize,
+}
+
+impl CableResidual {
+    /// RMS length error so far up to a constant, m: an encoder counts from
+    /// wherever it started, so the mean residual is taken out (the report's
+    /// definition).
+    pub fn len_rmse(&self) -> Option<f64> {
+        (self.len_count > 0).then(|| {
+            let n = self.len_count as f64;
+            let mean = self.len_sum / n;
+            (self.len_sum_sq / n - mean * mean).max(0.0).sqrt()
+        })
+    }
+    /// RMS tension error so far, N.
+    pub fn tension_rmse(&self) -> Option<f64> {
+        (self.tension_count > 0).then(|| (self.tension_sum_sq / self.tension_count as f64).sqrt())
+    }
 }
 
 impl ResidualStatus {
@@ -249,8 +316,8 @@ pub struct Tracker {
     run: Arc<MeasuredRun>,
     /// Next measured sample to compare.
     next: usize,
-    /// Guider positions at the start of the coming step and its step index.
-    prev: Option<(u64, Vec<[f64; 3]>)>,
+    /// The sim at the start of the coming step and its step index.
+    prev: Option<(u64, Snap)>,
     status: ResidualStatus,
     points: SyncSender<ResidualPoint>,
     slot: Arc<Latest<ResidualStatus>>,
@@ -297,6 +364,15 @@ impl Tracker {
                     ..GuiderResidual::default()
                 })
                 .collect(),
+            cables: self
+                .run
+                .cables
+                .iter()
+                .map(|c| CableResidual {
+                    cable: c.cable,
+                    ..CableResidual::default()
+                })
+                .collect(),
             ..ResidualStatus::default()
         };
         self.slot.publish(self.status.clone());
@@ -317,9 +393,26 @@ impl Tracker {
         &self.status
     }
 
+    /// What the comparison needs of the sim now: guider centres (m, world)
+    /// and, when cables were measured, cable lengths (m).
+    fn snap(&self, driver: &mut Driver) -> Result<Snap, DriverError> {
+        let len = if self.run.cables.is_empty() {
+            [0.0; 3]
+        } else {
+            driver.observe()?.0.cable_length
+        };
+        Ok(Snap {
+            pos: driver.positions()?,
+            len,
+        })
+    }
+
     /// Takes one step of `driver`, comparing every measured sample whose
     /// robot time falls in it (samples at or before the current time are
-    /// compared with the current state first).
+    /// compared with the current state first). Cable tensions are compared
+    /// with the motor forces the step applied (after the input-side
+    /// effects), which is what the motors pull with; a sample at or before
+    /// the current state sees the previous step's forces (0 before the first).
     pub fn step(&mut self, driver: &mut Driver) -> Result<(), DriverError> {
         let effects = driver.model().effects().clone();
         let run = self.run.clone();
@@ -329,9 +422,10 @@ impl Tracker {
         let t0 = driver.state().t;
         let mut changed = false;
         if self.next < n && robot(self.next) <= t0 {
-            let pos = driver.positions()?;
+            let now = self.snap(driver)?;
+            let force = driver.applied_forces();
             while self.next < n && robot(self.next) <= t0 {
-                self.compare(self.next, &pos, &effects);
+                self.compare(self.next, &now, force, &effects);
                 self.next += 1;
                 changed = true;
             }
@@ -340,29 +434,35 @@ impl Tracker {
         let needed = self.next < n && robot(self.next) < t0 + dt;
         let step0 = driver.state().step;
         if needed && self.prev.as_ref().is_none_or(|(s, _)| *s != step0) {
-            self.prev = Some((step0, driver.positions()?));
+            self.prev = Some((step0, self.snap(driver)?));
         }
         driver.step()?;
         if needed {
-            let next_pos = driver.positions()?;
+            let next = self.snap(driver)?;
+            let force = driver.applied_forces();
             let t1 = driver.state().t;
             let prev = self
                 .prev
                 .take()
                 .map(|p| p.1)
-                .unwrap_or_else(|| next_pos.clone());
+                .unwrap_or_else(|| next.clone());
             while self.next < n && robot(self.next) < t1 {
                 let s = ((robot(self.next) - t0) / (t1 - t0)).clamp(0.0, 1.0);
-                let pos: Vec<[f64; 3]> = prev
-                    .iter()
-                    .zip(&next_pos)
-                    .map(|(a, b)| [0, 1, 2].map(|k| a[k] + s * (b[k] - a[k])))
-                    .collect();
-                self.compare(self.next, &pos, &effects);
+                let lerp = |a: f64, b: f64| a + s * (b - a);
+                let at = Snap {
+                    pos: prev
+                        .pos
+                        .iter()
+                        .zip(&next.pos)
+                        .map(|(a, b)| [0, 1, 2].map(|k| lerp(a[k], b[k])))
+                        .collect(),
+                    len: [0, 1, 2].map(|k| lerp(prev.len[k], next.len[k])),
+                };
+                self.compare(self.next, &at, force, &effects);
                 self.next += 1;
                 changed = true;
             }
-            self.prev = Some((driver.state().step, next_pos));
+            self.prev = Some((driver.state().step, next));
         }
         if changed {
             self.slot.publish(self.status.clone());
@@ -370,23 +470,24 @@ impl Tracker {
         Ok(())
     }
 
-    /// Compares sample `k` with simulated guider positions `pos` (m, world).
-    fn compare(&mut self, k: usize, pos: &[[f64; 3]], effects: &Effects) {
+    /// Compares sample `k` with the sim at that time: `sim` (guider centres
+    /// in m, world; cable lengths in m) and the motor forces `force` (N).
+    fn compare(&mut self, k: usize, sim: &Snap, force: [f64; 3], effects: &Effects) {
         let data = &self.run.data;
         let mut errors = Vec::with_capacity(self.run.tracks.len());
         for (t, acc) in self.run.tracks.iter().zip(&mut self.status.guiders) {
-            let Some(p) = pos.get(t.guider - 1) else {
+            let Some(p) = sim.pos.get(t.guider - 1) else {
                 errors.push(None);
                 continue;
             };
-            let sim = effects.to_measurement_frame(*p);
+            let p = effects.to_measurement_frame(*p);
             let mut ss = 0.0;
             let mut any = false;
             for (a, ci) in t.axes.iter().enumerate() {
                 if let Some(ci) = ci
                     && let Some(v) = data.channels[*ci].values[k]
                 {
-                    let e = v - sim[a];
+                    let e = v - p[a];
                     acc.sum_sq[a] += e * e;
                     acc.count[a] += 1;
                     ss += e * e;
@@ -399,6 +500,24 @@ impl Tracker {
             }
             errors.push(e);
         }
+        for (c, acc) in self.run.cables.iter().zip(&mut self.status.cables) {
+            let j = c.cable - 1;
+            if let Some(ci) = c.len
+                && let Some(v) = data.channels[ci].values[k]
+            {
+                let e = v - sim.len[j];
+                acc.len_sum += e;
+                acc.len_sum_sq += e * e;
+                acc.len_count += 1;
+            }
+            if let Some(ci) = c.tension
+                && let Some(v) = data.channels[ci].values[k]
+            {
+                let e = v - force[j];
+                acc.tension_sum_sq += e * e;
+                acc.tension_count += 1;
+            }
+        }
         self.status.samples += 1;
         self.status.t = data.times[k];
         let _ = self.points.try_send(ResidualPoint {
@@ -407,6 +526,15 @@ impl Tracker {
             error: errors,
         });
     }
+}
+
+/// The sim at one instant, as the comparison needs it.
+#[derive(Clone, Debug, PartialEq)]
+struct Snap {
+    /// Guider centres, m, world.
+    pos: Vec<[f64; 3]>,
+    /// Cable lengths from the base plate, m.
+    len: [f64; 3],
 }
 
 /// What the measured-run panel asks the app to do.
@@ -623,8 +751,19 @@ impl MeasuredPanel {
                 ),
             );
         }
-        if run.has_cables() {
-            ui.small("cable channels are read; the residual here is of guider positions");
+        if let Some(st) = &self.status {
+            for c in &st.cables {
+                let mut parts = Vec::new();
+                if let Some(r) = c.len_rmse() {
+                    parts.push(format!("length RMSE {:.2} mm (up to a constant)", r * 1e3));
+                }
+                if let Some(r) = c.tension_rmse() {
+                    parts.push(format!("tension RMSE {r:.3} N"));
+                }
+                if !parts.is_empty() {
+                    ui.monospace(format!("cable {}: {}", c.cable, parts.join(", ")));
+                }
+            }
         }
         match self.rmse_mm() {
             Some(r) => {
@@ -642,6 +781,7 @@ impl MeasuredPanel {
                     }
                 }
             }
+            None if guiders.is_empty() => {}
             None => {
                 ui.label("residual RMSE so far: no sample compared yet");
             }
