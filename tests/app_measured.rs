@@ -179,9 +179,17 @@ fn all_compared(a: &AppUi, n: usize) -> bool {
 
 /// The residual RMSE the panel shows, mm.
 fn shown_rmse(h: &Harness<'static, AppUi>) -> f64 {
-    let node = h.get_by_label_contains("residual RMSE so far");
-    let n = node.accesskit_node();
-    let text = n.label().or_else(|| n.value()).unwrap_or_default();
+    // Shown twice, in the Measured run panel and above the plots: the same text.
+    let texts: Vec<String> = h
+        .get_all_by_label_contains("residual RMSE so far")
+        .map(|node| {
+            let n = node.accesskit_node();
+            n.label().or_else(|| n.value()).unwrap_or_default()
+        })
+        .collect();
+    assert_eq!(texts.len(), 2, "{texts:?}");
+    assert_eq!(texts[0], texts[1]);
+    let text = texts[0].clone();
     let num = text
         .trim_start_matches("residual RMSE so far")
         .trim()
@@ -262,7 +270,7 @@ fn opening_a_measured_run_shows_the_ghost_and_the_residual_plot() {
         assert_eq!(l.points_in_world[1], g.world_from_guider.position);
     }
     // The residual plot and its RMSE so far (the samples up to 1.5 s).
-    h.get_by_label_contains("residual (mm), RMSE");
+    h.get_by_label("residual (mm):");
     let shown = shown_rmse(&h);
     assert!(shown > 0.5, "RMSE shown {shown} mm");
     let series = &h.state().measured.series;

@@ -812,11 +812,8 @@ impl MeasuredPanel {
     pub fn plot(&self, ui: &mut egui::Ui, width: f32, height: f32, t_min: f64) {
         ui.vertical(|ui| {
             let guiders = self.run.as_ref().map(|r| r.guiders()).unwrap_or_default();
-            let rmse = self
-                .rmse_mm()
-                .map_or("-".to_string(), |r| format!("{r:.2}"));
             ui.horizontal(|ui| {
-                ui.label(format!("residual (mm), RMSE {rmse}:"));
+                ui.label("residual (mm):");
                 for (k, g) in guiders.iter().enumerate() {
                     ui.colored_label(super::plots::series_color(k), format!("g{g}"));
                 }

@@ -75,6 +75,15 @@ impl PlotsPanel {
                 }
                 ui.toggle_value(&mut self.show[k], *name);
             }
+            if has_residual {
+                ui.separator();
+                // Here rather than in the residual plot's legend row, which
+                // has the width of one plot only.
+                ui.label(match measured.rmse_mm() {
+                    Some(r) => format!("residual RMSE so far {r:.2} mm"),
+                    None => "residual RMSE so far: none yet".into(),
+                });
+            }
         });
         let t_end = history.back().map_or(0.0, |s| s.t);
         let t0 = t_end - *window;
