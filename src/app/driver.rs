@@ -387,7 +387,9 @@ pub struct Controls {
     pub pins: Vec<Spring>,
 }
 
-/// Owns a model and its state; applies commands and steps.
+/// Owns a model and its state; applies commands and steps. A clone is an
+/// independent copy that steps on bit for bit as the original would.
+#[derive(Clone)]
 pub struct Driver {
     /// The scenario the run started from (what a session replays from).
     start: Scenario,
@@ -405,6 +407,9 @@ pub struct Driver {
     /// The model's input-side effects (delay, lag, play, slack) on the motor
     /// forces; identity unless the scenario's `[effects]` switch them on.
     shaper: crate::sim::InputShaper,
+    /// The motor forces the last step applied, after the input-side effects
+    /// and clamped at 0 (cables only pull), N: the pull at each motor.
+    applied: [f64; 3],
 }
 
 impl Driver {
@@ -429,6 +434,7 @@ impl Driver {
             pending: Default::default(),
             positions: None,
             shaper,
+            applied: [0.0; 3],
         })
     }
 
@@ -457,6 +463,11 @@ impl Driver {
     pub fn log(&self) -> &[Event] {
         &self.log
     }
+    /// The motor forces the last step applied (after the input-side
+    /// effects, clamped at 0), N; 0 before the first step.
+    pub fn applied_forces(&self) -> [f64; 3] {
+        self.applied
+    }
     /// Scheduled events not applied yet.
     pub fn pending(&self) -> usize {
         self.pending.len()
@@ -478,6 +489,19 @@ impl Driver {
             end_step: self.state.step,
             events: self.log.clone(),
         }
+    }
+
+    /// The whole plan of this run: the commands applied so far and the
+    /// scheduled ones still to come, as a session; replaying it to any step
+    /// gives the state this run has (or will have) there.
+    pub fn plan(&self) -> Session {
+        let mut s = self.session();
+        s.events.extend(self.pending.iter().cloned());
+        s.end_step = s
+            .events
+            .last()
+            .map_or(s.end_step, |e| e.step.max(s.end_step));
+        s
     }
 
     /// Applies `command` now (at the current step boundary) and logs it.
@@ -636,6 +660,7 @@ impl Driver {
         let mut inputs = self.inputs()?;
         let dt = self.model.integration().dt;
         inputs.motor_forces = self.shaper.apply(self.state.t, dt, inputs.motor_forces);
+        self.applied = inputs.motor_forces.map(|f| f.max(0.0));
         step(&self.model, &mut self.state, &inputs, &mut self.ws)?;
         self.positions = None;
         Ok(())
