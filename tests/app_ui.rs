@@ -112,7 +112,7 @@ fn the_panels_show_the_state_they_are_given() {
     .unwrap();
     d.run_to(200).unwrap();
     let (observation, inputs) = d.observe().unwrap();
-    let model = d.model().clone();
+    let model = d.shared_model();
     let tip = observation.tip_in_world();
     let theta1 = observation.segments[0].theta.to_degrees();
     slot.publish(Published {

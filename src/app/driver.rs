@@ -395,7 +395,9 @@ pub struct Driver {
     start: Scenario,
     /// The current robot, model and sim settings (parameter edits change it).
     base: Scenario,
-    model: Model,
+    /// Shared with every [`crate::app::sim_thread::Published`] snapshot, so
+    /// publishing a frame does not copy the model.
+    model: std::sync::Arc<Model>,
     state: State,
     ws: Workspace,
     controls: Controls,
@@ -426,7 +428,7 @@ impl Driver {
         Ok(Driver {
             start: scenario.clone(),
             base: scenario.clone(),
-            model,
+            model: std::sync::Arc::new(model),
             state,
             ws,
             controls: Controls::default(),
@@ -452,6 +454,11 @@ impl Driver {
 
     pub fn model(&self) -> &Model {
         &self.model
+    }
+
+    /// The model, shared (a reference count, not a copy).
+    pub fn shared_model(&self) -> std::sync::Arc<Model> {
+        self.model.clone()
     }
     pub fn state(&self) -> &State {
         &self.state
@@ -555,7 +562,7 @@ impl Driver {
                 sc.robot = (**robot).clone();
                 let model = sc.model().map_err(|e| DriverError::Params(e.to_string()))?;
                 let same_layout = model.nq() == self.model.nq();
-                self.model = model;
+                self.model = std::sync::Arc::new(model);
                 self.base = sc;
                 self.ws = self.model.workspace();
                 if !same_layout {

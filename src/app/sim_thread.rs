@@ -97,8 +97,9 @@ pub struct Published {
     pub controls: Controls,
     /// Current robot parameters.
     pub robot: RobotParams,
-    /// The model as it is being stepped (for scene building).
-    pub model: crate::sim::Model,
+    /// The model as it is being stepped (for scene building), shared with
+    /// the sim thread: publishing does not copy it.
+    pub model: std::sync::Arc<crate::sim::Model>,
     /// Steps taken.
     pub step: u64,
     /// Fixed step, s.
@@ -599,7 +600,7 @@ impl SimLoop {
                 return;
             }
         };
-        let model = self.driver.model().clone();
+        let model = self.driver.shared_model();
         self.latest.publish(Published {
             observation,
             inputs,

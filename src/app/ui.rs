@@ -682,7 +682,7 @@ impl AppUi {
         inputs.motor_forces = [0.0; 3];
         w.request(TeleopRequest {
             target: self.teleop_target,
-            model: p.model.clone(),
+            model: (*p.model).clone(),
             inputs,
             max_force: self.options.max_force,
             guess: self.forces,
@@ -911,7 +911,7 @@ impl AppUi {
             ..Default::default()
         };
         let logger = crate::rr::Recorder::new(&[target], options)
-            .and_then(|r| crate::rr::LoggerThread::spawn(r, p.model.clone()));
+            .and_then(|r| crate::rr::LoggerThread::spawn(r, (*p.model).clone()));
         match logger {
             Ok(l) => {
                 self.sim.send(SimMessage::Record(Some(Box::new(l))));

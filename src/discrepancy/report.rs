@@ -747,7 +747,10 @@ pub fn write_report(
     // The run itself, so that the folder stands alone (`srcbot app --report`);
     // where an input already is that file, it stays as it is.
     for (name, text) in [
-        ("scenario.toml", sc.to_toml().map_err(std::io::Error::other)?),
+        (
+            "scenario.toml",
+            sc.to_toml().map_err(std::io::Error::other)?,
+        ),
         ("measured.csv", m.to_csv()),
     ] {
         if crate::files::check_not_input(&dir.join(name), inputs).is_ok() {
