@@ -19,6 +19,7 @@ pub mod app;
 pub mod discrepancy;
 pub mod files;
 pub mod hw;
+pub mod loopback;
 pub mod render;
 pub mod rr;
 pub mod sim;

@@ -134,6 +134,21 @@ struct AppArgs {
     /// Rerun logging from the start (the app's Rerun panel starts and stops it too).
     #[command(flatten)]
     record: srcbot::rr::cli::RecordArgs,
+    /// Connect the hardware panel at start: can0 | emulator | emulator:v3_5 |
+    /// emulator:plant=FILE. With --headless: connect, arm, mirror the sliders.
+    #[arg(long)]
+    hardware: Option<String>,
+    /// A robot file (scenario TOML, may carry hidden [effects]) behind the
+    /// emulated motors; needs --hardware emulator.
+    #[arg(long)]
+    plant: Option<PathBuf>,
+    /// A position stream to attach: a CSV file that grows, or udp://HOST:PORT.
+    #[arg(long)]
+    tracker: Option<String>,
+    /// At exit, write the hardware session's measured run (scenario.toml,
+    /// measured.csv, telemetry.csv) to this folder.
+    #[arg(long)]
+    export_measured: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -146,6 +161,9 @@ enum HwCommand {
         /// Probe the in-process motor emulator instead of a bus.
         #[arg(long)]
         emulator: bool,
+        /// A robot file behind the emulated motors (with --emulator).
+        #[arg(long, requires = "emulator")]
+        plant: Option<PathBuf>,
     },
     /// Send motor off (0x80) to every motor: the command-line emergency stop.
     /// Without --can or --emulator it uses can0.
@@ -209,6 +227,10 @@ fn run_app(a: AppArgs) -> Result<()> {
         max_force: a.max_force,
         hardware_config: a.hardware_config,
         record: a.record,
+        hardware: a.hardware,
+        plant: a.plant,
+        tracker: a.tracker,
+        export_measured: a.export_measured,
     };
     srcbot::app::run(&opts)?;
     Ok(())
@@ -285,10 +307,20 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Some(Command::Hw { command }) => match command {
-            HwCommand::Probe { can, emulator } => {
+            HwCommand::Probe {
+                can,
+                emulator,
+                plant,
+            } => {
                 let spec = transport_spec(can, emulator)?;
-                let mut t = srcbot::hw::cli::open_transport(&spec)
-                    .with_context(|| format!("opening {spec}"))?;
+                let spec = srcbot::app::hardware_spec(&spec, plant.as_deref())
+                    .map_err(anyhow::Error::msg)?;
+                let mut t = srcbot::hw::cli::open_transport_with(
+                    &spec,
+                    &srcbot::hw::cli::EMULATOR_DEFAULT_IDS,
+                    &srcbot::loopback::load_plant,
+                )
+                .with_context(|| format!("opening {spec}"))?;
                 let motors = srcbot::hw::cli::probe(t.as_mut(), None)
                     .with_context(|| format!("probing {spec}"))?;
                 if motors.is_empty() {

@@ -2,14 +2,23 @@
 //! emulator), show the bridge's state machine, arm / disarm / emergency
 //! stop, each motor's live readings, and mirror the force sliders to the
 //! motors. All safety logic lives in [`crate::hw::bridge`]; this is its UI.
+//!
+//! The interface `emulator:plant=FILE.toml` puts a simulated robot behind the
+//! emulated motors ([`crate::loopback::SimPlant`]). Every bridge cycle's
+//! telemetry is kept from Connect on (also after Disconnect, until the next
+//! Connect); "Export measured run" writes it as `scenario.toml` (the forces
+//! commanded) and `measured.csv` (cable lengths and tensions, plus the guider
+//! positions of an attached position stream) for `srcbot discrepancy`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use egui::Color32;
 
 use crate::hw::bridge::{BridgeHandle, BridgeSnapshot, BridgeState, WatchdogStage};
-use crate::hw::codec::Position;
-use crate::hw::{Bridge, HardwareConfig, Protocol, open_transport};
+use crate::hw::telemetry::TelemetryLog;
+use crate::hw::tracker::{TrackerReader, TrackerSource, clock_offset};
+use crate::hw::{Bridge, HardwareConfig, Protocol};
+use crate::sim::Scenario;
 
 /// Panel state.
 pub struct HwPanel {
@@ -22,11 +31,20 @@ pub struct HwPanel {
     pub mirror: bool,
     /// Last error, in words.
     pub error: Option<String>,
-    /// Cable displacement per motor since connect, m (angle × spool radius, unwrapped).
-    displacement: [f64; 3],
-    last_angle: [Option<f64>; 3],
+    /// Cable displacement per motor since connect, m (unwrapped output
+    /// angle × spool radius, counted by the bridge every cycle).
+    displacement: Vec<f64>,
     /// Latest snapshot.
     pub snapshot: Option<BridgeSnapshot>,
+    /// Telemetry of the current (or last) connection.
+    telemetry: Option<TelemetryLog>,
+    /// The model a measured run is exported against (the app's scenario).
+    pub nominal: Option<Scenario>,
+    /// Folder "Export measured run" writes to.
+    pub export_dir: String,
+    /// Position stream source: a file path or `udp://HOST:PORT`.
+    pub tracker_source: String,
+    tracker: Option<TrackerReader>,
 }
 
 impl HwPanel {
@@ -38,10 +56,67 @@ impl HwPanel {
             config: None,
             mirror: false,
             error: None,
-            displacement: [0.0; 3],
-            last_angle: [None; 3],
+            displacement: Vec::new(),
             snapshot: None,
+            telemetry: None,
+            nominal: None,
+            export_dir: "measured_run".into(),
+            tracker_source: String::new(),
+            tracker: None,
         }
+    }
+
+    /// The telemetry of the current (or last) connection.
+    pub fn telemetry(&self) -> Option<&TelemetryLog> {
+        self.telemetry.as_ref()
+    }
+
+    /// Starts reading a position stream (a file path or `udp://HOST:PORT`).
+    pub fn start_tracker(&mut self, source: &str) -> Result<(), String> {
+        let src: TrackerSource = source.trim().parse()?;
+        let r = TrackerReader::start(src).map_err(|e| format!("tracker {source}: {e}"))?;
+        self.tracker = Some(r);
+        Ok(())
+    }
+
+    /// The attached position stream, if any.
+    pub fn tracker(&self) -> Option<&TrackerReader> {
+        self.tracker.as_ref()
+    }
+
+    /// Writes the measured run of the current (or last) connection to `dir`
+    /// (`scenario.toml`, `measured.csv`, `telemetry.csv`); returns a summary.
+    pub fn export_measured(&self, dir: &Path) -> Result<String, String> {
+        let log = self
+            .telemetry
+            .as_ref()
+            .ok_or("no hardware session recorded yet: connect first")?;
+        let rows = log.rows();
+        let nominal = match &self.nominal {
+            Some(s) => s.clone(),
+            None => crate::sim::scenario::builtin("default").ok_or("no default scenario")?,
+        };
+        let positions = self.tracker.as_ref().map(|t| t.samples()).unwrap_or_default();
+        let offset = if positions.is_empty() {
+            0.0
+        } else {
+            tracker_offset(&positions, &rows).unwrap_or(0.0)
+        };
+        let run = crate::loopback::measured_run(&nominal, &rows, &positions, offset)
+            .map_err(|e| e.to_string())?;
+        run.write(dir).map_err(|e| e.to_string())?;
+        Ok(format!(
+            "wrote {}: {} cycles, {} actuation entries, {} tracker samples (clock offset {:.3} s){}",
+            dir.display(),
+            rows.len(),
+            run.scenario.actuation.len(),
+            positions.len(),
+            offset,
+            match log.dropped() {
+                0 => String::new(),
+                n => format!("; {n} cycles past the log's capacity were not kept"),
+            }
+        ))
     }
 
     /// True while a bridge runs.
@@ -62,23 +137,31 @@ impl HwPanel {
             },
             None => {
                 let mut c = HardwareConfig::default();
-                if self.spec.trim().ends_with("v3_5") {
+                if let Ok(crate::hw::cli::InterfaceSpec::Emulator {
+                    protocol: Protocol::V3_5,
+                    ..
+                }) = crate::hw::cli::parse_spec(&self.spec)
+                {
                     c.protocol = Protocol::V3_5;
                 }
                 c
             }
         };
-        let result = open_transport(&self.spec)
-            .map_err(|e| e.to_string())
+        let result = crate::hw::cli::open_transport_with(
+            &self.spec,
+            &cfg.motor_ids,
+            &crate::loopback::load_plant,
+        )
+        .map_err(|e| e.to_string())
             .and_then(|t| Bridge::new(cfg.clone(), t).map_err(|e| e.to_string()))
             .and_then(|b| BridgeHandle::spawn(b).map_err(|e| e.to_string()));
         match result {
             Ok(h) => {
+                self.telemetry = Some(h.telemetry());
                 self.handle = Some(h);
+                self.displacement = vec![0.0; cfg.motors()];
                 self.config = Some(cfg);
                 self.error = None;
-                self.displacement = [0.0; 3];
-                self.last_angle = [None; 3];
             }
             Err(e) => self.error = Some(format!("cannot connect to {}: {e}", self.spec)),
         }
@@ -93,6 +176,13 @@ impl HwPanel {
         self.snapshot = None;
     }
 
+    /// Requests arming (a refusal shows in the snapshot's disarm reason).
+    pub fn arm(&self) {
+        if let Some(h) = &self.handle {
+            h.arm();
+        }
+    }
+
     /// Emergency stop: 0x80 to every motor, latched until re-armed.
     pub fn emergency_stop(&mut self) {
         self.mirror = false;
@@ -101,32 +191,25 @@ impl HwPanel {
         }
     }
 
-    /// Per frame: feed the watchdog with the sliders when mirroring, read the
-    /// latest snapshot, integrate cable displacement.
+    /// Per frame: feed the watchdog with the sliders when mirroring (slider k
+    /// drives the motor of cable k; motors of cables without a slider hold
+    /// the pretension), read the latest snapshot and cable displacement.
     pub fn update(&mut self, forces: [f64; 3]) {
         let Some(h) = &self.handle else {
             return;
         };
+        let n = self.displacement.len();
         if self.mirror {
-            h.set_forces(forces);
+            h.set_forces(&forces[..n.min(forces.len())]);
         }
         let s = h.snapshot();
-        let spool = self.config.as_ref().map_or(0.0, |c| c.spool_radius_m);
-        for (k, m) in s.motors.iter().enumerate() {
-            if let Some(fb) = &m.feedback {
-                let a = fb.position.as_rad();
-                let wrap = match fb.position {
-                    Position::Encoder { .. } => Some(std::f64::consts::TAU),
-                    Position::OutputAngle { .. } => None,
-                };
-                if let Some(prev) = self.last_angle[k] {
-                    let mut d = a - prev;
-                    if let Some(w) = wrap {
-                        d = (d + w / 2.0).rem_euclid(w) - w / 2.0;
-                    }
-                    self.displacement[k] += d * spool;
+        if let Some(log) = &self.telemetry
+            && let Some(row) = log.len().checked_sub(1).and_then(|i| log.rows_from(i).pop())
+        {
+            for (k, m) in row.motors.iter().enumerate() {
+                if let (Some(d), Some(smp)) = (self.displacement.get_mut(k), &m.sample) {
+                    *d = smp.cable_displacement_m;
                 }
-                self.last_angle[k] = Some(a);
             }
         }
         if s.state != BridgeState::Armed {
@@ -250,19 +333,62 @@ impl HwPanel {
                         }
                     }
                 }
-                ui.monospace(format!("{:.2}", self.displacement[k] * 1e3));
                 ui.monospace(
-                    sim_cable_lengths.map_or("-".into(), |l| format!("{:.2}", l[k] * 1e3)),
+                    self.displacement
+                        .get(k)
+                        .map_or("-".into(), |d| format!("{:.2}", d * 1e3)),
+                );
+                ui.monospace(
+                    sim_cable_lengths
+                        .and_then(|l| l.get(k).copied())
+                        .map_or("-".into(), |l| format!("{:.2}", l * 1e3)),
                 );
                 ui.end_row();
             }
         });
-        ui.small(format!(
-            "commanded: {:.2} / {:.2} / {:.2} N",
-            s.motors[0].commanded_force_n,
-            s.motors[1].commanded_force_n,
-            s.motors[2].commanded_force_n
-        ));
+        let commanded: Vec<String> = s
+            .motors
+            .iter()
+            .map(|m| format!("{:.2}", m.commanded_force_n))
+            .collect();
+        ui.small(format!("commanded: {} N", commanded.join(" / ")));
+        self.recording_ui(ui, status);
+    }
+
+    /// Position stream and measured-run export.
+    fn recording_ui(&mut self, ui: &mut egui::Ui, status: &mut String) {
+        ui.horizontal(|ui| {
+            ui.label("tracker");
+            ui.add(egui::TextEdit::singleline(&mut self.tracker_source).desired_width(130.0))
+                .on_hover_text("a CSV file that grows, or udp://HOST:PORT");
+            if self.tracker.is_none() && ui.button("Attach").clicked() {
+                let src = self.tracker_source.clone();
+                *status = match self.start_tracker(&src) {
+                    Ok(()) => format!("reading positions from {src}"),
+                    Err(e) => e,
+                };
+            }
+        });
+        if let Some(t) = &self.tracker {
+            let bad = t.bad_lines().total();
+            ui.small(format!(
+                "tracker: {} samples, {bad} bad lines skipped",
+                t.samples().len()
+            ));
+        }
+        ui.horizontal(|ui| {
+            ui.add(egui::TextEdit::singleline(&mut self.export_dir).desired_width(130.0));
+            if ui
+                .add_enabled(self.telemetry.is_some(), egui::Button::new("Export measured run"))
+                .clicked()
+            {
+                let dir = PathBuf::from(self.export_dir.trim());
+                *status = match self.export_measured(&dir) {
+                    Ok(m) => m,
+                    Err(e) => format!("export failed: {e}"),
+                };
+            }
+        });
     }
 }
 
@@ -270,4 +396,36 @@ impl Drop for HwPanel {
     fn drop(&mut self) {
         self.disconnect();
     }
+}
+
+/// The tracker clock against the bridge clock ([`clock_offset`]) from the
+/// distance of the first tracked guider from its start and the summed
+/// cable displacement.
+pub fn tracker_offset(
+    positions: &[crate::hw::tracker::PositionSample],
+    rows: &[crate::hw::telemetry::TelemetryRow],
+) -> Option<f64> {
+    let start = positions.first()?.guiders.first()?.1;
+    let a: Vec<(f64, f64)> = positions
+        .iter()
+        .filter_map(|p| {
+            let q = p.guiders.first()?.1;
+            let d = (0..3).map(|i| (q[i] - start[i]).powi(2)).sum::<f64>().sqrt();
+            Some((p.t, d))
+        })
+        .collect();
+    let b: Vec<(f64, f64)> = rows
+        .iter()
+        .filter_map(|r| {
+            let mut sum = 0.0;
+            let mut at = None;
+            for m in &r.motors {
+                let s = m.sample.as_ref()?;
+                sum += s.cable_displacement_m.abs();
+                at = Some(s.sampled_at.as_secs_f64());
+            }
+            Some((at?, sum))
+        })
+        .collect();
+    clock_offset(&a, &b)
 }

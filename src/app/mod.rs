@@ -83,6 +83,85 @@ pub struct AppOptions {
     pub hardware_config: Option<PathBuf>,
     /// Rerun logging from the start (`--rrd`, `--rerun`, `--rerun-url`, `--log-every`).
     pub record: crate::rr::cli::RecordArgs,
+    /// Connect the hardware panel to this interface at start (`can0`,
+    /// `emulator`, `emulator:v3_5`, `emulator:plant=F`). With `--headless`
+    /// the session is scripted: connect, arm, mirror the sliders.
+    pub hardware: Option<String>,
+    /// A robot file behind the emulated motors (`--plant`; the interface
+    /// must be an emulator).
+    pub plant: Option<PathBuf>,
+    /// A position stream to attach (a file path or `udp://HOST:PORT`).
+    pub tracker: Option<String>,
+    /// At exit, write the hardware session's measured run to this folder
+    /// (`scenario.toml`, `measured.csv`, `telemetry.csv`).
+    pub export_measured: Option<PathBuf>,
+}
+
+/// How long a scripted hardware session waits for the motors to answer and arm.
+pub const HARDWARE_CONNECT_LIMIT: Duration = Duration::from_secs(5);
+
+/// The interface spec of `--hardware` with `--plant` folded in.
+pub fn hardware_spec(hardware: &str, plant: Option<&std::path::Path>) -> Result<String, String> {
+    let Some(p) = plant else {
+        return Ok(hardware.to_owned());
+    };
+    let spec = crate::hw::cli::parse_spec(hardware).map_err(|e| e.to_string())?;
+    match spec {
+        crate::hw::cli::InterfaceSpec::Emulator { plant: Some(_), .. } => Err(format!(
+            "--plant {} and a plant in --hardware {hardware}: give one",
+            p.display()
+        )),
+        crate::hw::cli::InterfaceSpec::Emulator { .. } => {
+            Ok(format!("{}:plant={}", hardware.trim(), p.display()))
+        }
+        crate::hw::cli::InterfaceSpec::Can(_) => Err(format!(
+            "--plant {}: a plant stands behind emulated motors only (use --hardware emulator)",
+            p.display()
+        )),
+    }
+}
+
+/// Connects the panel, waits for every motor, arms and mirrors the sliders.
+fn start_hardware_session(ui: &mut AppUi, arm: bool) -> Result<(), AppError> {
+    ui.hardware.connect();
+    if let Some(e) = &ui.hardware.error {
+        return Err(AppError::Input(e.clone()));
+    }
+    if !arm {
+        return Ok(());
+    }
+    let start = Instant::now();
+    let mut armed_asked = false;
+    loop {
+        ui.hardware.update(ui.forces);
+        let s = ui.hardware.snapshot.clone();
+        match s.as_ref().map(|s| s.state) {
+            Some(crate::hw::BridgeState::Armed) => {
+                ui.hardware.mirror = true;
+                return Ok(());
+            }
+            Some(crate::hw::BridgeState::Connected)
+                if !armed_asked
+                    && s.as_ref()
+                        .is_some_and(|s| s.motors.iter().all(|m| m.status.is_some())) =>
+            {
+                ui.hardware.arm();
+                armed_asked = true;
+            }
+            _ => {}
+        }
+        if start.elapsed() > HARDWARE_CONNECT_LIMIT {
+            let why = s
+                .and_then(|s| s.disarm_reason.or(s.fatal_error))
+                .unwrap_or_else(|| "the motors did not answer".into());
+            return Err(AppError::Input(format!(
+                "hardware {}: not armed within {} s: {why}",
+                ui.hardware.spec,
+                HARDWARE_CONNECT_LIMIT.as_secs()
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
 }
 
 /// Runs the app until its window closes or its script ends.
@@ -98,6 +177,28 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
     // A broken hardware config is found now, not at the first Connect.
     if let Some(p) = &opts.hardware_config {
         crate::hw::config::HardwareConfig::load(p).map_err(|e| AppError::Input(e.to_string()))?;
+    }
+    let hardware = match (&opts.hardware, &opts.plant) {
+        (Some(h), p) => Some(hardware_spec(h, p.as_deref()).map_err(AppError::Input)?),
+        (None, Some(p)) => {
+            return Err(AppError::Input(format!(
+                "--plant {}: needs --hardware emulator",
+                p.display()
+            )));
+        }
+        (None, None) => None,
+    };
+    if opts.export_measured.is_some() && hardware.is_none() {
+        return Err(AppError::Input(
+            "--export-measured: needs --hardware (a hardware session to export)".into(),
+        ));
+    }
+    // A broken plant file is found now too.
+    if let Some(h) = &hardware
+        && let Ok(crate::hw::cli::InterfaceSpec::Emulator { plant: Some(p), .. }) =
+            crate::hw::cli::parse_spec(h)
+    {
+        crate::loopback::SimPlant::load(&p).map_err(|e| AppError::Input(e.to_string()))?;
     }
     if let Some(f) = opts.speed
         && !(f.is_finite() && f >= 0.0)
@@ -176,6 +277,16 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         ui.log_every = e;
     }
     ui.paused = opts.paused;
+    ui.hardware.nominal = Some(scenario.clone());
+    if let Some(t) = &opts.tracker {
+        ui.hardware
+            .start_tracker(t)
+            .map_err(AppError::Input)?;
+    }
+    if let Some(h) = hardware {
+        ui.hardware.spec = h;
+        start_hardware_session(&mut ui, opts.headless)?;
+    }
     let finish = Finish {
         exit_after: opts.exit_after,
     };
@@ -197,6 +308,13 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
             .map_err(|e| AppError::Input(format!("{}: {e}", p.display())))?;
     }
     ui.hardware.disconnect();
+    if let Some(dir) = &opts.export_measured {
+        let msg = ui
+            .hardware
+            .export_measured(dir)
+            .map_err(|e| AppError::Input(format!("--export-measured {}: {e}", dir.display())))?;
+        eprintln!("srcbot: {msg}");
+    }
     ui.sim.shutdown();
     Ok(())
 }

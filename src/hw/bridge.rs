@@ -41,7 +41,8 @@ use thiserror::Error;
 use super::codec::{
     DecodeError, Feedback, Frame, Protocol, Reply, Request, Status1, decode_reply, encode_request,
 };
-use super::config::{CABLES, ConfigError, HardwareConfig};
+use super::config::{ConfigError, HardwareConfig};
+use super::telemetry::{MotorTelemetry, TelemetryLog, TelemetryRow, Unwrapper};
 use super::transport::Transport;
 
 /// Cycles during which 0x80 is repeated after a disarm (survives a lost frame).
@@ -120,8 +121,8 @@ pub struct BridgeSnapshot {
     /// A fatal error (protocol mismatch): nothing will be sent until the
     /// config is fixed and the bridge rebuilt.
     pub fatal_error: Option<String>,
-    /// Per-cable motors, in config order.
-    pub motors: [MotorSnapshot; CABLES],
+    /// Per-cable motors, in config order (motor k winds cable k + 1).
+    pub motors: Vec<MotorSnapshot>,
     /// Cycles run.
     pub cycles: u64,
     /// Frames received that are no reply of a configured motor.
@@ -199,6 +200,13 @@ struct MotorTrack {
     target_force_n: f64,
     commanded_force_n: f64,
     commanded_current_a: f64,
+    /// When the request now awaiting its reply was sent.
+    sent_at: Duration,
+    /// When the request behind the latest feedback was sent.
+    feedback_sampled_at: Option<Duration>,
+    /// Feedback arrived in this cycle.
+    fresh: bool,
+    unwrap: Unwrapper,
 }
 
 impl MotorTrack {
@@ -215,6 +223,10 @@ impl MotorTrack {
             target_force_n: 0.0,
             commanded_force_n: 0.0,
             commanded_current_a: 0.0,
+            sent_at: Duration::ZERO,
+            feedback_sampled_at: None,
+            fresh: false,
+            unwrap: Unwrapper::default(),
         }
     }
 
@@ -234,8 +246,8 @@ pub struct Bridge<T: Transport> {
     cfg: HardwareConfig,
     transport: T,
     state: BridgeState,
-    motors: [MotorTrack; CABLES],
-    setpoint_n: [f64; CABLES],
+    motors: Vec<MotorTrack>,
+    setpoint_n: Vec<f64>,
     setpoint_at: Option<Duration>,
     now: Duration,
     last_cycle: Option<Duration>,
@@ -258,13 +270,14 @@ impl<T: Transport> Bridge<T> {
     /// invalid config builds nothing (so arms nothing).
     pub fn new(cfg: HardwareConfig, transport: T) -> Result<Self, BridgeError> {
         cfg.validate()?;
-        let motors = cfg.motor_ids.map(MotorTrack::new);
+        let motors: Vec<MotorTrack> = cfg.motor_ids.iter().copied().map(MotorTrack::new).collect();
+        let n = motors.len();
         Ok(Self {
             cfg,
             transport,
             state: BridgeState::Disconnected,
             motors,
-            setpoint_n: [0.0; CABLES],
+            setpoint_n: vec![0.0; n],
             setpoint_at: None,
             now: Duration::ZERO,
             last_cycle: None,
@@ -299,10 +312,20 @@ impl<T: Transport> Bridge<T> {
     }
 
     /// The UI's cable forces, N, cable order as in `motor_ids`, stamped `now`.
-    /// Any value is accepted; clamping happens in [`Bridge::cycle`].
-    pub fn set_forces(&mut self, forces_n: [f64; CABLES], now: Duration) {
-        self.setpoint_n = forces_n;
+    /// Any value is accepted; clamping happens in [`Bridge::cycle`]. Missing
+    /// entries (fewer forces than motors) mean the pretension; extra ones are
+    /// ignored.
+    pub fn set_forces(&mut self, forces_n: impl AsRef<[f64]>, now: Duration) {
+        let f = forces_n.as_ref();
+        for (k, sp) in self.setpoint_n.iter_mut().enumerate() {
+            *sp = f.get(k).copied().unwrap_or(0.0);
+        }
         self.setpoint_at = Some(now);
+    }
+
+    /// Number of motors (= cables).
+    pub fn motors(&self) -> usize {
+        self.motors.len()
     }
 
     /// Arms: from the next cycle on, currents are sent. Requires every motor
@@ -318,7 +341,7 @@ impl<T: Transport> Bridge<T> {
         }
         if self.cfg.protocol == Protocol::V3_5 {
             let timeout_ms = self.cfg.comm_timeout_ms;
-            for i in 0..CABLES {
+            for i in 0..self.motors.len() {
                 self.send_request(i, Request::SetCommTimeout { timeout_ms });
             }
         }
@@ -385,7 +408,7 @@ impl<T: Transport> Bridge<T> {
 
     /// Sends 0x80 to every motor, ignoring errors (best effort).
     fn send_off_all(&mut self) {
-        for i in 0..CABLES {
+        for i in 0..self.motors.len() {
             self.send_request(i, Request::MotorOff);
         }
     }
@@ -439,6 +462,15 @@ impl<T: Transport> Bridge<T> {
                     return;
                 };
                 self.protocol_confirmed = true;
+                if let Reply::Torque(fb) | Reply::Status2(fb) = &reply {
+                    m.fresh = true;
+                    m.feedback_sampled_at = Some(m.sent_at);
+                    let turn = match self.cfg.protocol {
+                        Protocol::V1_62 => Some(self.cfg.encoder_gear_ratio),
+                        Protocol::V3_5 => None,
+                    };
+                    m.unwrap.update(fb.position.as_rad(), turn);
+                }
                 m.replied = true;
                 m.ever_replied = true;
                 m.missed = 0;
@@ -478,6 +510,9 @@ impl<T: Transport> Bridge<T> {
         self.now = now;
         self.last_cycle = Some(now);
         self.cycles += 1;
+        for m in &mut self.motors {
+            m.fresh = false;
+        }
 
         // 1. Replies to what was sent before.
         for _ in 0..MAX_FRAMES_PER_CYCLE {
@@ -535,14 +570,14 @@ impl<T: Transport> Bridge<T> {
                     .current_for_force(m.commanded_force_n)
                     .clamp(0.0, self.cfg.current_limit_a);
             }
-            for i in 0..CABLES {
+            for i in 0..self.motors.len() {
                 let current_a = self.motors[i].commanded_current_a;
                 self.send_main(i, Request::Torque { current_a });
             }
         } else {
             let off = self.estop_latched || self.off_repeats > 0;
             self.off_repeats = self.off_repeats.saturating_sub(1);
-            for i in 0..CABLES {
+            for i in 0..self.motors.len() {
                 let req = if off {
                     Request::MotorOff
                 } else {
@@ -554,13 +589,14 @@ impl<T: Transport> Bridge<T> {
 
         // 6. Status 1: round-robin at status_poll_hz per motor; a motor whose
         //    status is unknown is asked every cycle.
-        let interval = Duration::from_secs_f64(1.0 / (self.cfg.status_poll_hz * CABLES as f64));
-        let mut polled = [false; CABLES];
+        let n = self.motors.len();
+        let interval = Duration::from_secs_f64(1.0 / (self.cfg.status_poll_hz * n as f64));
+        let mut polled = vec![false; n];
         if now >= self.next_poll_at {
             let i = self.poll_index;
             self.send_request(i, Request::ReadStatus1);
             polled[i] = true;
-            self.poll_index = (i + 1) % CABLES;
+            self.poll_index = (i + 1) % n;
             self.next_poll_at += interval;
             if self.next_poll_at <= now {
                 self.next_poll_at = now + interval;
@@ -575,7 +611,9 @@ impl<T: Transport> Bridge<T> {
 
     fn send_main(&mut self, i: usize, req: Request) {
         let sent = self.send_request(i, req);
+        let now = self.now;
         let m = &mut self.motors[i];
+        m.sent_at = now;
         m.awaiting = sent;
         m.replied = false;
     }
@@ -606,28 +644,32 @@ impl<T: Transport> Bridge<T> {
         None
     }
 
-    fn watchdog_targets(&mut self, now: Duration) -> [f64; CABLES] {
+    fn watchdog_targets(&mut self, now: Duration) -> Vec<f64> {
         let pre = self.cfg.pretension_n;
+        let n = self.motors.len();
         if self.state != BridgeState::Armed {
             self.watchdog = WatchdogStage::Fresh;
-            return [0.0; CABLES];
+            return vec![0.0; n];
         }
         let wd = self.cfg.watchdog_period();
         let age = self.setpoint_at.map(|t| now.saturating_sub(t));
         match age {
             Some(a) if a <= wd => {
                 self.watchdog = WatchdogStage::Fresh;
-                self.setpoint_n.map(|f| {
-                    if f.is_nan() {
-                        pre
-                    } else {
-                        f.clamp(pre, self.cfg.force_limit_n)
-                    }
-                })
+                self.setpoint_n
+                    .iter()
+                    .map(|&f| {
+                        if f.is_nan() {
+                            pre
+                        } else {
+                            f.clamp(pre, self.cfg.force_limit_n)
+                        }
+                    })
+                    .collect()
             }
             Some(a) if a <= 2 * wd => {
                 self.watchdog = WatchdogStage::Pretension;
-                [pre; CABLES]
+                vec![pre; n]
             }
             _ => {
                 let ms = age.map_or(0, |a| a.as_millis());
@@ -636,15 +678,60 @@ impl<T: Transport> Bridge<T> {
                     self.cfg.watchdog_ms
                 ));
                 self.watchdog = WatchdogStage::Tripped;
-                [0.0; CABLES]
+                vec![0.0; n]
             }
+        }
+    }
+
+    /// This cycle's telemetry (see [`super::telemetry`]).
+    pub fn telemetry(&self) -> TelemetryRow {
+        let r = self.cfg.spool_radius_m;
+        let p = self.cfg.protocol;
+        let armed = self.state == BridgeState::Armed;
+        let motors = self
+            .motors
+            .iter()
+            .map(|m| {
+                let sent_current_a = match super::codec::torque_request_raw(p, m.commanded_current_a)
+                {
+                    Ok(raw) if armed => f64::from(raw) * p.request_amps_per_lsb(),
+                    _ => 0.0,
+                };
+                MotorTelemetry {
+                id: m.id,
+                commanded_force_n: m.commanded_force_n,
+                commanded_current_a: m.commanded_current_a,
+                sent_current_a,
+                sent_force_n: self.cfg.force_for_current(sent_current_a),
+                sample: match (m.fresh, m.feedback, m.feedback_sampled_at) {
+                    (true, Some(fb), Some(at)) => Some(super::telemetry::MotorSample {
+                        sampled_at: at,
+                        measured_current_a: fb.current_a,
+                        shaft_position_rad: fb.position.as_rad(),
+                        shaft_speed_rad_s: fb.speed_rad_s,
+                        temperature_c: f64::from(fb.temperature_c),
+                        cable_displacement_m: m.unwrap.output_angle_rad().unwrap_or(0.0) * r,
+                        cable_tension_n: self.cfg.force_for_current(fb.current_a),
+                    }),
+                    _ => None,
+                },
+            }})
+            .collect();
+        TelemetryRow {
+            t: self.now,
+            state: self.state,
+            watchdog: self.watchdog,
+            motors,
         }
     }
 
     /// The state as the UI shows it.
     pub fn snapshot(&self) -> BridgeSnapshot {
         let max_missed = self.cfg.max_missed_replies;
-        let motors = self.motors.map(|m| MotorSnapshot {
+        let motors = self
+            .motors
+            .iter()
+            .map(|m| MotorSnapshot {
             id: m.id,
             online: m.online(max_missed),
             missed_replies: m.missed,
@@ -655,7 +742,8 @@ impl<T: Transport> Bridge<T> {
             commanded_force_n: m.commanded_force_n,
             commanded_current_a: m.commanded_current_a,
             measured_force_n: m.feedback.map(|f| self.cfg.force_for_current(f.current_a)),
-        });
+        })
+            .collect();
         BridgeSnapshot {
             time: self.now,
             state: self.state,
@@ -715,7 +803,7 @@ impl<T: Clone> LatestSlot<T> {
 }
 
 enum Command {
-    SetForces([f64; CABLES], Instant),
+    SetForces(Vec<f64>, Instant),
     Arm,
     Disarm,
     EmergencyStop,
@@ -730,28 +818,41 @@ enum Command {
 pub struct BridgeHandle {
     tx: Sender<Command>,
     slot: LatestSlot<BridgeSnapshot>,
+    telemetry: TelemetryLog,
     thread: Option<JoinHandle<()>>,
 }
 
 impl BridgeHandle {
-    /// Starts the bridge's thread (name `srcbot-hw-bridge`).
+    /// Starts the bridge's thread (name `srcbot-hw-bridge`). Every cycle's
+    /// telemetry goes to [`BridgeHandle::telemetry`].
     pub fn spawn<T: Transport + 'static>(bridge: Bridge<T>) -> std::io::Result<Self> {
         let (tx, rx) = mpsc::channel();
         let slot = LatestSlot::new(bridge.snapshot());
         let thread_slot = slot.clone();
+        let telemetry = TelemetryLog::new();
+        let thread_log = telemetry.clone();
         let thread = std::thread::Builder::new()
             .name("srcbot-hw-bridge".to_owned())
-            .spawn(move || run(bridge, rx, thread_slot))?;
+            .spawn(move || run(bridge, rx, thread_slot, thread_log))?;
         Ok(Self {
             tx,
             slot,
+            telemetry,
             thread: Some(thread),
         })
     }
 
-    /// Sets the three cable forces, N (stamped now; feeds the watchdog).
-    pub fn set_forces(&self, forces_n: [f64; CABLES]) {
-        let _ = self.tx.send(Command::SetForces(forces_n, Instant::now()));
+    /// The telemetry of every cycle since the thread started.
+    pub fn telemetry(&self) -> TelemetryLog {
+        self.telemetry.clone()
+    }
+
+    /// Sets the cable forces, N, one per motor in config order (stamped
+    /// now; feeds the watchdog).
+    pub fn set_forces(&self, forces_n: &[f64]) {
+        let _ = self
+            .tx
+            .send(Command::SetForces(forces_n.to_vec(), Instant::now()));
     }
     /// Requests arming; a refusal shows in `snapshot().disarm_reason`.
     pub fn arm(&self) {
@@ -796,6 +897,7 @@ fn run<T: Transport>(
     mut bridge: Bridge<T>,
     rx: Receiver<Command>,
     slot: LatestSlot<BridgeSnapshot>,
+    log: TelemetryLog,
 ) {
     let start = Instant::now();
     let period = bridge.config().cycle_period();
@@ -818,6 +920,7 @@ fn run<T: Transport>(
         }
         bridge.cycle(now);
         slot.publish(bridge.snapshot());
+        log.push(bridge.telemetry());
         next += period;
         let after = Instant::now();
         if next > after {
@@ -863,7 +966,7 @@ mod tests {
         }
         b.arm(t).expect("arm");
         b.cfg.current_limit_a = 0.5;
-        b.set_forces([100.0; CABLES], t);
+        b.set_forces([100.0; 3], t);
         for _ in 0..5 {
             t += Duration::from_millis(2);
             lock_emulator(&emu).advance_to(t);

@@ -173,21 +173,46 @@ pub fn stop_plan(config: Option<&Path>) -> StopPlan {
     }
 }
 
-/// Opens a transport from a spec: `emulator` (V1.62 motors 1, 2, 3 on the
-/// wall clock), `emulator:v1_62`, `emulator:v3_5`, or a CAN interface name
-/// such as `can0` (SocketCAN, Linux only).
-pub fn open_transport(spec: &str) -> Result<Box<dyn Transport>, TransportError> {
+/// What an interface spec names.
+#[derive(Clone, Debug, PartialEq)]
+pub enum InterfaceSpec {
+    /// The in-process emulator: `emulator[:v1_62|:v3_5][:plant=FILE]`.
+    Emulator {
+        /// The motors' protocol (default V1.62).
+        protocol: Protocol,
+        /// A robot file (scenario TOML) whose cables the motors wind.
+        plant: Option<std::path::PathBuf>,
+    },
+    /// A SocketCAN interface such as `can0`.
+    Can(String),
+}
+
+/// Parses an interface spec: `emulator`, `emulator:v1_62`, `emulator:v3_5`,
+/// each optionally followed by `:plant=FILE.toml` (or `emulator:plant=FILE`),
+/// or a CAN interface name.
+pub fn parse_spec(spec: &str) -> Result<InterfaceSpec, TransportError> {
     let spec = spec.trim();
+    let bad = || TransportError::BadSpec(spec.to_owned());
     if let Some(rest) = spec.strip_prefix("emulator") {
-        let protocol = match rest {
-            "" => Protocol::V1_62,
-            r => r
-                .strip_prefix(':')
-                .and_then(|p| p.parse::<Protocol>().ok())
-                .ok_or_else(|| TransportError::BadSpec(spec.to_owned()))?,
+        let mut protocol = Protocol::V1_62;
+        let mut plant = None;
+        let mut rest = match rest {
+            "" => "",
+            r => r.strip_prefix(':').ok_or_else(bad)?,
         };
-        let emu = Arc::new(Mutex::new(Emulator::new(protocol, &EMULATOR_DEFAULT_IDS)));
-        return Ok(Box::new(EmulatorTransport::realtime(emu)));
+        while !rest.is_empty() {
+            if let Some(file) = rest.strip_prefix("plant=") {
+                if file.is_empty() {
+                    return Err(bad());
+                }
+                plant = Some(std::path::PathBuf::from(file));
+                break;
+            }
+            let (head, tail) = rest.split_once(':').unwrap_or((rest, ""));
+            protocol = head.parse::<Protocol>().map_err(|_| bad())?;
+            rest = tail;
+        }
+        return Ok(InterfaceSpec::Emulator { protocol, plant });
     }
     let valid_iface = !spec.is_empty()
         && spec.len() < 16
@@ -195,9 +220,48 @@ pub fn open_transport(spec: &str) -> Result<Box<dyn Transport>, TransportError> 
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.');
     if !valid_iface {
-        return Err(TransportError::BadSpec(spec.to_owned()));
+        return Err(bad());
     }
-    open_socketcan(spec)
+    Ok(InterfaceSpec::Can(spec.to_owned()))
+}
+
+/// Builds a plant from its file (the caller knows how: the simulator lives
+/// outside this module).
+pub type PlantLoader<'a> =
+    &'a dyn Fn(&Path) -> Result<Box<dyn super::plant::CablePlant>, String>;
+
+/// Opens a transport from a spec: `emulator` (V1.62 motors 1, 2, 3 on the
+/// wall clock), `emulator:v1_62`, `emulator:v3_5`, or a CAN interface name
+/// such as `can0` (SocketCAN, Linux only). A spec with `plant=` needs
+/// [`open_transport_with`].
+pub fn open_transport(spec: &str) -> Result<Box<dyn Transport>, TransportError> {
+    open_transport_with(spec, &EMULATOR_DEFAULT_IDS, &|p| {
+        Err(format!(
+            "plant `{}`: this command cannot build an emulated robot",
+            p.display()
+        ))
+    })
+}
+
+/// [`open_transport`] with the emulator's motor IDs and a way to build the
+/// plant of a `plant=FILE` spec.
+pub fn open_transport_with(
+    spec: &str,
+    emulator_ids: &[u8],
+    load_plant: PlantLoader<'_>,
+) -> Result<Box<dyn Transport>, TransportError> {
+    match parse_spec(spec)? {
+        InterfaceSpec::Emulator { protocol, plant } => {
+            let mut emu = Emulator::new(protocol, emulator_ids);
+            if let Some(p) = plant {
+                let plant = load_plant(&p).map_err(TransportError::Plant)?;
+                emu.attach_plant(plant);
+            }
+            let emu = Arc::new(Mutex::new(emu));
+            Ok(Box::new(EmulatorTransport::realtime(emu)))
+        }
+        InterfaceSpec::Can(iface) => open_socketcan(&iface),
+    }
 }
 
 #[cfg(target_os = "linux")]

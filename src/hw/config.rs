@@ -16,8 +16,12 @@ use toml::Spanned;
 
 use super::codec::{MAX_MOTOR_ID, MIN_MOTOR_ID, Protocol};
 
-/// Number of cables, hence motors.
+/// Default number of cables, hence motors (the SRC-Bot's three).
 pub const CABLES: usize = 3;
+/// Most motors (cables) one bridge drives.
+pub const MAX_MOTORS: usize = 12;
+/// Default [`HardwareConfig::encoder_gear_ratio`] (the RMD-X8's 9:1 gearbox).
+pub const DEFAULT_ENCODER_GEAR_RATIO: f64 = 9.0;
 
 /// Default [`HardwareConfig::slew_limit_n_per_s`], N/s.
 pub const DEFAULT_SLEW_LIMIT_N_PER_S: f64 = 200.0;
@@ -43,8 +47,14 @@ pub const DEFAULT_COMM_TIMEOUT_MS: u32 = 20;
 pub struct HardwareConfig {
     /// Protocol generation of the motors (`v1_62` | `v3_5`). Required.
     pub protocol: Protocol,
-    /// Motor CAN IDs (1..=32), one per cable, cable 0 first; distinct. Required.
-    pub motor_ids: [u8; CABLES],
+    /// Motor CAN IDs (1..=32), one per cable, cable 1 first (motor
+    /// `motor_ids[k - 1]` winds cable k); distinct; as many as `cables`
+    /// (1..=12, default 3). Required.
+    pub motor_ids: Vec<u8>,
+    /// V1.62 only: encoder turns per output turn (the encoder sits on the
+    /// rotor, before the gearbox), used to turn encoder counts into cable
+    /// displacement. Default 9; in [1, 100].
+    pub encoder_gear_ratio: f64,
     /// Spool radius, m. Required; in (0, 0.5].
     pub spool_radius_m: f64,
     /// Torque constant at the output shaft, N·m/A. Required; > 0
@@ -85,7 +95,8 @@ impl Default for HardwareConfig {
     fn default() -> Self {
         Self {
             protocol: Protocol::V1_62,
-            motor_ids: [1, 2, 3],
+            motor_ids: vec![1, 2, 3],
+            encoder_gear_ratio: DEFAULT_ENCODER_GEAR_RATIO,
             spool_radius_m: 0.02,
             torque_constant_nm_per_a: 2.09,
             efficiency: 0.85,
@@ -150,6 +161,8 @@ impl std::error::Error for ConfigError {}
 struct RawConfig {
     protocol: Spanned<Protocol>,
     motor_ids: Spanned<Vec<Spanned<i64>>>,
+    cables: Option<Spanned<i64>>,
+    encoder_gear_ratio: Option<Spanned<f64>>,
     spool_radius_m: Spanned<f64>,
     torque_constant_nm_per_a: Spanned<f64>,
     efficiency: Spanned<f64>,
@@ -285,7 +298,27 @@ impl HardwareConfig {
         for (i, id) in ids.iter().enumerate() {
             spans.insert(format!("motor_ids.{i}"), id.span());
         }
-        if ids.len() != CABLES {
+        let cables = match &raw.cables {
+            None => CABLES,
+            Some(c) => {
+                spans.insert("cables".to_owned(), c.span());
+                let v = *c.get_ref();
+                match usize::try_from(v) {
+                    Ok(n) if (1..=MAX_MOTORS).contains(&n) => n,
+                    _ => {
+                        let c = Ctx {
+                            spans: &spans,
+                            ..ctx0
+                        };
+                        return Err(c.err(
+                            "cables",
+                            format!("expected 1..={MAX_MOTORS} cables, got {v}"),
+                        ));
+                    }
+                }
+            }
+        };
+        if ids.len() != cables {
             let c = Ctx {
                 spans: &spans,
                 ..ctx0
@@ -293,12 +326,17 @@ impl HardwareConfig {
             return Err(c.err(
                 "motor_ids",
                 format!(
-                    "expected exactly {CABLES} motor IDs (one per cable), got {}",
+                    "expected exactly {cables} motor IDs (one per cable{}), got {}",
+                    if raw.cables.is_some() {
+                        ", as `cables` says"
+                    } else {
+                        "; set `cables` for another count"
+                    },
                     ids.len()
                 ),
             ));
         }
-        let mut motor_ids = [0u8; CABLES];
+        let mut motor_ids = vec![0u8; cables];
         for (i, id) in ids.iter().enumerate() {
             let v = *id.get_ref();
             motor_ids[i] = match u8::try_from(v) {
@@ -318,6 +356,12 @@ impl HardwareConfig {
         let cfg = HardwareConfig {
             protocol: raw.protocol.into_inner(),
             motor_ids,
+            encoder_gear_ratio: float_field(
+                "encoder_gear_ratio",
+                raw.encoder_gear_ratio,
+                DEFAULT_ENCODER_GEAR_RATIO,
+                &mut spans,
+            ),
             spool_radius_m: raw.spool_radius_m.into_inner(),
             torque_constant_nm_per_a: raw.torque_constant_nm_per_a.into_inner(),
             efficiency: raw.efficiency.into_inner(),
@@ -395,6 +439,25 @@ impl HardwareConfig {
     }
 
     fn validate_in(&self, ctx: &Ctx<'_>) -> Result<(), ConfigError> {
+        if !(1..=MAX_MOTORS).contains(&self.motor_ids.len()) {
+            return Err(ctx.err(
+                "motor_ids",
+                format!(
+                    "expected 1..={MAX_MOTORS} motor IDs (one per cable), got {}",
+                    self.motor_ids.len()
+                ),
+            ));
+        }
+        if !(self.encoder_gear_ratio.is_finite() && (1.0..=100.0).contains(&self.encoder_gear_ratio))
+        {
+            return Err(ctx.err(
+                "encoder_gear_ratio",
+                format!(
+                    "expected encoder turns per output turn in [1, 100], got {}",
+                    crate::text::num(self.encoder_gear_ratio)
+                ),
+            ));
+        }
         for (i, &id) in self.motor_ids.iter().enumerate() {
             let key = format!("motor_ids.{i}");
             if !(MIN_MOTOR_ID..=MAX_MOTOR_ID).contains(&id) {
@@ -504,12 +567,13 @@ impl HardwareConfig {
             ));
         }
         positive("status_poll_hz", self.status_poll_hz, "Hz")?;
-        let max_hz = 1000.0 / f64::from(self.cycle_ms) / CABLES as f64;
+        let motors = self.motor_ids.len();
+        let max_hz = 1000.0 / f64::from(self.cycle_ms) / motors as f64;
         if self.status_poll_hz > max_hz {
             return Err(ctx.err(
                 "status_poll_hz",
                 format!(
-                    "expected at most {max_hz:.1} Hz (one status poll per cycle for {CABLES} motors), got {}",
+                    "expected at most {max_hz:.1} Hz (one status poll per cycle for {motors} motors), got {}",
                     self.status_poll_hz
                 ),
             ));
@@ -557,6 +621,11 @@ impl HardwareConfig {
     /// Cycle period.
     pub fn cycle_period(&self) -> Duration {
         Duration::from_millis(u64::from(self.cycle_ms))
+    }
+
+    /// Number of motors (= cables).
+    pub fn motors(&self) -> usize {
+        self.motor_ids.len()
     }
 
     /// Watchdog period.

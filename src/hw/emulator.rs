@@ -11,6 +11,14 @@
 //!   at most [`SUBSTEP`];
 //! * temperature rising with I²: `C·dT/dt = I²·R − (T − T_ambient)/R_th`.
 //!
+//! With a [`CablePlant`] attached ([`Emulator::attach_plant`]) the spring is
+//! replaced by a simulated robot: motor `i` (in ID-list order) winds the
+//! plant's cable `i`, its pull `max(0, Kt·η·I)/r` drives the robot, and its
+//! output angle and speed are the robot's taken-in cable length and rate over
+//! the spool radius. A plant that fails leaves every motor silent (no more
+//! replies, as if the rig lost power), so the bridge disarms; the reason is
+//! kept in [`Emulator::plant_error`].
+//!
 //! Commands: 0xA1 sets the current and runs the motor; 0x80 turns it off;
 //! 0x81 stops it (V1.62: until 0x88; V3.5: until the next 0xA1); 0xB3 (V3.5)
 //! arms a communication-loss timeout: when no frame reaches the motor for that
@@ -23,6 +31,7 @@
 use std::collections::VecDeque;
 use std::time::Duration;
 
+use super::plant::{CablePlant, PlantError};
 use super::codec::{
     Feedback, Frame, MotorErrors, Position, Protocol, Reply, Request, Status1,
     V1_62_ENCODER_COUNTS, decode_request, encode_reply,
@@ -141,6 +150,7 @@ pub struct EmulatedMotor {
     comm_timeout_ms: u32,
     last_frame_at: Duration,
     replies_attempted: u64,
+    on_plant: bool,
 }
 
 impl EmulatedMotor {
@@ -158,6 +168,7 @@ impl EmulatedMotor {
             comm_timeout_ms: 0,
             last_frame_at: Duration::ZERO,
             replies_attempted: 0,
+            on_plant: false,
         }
     }
 
@@ -197,8 +208,11 @@ impl EmulatedMotor {
     pub fn comm_timeout_ms(&self) -> u32 {
         self.comm_timeout_ms
     }
-    /// Cable tension, N.
+    /// Cable tension, N: the spring's, or with a plant the motor's pull.
     pub fn cable_tension_n(&self) -> f64 {
+        if self.on_plant {
+            return self.plant_pull_n();
+        }
         let m = &self.model;
         let stretch = m.spool_radius_m * self.angle_rad;
         if stretch <= 0.0 {
@@ -222,7 +236,15 @@ impl EmulatedMotor {
         self.drive == DriveState::Running && !self.errors().over_temperature
     }
 
-    fn step(&mut self, dt: f64) {
+    /// The pull on the cable when a plant holds its other end, N: the output
+    /// torque over the spool radius, never negative (a cable only pulls).
+    pub fn plant_pull_n(&self) -> f64 {
+        let m = &self.model;
+        (m.torque_constant_nm_per_a * m.efficiency * self.current_a / m.spool_radius_m).max(0.0)
+    }
+
+    /// Current loop and heating over `dt`, s.
+    fn step_electrical(&mut self, dt: f64) {
         let m = self.model;
         let target = if self.output_enabled() {
             self.command_a.clamp(-m.max_current_a, m.max_current_a)
@@ -235,6 +257,14 @@ impl EmulatedMotor {
             1.0
         };
         self.current_a += (target - self.current_a) * alpha;
+        let heat_w = self.current_a * self.current_a * m.winding_resistance_ohm;
+        let loss_w = (self.temperature_c - m.ambient_c) / m.thermal_resistance_k_per_w;
+        self.temperature_c += dt * (heat_w - loss_w) / m.thermal_capacitance_j_per_k;
+    }
+
+    /// Shaft and spring cable over `dt`, s (no plant).
+    fn step_spring(&mut self, dt: f64) {
+        let m = self.model;
         let torque = m.torque_constant_nm_per_a * m.efficiency * self.current_a;
         let tension = self.cable_tension_n();
         let accel = (torque
@@ -243,9 +273,6 @@ impl EmulatedMotor {
             / m.inertia_kg_m2;
         self.speed_rad_s += accel * dt;
         self.angle_rad += self.speed_rad_s * dt;
-        let heat_w = self.current_a * self.current_a * m.winding_resistance_ohm;
-        let loss_w = (self.temperature_c - m.ambient_c) / m.thermal_resistance_k_per_w;
-        self.temperature_c += dt * (heat_w - loss_w) / m.thermal_capacitance_j_per_k;
     }
 
     fn check_comm_timeout(&mut self, now: Duration) {
@@ -357,7 +384,7 @@ struct Pending {
 }
 
 /// N emulated motors on one bus.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct Emulator {
     protocol: Protocol,
     motors: Vec<EmulatedMotor>,
@@ -367,6 +394,9 @@ pub struct Emulator {
     seq: u64,
     log: VecDeque<(Duration, Frame)>,
     ignored_frames: u64,
+    plant: Option<Box<dyn CablePlant>>,
+    plant_error: Option<PlantError>,
+    pulls: Vec<f64>,
 }
 
 impl Emulator {
@@ -389,7 +419,33 @@ impl Emulator {
             seq: 0,
             log: VecDeque::new(),
             ignored_frames: 0,
+            plant: None,
+            plant_error: None,
+            pulls: Vec::new(),
         }
+    }
+
+    /// Puts a simulated robot behind the motors (see the module docs): motor
+    /// `i` winds cable `i`. Motors beyond the plant's cables keep their
+    /// spring; cables beyond the motors are never pulled.
+    pub fn attach_plant(&mut self, plant: Box<dyn CablePlant>) {
+        let n = plant.cables();
+        for (i, m) in self.motors.iter_mut().enumerate() {
+            m.on_plant = i < n;
+        }
+        self.pulls = vec![0.0; n];
+        self.plant = Some(plant);
+        self.plant_error = None;
+    }
+
+    /// Whether a plant is attached.
+    pub fn has_plant(&self) -> bool {
+        self.plant.is_some()
+    }
+
+    /// Why the plant stopped, if it did.
+    pub fn plant_error(&self) -> Option<&PlantError> {
+        self.plant_error.as_ref()
     }
 
     /// The protocol the motors speak.
@@ -444,9 +500,43 @@ impl Emulator {
             let dt = (t - self.now).min(SUBSTEP);
             self.now += dt;
             let now = self.now;
+            let h = dt.as_secs_f64();
             for m in &mut self.motors {
                 m.check_comm_timeout(now);
-                m.step(dt.as_secs_f64());
+                m.step_electrical(h);
+                if !m.on_plant {
+                    m.step_spring(h);
+                }
+            }
+            self.step_plant(now);
+        }
+    }
+
+    /// Hands the motors' pulls to the plant, advances it to `now` and reads
+    /// the cables back into the motors' shafts.
+    fn step_plant(&mut self, now: Duration) {
+        let Some(plant) = self.plant.as_mut() else {
+            return;
+        };
+        if self.plant_error.is_some() {
+            return;
+        }
+        for (k, pull) in self.pulls.iter_mut().enumerate() {
+            *pull = self.motors.get(k).map_or(0.0, EmulatedMotor::plant_pull_n);
+        }
+        if let Err(e) = plant.advance_to(now, &self.pulls) {
+            self.plant_error = Some(e);
+            for m in &mut self.motors {
+                m.faults.silent = true;
+            }
+            return;
+        }
+        for (k, m) in self.motors.iter_mut().enumerate() {
+            if m.on_plant {
+                let (len, rate) = plant.wound_in(k);
+                let r = m.model.spool_radius_m;
+                m.angle_rad = len / r;
+                m.speed_rad_s = rate / r;
             }
         }
     }

@@ -5,9 +5,12 @@
 //! * [`transport`]: the [`Transport`] trait; SocketCAN and emulator transports.
 //! * [`emulator`]: N emulated motors with current lag, cable load, heating
 //!   and fault injection, on an explicit clock.
+//! * [`plant`]: the [`CablePlant`] trait: a robot behind the emulated motors.
 //! * [`config`]: the hardware TOML file, parsed and validated.
 //! * [`bridge`]: the safety-critical bridge state machine and its thread.
 //! * [`cli`]: `probe`, `stop_all` and `open_transport` for the binary.
+//! * [`telemetry`]: per-cycle telemetry rows, the log the bridge thread fills.
+//! * [`tracker`]: a measured position stream (file or UDP), clock offset.
 //! * [`rig`]: a bridge and an emulator on one fake clock, for tests.
 //!
 //! Invariants: the bridge never commands a negative cable force or a current
@@ -20,7 +23,10 @@ pub mod cli;
 pub mod codec;
 pub mod config;
 pub mod emulator;
+pub mod plant;
 pub mod rig;
+pub mod telemetry;
+pub mod tracker;
 pub mod transport;
 
 pub use bridge::{
@@ -31,4 +37,5 @@ pub use cli::{ProbedMotor, open_transport, probe, stop_all};
 pub use codec::{Frame, Protocol};
 pub use config::{ConfigError, HardwareConfig};
 pub use emulator::Emulator;
+pub use plant::{CablePlant, PlantError};
 pub use transport::{EmulatorTransport, SharedEmulator, Transport, TransportError};

@@ -19,7 +19,7 @@ pub struct EmulatorRig {
     pub now: Duration,
     /// When set, every [`EmulatorRig::step`] first sends these forces, N,
     /// like a UI that refreshes its sliders every frame.
-    pub hold_forces: Option<[f64; 3]>,
+    pub hold_forces: Option<Vec<f64>>,
 }
 
 impl EmulatorRig {
@@ -45,7 +45,7 @@ impl EmulatorRig {
     pub fn step(&mut self) {
         self.now += self.bridge.config().cycle_period();
         let now = self.now;
-        if let Some(f) = self.hold_forces {
+        if let Some(f) = &self.hold_forces {
             self.bridge.set_forces(f, now);
         }
         self.emu().advance_to(now);
@@ -94,7 +94,7 @@ impl EmulatorRig {
     }
 
     /// Sets forces stamped now.
-    pub fn set_forces(&mut self, forces_n: [f64; 3]) {
+    pub fn set_forces(&mut self, forces_n: impl AsRef<[f64]>) {
         let now = self.now;
         self.bridge.set_forces(forces_n, now);
     }

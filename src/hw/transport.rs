@@ -31,9 +31,12 @@ pub enum TransportError {
     Unsupported(String),
     /// The transport spec string is not understood.
     #[error(
-        "bad transport spec `{0}`: expected an interface name such as `can0`, or `emulator`, `emulator:v1_62`, `emulator:v3_5`"
+        "bad transport spec `{0}`: expected an interface name such as `can0`, or `emulator`, `emulator:v1_62`, `emulator:v3_5`, optionally followed by `:plant=FILE.toml`"
     )]
     BadSpec(String),
+    /// The emulated robot behind the emulator could not be built.
+    #[error("{0}")]
+    Plant(String),
 }
 
 impl From<std::io::Error> for TransportError {

@@ -1,0 +1,272 @@
+//! Per-cycle telemetry of the bridge: what was commanded and what each motor
+//! reported, with units in the names (`_n` newton, `_a` ampere, `_m` metre,
+//! `_rad` radian, `_rad_s` rad/s, `_c` °C).
+//!
+//! Every bridge cycle gives one [`TelemetryRow`]: the bridge state, and per
+//! motor the force and current commanded in that cycle (after clamps and the
+//! slew limit), the current the frame carried (rounded to the protocol's
+//! resolution: exactly what went on the bus) and its force, and, when the motor's reply
+//! arrived in that cycle, a [`MotorSample`]: measured current, shaft position
+//! (as reported) and speed, temperature, the cable displacement (the
+//! unwrapped output angle times the spool radius, positive when the spool
+//! winds in, from the first reply on) and the cable tension from the current,
+//! `Kt·η·I/r`. A sample is stamped with the time its request was sent (the
+//! motor answers within the bus latency, a fraction of a cycle), not the time
+//! the bridge read it (up to a cycle later).
+//!
+//! The bridge thread appends every row to a [`TelemetryLog`] that readers
+//! (the app's recorder, the exporter) read without stopping the bridge.
+
+use std::fmt::Write as _;
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Duration;
+
+use super::bridge::{BridgeState, WatchdogStage};
+
+/// Rows a [`TelemetryLog`] keeps: 30 min at the default 2 ms cycle (about
+/// 0.35 KB per row with three motors, 300 MB in all). Later rows are dropped
+/// and counted.
+pub const MAX_TELEMETRY_ROWS: usize = 900_000;
+
+/// Accumulates a motor's output angle across encoder wraps.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Unwrapper {
+    last: Option<f64>,
+    output_rad: f64,
+}
+
+impl Unwrapper {
+    /// Takes a reported angle, rad. `gear: Some(g)`: a single-turn encoder
+    /// angle in [0, 2π) on the rotor, `g` encoder turns per output turn (the
+    /// step between readings is taken as the shorter way round, so the rotor
+    /// must turn less than half a turn per reading); `None`: the output angle
+    /// itself, multi-turn.
+    pub fn update(&mut self, angle_rad: f64, gear: Option<f64>) {
+        if !angle_rad.is_finite() {
+            return;
+        }
+        if let Some(prev) = self.last {
+            let d = angle_rad - prev;
+            self.output_rad += match gear {
+                Some(g) => {
+                    let tau = std::f64::consts::TAU;
+                    ((d + tau / 2.0).rem_euclid(tau) - tau / 2.0) / g
+                }
+                None => d,
+            };
+        }
+        self.last = Some(angle_rad);
+    }
+
+    /// Output angle turned since the first reading, rad (None before it).
+    pub fn output_angle_rad(&self) -> Option<f64> {
+        self.last.map(|_| self.output_rad)
+    }
+}
+
+/// What one motor reported in one cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotorSample {
+    /// When the request this answers was sent (bridge clock).
+    pub sampled_at: Duration,
+    /// Measured q-axis current, A.
+    pub measured_current_a: f64,
+    /// Shaft position as reported, rad (V1.62: the rotor encoder within one
+    /// turn; V3.5: the output angle).
+    pub shaft_position_rad: f64,
+    /// Output shaft speed, rad/s.
+    pub shaft_speed_rad_s: f64,
+    /// Motor temperature, °C.
+    pub temperature_c: f64,
+    /// Cable taken in since the first reply, m: unwrapped output angle × spool radius.
+    pub cable_displacement_m: f64,
+    /// Cable tension from the current, `Kt·η·I/r`, N.
+    pub cable_tension_n: f64,
+}
+
+/// One motor in one cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotorTelemetry {
+    /// CAN ID.
+    pub id: u8,
+    /// Force commanded this cycle (after clamps and slew), N; 0 when not armed.
+    pub commanded_force_n: f64,
+    /// Current commanded this cycle, A; 0 when not armed.
+    pub commanded_current_a: f64,
+    /// The current the torque frame actually carried, A: the commanded
+    /// current rounded to the protocol's resolution (V1.62 0.016 A, V3.5
+    /// 0.01 A); 0 when not armed.
+    pub sent_current_a: f64,
+    /// The cable force of the sent current, `Kt·η·I/r`, N: what the motor was
+    /// really asked for (the commanded force, quantised).
+    pub sent_force_n: f64,
+    /// The motor's reply read this cycle, if one came.
+    pub sample: Option<MotorSample>,
+}
+
+/// One bridge cycle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TelemetryRow {
+    /// Cycle time (bridge clock).
+    pub t: Duration,
+    /// Bridge state after the cycle.
+    pub state: BridgeState,
+    /// Watchdog stage after the cycle.
+    pub watchdog: WatchdogStage,
+    /// Motors in config order (motor k winds cable k + 1).
+    pub motors: Vec<MotorTelemetry>,
+}
+
+/// The state as a small integer for plots: 0 disconnected, 1 connected, 2 armed.
+pub fn state_code(s: BridgeState) -> u8 {
+    match s {
+        BridgeState::Disconnected => 0,
+        BridgeState::Connected => 1,
+        BridgeState::Armed => 2,
+    }
+}
+
+#[derive(Debug, Default)]
+struct Store {
+    rows: Vec<TelemetryRow>,
+    dropped: u64,
+}
+
+/// Rows shared between the bridge thread (writer) and readers; cloning
+/// shares. The lock is held for a push or a copy of the rows asked for.
+#[derive(Clone, Debug, Default)]
+pub struct TelemetryLog {
+    inner: Arc<Mutex<Store>>,
+}
+
+impl TelemetryLog {
+    /// An empty log.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn lock(&self) -> MutexGuard<'_, Store> {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Appends a row (dropped and counted beyond [`MAX_TELEMETRY_ROWS`]).
+    pub fn push(&self, row: TelemetryRow) {
+        let mut s = self.lock();
+        if s.rows.len() < MAX_TELEMETRY_ROWS {
+            s.rows.push(row);
+        } else {
+            s.dropped += 1;
+        }
+    }
+
+    /// Rows kept.
+    pub fn len(&self) -> usize {
+        self.lock().rows.len()
+    }
+
+    /// Whether no row is kept.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Rows dropped because the log was full.
+    pub fn dropped(&self) -> u64 {
+        self.lock().dropped
+    }
+
+    /// Copies of the rows from index `from` on.
+    pub fn rows_from(&self, from: usize) -> Vec<TelemetryRow> {
+        let s = self.lock();
+        s.rows.get(from..).map(<[_]>::to_vec).unwrap_or_default()
+    }
+
+    /// Copies of every row.
+    pub fn rows(&self) -> Vec<TelemetryRow> {
+        self.rows_from(0)
+    }
+}
+
+/// The telemetry as CSV: `t_s`, `state` (0 disconnected, 1 connected,
+/// 2 armed), then per motor k (1-based, config order) `motor<k>_commanded_force_n`,
+/// `_commanded_current_a`, `_sent_force_n`, `_sent_current_a`, `_measured_current_a`, `_shaft_position_rad`,
+/// `_shaft_speed_rad_s`, `_temperature_c`, `_cable_displacement_m`,
+/// `_cable_tension_n`, `_sampled_at_s`; empty cells where a motor did not
+/// answer in that cycle. Times in s from `origin` (shortest round-trip floats).
+pub fn telemetry_csv(rows: &[TelemetryRow], origin: Duration) -> String {
+    let n = rows.first().map_or(0, |r| r.motors.len());
+    let mut out = String::from("t_s,state");
+    for k in 1..=n {
+        for c in [
+            "commanded_force_n",
+            "commanded_current_a",
+            "sent_force_n",
+            "sent_current_a",
+            "measured_current_a",
+            "shaft_position_rad",
+            "shaft_speed_rad_s",
+            "temperature_c",
+            "cable_displacement_m",
+            "cable_tension_n",
+            "sampled_at_s",
+        ] {
+            let _ = write!(out, ",motor{k}_{c}");
+        }
+    }
+    out.push('\n');
+    let secs = |d: Duration| d.saturating_sub(origin).as_secs_f64();
+    for r in rows {
+        let _ = write!(out, "{},{}", secs(r.t), state_code(r.state));
+        for m in r.motors.iter().take(n) {
+            let _ = write!(
+                out,
+                ",{},{},{},{}",
+                m.commanded_force_n, m.commanded_current_a, m.sent_force_n, m.sent_current_a
+            );
+            match &m.sample {
+                Some(s) => {
+                    let _ = write!(
+                        out,
+                        ",{},{},{},{},{},{},{}",
+                        s.measured_current_a,
+                        s.shaft_position_rad,
+                        s.shaft_speed_rad_s,
+                        s.temperature_c,
+                        s.cable_displacement_m,
+                        s.cable_tension_n,
+                        secs(s.sampled_at)
+                    );
+                }
+                None => out.push_str(",,,,,,,"),
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A V1.62 encoder on a 9:1 rotor: 2.5 output turns forward in steps of
+    /// 0.3 rad of rotor angle wrap many times; the unwrapped output angle is
+    /// the sum of the steps over 9 (reference: the exact sum; tolerance 1e-9
+    /// rad, rounding of 150 additions).
+    #[test]
+    fn unwraps_a_rotor_encoder() {
+        let mut u = Unwrapper::default();
+        let mut rotor = 0.0f64;
+        assert_eq!(u.output_angle_rad(), None);
+        for _ in 0..=471 {
+            u.update(rotor.rem_euclid(std::f64::consts::TAU), Some(9.0));
+            rotor += 0.3;
+        }
+        let want = 471.0 * 0.3 / 9.0;
+        let got = u.output_angle_rad().expect("read");
+        assert!((got - want).abs() < 1e-9, "{got} vs {want}");
+        let mut v = Unwrapper::default();
+        v.update(1.0, None);
+        v.update(-7.5, None);
+        assert_eq!(v.output_angle_rad(), Some(-8.5));
+    }
+}

@@ -1,0 +1,450 @@
+//! The loop between the hardware and the model: a simulated robot behind the
+//! emulated motors, and hardware sessions exported as measured runs.
+//!
+//! - [`SimPlant`]: srcbot's own model as a [`CablePlant`] (see
+//!   [`crate::hw::plant`]): the robot of a scenario file (its robot
+//!   parameters and hidden `[effects]`; its `[[external]]` pushes and
+//!   `[[lock]]` commands play on the plant's clock, its `[[actuation]]` is
+//!   ignored: the motors pull), stepped at the file's dt in the emulator's
+//!   clock. Optionally it writes a tracker stream of guider positions with
+//!   noise, as a camera would ([`TrackerOut`]).
+//! - [`measured_run`]: a hardware session's telemetry as the two files
+//!   `srcbot discrepancy` takes: a scenario whose `[[actuation]]` entries are
+//!   the forces the bridge sent (after clamps and slew, and rounded as the
+//!   torque frame rounds the current: with the default 20 mm spool and
+//!   Kt·η = 1.78 N·m/A a V1.62 frame resolves 1.43 N, a V3.5 frame 0.89 N;
+//!   the unrounded commands are in `telemetry.csv`), and a measured
+//!   CSV of cable lengths (`cable<k>_len`, m: the nominal model's initial
+//!   length minus the displacement the encoder counted; the workflow compares
+//!   lengths up to a constant) and tensions (`cable<k>_tension`, N, from the
+//!   motor currents), plus guider positions when a position stream was
+//!   attached.
+//!
+//! This module is where `hw` and `sim` meet; neither knows the other.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use crate::hw::plant::{CablePlant, PlantError};
+use crate::hw::telemetry::TelemetryRow;
+use crate::hw::tracker::PositionSample;
+use crate::sim::scenario::Actuation;
+use crate::sim::{InitialCondition, InputShaper, Inputs, Model, Scenario, State, Workspace, step};
+
+/// Cables of the simulated robot.
+const SIM_CABLES: usize = 3;
+
+/// Noise of the cable lengths a [`SimPlant`] reports by default, m (standard
+/// deviation, seeded): a real spool's reading is not the cable's length to
+/// the micrometre (winding, cable stretch), and `srcbot synth` gives its
+/// encoder channels the same 50 µm. Without it the workflow would judge the
+/// drive's own sub-millisecond timing (current loop, 1 ms steps on both
+/// sides, about 0.05 mm on a moving cable) a model error.
+pub const PLANT_LENGTH_NOISE_M: f64 = 2e-4;
+/// Seed of that noise.
+pub const PLANT_NOISE_SEED: u64 = 0x5eed_cab1e;
+
+/// Guider positions written as a tracker stream: `t,g<i>_x,g<i>_y,g<i>_z`
+/// lines (the format of [`crate::hw::tracker`]) every `every_s` of plant
+/// time, each coordinate with Gaussian noise of `noise_m`.
+pub struct TrackerOut {
+    /// Where the lines go (a file, a UDP socket wrapper, a buffer).
+    pub sink: Box<dyn std::io::Write + Send>,
+    /// Guiders to report, 1 = bottom .. n = top.
+    pub guiders: Vec<usize>,
+    /// Sample interval, s (plant time).
+    pub every_s: f64,
+    /// Noise per coordinate, m (standard deviation).
+    pub noise_m: f64,
+    /// Seed of the noise.
+    pub seed: u64,
+}
+
+/// srcbot's model as the robot behind the emulated motors.
+pub struct SimPlant {
+    file: String,
+    scenario: Scenario,
+    model: Model,
+    state: State,
+    ws: Workspace,
+    shaper: InputShaper,
+    dt: f64,
+    steps: u64,
+    pulls: [f64; SIM_CABLES],
+    rest_length: [f64; SIM_CABLES],
+    wound: [f64; SIM_CABLES],
+    rate: [f64; SIM_CABLES],
+    clean: [f64; SIM_CABLES],
+    length_noise_m: f64,
+    noise: crate::discrepancy::rng::Rng,
+    /// The time of the last `advance_to`, s (at or after the state's time).
+    asked_t: f64,
+    tracker: Option<TrackerState>,
+}
+
+struct TrackerState {
+    out: TrackerOut,
+    next_t: f64,
+    rng: crate::discrepancy::rng::Rng,
+    failed: bool,
+}
+
+impl SimPlant {
+    /// The robot of scenario `scenario` (named `file` in errors), at rest in
+    /// its initial condition with the motors slack.
+    pub fn new(scenario: Scenario, file: &str) -> Result<Self, PlantError> {
+        let err = |e: String| PlantError(format!("{file}: {e}"));
+        let model = scenario.model().map_err(|e| err(e.to_string()))?;
+        let mut first = scenario.inputs_at(0.0);
+        first.motor_forces = [0.0; SIM_CABLES];
+        let state = match scenario.sim.initial {
+            InitialCondition::Straight => model.straight_state(),
+            _ => model.equilibrium(&first).map_err(|e| err(e.to_string()))?,
+        };
+        let mut ws = model.workspace();
+        let obs = model
+            .observe(&state, &first, &mut ws)
+            .map_err(|e| err(e.to_string()))?;
+        let shaper = InputShaper::new(model.effects(), [0.0; SIM_CABLES]);
+        let dt = model.integration().dt;
+        Ok(Self {
+            file: file.to_owned(),
+            scenario,
+            model,
+            state,
+            ws,
+            shaper,
+            dt,
+            steps: 0,
+            pulls: [0.0; SIM_CABLES],
+            rest_length: obs.cable_length,
+            wound: [0.0; SIM_CABLES],
+            rate: [0.0; SIM_CABLES],
+            clean: [0.0; SIM_CABLES],
+            length_noise_m: PLANT_LENGTH_NOISE_M,
+            noise: crate::discrepancy::rng::Rng::new(PLANT_NOISE_SEED),
+            asked_t: 0.0,
+            tracker: None,
+        })
+    }
+
+    /// Sets the noise of the reported cable lengths, m (0: exact).
+    pub fn with_length_noise(mut self, sigma_m: f64) -> Self {
+        self.length_noise_m = sigma_m.max(0.0);
+        self
+    }
+
+    /// Loads a plant from a scenario file.
+    pub fn load(path: &Path) -> Result<Self, PlantError> {
+        let sc = Scenario::load(path).map_err(|e| PlantError(e.to_string()))?;
+        Self::new(sc, &path.display().to_string())
+    }
+
+    /// Writes a tracker stream (see [`TrackerOut`]) from now on.
+    pub fn with_tracker(mut self, out: TrackerOut) -> Self {
+        self.tracker = Some(TrackerState {
+            rng: crate::discrepancy::rng::Rng::new(out.seed),
+            next_t: self.state.t,
+            out,
+            failed: false,
+        });
+        self
+    }
+
+    /// Plant time, s.
+    pub fn time(&self) -> f64 {
+        self.state.t
+    }
+
+    /// The plant's state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    fn emit_tracker(&mut self, obs: &crate::sim::Observation) {
+        let Some(tr) = self.tracker.as_mut() else {
+            return;
+        };
+        if tr.failed || obs.t + 1e-12 < tr.next_t {
+            return;
+        }
+        tr.next_t += tr.out.every_s.max(1e-4);
+        let mut line = format!("{}", obs.t);
+        for &g in &tr.out.guiders {
+            let Some(p) = obs.world_from_guider.get(g.wrapping_sub(1)) else {
+                continue;
+            };
+            for c in [p.translation.x, p.translation.y, p.translation.z] {
+                let _ = write!(line, ",{}", c + tr.out.noise_m * tr.rng.normal());
+            }
+        }
+        line.push('\n');
+        if tr.out.sink.write_all(line.as_bytes()).is_err() || tr.out.sink.flush().is_err() {
+            // A tracker that cannot write stops; the robot goes on.
+            tr.failed = true;
+        }
+    }
+}
+
+/// The header of the tracker stream [`SimPlant`] writes for `guiders`.
+pub fn tracker_header(guiders: &[usize]) -> String {
+    let mut h = String::from("t");
+    for g in guiders {
+        let _ = write!(h, ",g{g}_x,g{g}_y,g{g}_z");
+    }
+    h
+}
+
+impl CablePlant for SimPlant {
+    fn cables(&self) -> usize {
+        SIM_CABLES
+    }
+
+    fn advance_to(&mut self, t: Duration, tensions_n: &[f64]) -> Result<(), PlantError> {
+        let t = t.as_secs_f64();
+        // Steps ending at or before t run under the pulls held so far.
+        while (self.steps + 1) as f64 * self.dt <= t + 1e-12 {
+            let mut inputs: Inputs = self.scenario.inputs_at(self.state.t);
+            inputs.motor_forces = self.shaper.apply(self.state.t, self.dt, self.pulls);
+            step(&self.model, &mut self.state, &inputs, &mut self.ws).map_err(|e| {
+                PlantError(format!("{}: {e}", self.file))
+            })?;
+            self.steps += 1;
+            let obs = self
+                .model
+                .observe(&self.state, &inputs, &mut self.ws)
+                .map_err(|e| PlantError(format!("{}: {e}", self.file)))?;
+            for k in 0..SIM_CABLES {
+                let wound = self.rest_length[k] - obs.cable_length[k];
+                self.rate[k] = (wound - self.clean[k]) / self.dt;
+                self.clean[k] = wound;
+                self.wound[k] = wound + self.length_noise_m * self.noise.normal();
+            }
+            self.emit_tracker(&obs);
+        }
+        for (k, p) in self.pulls.iter_mut().enumerate() {
+            *p = tensions_n.get(k).copied().unwrap_or(0.0).max(0.0);
+        }
+        self.asked_t = t.max(self.state.t);
+        Ok(())
+    }
+
+    /// Between steps the length moves on at the last step's rate (so a
+    /// reading within a step is not a step old).
+    fn wound_in(&self, k: usize) -> (f64, f64) {
+        match (self.wound.get(k), self.rate.get(k)) {
+            (Some(&w), Some(&r)) => (w + r * (self.asked_t - self.state.t), r),
+            _ => (0.0, 0.0),
+        }
+    }
+}
+
+/// Builds the plant of a `plant=FILE` interface spec (the loader the
+/// hardware layer takes).
+pub fn load_plant(path: &Path) -> Result<Box<dyn CablePlant>, String> {
+    SimPlant::load(path)
+        .map(|p| Box::new(p) as Box<dyn CablePlant>)
+        .map_err(|e| e.to_string())
+}
+
+/// Why a measured run could not be exported.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// Nothing was recorded.
+    #[error("no hardware telemetry recorded yet: connect first")]
+    Empty,
+    /// More motors than the simulator has cables.
+    #[error(
+        "{0} motors: the simulator models {SIM_CABLES} cables, so a measured run of more motors cannot be compared with it"
+    )]
+    TooManyMotors(usize),
+    /// The nominal model does not build or start.
+    #[error("the nominal model: {0}")]
+    Model(String),
+    /// Writing failed.
+    #[error("{}: {err}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        err: std::io::Error,
+    },
+}
+
+/// A hardware session as files `srcbot discrepancy` reads.
+#[derive(Clone, Debug)]
+pub struct MeasuredRun {
+    /// The nominal scenario with the commanded forces as `[[actuation]]`.
+    pub scenario: Scenario,
+    /// The measured CSV.
+    pub measured_csv: String,
+    /// Every cycle's telemetry (see [`crate::hw::telemetry::telemetry_csv`]).
+    pub telemetry_csv: String,
+    /// Bridge time of t = 0 in both files.
+    pub origin: Duration,
+}
+
+fn secs(d: Duration, origin: Duration) -> f64 {
+    d.saturating_sub(origin).as_secs_f64()
+}
+
+/// The forces sent in a row (the force of the current each frame carried),
+/// by cable (motor k winds cable k + 1).
+pub fn forces_of(row: &TelemetryRow) -> [f64; SIM_CABLES] {
+    let mut f = [0.0; SIM_CABLES];
+    for (k, m) in row.motors.iter().take(SIM_CABLES).enumerate() {
+        f[k] = m.sent_force_n;
+    }
+    f
+}
+
+/// The `[[actuation]]` schedule of `rows`: an entry at t = 0 and one at every
+/// cycle whose commanded forces differ from the previous cycle's; times in s
+/// from `origin`.
+pub fn actuation_of(rows: &[TelemetryRow], origin: Duration) -> Vec<Actuation> {
+    let mut out: Vec<Actuation> = Vec::new();
+    for r in rows {
+        let f = forces_of(r);
+        if out.last().is_some_and(|a| a.forces == f) {
+            continue;
+        }
+        let t = if out.is_empty() { 0.0 } else { secs(r.t, origin) };
+        out.push(Actuation { t, forces: f });
+    }
+    out
+}
+
+/// A hardware session's telemetry `rows` (and tracker `positions`, on the
+/// tracker's clock: tracker time t is bridge time t - `tracker_offset_s`) as
+/// a measured run against the `nominal` scenario's robot. t = 0 is the first
+/// row.
+pub fn measured_run(
+    nominal: &Scenario,
+    rows: &[TelemetryRow],
+    positions: &[PositionSample],
+    tracker_offset_s: f64,
+) -> Result<MeasuredRun, ExportError> {
+    let first = rows.first().ok_or(ExportError::Empty)?;
+    let last = rows.last().ok_or(ExportError::Empty)?;
+    let motors = first.motors.len();
+    if motors > SIM_CABLES {
+        return Err(ExportError::TooManyMotors(motors));
+    }
+    let origin = first.t;
+    let mut sc = nominal.clone();
+    sc.name = format!("{} (measured run)", nominal.name);
+    sc.description = "forces commanded by the hardware bridge, cycle by cycle".into();
+    sc.actuation = actuation_of(rows, origin);
+    sc.external.clear();
+    sc.lock.clear();
+    sc.sim.initial = InitialCondition::Gravity;
+    sc.sim.duration = secs(last.t, origin);
+    let model = sc.model().map_err(|e| ExportError::Model(e.to_string()))?;
+    let rest = model
+        .equilibrium(&Inputs::default())
+        .and_then(|s| model.observe(&s, &Inputs::default(), &mut model.workspace()))
+        .map_err(|e| ExportError::Model(e.to_string()))?
+        .cable_length;
+
+    // One CSV row per sample time: cable cells, then guider cells.
+    let guiders: Vec<usize> = {
+        let mut g: Vec<usize> = positions
+            .iter()
+            .flat_map(|p| p.guiders.iter().map(|(i, _)| *i))
+            .collect();
+        g.sort_unstable();
+        g.dedup();
+        g
+    };
+    let width = 2 * motors + 3 * guiders.len();
+    let mut table: BTreeMap<Duration, Vec<Option<f64>>> = BTreeMap::new();
+    for r in rows {
+        for (k, m) in r.motors.iter().enumerate() {
+            if let Some(s) = &m.sample {
+                let row = table
+                    .entry(s.sampled_at.max(origin))
+                    .or_insert_with(|| vec![None; width]);
+                row[k] = Some(rest[k] - s.cable_displacement_m);
+                row[motors + k] = Some(s.cable_tension_n);
+            }
+        }
+    }
+    let end = last.t;
+    for p in positions {
+        let tb = p.t - tracker_offset_s;
+        if !(tb.is_finite() && tb >= 0.0) {
+            continue;
+        }
+        let t = Duration::from_secs_f64(tb);
+        if t < origin || t > end {
+            continue;
+        }
+        let row = table.entry(t).or_insert_with(|| vec![None; width]);
+        for (g, xyz) in &p.guiders {
+            if let Some(j) = guiders.iter().position(|x| x == g) {
+                for c in 0..3 {
+                    row[2 * motors + 3 * j + c] = Some(xyz[c]);
+                }
+            }
+        }
+    }
+    let mut csv = String::from("# measured run exported from a hardware session\nt");
+    for k in 1..=motors {
+        let _ = write!(csv, ",cable{k}_len");
+    }
+    for k in 1..=motors {
+        let _ = write!(csv, ",cable{k}_tension");
+    }
+    for g in &guiders {
+        let _ = write!(csv, ",g{g}_x,g{g}_y,g{g}_z");
+    }
+    csv.push('\n');
+    let mut last_t = None;
+    for (t, cells) in &table {
+        let ts = secs(*t, origin);
+        // Strictly increasing times (two stamps within a rounding of each
+        // other are one sample).
+        if last_t.is_some_and(|l| ts <= l) || cells.iter().all(Option::is_none) {
+            continue;
+        }
+        last_t = Some(ts);
+        let _ = write!(csv, "{ts}");
+        for c in cells {
+            match c {
+                Some(v) => {
+                    let _ = write!(csv, ",{v}");
+                }
+                None => csv.push(','),
+            }
+        }
+        csv.push('\n');
+    }
+    Ok(MeasuredRun {
+        scenario: sc,
+        measured_csv: csv,
+        telemetry_csv: crate::hw::telemetry::telemetry_csv(rows, origin),
+        origin,
+    })
+}
+
+impl MeasuredRun {
+    /// Writes `dir/scenario.toml`, `dir/measured.csv` and `dir/telemetry.csv`
+    /// (creating `dir`).
+    pub fn write(&self, dir: &Path) -> Result<(), ExportError> {
+        let io = |path: PathBuf| move |err| ExportError::Io { path, err };
+        std::fs::create_dir_all(dir).map_err(io(dir.to_path_buf()))?;
+        for (name, text) in [
+            ("scenario.toml", self.scenario.to_toml()),
+            ("measured.csv", self.measured_csv.clone()),
+            ("telemetry.csv", self.telemetry_csv.clone()),
+        ] {
+            let path = dir.join(name);
+            let mut f = std::fs::File::create(&path).map_err(io(path.clone()))?;
+            f.write_all(text.as_bytes()).map_err(io(path.clone()))?;
+        }
+        Ok(())
+    }
+}
