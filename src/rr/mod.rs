@@ -621,6 +621,12 @@ impl Recorder {
     /// returns).
     pub fn close(self) -> Result<(), RrError> {
         let res = self.flush();
+        // Disconnecting drops each stream's sink now: a file gets its
+        // footer, a viewer connection is flushed and closed (the sink waits
+        // for it), before the process may exit.
+        for rec in &self.streams {
+            rec.disconnect();
+        }
         drop(self.streams);
         res
     }

@@ -7,7 +7,11 @@
 //! when the queue is full (a viewer that does not keep up) or the connection
 //! is gone, and (3) flushing a stuck viewer gives up after
 //! [`FLUSH_LIMIT`]. Each of those situations is reported once on stderr; the
-//! run goes on.
+//! run goes on. (4) Dropping the sink closes the connection gracefully: the
+//! forwarding thread drops the SDK's gRPC client, which flushes and ends its
+//! stream, and the drop waits for that (at most [`FLUSH_LIMIT`]), so a
+//! process that exits right after closing its recording does not cut the
+//! stream mid-message (which the server logs as an h2 protocol error).
 
 use std::net::{TcpStream, ToSocketAddrs};
 use std::str::FromStr;
@@ -64,7 +68,9 @@ enum Cmd {
 
 /// A sink to a viewer that never blocks the thread that logs.
 pub struct ViewerSink {
-    tx: mpsc::SyncSender<Cmd>,
+    tx: Option<mpsc::SyncSender<Cmd>>,
+    /// Signalled when the forwarding thread has closed the connection.
+    closed: Option<mpsc::Receiver<()>>,
     shared: Arc<Shared>,
 }
 
@@ -108,6 +114,7 @@ impl ViewerSink {
             warned: AtomicBool::new(false),
         });
         let (tx, rx) = mpsc::sync_channel::<Cmd>(QUEUE_LEN);
+        let (closed_tx, closed_rx) = mpsc::sync_channel::<()>(1);
         let fwd = shared.clone();
         // Detached: if the viewer stalls this thread may block in the SDK
         // forever; it then ends with the process.
@@ -130,17 +137,46 @@ impl ViewerSink {
                         }
                     }
                 }
+                // The sender is gone: flush, end the stream, disconnect.
+                drop(inner);
+                closed_tx.send(()).ok();
             });
         if let Err(e) = spawned {
             shared.warn_once(&format!("cannot start the forwarding thread ({e})"));
         }
-        Self { tx, shared }
+        Self {
+            tx: Some(tx),
+            closed: Some(closed_rx),
+            shared,
+        }
+    }
+
+    fn send_cmd(&self, cmd: Cmd) -> Result<(), mpsc::TrySendError<Cmd>> {
+        match &self.tx {
+            Some(tx) => tx.try_send(cmd),
+            None => Err(mpsc::TrySendError::Disconnected(cmd)),
+        }
+    }
+}
+
+impl Drop for ViewerSink {
+    /// Closes the connection gracefully (see the module docs).
+    fn drop(&mut self) {
+        drop(self.tx.take());
+        if let Some(closed) = self.closed.take()
+            && closed.recv_timeout(FLUSH_LIMIT).is_err()
+        {
+            self.shared.warn_once(&format!(
+                "did not close within {} s",
+                FLUSH_LIMIT.as_secs()
+            ));
+        }
     }
 }
 
 impl LogSink for ViewerSink {
     fn send(&self, msg: LogMsg) {
-        match self.tx.try_send(Cmd::Msg(msg)) {
+        match self.send_cmd(Cmd::Msg(msg)) {
             Ok(()) => {}
             Err(mpsc::TrySendError::Full(_)) => self.shared.warn_once("not keeping up"),
             Err(mpsc::TrySendError::Disconnected(_)) => self.shared.warn_once("forwarding stopped"),
@@ -150,7 +186,7 @@ impl LogSink for ViewerSink {
     fn flush_blocking(&self, timeout: Duration) -> Result<(), SinkFlushError> {
         let limit = timeout.min(FLUSH_LIMIT);
         let (done_tx, done_rx) = mpsc::sync_channel(1);
-        if self.tx.try_send(Cmd::Flush(done_tx, limit)).is_err() {
+        if self.send_cmd(Cmd::Flush(done_tx, limit)).is_err() {
             self.shared.warn_once("not keeping up");
             return Ok(());
         }
