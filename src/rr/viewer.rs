@@ -70,7 +70,7 @@ enum Cmd {
 pub struct ViewerSink {
     tx: Option<mpsc::SyncSender<Cmd>>,
     /// Signalled when the forwarding thread has closed the connection.
-    closed: Option<mpsc::Receiver<()>>,
+    closed: std::sync::Mutex<Option<mpsc::Receiver<()>>>,
     shared: Arc<Shared>,
 }
 
@@ -146,7 +146,7 @@ impl ViewerSink {
         }
         Self {
             tx: Some(tx),
-            closed: Some(closed_rx),
+            closed: std::sync::Mutex::new(Some(closed_rx)),
             shared,
         }
     }
@@ -163,7 +163,11 @@ impl Drop for ViewerSink {
     /// Closes the connection gracefully (see the module docs).
     fn drop(&mut self) {
         drop(self.tx.take());
-        if let Some(closed) = self.closed.take()
+        let closed = match self.closed.get_mut() {
+            Ok(c) => c.take(),
+            Err(e) => e.into_inner().take(),
+        };
+        if let Some(closed) = closed
             && closed.recv_timeout(FLUSH_LIMIT).is_err()
         {
             self.shared.warn_once(&format!(
