@@ -45,6 +45,9 @@ pub struct HwPanel {
     /// Position stream source: a file path or `udp://HOST:PORT`.
     pub tracker_source: String,
     tracker: Option<TrackerReader>,
+    /// Logs the telemetry into the app's rerun recording while one is on.
+    pub rerun_tap: Option<crate::rr::hardware::HardwareTap>,
+    logged_rows: usize,
 }
 
 impl HwPanel {
@@ -63,6 +66,8 @@ impl HwPanel {
             export_dir: "measured_run".into(),
             tracker_source: String::new(),
             tracker: None,
+            rerun_tap: None,
+            logged_rows: 0,
         }
     }
 
@@ -158,6 +163,7 @@ impl HwPanel {
         match result {
             Ok(h) => {
                 self.telemetry = Some(h.telemetry());
+                self.logged_rows = 0;
                 self.handle = Some(h);
                 self.displacement = vec![0.0; cfg.motors()];
                 self.config = Some(cfg);
@@ -203,6 +209,16 @@ impl HwPanel {
             h.set_forces(&forces[..n.min(forces.len())]);
         }
         let s = h.snapshot();
+        if let (Some(tap), Some(log)) = (&self.rerun_tap, &self.telemetry)
+            && tap.is_active()
+        {
+            let rows = log.rows_from(self.logged_rows);
+            self.logged_rows += rows.len();
+            if let Err(e) = tap.log_rows(&rows) {
+                self.error = Some(format!("rerun: {e}"));
+                self.rerun_tap = None;
+            }
+        }
         if let Some(log) = &self.telemetry
             && let Some(row) = log.len().checked_sub(1).and_then(|i| log.rows_from(i).pop())
         {

@@ -234,6 +234,7 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         },
     )
     .map_err(|e| AppError::Input(format!("{}: {e}", opts.scenario)))?;
+    let mut hw_tap = None;
     if let Some(rec) = opts
         .record
         .recorder()
@@ -244,6 +245,7 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
             .map_err(|e| AppError::Input(e.to_string()))?;
         let logger = crate::rr::LoggerThread::spawn(rec, model)
             .map_err(|e| AppError::Input(e.to_string()))?;
+        hw_tap = Some(logger.hardware_tap());
         sim.send(sim_thread::SimMessage::Record(Some(Box::new(logger))));
     }
     if let Some(p) = &opts.replay {
@@ -278,6 +280,7 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
     }
     ui.paused = opts.paused;
     ui.hardware.nominal = Some(scenario.clone());
+    ui.hardware.rerun_tap = hw_tap;
     if let Some(t) = &opts.tracker {
         ui.hardware
             .start_tracker(t)
@@ -307,6 +310,7 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         std::fs::write(p, s.to_toml())
             .map_err(|e| AppError::Input(format!("{}: {e}", p.display())))?;
     }
+    ui.hardware.update(ui.forces);
     ui.hardware.disconnect();
     if let Some(dir) = &opts.export_measured {
         let msg = ui

@@ -811,6 +811,7 @@ impl AppUi {
             .and_then(|r| crate::rr::LoggerThread::spawn(r, p.model.clone()));
         match logger {
             Ok(l) => {
+                self.hardware.rerun_tap = Some(l.hardware_tap());
                 self.sim.send(SimMessage::Record(Some(Box::new(l))));
                 self.status = "recording to rerun".into();
             }

@@ -17,6 +17,7 @@
 //! f32, as rerun stores it. Units: m, rad, N, J, s.
 
 pub mod cli;
+pub mod hardware;
 pub mod paths;
 pub mod read;
 pub mod thread;
@@ -607,6 +608,12 @@ impl Recorder {
         let path = self.measured.channel(name)?;
         self.set_time(t, None);
         self.log(&path, &Scalars::new(values.iter().copied()))
+    }
+
+    /// A tap that logs hardware telemetry into this recording from another
+    /// thread (see [`hardware`]).
+    pub fn hardware_tap(&self) -> hardware::HardwareTap {
+        hardware::HardwareTap::new(&self.streams)
     }
 
     /// Blocks until everything logged so far has reached the file or viewer.

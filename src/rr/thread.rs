@@ -25,6 +25,7 @@ pub struct LoggerThread {
     handle: Option<JoinHandle<Result<Recorder, RrError>>>,
     limiter: RateLimiter,
     active: bool,
+    tap: super::hardware::HardwareTap,
 }
 
 impl std::fmt::Debug for LoggerThread {
@@ -40,6 +41,7 @@ impl LoggerThread {
     pub fn spawn(recorder: Recorder, model: Model) -> Result<Self, RrError> {
         let limiter = RateLimiter::new(recorder.options().log_every)?;
         let active = recorder.is_active();
+        let tap = recorder.hardware_tap();
         let (tx, rx) = mpsc::sync_channel::<Frame>(QUEUE_FRAMES);
         let handle = std::thread::Builder::new()
             .name("srcbot-rerun-logger".into())
@@ -56,7 +58,13 @@ impl LoggerThread {
             handle: Some(handle),
             limiter,
             active,
+            tap,
         })
+    }
+
+    /// A tap that logs hardware telemetry into the same recording.
+    pub fn hardware_tap(&self) -> super::hardware::HardwareTap {
+        self.tap.clone()
     }
 
     /// Whether an observation at `t` (s) would be logged.
