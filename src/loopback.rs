@@ -209,9 +209,8 @@ impl CablePlant for SimPlant {
         while (self.steps + 1) as f64 * self.dt <= t + 1e-12 {
             let mut inputs: Inputs = self.scenario.inputs_at(self.state.t);
             inputs.motor_forces = self.shaper.apply(self.state.t, self.dt, self.pulls);
-            step(&self.model, &mut self.state, &inputs, &mut self.ws).map_err(|e| {
-                PlantError(format!("{}: {e}", self.file))
-            })?;
+            step(&self.model, &mut self.state, &inputs, &mut self.ws)
+                .map_err(|e| PlantError(format!("{}: {e}", self.file)))?;
             self.steps += 1;
             let obs = self
                 .model
@@ -311,7 +310,11 @@ pub fn actuation_of(rows: &[TelemetryRow], origin: Duration) -> Vec<Actuation> {
         if out.last().is_some_and(|a| a.forces == f) {
             continue;
         }
-        let t = if out.is_empty() { 0.0 } else { secs(r.t, origin) };
+        let t = if out.is_empty() {
+            0.0
+        } else {
+            secs(r.t, origin)
+        };
         out.push(Actuation { t, forces: f });
     }
     out

@@ -25,7 +25,7 @@ const NS: Duration = Duration::from_nanos(1);
 fn cfg(p: Protocol) -> HardwareConfig {
     HardwareConfig {
         protocol: p,
-        motor_ids: IDS,
+        motor_ids: IDS.to_vec(),
         force_limit_n: 100.0,
         current_limit_a: 5.0,
         slew_limit_n_per_s: 1000.0,
@@ -436,7 +436,7 @@ fn late_replies_tolerated_until_they_count_as_lost() {
     assert!((m.measured_force_n.unwrap() - 20.0).abs() <= 0.89 + 1e-6);
     // 20 ms late: 5 cycles pass without a reply → lost.
     r.emu().faults_mut(1).unwrap().extra_latency = 20 * MS;
-    r.hold_forces = Some([20.0; 3]);
+    r.hold_forces = Some([20.0; 3].to_vec());
     let start = r.now;
     let t = r
         .run_until(100 * MS, |s| s.state != BridgeState::Armed)
@@ -498,7 +498,7 @@ fn error_bits_disarm_with_a_reason() {
     ];
     for (p, name, set) in cases {
         let mut r = armed(p);
-        r.hold_forces = Some([10.0; 3]);
+        r.hold_forces = Some([10.0; 3].to_vec());
         r.steps(7);
         set(&mut r.emu().faults_mut(3).unwrap().error_bits);
         let start = r.now;

@@ -45,7 +45,13 @@ fn session(dir: &Path, plant: &str) -> PathBuf {
     std::fs::write(&script, SCRIPT).unwrap();
     let out = dir.join("run");
     let o = Command::new(bin())
-        .args(["app", "--headless", "--hardware", "emulator:v3_5", "--plant"])
+        .args([
+            "app",
+            "--headless",
+            "--hardware",
+            "emulator:v3_5",
+            "--plant",
+        ])
         .arg(&plant_file)
         .arg("--script")
         .arg(&script)

@@ -129,7 +129,12 @@ fn simulate_streams_every_row_and_closes_gracefully() {
     let direct = d.join("direct.rrd");
     let log = d.join("server.log");
     let child = server(
-        &["--port", &port.to_string(), "--save", saved.to_str().unwrap()],
+        &[
+            "--port",
+            &port.to_string(),
+            "--save",
+            saved.to_str().unwrap(),
+        ],
         port,
         &log,
     );
@@ -169,14 +174,7 @@ fn the_app_closes_its_stream_gracefully() {
         "--rerun-url",
         &url,
     ]);
-    srcbot(&[
-        "simulate",
-        "fig6b",
-        "--duration",
-        "1",
-        "--rerun-url",
-        &url,
-    ]);
+    srcbot(&["simulate", "fig6b", "--duration", "1", "--rerun-url", &url]);
     std::thread::sleep(Duration::from_millis(500));
     let text = stop(child, &log);
     assert_no_error(&text);

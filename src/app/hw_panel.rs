@@ -101,7 +101,11 @@ impl HwPanel {
             Some(s) => s.clone(),
             None => crate::sim::scenario::builtin("default").ok_or("no default scenario")?,
         };
-        let positions = self.tracker.as_ref().map(|t| t.samples()).unwrap_or_default();
+        let positions = self
+            .tracker
+            .as_ref()
+            .map(|t| t.samples())
+            .unwrap_or_default();
         let offset = if positions.is_empty() {
             0.0
         } else {
@@ -158,8 +162,8 @@ impl HwPanel {
             &crate::loopback::load_plant,
         )
         .map_err(|e| e.to_string())
-            .and_then(|t| Bridge::new(cfg.clone(), t).map_err(|e| e.to_string()))
-            .and_then(|b| BridgeHandle::spawn(b).map_err(|e| e.to_string()));
+        .and_then(|t| Bridge::new(cfg.clone(), t).map_err(|e| e.to_string()))
+        .and_then(|b| BridgeHandle::spawn(b).map_err(|e| e.to_string()));
         match result {
             Ok(h) => {
                 self.telemetry = Some(h.telemetry());
@@ -220,7 +224,10 @@ impl HwPanel {
             }
         }
         if let Some(log) = &self.telemetry
-            && let Some(row) = log.len().checked_sub(1).and_then(|i| log.rows_from(i).pop())
+            && let Some(row) = log
+                .len()
+                .checked_sub(1)
+                .and_then(|i| log.rows_from(i).pop())
         {
             for (k, m) in row.motors.iter().enumerate() {
                 if let (Some(d), Some(smp)) = (self.displacement.get_mut(k), &m.sample) {
@@ -395,7 +402,10 @@ impl HwPanel {
         ui.horizontal(|ui| {
             ui.add(egui::TextEdit::singleline(&mut self.export_dir).desired_width(130.0));
             if ui
-                .add_enabled(self.telemetry.is_some(), egui::Button::new("Export measured run"))
+                .add_enabled(
+                    self.telemetry.is_some(),
+                    egui::Button::new("Export measured run"),
+                )
                 .clicked()
             {
                 let dir = PathBuf::from(self.export_dir.trim());
@@ -426,7 +436,10 @@ pub fn tracker_offset(
         .iter()
         .filter_map(|p| {
             let q = p.guiders.first()?.1;
-            let d = (0..3).map(|i| (q[i] - start[i]).powi(2)).sum::<f64>().sqrt();
+            let d = (0..3)
+                .map(|i| (q[i] - start[i]).powi(2))
+                .sum::<f64>()
+                .sqrt();
             Some((p.t, d))
         })
         .collect();

@@ -282,9 +282,7 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
     ui.hardware.nominal = Some(scenario.clone());
     ui.hardware.rerun_tap = hw_tap;
     if let Some(t) = &opts.tracker {
-        ui.hardware
-            .start_tracker(t)
-            .map_err(AppError::Input)?;
+        ui.hardware.start_tracker(t).map_err(AppError::Input)?;
     }
     if let Some(h) = hardware {
         ui.hardware.spec = h;

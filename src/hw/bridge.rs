@@ -692,30 +692,31 @@ impl<T: Transport> Bridge<T> {
             .motors
             .iter()
             .map(|m| {
-                let sent_current_a = match super::codec::torque_request_raw(p, m.commanded_current_a)
-                {
-                    Ok(raw) if armed => f64::from(raw) * p.request_amps_per_lsb(),
-                    _ => 0.0,
-                };
+                let sent_current_a =
+                    match super::codec::torque_request_raw(p, m.commanded_current_a) {
+                        Ok(raw) if armed => f64::from(raw) * p.request_amps_per_lsb(),
+                        _ => 0.0,
+                    };
                 MotorTelemetry {
-                id: m.id,
-                commanded_force_n: m.commanded_force_n,
-                commanded_current_a: m.commanded_current_a,
-                sent_current_a,
-                sent_force_n: self.cfg.force_for_current(sent_current_a),
-                sample: match (m.fresh, m.feedback, m.feedback_sampled_at) {
-                    (true, Some(fb), Some(at)) => Some(super::telemetry::MotorSample {
-                        sampled_at: at,
-                        measured_current_a: fb.current_a,
-                        shaft_position_rad: fb.position.as_rad(),
-                        shaft_speed_rad_s: fb.speed_rad_s,
-                        temperature_c: f64::from(fb.temperature_c),
-                        cable_displacement_m: m.unwrap.output_angle_rad().unwrap_or(0.0) * r,
-                        cable_tension_n: self.cfg.force_for_current(fb.current_a),
-                    }),
-                    _ => None,
-                },
-            }})
+                    id: m.id,
+                    commanded_force_n: m.commanded_force_n,
+                    commanded_current_a: m.commanded_current_a,
+                    sent_current_a,
+                    sent_force_n: self.cfg.force_for_current(sent_current_a),
+                    sample: match (m.fresh, m.feedback, m.feedback_sampled_at) {
+                        (true, Some(fb), Some(at)) => Some(super::telemetry::MotorSample {
+                            sampled_at: at,
+                            measured_current_a: fb.current_a,
+                            shaft_position_rad: fb.position.as_rad(),
+                            shaft_speed_rad_s: fb.speed_rad_s,
+                            temperature_c: f64::from(fb.temperature_c),
+                            cable_displacement_m: m.unwrap.output_angle_rad().unwrap_or(0.0) * r,
+                            cable_tension_n: self.cfg.force_for_current(fb.current_a),
+                        }),
+                        _ => None,
+                    },
+                }
+            })
             .collect();
         TelemetryRow {
             t: self.now,
@@ -732,17 +733,17 @@ impl<T: Transport> Bridge<T> {
             .motors
             .iter()
             .map(|m| MotorSnapshot {
-            id: m.id,
-            online: m.online(max_missed),
-            missed_replies: m.missed,
-            last_reply_age: m.last_reply_at.map(|t| self.now.saturating_sub(t)),
-            feedback: m.feedback,
-            status: m.status,
-            target_force_n: m.target_force_n,
-            commanded_force_n: m.commanded_force_n,
-            commanded_current_a: m.commanded_current_a,
-            measured_force_n: m.feedback.map(|f| self.cfg.force_for_current(f.current_a)),
-        })
+                id: m.id,
+                online: m.online(max_missed),
+                missed_replies: m.missed,
+                last_reply_age: m.last_reply_at.map(|t| self.now.saturating_sub(t)),
+                feedback: m.feedback,
+                status: m.status,
+                target_force_n: m.target_force_n,
+                commanded_force_n: m.commanded_force_n,
+                commanded_current_a: m.commanded_current_a,
+                measured_force_n: m.feedback.map(|f| self.cfg.force_for_current(f.current_a)),
+            })
             .collect();
         BridgeSnapshot {
             time: self.now,
@@ -849,10 +850,11 @@ impl BridgeHandle {
 
     /// Sets the cable forces, N, one per motor in config order (stamped
     /// now; feeds the watchdog).
-    pub fn set_forces(&self, forces_n: &[f64]) {
-        let _ = self
-            .tx
-            .send(Command::SetForces(forces_n.to_vec(), Instant::now()));
+    pub fn set_forces(&self, forces_n: impl AsRef<[f64]>) {
+        let _ = self.tx.send(Command::SetForces(
+            forces_n.as_ref().to_vec(),
+            Instant::now(),
+        ));
     }
     /// Requests arming; a refusal shows in `snapshot().disarm_reason`.
     pub fn arm(&self) {

@@ -227,8 +227,7 @@ pub fn parse_spec(spec: &str) -> Result<InterfaceSpec, TransportError> {
 
 /// Builds a plant from its file (the caller knows how: the simulator lives
 /// outside this module).
-pub type PlantLoader<'a> =
-    &'a dyn Fn(&Path) -> Result<Box<dyn super::plant::CablePlant>, String>;
+pub type PlantLoader<'a> = &'a dyn Fn(&Path) -> Result<Box<dyn super::plant::CablePlant>, String>;
 
 /// Opens a transport from a spec: `emulator` (V1.62 motors 1, 2, 3 on the
 /// wall clock), `emulator:v1_62`, `emulator:v3_5`, or a CAN interface name

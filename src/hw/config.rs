@@ -448,7 +448,8 @@ impl HardwareConfig {
                 ),
             ));
         }
-        if !(self.encoder_gear_ratio.is_finite() && (1.0..=100.0).contains(&self.encoder_gear_ratio))
+        if !(self.encoder_gear_ratio.is_finite()
+            && (1.0..=100.0).contains(&self.encoder_gear_ratio))
         {
             return Err(ctx.err(
                 "encoder_gear_ratio",

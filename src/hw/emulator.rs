@@ -31,11 +31,11 @@
 use std::collections::VecDeque;
 use std::time::Duration;
 
-use super::plant::{CablePlant, PlantError};
 use super::codec::{
     Feedback, Frame, MotorErrors, Position, Protocol, Reply, Request, Status1,
     V1_62_ENCODER_COUNTS, decode_request, encode_reply,
 };
+use super::plant::{CablePlant, PlantError};
 
 /// Longest physics sub-step.
 pub const SUBSTEP: Duration = Duration::from_micros(50);

@@ -156,11 +156,9 @@ impl TrackerParser {
                     self.columns = Some(c);
                     self.guiders = g;
                 }
-                None => self.skip(
-                    "header not `t,g<i>_x,g<i>_y,g<i>_z,...`",
-                    l,
-                    |b| &mut b.no_header,
-                ),
+                None => self.skip("header not `t,g<i>_x,g<i>_y,g<i>_z,...`", l, |b| {
+                    &mut b.no_header
+                }),
             }
             return;
         }

@@ -61,9 +61,8 @@ impl HardwareTap {
                 )?;
                 for (k, m) in r.motors.iter().enumerate() {
                     let p = format!("{HW_ROOT}/motor_{}", k + 1);
-                    let put = |name: &str, v: f64| {
-                        rec.log(format!("{p}/{name}"), &Scalars::new([v]))
-                    };
+                    let put =
+                        |name: &str, v: f64| rec.log(format!("{p}/{name}"), &Scalars::new([v]));
                     put("commanded_force_n", m.commanded_force_n)?;
                     put("commanded_current_a", m.commanded_current_a)?;
                     put("sent_force_n", m.sent_force_n)?;

@@ -170,10 +170,8 @@ impl Drop for ViewerSink {
         if let Some(closed) = closed
             && closed.recv_timeout(FLUSH_LIMIT).is_err()
         {
-            self.shared.warn_once(&format!(
-                "did not close within {} s",
-                FLUSH_LIMIT.as_secs()
-            ));
+            self.shared
+                .warn_once(&format!("did not close within {} s", FLUSH_LIMIT.as_secs()));
         }
     }
 }
