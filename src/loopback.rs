@@ -154,6 +154,11 @@ impl SimPlant {
         self
     }
 
+    /// Number of guiders of the robot.
+    pub fn guiders(&self) -> usize {
+        self.model.guiders()
+    }
+
     /// Plant time, s.
     pub fn time(&self) -> f64 {
         self.state.t
@@ -239,6 +244,31 @@ impl CablePlant for SimPlant {
             _ => (0.0, 0.0),
         }
     }
+}
+
+/// Interval of the tracker stream [`load_plant_with_tracker`] writes, s.
+pub const PLANT_TRACKER_EVERY_S: f64 = 0.01;
+/// Noise per coordinate of that stream, m (a stereo camera's 0.3 mm).
+pub const PLANT_TRACKER_NOISE_M: f64 = 3e-4;
+
+/// [`load_plant`], the plant also writing its top guider's position to the
+/// file `tracker` (created afresh, header first) every
+/// [`PLANT_TRACKER_EVERY_S`] with [`PLANT_TRACKER_NOISE_M`] of noise, on the
+/// plant's clock: a camera that watches the emulated robot.
+pub fn load_plant_with_tracker(path: &Path, tracker: &Path) -> Result<Box<dyn CablePlant>, String> {
+    let plant = SimPlant::load(path).map_err(|e| e.to_string())?;
+    let top = plant.guiders();
+    let mut file =
+        std::fs::File::create(tracker).map_err(|e| format!("{}: {e}", tracker.display()))?;
+    writeln!(file, "{}", tracker_header(&[top]))
+        .map_err(|e| format!("{}: {e}", tracker.display()))?;
+    Ok(Box::new(plant.with_tracker(TrackerOut {
+        sink: Box::new(file),
+        guiders: vec![top],
+        every_s: PLANT_TRACKER_EVERY_S,
+        noise_m: PLANT_TRACKER_NOISE_M,
+        seed: PLANT_NOISE_SEED ^ 1,
+    })))
 }
 
 /// Builds the plant of a `plant=FILE` interface spec (the loader the

@@ -20,7 +20,7 @@ struct Cli {
 enum Command {
     /// The desktop app (the default with no subcommand): drive the robot with
     /// force sliders and mouse drags, plot its state, record and replay.
-    App(AppArgs),
+    App(Box<AppArgs>),
     /// Simulate a built-in scenario or a scenario file and write a trajectory CSV.
     Simulate {
         /// Built-in scenario name (see `srcbot scenarios`) or a TOML file.
@@ -145,6 +145,10 @@ struct AppArgs {
     /// A position stream to attach: a CSV file that grows, or udp://HOST:PORT.
     #[arg(long)]
     tracker: Option<String>,
+    /// With --plant: the emulated robot's camera writes its top guider's
+    /// position (0.3 mm noise, every 10 ms) to this file; read it with --tracker.
+    #[arg(long, requires = "plant")]
+    plant_tracker: Option<PathBuf>,
     /// At exit, write the hardware session's measured run (scenario.toml,
     /// measured.csv, telemetry.csv) to this folder.
     #[arg(long)]
@@ -230,6 +234,7 @@ fn run_app(a: AppArgs) -> Result<()> {
         hardware: a.hardware,
         plant: a.plant,
         tracker: a.tracker,
+        plant_tracker: a.plant_tracker,
         export_measured: a.export_measured,
     };
     srcbot::app::run(&opts)?;
@@ -252,7 +257,7 @@ fn run(cli: Cli) -> Result<()> {
             max_force: 30.0,
             ..AppArgs::default()
         }),
-        Some(Command::App(args)) => run_app(args),
+        Some(Command::App(args)) => run_app(*args),
         Some(Command::Simulate {
             scenario,
             out,

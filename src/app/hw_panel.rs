@@ -45,6 +45,8 @@ pub struct HwPanel {
     /// Position stream source: a file path or `udp://HOST:PORT`.
     pub tracker_source: String,
     tracker: Option<TrackerReader>,
+    /// With an emulated robot: the file its camera stream goes to.
+    pub plant_tracker: Option<PathBuf>,
     /// Logs the telemetry into the app's rerun recording while one is on.
     pub rerun_tap: Option<crate::rr::hardware::HardwareTap>,
     logged_rows: usize,
@@ -68,6 +70,7 @@ impl HwPanel {
             tracker: None,
             rerun_tap: None,
             logged_rows: 0,
+            plant_tracker: None,
         }
     }
 
@@ -156,14 +159,15 @@ impl HwPanel {
                 c
             }
         };
-        let result = crate::hw::cli::open_transport_with(
-            &self.spec,
-            &cfg.motor_ids,
-            &crate::loopback::load_plant,
-        )
-        .map_err(|e| e.to_string())
-        .and_then(|t| Bridge::new(cfg.clone(), t).map_err(|e| e.to_string()))
-        .and_then(|b| BridgeHandle::spawn(b).map_err(|e| e.to_string()));
+        let tracker_out = self.plant_tracker.clone();
+        let loader = move |p: &Path| match &tracker_out {
+            Some(t) => crate::loopback::load_plant_with_tracker(p, t),
+            None => crate::loopback::load_plant(p),
+        };
+        let result = crate::hw::cli::open_transport_with(&self.spec, &cfg.motor_ids, &loader)
+            .map_err(|e| e.to_string())
+            .and_then(|t| Bridge::new(cfg.clone(), t).map_err(|e| e.to_string()))
+            .and_then(|b| BridgeHandle::spawn(b).map_err(|e| e.to_string()));
         match result {
             Ok(h) => {
                 self.telemetry = Some(h.telemetry());

@@ -92,6 +92,9 @@ pub struct AppOptions {
     pub plant: Option<PathBuf>,
     /// A position stream to attach (a file path or `udp://HOST:PORT`).
     pub tracker: Option<String>,
+    /// With `--plant`: the emulated robot writes its top guider's position
+    /// with camera-like noise to this file (read it back with `--tracker`).
+    pub plant_tracker: Option<PathBuf>,
     /// At exit, write the hardware session's measured run to this folder
     /// (`scenario.toml`, `measured.csv`, `telemetry.csv`).
     pub export_measured: Option<PathBuf>,
@@ -281,12 +284,14 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
     ui.paused = opts.paused;
     ui.hardware.nominal = Some(scenario.clone());
     ui.hardware.rerun_tap = hw_tap;
-    if let Some(t) = &opts.tracker {
-        ui.hardware.start_tracker(t).map_err(AppError::Input)?;
-    }
+    ui.hardware.plant_tracker = opts.plant_tracker.clone();
     if let Some(h) = hardware {
         ui.hardware.spec = h;
         start_hardware_session(&mut ui, opts.headless)?;
+    }
+    // After the connect, which (re)creates a plant's tracker file.
+    if let Some(t) = &opts.tracker {
+        ui.hardware.start_tracker(t).map_err(AppError::Input)?;
     }
     let finish = Finish {
         exit_after: opts.exit_after,

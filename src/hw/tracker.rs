@@ -67,7 +67,10 @@ pub struct TrackerParser {
     samples: Vec<PositionSample>,
 }
 
-fn parse_header(line: &str) -> Option<(Vec<(usize, usize)>, Vec<usize>)> {
+/// Per header column after `t`: (guider, axis 0..3); and the guiders.
+type Header = (Vec<(usize, usize)>, Vec<usize>);
+
+fn parse_header(line: &str) -> Option<Header> {
     let mut cols = Vec::new();
     let mut fields = line.split(',').map(str::trim);
     if fields.next()? != "t" {
@@ -370,7 +373,7 @@ pub fn clock_offset(tracker: &[(f64, f64)], bridge: &[(f64, f64)]) -> Option<f64
         let (t0, v0) = *sig.first()?;
         let dev: Vec<(f64, f64)> = sig.iter().map(|(t, v)| (*t, (v - v0).abs())).collect();
         let peak = dev.iter().map(|d| d.1).fold(0.0, f64::max);
-        if !(peak > 0.0) {
+        if peak.is_nan() || peak <= 0.0 {
             return None;
         }
         // The first motion: up to the first time it reaches 90% of its peak.

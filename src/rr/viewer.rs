@@ -151,10 +151,15 @@ impl ViewerSink {
         }
     }
 
-    fn send_cmd(&self, cmd: Cmd) -> Result<(), mpsc::TrySendError<Cmd>> {
+    /// Queues a command; `Err(true)` when the queue is full, `Err(false)`
+    /// when the forwarding thread is gone.
+    fn send_cmd(&self, cmd: Cmd) -> Result<(), bool> {
         match &self.tx {
-            Some(tx) => tx.try_send(cmd),
-            None => Err(mpsc::TrySendError::Disconnected(cmd)),
+            Some(tx) => tx.try_send(cmd).map_err(|e| match e {
+                mpsc::TrySendError::Full(_) => true,
+                mpsc::TrySendError::Disconnected(_) => false,
+            }),
+            None => Err(false),
         }
     }
 }
@@ -180,8 +185,8 @@ impl LogSink for ViewerSink {
     fn send(&self, msg: LogMsg) {
         match self.send_cmd(Cmd::Msg(msg)) {
             Ok(()) => {}
-            Err(mpsc::TrySendError::Full(_)) => self.shared.warn_once("not keeping up"),
-            Err(mpsc::TrySendError::Disconnected(_)) => self.shared.warn_once("forwarding stopped"),
+            Err(true) => self.shared.warn_once("not keeping up"),
+            Err(false) => self.shared.warn_once("forwarding stopped"),
         }
     }
 
