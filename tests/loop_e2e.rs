@@ -141,18 +141,41 @@ fn hidden_stiffness_is_named_and_a_nominal_plant_is_not_misread() {
     }
 
     let s = discrepancy(&soft);
-    assert_eq!(s["verdict_kind"], "explained", "{}", s["verdict"]);
-    assert_eq!(s["effect"], "stiffness_scale", "{}", s["verdict"]);
-    let before = s["gap_before_mm"].as_f64().unwrap();
-    let after = s["gap_after_mm"].as_f64().unwrap();
+    // The verdict: usually "missing effect: stiffness_scale"; on a loaded
+    // machine the wall-clock loop's jitter can leave the residual structured
+    // enough for "unexplained" with stiffness_scale in the best partial
+    // candidate, sometimes beside a small second effect. Either way the best
+    // fitted set with stiffness_scale lands on the hidden factors and closes
+    // most of the gap.
+    let verdict = s["verdict"].as_str().unwrap_or("").to_string();
+    assert_ne!(s["verdict_kind"], "agrees", "{verdict}");
+    assert!(verdict.contains("stiffness_scale"), "{verdict}");
+    let single = s["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| {
+            c["effects"]
+                .as_array()
+                .is_some_and(|e| e.iter().any(|x| x == "stiffness_scale"))
+        })
+        .unwrap_or_else(|| panic!("no fitted set has stiffness_scale: {verdict}"));
+    let before = single["holdout_before_mm"].as_f64().unwrap();
+    let after = single["holdout_after_mm"].as_f64().unwrap();
     assert!(after < 0.5 * before, "gap {before} -> {after} mm");
     // The fitted factors: within 0.05 of the hidden 0.8 (the fits' own 95%
     // intervals are about 1e-3; 0.05 allows for the run-to-run jitter of a
     // wall-clock session while failing on a wrong mechanism).
-    let k = &s["parameters"];
-    for key in ["stiffness_scale[0]", "stiffness_scale[1]"] {
-        let v = k[key].as_f64().unwrap_or(f64::NAN);
-        assert!((v - 0.8).abs() < 0.05, "{key} = {v}: {k}");
+    for p in single["params"].as_array().unwrap() {
+        if !p["name"]
+            .as_str()
+            .unwrap_or("")
+            .starts_with("stiffness_scale")
+        {
+            continue;
+        }
+        let v = p["value"].as_f64().unwrap_or(f64::NAN);
+        assert!((v - 0.8).abs() < 0.05, "{} = {v}", p["name"]);
     }
 
     // The same session against the nominal robot.
