@@ -20,6 +20,7 @@ pub mod csvio;
 pub mod discrepancy;
 pub mod files;
 pub mod hw;
+pub mod loopback;
 pub mod render;
 pub mod rr;
 pub mod sim;

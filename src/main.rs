@@ -20,7 +20,7 @@ struct Cli {
 enum Command {
     /// The desktop app (the default with no subcommand): drive the robot with
     /// force sliders and mouse drags, plot its state, record and replay.
-    App(AppArgs),
+    App(Box<AppArgs>),
     /// Simulate a built-in scenario or a scenario file and write a trajectory CSV.
     Simulate {
         /// Built-in scenario name (see `srcbot scenarios`) or a TOML file.
@@ -142,6 +142,25 @@ struct AppArgs {
     /// measured run, with a switch between the nominal and augmented model.
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Connect the hardware panel at start: can0 | emulator | emulator:v3_5 |
+    /// emulator:plant=FILE. With --headless: connect, arm, mirror the sliders.
+    #[arg(long)]
+    hardware: Option<String>,
+    /// A robot file (scenario TOML, may carry hidden [effects]) behind the
+    /// emulated motors; needs --hardware emulator.
+    #[arg(long)]
+    plant: Option<PathBuf>,
+    /// A position stream to attach: a CSV file that grows, or udp://HOST:PORT.
+    #[arg(long)]
+    tracker: Option<String>,
+    /// With --plant: the emulated robot's camera writes its top guider's
+    /// position (0.3 mm noise, every 10 ms) to this file; read it with --tracker.
+    #[arg(long, requires = "plant")]
+    plant_tracker: Option<PathBuf>,
+    /// At exit, write the hardware session's measured run (scenario.toml,
+    /// measured.csv, telemetry.csv) to this folder.
+    #[arg(long)]
+    export_measured: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -154,6 +173,9 @@ enum HwCommand {
         /// Probe the in-process motor emulator instead of a bus.
         #[arg(long)]
         emulator: bool,
+        /// A robot file behind the emulated motors (with --emulator).
+        #[arg(long, requires = "emulator")]
+        plant: Option<PathBuf>,
     },
     /// Send motor off (0x80) to every motor: the command-line emergency stop.
     /// Without --can or --emulator it uses can0.
@@ -247,6 +269,11 @@ fn run_app(a: AppArgs) -> Result<()> {
         record: a.record,
         measured: a.measured,
         report: a.report,
+        hardware: a.hardware,
+        plant: a.plant,
+        tracker: a.tracker,
+        plant_tracker: a.plant_tracker,
+        export_measured: a.export_measured,
     };
     srcbot::app::run(&opts)?;
     Ok(())
@@ -268,7 +295,7 @@ fn run(cli: Cli) -> Result<()> {
             max_force: 30.0,
             ..AppArgs::default()
         }),
-        Some(Command::App(args)) => run_app(args),
+        Some(Command::App(args)) => run_app(*args),
         Some(Command::Simulate {
             scenario,
             out,
@@ -323,10 +350,20 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Some(Command::Hw { command }) => match command {
-            HwCommand::Probe { can, emulator } => {
+            HwCommand::Probe {
+                can,
+                emulator,
+                plant,
+            } => {
                 let spec = transport_spec(can, emulator)?;
-                let mut t = srcbot::hw::cli::open_transport(&spec)
-                    .with_context(|| format!("opening {spec}"))?;
+                let spec = srcbot::app::hardware_spec(&spec, plant.as_deref())
+                    .map_err(anyhow::Error::msg)?;
+                let mut t = srcbot::hw::cli::open_transport_with(
+                    &spec,
+                    &srcbot::hw::cli::EMULATOR_DEFAULT_IDS,
+                    &srcbot::loopback::load_plant,
+                )
+                .with_context(|| format!("opening {spec}"))?;
                 let motors = srcbot::hw::cli::probe(t.as_mut(), None)
                     .with_context(|| format!("probing {spec}"))?;
                 if motors.is_empty() {

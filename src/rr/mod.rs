@@ -17,6 +17,7 @@
 //! f32, as rerun stores it. Units: m, rad, N, J, s.
 
 pub mod cli;
+pub mod hardware;
 pub mod paths;
 pub mod read;
 pub mod thread;
@@ -609,6 +610,12 @@ impl Recorder {
         self.log(&path, &Scalars::new(values.iter().copied()))
     }
 
+    /// A tap that logs hardware telemetry into this recording from another
+    /// thread (see [`hardware`]).
+    pub fn hardware_tap(&self) -> hardware::HardwareTap {
+        hardware::HardwareTap::new(&self.streams)
+    }
+
     /// Blocks until everything logged so far has reached the file or viewer.
     pub fn flush(&self) -> Result<(), RrError> {
         for rec in &self.streams {
@@ -621,6 +628,12 @@ impl Recorder {
     /// returns).
     pub fn close(self) -> Result<(), RrError> {
         let res = self.flush();
+        // Disconnecting drops each stream's sink now: a file gets its
+        // footer, a viewer connection is flushed and closed (the sink waits
+        // for it), before the process may exit.
+        for rec in &self.streams {
+            rec.disconnect();
+        }
         drop(self.streams);
         res
     }

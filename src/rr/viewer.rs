@@ -7,7 +7,11 @@
 //! when the queue is full (a viewer that does not keep up) or the connection
 //! is gone, and (3) flushing a stuck viewer gives up after
 //! [`FLUSH_LIMIT`]. Each of those situations is reported once on stderr; the
-//! run goes on.
+//! run goes on. (4) Dropping the sink closes the connection gracefully: the
+//! forwarding thread drops the SDK's gRPC client, which flushes and ends its
+//! stream, and the drop waits for that (at most [`FLUSH_LIMIT`]), so a
+//! process that exits right after closing its recording does not cut the
+//! stream mid-message (which the server logs as an h2 protocol error).
 
 use std::net::{TcpStream, ToSocketAddrs};
 use std::str::FromStr;
@@ -64,7 +68,9 @@ enum Cmd {
 
 /// A sink to a viewer that never blocks the thread that logs.
 pub struct ViewerSink {
-    tx: mpsc::SyncSender<Cmd>,
+    tx: Option<mpsc::SyncSender<Cmd>>,
+    /// Signalled when the forwarding thread has closed the connection.
+    closed: std::sync::Mutex<Option<mpsc::Receiver<()>>>,
     shared: Arc<Shared>,
 }
 
@@ -108,6 +114,7 @@ impl ViewerSink {
             warned: AtomicBool::new(false),
         });
         let (tx, rx) = mpsc::sync_channel::<Cmd>(QUEUE_LEN);
+        let (closed_tx, closed_rx) = mpsc::sync_channel::<()>(1);
         let fwd = shared.clone();
         // Detached: if the viewer stalls this thread may block in the SDK
         // forever; it then ends with the process.
@@ -130,27 +137,63 @@ impl ViewerSink {
                         }
                     }
                 }
+                // The sender is gone: flush, end the stream, disconnect.
+                drop(inner);
+                closed_tx.send(()).ok();
             });
         if let Err(e) = spawned {
             shared.warn_once(&format!("cannot start the forwarding thread ({e})"));
         }
-        Self { tx, shared }
+        Self {
+            tx: Some(tx),
+            closed: std::sync::Mutex::new(Some(closed_rx)),
+            shared,
+        }
+    }
+
+    /// Queues a command; `Err(true)` when the queue is full, `Err(false)`
+    /// when the forwarding thread is gone.
+    fn send_cmd(&self, cmd: Cmd) -> Result<(), bool> {
+        match &self.tx {
+            Some(tx) => tx.try_send(cmd).map_err(|e| match e {
+                mpsc::TrySendError::Full(_) => true,
+                mpsc::TrySendError::Disconnected(_) => false,
+            }),
+            None => Err(false),
+        }
+    }
+}
+
+impl Drop for ViewerSink {
+    /// Closes the connection gracefully (see the module docs).
+    fn drop(&mut self) {
+        drop(self.tx.take());
+        let closed = match self.closed.get_mut() {
+            Ok(c) => c.take(),
+            Err(e) => e.into_inner().take(),
+        };
+        if let Some(closed) = closed
+            && closed.recv_timeout(FLUSH_LIMIT).is_err()
+        {
+            self.shared
+                .warn_once(&format!("did not close within {} s", FLUSH_LIMIT.as_secs()));
+        }
     }
 }
 
 impl LogSink for ViewerSink {
     fn send(&self, msg: LogMsg) {
-        match self.tx.try_send(Cmd::Msg(msg)) {
+        match self.send_cmd(Cmd::Msg(msg)) {
             Ok(()) => {}
-            Err(mpsc::TrySendError::Full(_)) => self.shared.warn_once("not keeping up"),
-            Err(mpsc::TrySendError::Disconnected(_)) => self.shared.warn_once("forwarding stopped"),
+            Err(true) => self.shared.warn_once("not keeping up"),
+            Err(false) => self.shared.warn_once("forwarding stopped"),
         }
     }
 
     fn flush_blocking(&self, timeout: Duration) -> Result<(), SinkFlushError> {
         let limit = timeout.min(FLUSH_LIMIT);
         let (done_tx, done_rx) = mpsc::sync_channel(1);
-        if self.tx.try_send(Cmd::Flush(done_tx, limit)).is_err() {
+        if self.send_cmd(Cmd::Flush(done_tx, limit)).is_err() {
             self.shared.warn_once("not keeping up");
             return Ok(());
         }
