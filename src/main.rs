@@ -83,6 +83,28 @@ enum Command {
     Synth(srcbot::discrepancy::cli::SynthArgs),
     /// The paper's §6.2 stiffness identification (eq 38) from one unit's data.
     IdentifyStiffness(srcbot::discrepancy::cli::StiffnessArgs),
+    /// Static equilibrium of a robot or scenario file: the tip position and
+    /// orientation under the file's first inputs, or under the given cable
+    /// tensions and tip loads (docs/robots.md).
+    Statics {
+        /// Robot or scenario file (TOML), or a built-in scenario name.
+        file: String,
+        /// Cable tensions T1,T2,.. in N, in the file's cable order (default:
+        /// the file's inputs at t = 0).
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        tensions: Option<Vec<f64>>,
+        /// Force on the top guider FX,FY,FZ, N, world frame (replaces the
+        /// file's external loads when given with --tensions or alone).
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        tip_force: Option<Vec<f64>>,
+        /// Moment on the top guider MX,MY,MZ, N·m, world frame.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        tip_moment: Option<Vec<f64>>,
+        /// Write every guider's pose (CSV: guider, x, y, z in m, then the
+        /// rotation matrix row by row).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Validate a scenario file (or built-in) and print what it would run.
     Check {
         /// Scenario file or built-in name.
@@ -214,6 +236,100 @@ fn run_app(a: AppArgs) -> Result<()> {
     Ok(())
 }
 
+/// A 3-vector option, or an error naming the flag.
+fn vec3_arg(name: &str, v: Option<Vec<f64>>) -> Result<Option<[f64; 3]>> {
+    match v {
+        None => Ok(None),
+        Some(v) => {
+            let a: [f64; 3] = v.as_slice().try_into().map_err(|_| {
+                anyhow::anyhow!("--{name}: {} values: expected three, X,Y,Z", v.len())
+            })?;
+            if a.iter().any(|x| !x.is_finite()) {
+                bail!("--{name}: expected finite numbers");
+            }
+            Ok(Some(a))
+        }
+    }
+}
+
+fn statics(
+    file: String,
+    tensions: Option<Vec<f64>>,
+    tip_force: Option<Vec<f64>>,
+    tip_moment: Option<Vec<f64>>,
+    out: Option<PathBuf>,
+) -> Result<()> {
+    let sc = sim::Scenario::resolve(&file)?;
+    let model = sc.model().with_context(|| file.clone())?;
+    let force = vec3_arg("tip-force", tip_force)?;
+    let moment = vec3_arg("tip-moment", tip_moment)?;
+    let mut inputs = sc.inputs_at(0.0);
+    let nc = model.cable_count();
+    if let Some(t) = tensions {
+        if t.len() > nc {
+            bail!(
+                "--tensions: {} values but {file} has {nc} cables: expected at most {nc}, in the file's cable order",
+                t.len()
+            );
+        }
+        if let Some(x) = t.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
+            bail!("--tensions: {x}: expected tensions ≥ 0 N (cables only pull)");
+        }
+        inputs.motor_forces = t;
+    }
+    let n = model.guiders();
+    if force.is_some() || moment.is_some() {
+        inputs.external.clear();
+        inputs.moments.clear();
+    }
+    if let Some(f) = force {
+        inputs.external.push(sim::ExternalForce {
+            guider: n,
+            force: f,
+        });
+    }
+    if let Some(m) = moment {
+        inputs.moments.push(sim::ExternalMoment {
+            guider: n,
+            moment: m,
+        });
+    }
+    let state = model
+        .equilibrium(&inputs)
+        .with_context(|| format!("{file}: static equilibrium"))?;
+    let mut ws = model.workspace();
+    let obs = model.observe(&state, &inputs, &mut ws)?;
+    let tip = obs.tip_in_world() * 1e3;
+    println!("tip: {:.3} {:.3} {:.3} mm", tip.x, tip.y, tip.z);
+    if let Some(top) = obs.world_from_guider.last() {
+        let r = top.rotation;
+        let z = r.column(2);
+        println!("tip axis: {:.6} {:.6} {:.6}", z.x, z.y, z.z);
+        let rv = nalgebra::Rotation3::from_matrix_unchecked(r).scaled_axis();
+        println!(
+            "tip rotation vector: {:.6} {:.6} {:.6} rad ({:.3}°)",
+            rv.x,
+            rv.y,
+            rv.z,
+            rv.norm().to_degrees()
+        );
+    }
+    if let Some(p) = out {
+        let inputs_paths: Vec<&std::path::Path> = if sim::scenario::builtin(&file).is_none() {
+            vec![std::path::Path::new(&file)]
+        } else {
+            Vec::new()
+        };
+        let mut f = srcbot::files::AtomicFile::create(&p, &inputs_paths)?;
+        sim::run::write_pose_csv(&mut f, &obs)
+            .with_context(|| format!("writing {}", p.display()))?;
+        f.commit()
+            .with_context(|| format!("writing {}", p.display()))?;
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
 fn main() {
     let cli = Cli::parse();
     if let Err(e) = run(cli) {
@@ -250,6 +366,13 @@ fn run(cli: Cli) -> Result<()> {
             every,
             record,
         ),
+        Some(Command::Statics {
+            file,
+            tensions,
+            tip_force,
+            tip_moment,
+            out,
+        }) => statics(file, tensions, tip_force, tip_moment, out),
         Some(Command::Rrd { command }) => Ok(command.run(&mut std::io::stdout().lock())?),
         Some(Command::Scenarios) => {
             for name in sim::scenario::builtin_names() {
@@ -442,7 +565,7 @@ fn simulate(
     let mut csv = match &out {
         Some(p) => {
             let mut f = srcbot::files::AtomicFile::create(p, &inputs)?;
-            sim::run::write_csv_header(&mut f, model.guiders())
+            sim::run::write_csv_header_cables(&mut f, model.guiders(), model.cable_count())
                 .with_context(|| format!("writing {}", p.display()))?;
             Some(f)
         }

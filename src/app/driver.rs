@@ -262,7 +262,7 @@ impl Session {
                     step: k,
                     t,
                     command: Command::Forces {
-                        forces: inputs.motor_forces,
+                        forces: crate::sim::model::first_three(&inputs.motor_forces),
                     },
                 });
             }
@@ -566,7 +566,7 @@ impl Driver {
 
     fn inputs_without_springs(&self) -> Inputs {
         Inputs {
-            motor_forces: self.controls.forces,
+            motor_forces: self.controls.forces[..self.model.cable_count().min(3)].to_vec(),
             external: self
                 .controls
                 .loads
@@ -577,6 +577,7 @@ impl Driver {
                     force: l.force,
                 })
                 .collect(),
+            moments: Vec::new(),
             lock: self.controls.lock,
         }
     }
@@ -634,7 +635,9 @@ impl Driver {
         }
         let mut inputs = self.inputs()?;
         let dt = self.model.integration().dt;
-        inputs.motor_forces = self.shaper.apply(self.state.t, dt, inputs.motor_forces);
+        inputs.motor_forces =
+            self.shaper
+                .apply(self.state.t, dt, std::mem::take(&mut inputs.motor_forces));
         step(&self.model, &mut self.state, &inputs, &mut self.ws)?;
         self.positions = None;
         Ok(())

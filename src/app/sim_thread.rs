@@ -485,7 +485,7 @@ impl SimLoop {
                 t: o.t,
                 theta: o.segments.iter().map(|s| s.theta).collect(),
                 tip_in_world: [tip.x, tip.y, tip.z],
-                tension: o.cable_tension_top,
+                tension: crate::sim::model::first_three(&o.cable_tension_top),
                 energy: o.energy.total(),
             });
         }

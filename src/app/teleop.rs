@@ -50,7 +50,7 @@ pub const REACH_TOLERANCE: f64 = 1e-3;
 
 fn tip_at(model: &Model, inputs: &Inputs, f: [f64; 3], start: &mut State) -> Option<Vector3<f64>> {
     let mut i = inputs.clone();
-    i.motor_forces = f;
+    i.motor_forces = f.to_vec();
     let s = model.equilibrium_from(start, &i).ok()?;
     let mut ws = model.workspace();
     let o = model.observe(&s, &i, &mut ws).ok()?;

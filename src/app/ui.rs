@@ -445,7 +445,10 @@ impl AppUi {
         egui::CollapsingHeader::new("Hardware")
             .default_open(false)
             .show(ui, |ui| {
-                let sim_lengths = self.latest.as_ref().map(|p| p.observation.cable_length);
+                let sim_lengths = self
+                    .latest
+                    .as_ref()
+                    .map(|p| crate::sim::model::first_three(&p.observation.cable_length));
                 self.hardware.ui(ui, sim_lengths, &mut self.status)
             });
     }
@@ -580,7 +583,7 @@ impl AppUi {
             return;
         };
         let mut inputs = p.inputs.clone();
-        inputs.motor_forces = [0.0; 3];
+        inputs.motor_forces = Vec::new();
         w.request(TeleopRequest {
             target: self.teleop_target,
             model: p.model.clone(),
@@ -851,14 +854,17 @@ impl AppUi {
             ui.end_row();
             for (k, l8) in eq8.iter().enumerate() {
                 ui.label(format!("{}", k + 1));
-                ui.monospace(format!("{:.2}", o.cable_tension_top[k]));
-                ui.monospace(format!("{:.2}", o.cable_length[k] * 1e3));
+                let at = |v: &[f64]| v.get(k).copied().unwrap_or(0.0);
+                ui.monospace(format!("{:.2}", at(&o.cable_tension_top)));
+                ui.monospace(format!("{:.2}", at(&o.cable_length) * 1e3));
                 ui.monospace(format!("{:.2}", l8 * 1e3));
                 ui.end_row();
             }
         });
         let j = jacobian_eq34(theta_v, phi_v, dc);
-        let f = nalgebra::Vector3::from(p.inputs.motor_forces.map(|x| x.max(0.0)));
+        let f = nalgebra::Vector3::from(
+            crate::sim::model::first_three(&p.inputs.motor_forces).map(|x| x.max(0.0)),
+        );
         let g = -(j * f);
         ui.label("Generalised forces (eq 34)");
         ui.monospace(format!(

@@ -18,7 +18,7 @@ pub struct Prediction {
     pub guiders: Vec<Vec<[f64; 4]>>,
     /// Per sample time, per cable: [length from the base plate (m), tension
     /// at the motor (N): the motor force after the input-side effects].
-    pub cables: Vec<[[f64; 2]; 3]>,
+    pub cables: Vec<Vec<[f64; 2]>>,
 }
 
 impl std::ops::Index<usize> for Prediction {
@@ -89,7 +89,7 @@ impl Prediction {
 
 struct Sample {
     guiders: Vec<[f64; 4]>,
-    lengths: [f64; 3],
+    lengths: Vec<f64>,
 }
 
 fn values(o: &Observation) -> Sample {
@@ -100,7 +100,7 @@ fn values(o: &Observation) -> Sample {
             .zip(&o.segments)
             .map(|(p, s)| [p.translation.x, p.translation.y, p.translation.z, s.theta])
             .collect(),
-        lengths: o.cable_length,
+        lengths: o.cable_length.clone(),
     }
 }
 
@@ -121,7 +121,12 @@ fn lerp(a: &Sample, b: &Sample, s: f64) -> Sample {
             .zip(&b.guiders)
             .map(|(a, b)| [0, 1, 2, 3].map(|k| a[k] + s * (b[k] - a[k])))
             .collect(),
-        lengths: [0, 1, 2].map(|k| a.lengths[k] + s * (b.lengths[k] - a.lengths[k])),
+        lengths: a
+            .lengths
+            .iter()
+            .zip(&b.lengths)
+            .map(|(a, b)| a + s * (b - a))
+            .collect(),
     }
 }
 
@@ -139,7 +144,7 @@ pub fn predict(model: &Model, scenario: &Scenario, times: &[f64]) -> Result<Pred
     let dt = model.integration().dt;
     let t_end = times.last().copied().unwrap_or(0.0).max(0.0);
     let steps = step_count(t_end, dt) + 1;
-    let mut out: Vec<(Sample, [f64; 3])> = Vec::with_capacity(times.len());
+    let mut out: Vec<(Sample, Vec<f64>)> = Vec::with_capacity(times.len());
     let mut idx = 0;
     // Samples before the start see the forces of the robot's past; one at the
     // start sees the first step's (a command at t = 0 acts from t = 0).
@@ -147,21 +152,26 @@ pub fn predict(model: &Model, scenario: &Scenario, times: &[f64]) -> Result<Pred
     let at_start = {
         let mut peek = shaper.clone();
         let f = peek.apply(state.t, dt, scenario.inputs_at(state.t).motor_forces);
-        f.map(|f| f.max(0.0))
+        f.into_iter().map(|f| f.max(0.0)).collect::<Vec<_>>()
     };
     let mut prev = observe(model, scenario, &state, &mut ws)?;
     while idx < times.len() && times[idx] <= state.t {
         out.push((
             Sample {
                 guiders: prev.guiders.clone(),
-                lengths: prev.lengths,
+                lengths: prev.lengths.clone(),
             },
-            if times[idx] < state.t { past } else { at_start },
+            if times[idx] < state.t {
+                past.clone()
+            } else {
+                at_start.clone()
+            },
         ));
         idx += 1;
     }
     let mut prev_fresh = true;
     let mut force = past;
+    let nc = model.cable_count();
     for _ in 0..steps {
         if idx >= times.len() {
             break;
@@ -173,15 +183,15 @@ pub fn predict(model: &Model, scenario: &Scenario, times: &[f64]) -> Result<Pred
             prev = observe(model, scenario, &state, &mut ws)?;
         }
         let mut inputs = scenario.inputs_at(state.t);
-        inputs.motor_forces = shaper.apply(state.t, dt, inputs.motor_forces);
-        force = inputs.motor_forces.map(|f| f.max(0.0));
+        inputs.motor_forces = shaper.apply(state.t, dt, std::mem::take(&mut inputs.motor_forces));
+        force = inputs.motor_forces.iter().map(|f| f.max(0.0)).collect();
         step(model, &mut state, &inputs, &mut ws)?;
         if needed {
             let next = observe(model, scenario, &state, &mut ws)?;
             let t1 = state.t;
             while idx < times.len() && times[idx] < t1 {
                 let s = ((times[idx] - t0) / (t1 - t0)).clamp(0.0, 1.0);
-                out.push((lerp(&prev, &next, s), force));
+                out.push((lerp(&prev, &next, s), force.clone()));
                 idx += 1;
             }
             prev = next;
@@ -192,7 +202,7 @@ pub fn predict(model: &Model, scenario: &Scenario, times: &[f64]) -> Result<Pred
     }
     // Anything left lies at the very end.
     while out.len() < times.len() {
-        out.push((observe(model, scenario, &state, &mut ws)?, force));
+        out.push((observe(model, scenario, &state, &mut ws)?, force.clone()));
     }
     let mut p = Prediction {
         guiders: Vec::with_capacity(out.len()),
@@ -205,7 +215,16 @@ pub fn predict(model: &Model, scenario: &Scenario, times: &[f64]) -> Result<Pred
             v[..3].copy_from_slice(&m);
         }
         p.guiders.push(g);
-        p.cables.push([0, 1, 2].map(|k| [s.lengths[k], f[k]]));
+        p.cables.push(
+            (0..nc)
+                .map(|k| {
+                    [
+                        s.lengths.get(k).copied().unwrap_or(0.0),
+                        f.get(k).copied().unwrap_or(0.0),
+                    ]
+                })
+                .collect(),
+        );
     }
     Ok(p)
 }

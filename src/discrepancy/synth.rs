@@ -224,7 +224,7 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
     }
     let first_cable = channels.len();
     if opts.observe.cables {
-        for k in 1..=3 {
+        for k in 1..=model.cable_count() {
             for q in [Quantity::CableLen, Quantity::CableTension] {
                 channels.push(Channel {
                     guider: k,

@@ -1144,12 +1144,12 @@ pub fn run_workflow(
         let l = shifts.iter().position(|&s| s == lag)?;
         let mut out = Prediction {
             guiders: vec![Vec::new(); m.times.len()],
-            cables: vec![[[0.0; 2]; 3]; m.times.len()],
+            cables: vec![Vec::new(); m.times.len()],
         };
         for (j, a) in all.iter().enumerate() {
             if a.1 == l {
                 out.guiders[a.2] = p.guiders[j].clone();
-                out.cables[a.2] = p.cables[j];
+                out.cables[a.2] = p.cables[j].clone();
             }
         }
         Some(out)

@@ -370,7 +370,7 @@ impl SceneMeshes {
     }
 
     fn guider(&mut self, g: &GuiderVis) {
-        let mut col = rgb8(guider_color(g.index));
+        let mut col = rgb8(g.color.unwrap_or_else(|| guider_color(g.index)));
         if g.highlighted {
             for c in col.iter_mut().take(3) {
                 *c = (*c * 0.6 + 0.4).min(1.0);
@@ -384,12 +384,9 @@ impl SceneMeshes {
         let hole = Material::lit([0.06, 0.06, 0.07, 1.0], 0.0);
         let axis = g.world_from_guider.transform_vector(Vec3::Z);
         let eps = 0.0002;
-        for &a in &g.hole_angles {
-            let p = Vec3::new(
-                g.hole_circle_radius * a.cos(),
-                g.hole_circle_radius * a.sin(),
-                0.0,
-            );
+        for (k, &a) in g.hole_angles.iter().enumerate() {
+            let r = g.hole_radius_of(k);
+            let p = Vec3::new(r * a.cos(), r * a.sin(), 0.0);
             for (z, n) in [(h + eps, axis), (-h - eps, -axis)] {
                 let c = g.world_from_guider.transform_point(p + Vec3::Z * z);
                 self.opaque.disc(c, n, g.hole_radius * 1.6, 12, &hole);
@@ -426,7 +423,7 @@ impl SceneMeshes {
         let (color, spec) = if scene.locked || c.locked {
             (scene.style.chamber_color_locked, 0.8)
         } else {
-            (scene.style.chamber_color, 0.25)
+            (c.color.unwrap_or(scene.style.chamber_color), 0.25)
         };
         let m = Material::lit(color, spec);
         let seam_col = [color[0] * 0.45, color[1] * 0.45, color[2] * 0.5, color[3]];

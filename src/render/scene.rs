@@ -128,9 +128,15 @@ pub struct GuiderVis {
     pub hole_radius: f32,
     /// Hole angles in the guider frame (rad, from local +x towards +y).
     pub hole_angles: Vec<f32>,
+    /// Radius of each hole's centre (m), per hole; empty: every hole at
+    /// `hole_circle_radius`.
+    pub hole_radii: Vec<f32>,
     /// Guider index, 0 = the one nearest the base; selects the colour via
-    /// [`guider_color`].
+    /// [`guider_color`] unless `color` is set.
     pub index: usize,
+    /// Colour of the disc (sRGB), instead of the palette's (e.g. one
+    /// colour per section of a multi-section robot).
+    pub color: Option<[u8; 3]>,
     /// Draw the guider highlighted (selected / under load).
     pub highlighted: bool,
 }
@@ -145,19 +151,27 @@ impl GuiderVis {
             hole_circle_radius: 0.020,
             hole_radius: 0.0015,
             hole_angles: default_hole_angles().to_vec(),
+            hole_radii: Vec::new(),
             index,
+            color: None,
             highlighted: false,
         }
+    }
+
+    /// Radius of hole `k`'s centre, m.
+    pub fn hole_radius_of(&self, k: usize) -> f32 {
+        self.hole_radii
+            .get(k)
+            .copied()
+            .unwrap_or(self.hole_circle_radius)
     }
 
     /// World position of hole `k` in the guider's mid-plane.
     pub fn hole_in_world(&self, k: usize) -> Vec3 {
         let a = self.hole_angles[k];
-        self.world_from_guider.transform_point(Vec3::new(
-            self.hole_circle_radius * a.cos(),
-            self.hole_circle_radius * a.sin(),
-            0.0,
-        ))
+        let r = self.hole_radius_of(k);
+        self.world_from_guider
+            .transform_point(Vec3::new(r * a.cos(), r * a.sin(), 0.0))
     }
 }
 
@@ -181,6 +195,9 @@ pub struct ChamberVis {
     /// This chamber is locked (drawn in the locked colour even when
     /// [`Scene::locked`] is false, e.g. while the locks engage one by one).
     pub locked: bool,
+    /// Colour of the unlocked tube, instead of the style's `chamber_color`
+    /// (e.g. one colour per section).
+    pub color: Option<Color>,
 }
 
 impl ChamberVis {
@@ -192,6 +209,7 @@ impl ChamberVis {
             ripple_depth: 0.003,
             corrugations: 8,
             locked: false,
+            color: None,
         }
     }
 }
@@ -204,7 +222,7 @@ pub struct CableVis {
     pub points_in_world: Vec<Vec3>,
     /// Cable tension (N); drawn as width and saturation.
     pub tension: f32,
-    /// Cable index (0, 1, 2); selects the colour via [`cable_color`].
+    /// Cable index (0 = the first cable); selects the colour via [`cable_color`].
     pub index: usize,
 }
 
@@ -393,10 +411,24 @@ pub fn guider_color(index: usize) -> [u8; 3] {
     PALETTE[index % PALETTE.len()]
 }
 
-/// Colour of cable `index` (sRGB, `0..=255`): cable 0 red, 1 green, 2 blue
-/// (dark, saturated tones distinct from the guider palette).
+/// Colour of cable `index` (sRGB, `0..=255`): cable 0 red, 1 green, 2 blue,
+/// then nine more (dark, saturated tones distinct from the guider palette),
+/// repeating after twelve.
 pub fn cable_color(index: usize) -> [u8; 3] {
-    const PALETTE: [[u8; 3]; 3] = [[200, 30, 30], [20, 150, 40], [30, 60, 210]];
+    const PALETTE: [[u8; 3]; 12] = [
+        [200, 30, 30],
+        [20, 150, 40],
+        [30, 60, 210],
+        [220, 140, 0],
+        [150, 30, 170],
+        [0, 150, 160],
+        [120, 70, 20],
+        [230, 60, 150],
+        [90, 110, 20],
+        [60, 60, 60],
+        [0, 90, 120],
+        [170, 100, 100],
+    ];
     PALETTE[index % PALETTE.len()]
 }
 

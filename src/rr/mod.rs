@@ -403,9 +403,13 @@ impl Recorder {
         }
         let names3 = |a: &'static str, b, c| SeriesLines::new().with_names([a, b, c]);
         self.log_static(&r.tip(), &names3("x", "y", "z"))?;
-        self.log_static(&r.cable_tension(), &names3("cable_1", "cable_2", "cable_3"))?;
-        self.log_static(&r.cable_length(), &names3("cable_1", "cable_2", "cable_3"))?;
-        self.log_static(&r.motor_forces(), &names3("F1", "F2", "F3"))?;
+        let nc = model.cable_count();
+        let cable_names: Vec<String> = (1..=nc).map(|k| format!("cable_{k}")).collect();
+        let force_names: Vec<String> = (1..=nc).map(|k| format!("F{k}")).collect();
+        let named = |v: &[String]| SeriesLines::new().with_names(v.iter().map(String::as_str));
+        self.log_static(&r.cable_tension(), &named(&cable_names))?;
+        self.log_static(&r.cable_length(), &named(&cable_names))?;
+        self.log_static(&r.motor_forces(), &named(&force_names))?;
         self.log_static(
             &r.energy(),
             &SeriesLines::new().with_names(["kinetic", "elastic", "gravity", "total"]),
@@ -554,9 +558,19 @@ impl Recorder {
             &r.segments("length"),
             &Scalars::new(segs.iter().map(|s| s.length)),
         )?;
-        self.log(&r.cable_tension(), &Scalars::new(obs.cable_tension_top))?;
-        self.log(&r.cable_length(), &Scalars::new(obs.cable_length))?;
-        self.log(&r.motor_forces(), &Scalars::new(inputs.motor_forces))?;
+        self.log(
+            &r.cable_tension(),
+            &Scalars::new(obs.cable_tension_top.iter().copied()),
+        )?;
+        self.log(
+            &r.cable_length(),
+            &Scalars::new(obs.cable_length.iter().copied()),
+        )?;
+        let nc = obs.cable_length.len();
+        self.log(
+            &r.motor_forces(),
+            &Scalars::new((0..nc).map(|k| inputs.motor_forces.get(k).copied().unwrap_or(0.0))),
+        )?;
         let e = obs.energy;
         self.log(
             &r.energy(),

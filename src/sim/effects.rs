@@ -424,7 +424,8 @@ impl Effects {
 
 /// The input-side effects as a filter with memory, stepped once per
 /// integration step: delay, then lag, then play (hysteresis), then dead zone
-/// (slack). Identity (returns its input unchanged) when they are all off.
+/// (slack), on every cable's motor force. Identity (returns its input
+/// unchanged) when they are all off.
 #[derive(Clone, Debug)]
 pub struct InputShaper {
     delay: f64,
@@ -433,19 +434,29 @@ pub struct InputShaper {
     play: f64,
     active: bool,
     /// (time, command) of past steps, oldest first, enough to cover the delay.
-    history: VecDeque<(f64, [f64; 3])>,
+    history: VecDeque<(f64, Vec<f64>)>,
     /// The command before the first step (the robot's past), N.
-    before: [f64; 3],
-    lag_state: [f64; 3],
-    play_state: [f64; 3],
+    before: Vec<f64>,
+    lag_state: Vec<f64>,
+    play_state: Vec<f64>,
+}
+
+/// `v` padded with zeros to `len` entries.
+fn padded(v: &[f64], len: usize) -> Vec<f64> {
+    let mut out = v.to_vec();
+    if out.len() < len {
+        out.resize(len, 0.0);
+    }
+    out
 }
 
 impl InputShaper {
-    /// A shaper whose past (t < 0) held the motor forces `past` (N): the forces
-    /// of the initial equilibrium (`[0; 3]` when the run starts under gravity).
-    pub fn new(e: &Effects, past: [f64; 3]) -> Self {
-        let past = past.map(|f| f.max(0.0));
-        let play_state = past.map(|u| (u - e.hysteresis).max(0.0));
+    /// A shaper whose past (t < 0) held the motor forces `past` (N, one per
+    /// cable): the forces of the initial equilibrium (zeros when the run
+    /// starts under gravity).
+    pub fn new(e: &Effects, past: impl Into<Vec<f64>>) -> Self {
+        let past: Vec<f64> = past.into().into_iter().map(|f| f.max(0.0)).collect();
+        let play_state = past.iter().map(|u| (u - e.hysteresis).max(0.0)).collect();
         Self {
             delay: e.actuation_delay,
             lag: e.actuator_lag,
@@ -453,8 +464,8 @@ impl InputShaper {
             play: e.hysteresis,
             active: e.shapes_inputs(),
             history: VecDeque::new(),
+            lag_state: past.clone(),
             before: past,
-            lag_state: past,
             play_state,
         }
     }
@@ -465,63 +476,86 @@ impl InputShaper {
     }
 
     /// The forces the robot felt in its past (for the initial equilibrium), N.
-    pub fn past_output(&self) -> [f64; 3] {
+    pub fn past_output(&self) -> Vec<f64> {
         if !self.active {
-            return self.before;
+            return self.before.clone();
         }
-        self.play_state.map(|y| (y - self.slack).max(0.0))
+        self.play_state
+            .iter()
+            .map(|y| (y - self.slack).max(0.0))
+            .collect()
     }
 
-    /// The command at time `t` (s) seen through the delay.
-    fn delayed(&self, t: f64) -> [f64; 3] {
+    /// The command at time `t` (s) seen through the delay, `len` entries.
+    fn delayed(&self, t: f64, len: usize) -> Vec<f64> {
         let td = t - self.delay;
         let Some(first) = self.history.front() else {
-            return self.before;
+            return padded(&self.before, len);
         };
         if td < first.0 {
-            return self.before;
+            return padded(&self.before, len);
         }
         // Piecewise linear between the step commands: continuous in the delay.
         for w in self.history.iter().zip(self.history.iter().skip(1)) {
             let ((t0, a), (t1, b)) = (w.0, w.1);
             if td <= *t1 {
                 let s = if t1 > t0 { (td - t0) / (t1 - t0) } else { 1.0 };
-                return [0, 1, 2].map(|k| a[k] + s.clamp(0.0, 1.0) * (b[k] - a[k]));
+                let (a, b) = (padded(a, len), padded(b, len));
+                return (0..len)
+                    .map(|k| a[k] + s.clamp(0.0, 1.0) * (b[k] - a[k]))
+                    .collect();
             }
         }
-        self.history.back().map(|h| h.1).unwrap_or(self.before)
+        padded(
+            self.history
+                .back()
+                .map(|h| &h.1[..])
+                .unwrap_or(&self.before),
+            len,
+        )
     }
 
     /// The motor forces the dynamics see over the step [t, t + dt] (N), given
     /// the commanded ones. Call once per step, in time order.
-    pub fn apply(&mut self, t: f64, dt: f64, command: [f64; 3]) -> [f64; 3] {
+    pub fn apply(&mut self, t: f64, dt: f64, command: impl Into<Vec<f64>>) -> Vec<f64> {
+        let command: Vec<f64> = command.into();
         // Non-finite commands pass through for the model to reject.
         if !self.active || command.iter().any(|f| !f.is_finite()) {
             return command;
         }
-        let command = command.map(|f| f.max(0.0));
-        let mut u = command;
+        let len = command.len().max(self.before.len());
+        let command = padded(&command, len)
+            .into_iter()
+            .map(|f| f.max(0.0))
+            .collect::<Vec<_>>();
+        let mut u = command.clone();
         if self.delay > 0.0 {
             self.history.push_back((t, command));
             // Keep one entry at or before t - delay.
             while self.history.len() > 2 && self.history[1].0 <= t - self.delay {
                 self.history.pop_front();
             }
-            u = self.delayed(t);
+            u = self.delayed(t, len);
         }
         if self.lag > 0.0 {
             let a = (-dt / self.lag).exp();
-            for k in 0..3 {
+            if self.lag_state.len() < len {
+                self.lag_state.resize(len, 0.0);
+            }
+            for k in 0..len {
                 self.lag_state[k] = u[k] + (self.lag_state[k] - u[k]) * a;
             }
-            u = self.lag_state;
+            u.copy_from_slice(&self.lag_state[..len]);
         }
         if self.play > 0.0 {
-            for k in 0..3 {
+            if self.play_state.len() < len {
+                self.play_state.resize(len, 0.0);
+            }
+            for k in 0..len {
                 self.play_state[k] = self.play_state[k].clamp(u[k] - self.play, u[k] + self.play);
             }
-            u = self.play_state;
+            u.copy_from_slice(&self.play_state[..len]);
         }
-        u.map(|f| (f - self.slack).max(0.0))
+        u.into_iter().map(|f| (f - self.slack).max(0.0)).collect()
     }
 }

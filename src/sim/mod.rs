@@ -22,13 +22,14 @@ pub mod model;
 pub mod multibody;
 pub mod paper;
 pub mod params;
+pub mod robot;
 pub mod run;
 pub mod scenario;
 
 pub use effects::{Effects, InputShaper};
 pub use model::{
-    Energy, ExternalForce, Inputs, Model, Observation, ParamError, Pose, SegmentObs, SimError,
-    State, StaticSolver, Workspace, step,
+    Energy, ExternalForce, ExternalMoment, Inputs, Model, Observation, ParamError, Pose,
+    SegmentObs, SimError, State, StaticSolver, Workspace, step,
 };
 pub use params::{Formulation, InitialCondition, IntegratorKind, RobotParams, SimSettings};
 pub use scenario::{Scenario, ScenarioError};

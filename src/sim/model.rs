@@ -7,11 +7,12 @@ use super::effects::Effects;
 use super::integrate::{self, Buffers, Dopri5, System};
 use super::kinematics::{self, DOF_PER_SEGMENT};
 use super::krylov;
-use super::multibody::{JointConsts, Loads, MbConsts, MbWorkspace};
+use super::multibody::{CableTable, JointConsts, Loads, MbConsts, MbWorkspace};
 use super::paper::{PaperConsts, PaperWorkspace};
 use super::params::{
     Formulation, InitialCondition, IntegratorKind, MAX_STEPS, RobotParams, SimSettings,
 };
+use super::robot::{self, Layout};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -98,14 +99,34 @@ pub struct ExternalForce {
     pub force: [f64; 3],
 }
 
+/// The first three entries of per-cable values (zeros past the end): the
+/// SRC-Bot's three cables, for code that shows exactly three.
+pub fn first_three(v: &[f64]) -> [f64; 3] {
+    std::array::from_fn(|k| v.get(k).copied().unwrap_or(0.0))
+}
+
+/// A moment on one guider, world frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExternalMoment {
+    /// Guider index, 1 = bottom .. n = top.
+    pub guider: usize,
+    /// Moment, N·m, world frame.
+    pub moment: [f64; 3],
+}
+
 /// Everything commanded from outside during one step (held constant over it).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Inputs {
-    /// Motor forces F1..F3 pulling cables 1..3, N. Cables only pull: negative
-    /// values act as 0.
-    pub motor_forces: [f64; 3],
+    /// Motor forces pulling the cables, N, in the robot's cable order (F1..F3
+    /// for the SRC-Bot). Cables only pull: negative values act as 0; cables
+    /// past the end of the list are slack. More entries than cables is an
+    /// input error.
+    pub motor_forces: Vec<f64>,
     /// External forces on guiders.
     pub external: Vec<ExternalForce>,
+    /// External moments on guiders.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub moments: Vec<ExternalMoment>,
     /// Lock command: when true, each segment whose chord has closed to
     /// C0 - lock_gap locks at its current pose; when false all locks release.
     pub lock: bool,
@@ -143,6 +164,7 @@ pub struct Model {
     params: RobotParams,
     formulation: Formulation,
     integration: Integration,
+    layout: Layout,
     mb: MbConsts,
     paper: PaperConsts,
     effects: Effects,
@@ -303,6 +325,8 @@ pub fn validate_robot(p: &RobotParams) -> Result<(), ParamError> {
         p.lock_stiffness_factor >= 0.0,
         nonneg,
     )?;
+    let (layout, _) = robot::layout(p, 1.0, |k| k, |d| d)?;
+    robot::cable_table(p, &layout, &[1.0; 3])?;
     Ok(())
 }
 
@@ -395,7 +419,35 @@ impl Model {
                 ),
             });
         }
+        if formulation == Formulation::Paper && (!p.sections.is_empty() || !p.cables.is_empty()) {
+            return Err(ParamError {
+                key: "model.formulation".into(),
+                value: "paper".into(),
+                expected: "\"multibody\" for a robot with [[robot.section]] or [[robot.cable]] tables (the paper's equations are those of the SRC-Bot's one section and three cables)".into(),
+            });
+        }
         let ms = e.mass_scale;
+        let (layout, segments) = robot::layout(
+            p,
+            ms,
+            |k| {
+                [
+                    k[0] * e.stiffness_scale[0],
+                    k[1] * e.stiffness_scale[1],
+                    k[2],
+                    k[3] * e.axial_stiffness_scale,
+                ]
+            },
+            |d| {
+                [
+                    d[0] + e.viscous_damping,
+                    d[1] + e.viscous_damping,
+                    d[2],
+                    d[3],
+                ]
+            },
+        )?;
+        let cables = robot::cable_table(p, &layout, &e.cable_moment_arm)?;
         let mb = MbConsts {
             n: p.guiders,
             mass: p.guider_mass * ms,
@@ -432,6 +484,8 @@ impl Model {
             extra_mass,
             cubic: e.cubic_stiffness,
             coulomb: e.coulomb_friction,
+            segments,
+            cables,
         };
         let paper = PaperConsts::new(p);
         Ok(Self {
@@ -443,6 +497,7 @@ impl Model {
                 rtol: settings.rtol,
                 atol: settings.atol,
             },
+            layout,
             mb,
             paper,
             effects,
@@ -493,6 +548,22 @@ impl Model {
     /// Number of guiders n.
     pub fn guiders(&self) -> usize {
         self.params.guiders
+    }
+    /// Number of cables (and motors).
+    pub fn cable_count(&self) -> usize {
+        self.mb.cables.count
+    }
+    /// Where the cables run: holes per guider, end guiders.
+    pub fn cables(&self) -> &CableTable {
+        &self.mb.cables
+    }
+    /// Per-segment lengths, stiffnesses, sections and locks.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+    /// Natural length L0 of segment i (0-based), m.
+    pub fn l0(&self, i: usize) -> f64 {
+        self.layout.l0[i]
     }
     /// Coordinates per segment: 4 (multibody) or 3 (paper).
     pub fn dof_per_segment(&self) -> usize {
@@ -553,8 +624,9 @@ impl Model {
             kblk: vec![nalgebra::Matrix4::zeros(); n],
             arm: vec![nalgebra::Matrix4::zeros(); n],
             loads: Loads {
-                motor: [0.0; 3],
+                motor: vec![0.0; self.cable_count()],
                 external: vec![Vector3::zeros(); n],
+                moments: Vec::new(),
                 locks: vec![None; n],
             },
         }
@@ -566,7 +638,7 @@ impl Model {
         let mut q = vec![0.0; self.nq()];
         let dof = self.dof_per_segment();
         for i in 0..n {
-            q[dof * i + dof - 1] = self.params.segment_length;
+            q[dof * i + dof - 1] = self.l0(i);
         }
         State {
             t: 0.0,
@@ -593,14 +665,43 @@ impl Model {
     /// Resolve inputs into loads (checks guider indices).
     fn resolve(&self, state: &State, inputs: &Inputs, loads: &mut Loads) -> Result<(), SimError> {
         let n = self.guiders();
-        loads.motor = inputs
-            .motor_forces
-            .map(|f| if f.is_finite() { f.max(0.0) } else { 0.0 });
+        let nc = self.cable_count();
+        if inputs.motor_forces.len() > nc {
+            return Err(SimError::Input(format!(
+                "{} motor forces {:?} but the robot has {nc} cables",
+                inputs.motor_forces.len(),
+                inputs.motor_forces
+            )));
+        }
+        loads.motor.clear();
+        loads.motor.extend((0..nc).map(|j| {
+            let f = inputs.motor_forces.get(j).copied().unwrap_or(0.0);
+            if f.is_finite() { f.max(0.0) } else { 0.0 }
+        }));
         if inputs.motor_forces.iter().any(|f| !f.is_finite()) {
             return Err(SimError::Input(format!(
                 "non-finite motor force {:?}",
                 inputs.motor_forces
             )));
+        }
+        loads.moments.clear();
+        for m in &inputs.moments {
+            if m.guider < 1 || m.guider > n {
+                return Err(SimError::Input(format!(
+                    "external moment on guider {} but the robot has guiders 1..{n}",
+                    m.guider
+                )));
+            }
+            if m.moment.iter().any(|x| !x.is_finite()) {
+                return Err(SimError::Input(format!(
+                    "non-finite external moment {:?}",
+                    m.moment
+                )));
+            }
+            if loads.moments.is_empty() {
+                loads.moments.resize(n, Vector3::zeros());
+            }
+            loads.moments[m.guider - 1] += Vector3::from(m.moment);
         }
         loads
             .external
@@ -646,12 +747,12 @@ impl Model {
     /// Engage or release locks at a step boundary (no coordinate moves).
     fn update_locks(&self, state: &mut State, lock: bool) {
         let dof = self.dof_per_segment();
-        let l0 = self.params.segment_length;
         for i in 0..self.guiders() {
             if !lock {
                 state.locks[i] = None;
             } else if state.locks[i].is_none()
-                && self.chord(&state.q, i) <= l0 - self.params.lock_gap
+                && self.layout.lockable[i]
+                && self.chord(&state.q, i) <= self.l0(i) - self.params.lock_gap
             {
                 state.locks[i] = Some(state.q[dof * i..dof * i + dof].to_vec());
             }
@@ -775,7 +876,7 @@ impl Model {
     /// lengths): 1e-6 of its unit.
     fn static_unit(&self, k: usize) -> f64 {
         if k % self.dof_per_segment() == self.dof_per_segment() - 1 {
-            self.params.segment_length
+            self.l0(k / self.dof_per_segment())
         } else {
             1.0
         }
@@ -910,10 +1011,11 @@ impl Model {
         let dof = self.dof_per_segment();
         (0..self.nq())
             .map(|k| {
+                let i = k / dof;
                 if k % dof == dof - 1 {
-                    self.params.linear_stiffness * self.params.segment_length
+                    self.layout.axial[i] * self.l0(i)
                 } else {
-                    self.params.bending_stiffness / self.params.segment_length
+                    self.layout.bending[i] / self.l0(i)
                 }
             })
             .collect()
@@ -927,7 +1029,8 @@ impl Model {
             Formulation::Multibody => {
                 ws.mb.kinematics(q, &zero);
                 ws.mb.internal_static(&self.mb, q, loads, r);
-                ws.mb.static_loads(&self.mb, &loads.external, r);
+                ws.mb
+                    .static_loads(&self.mb, &loads.external, &loads.moments, r);
             }
             Formulation::Paper => {
                 let n = self.guiders();
@@ -952,8 +1055,8 @@ impl Model {
             t: state.t,
             world_from_guider: Vec::with_capacity(n),
             segments: Vec::with_capacity(n),
-            cable_tension_top: [0.0; 3],
-            cable_length: [0.0; 3],
+            cable_tension_top: vec![0.0; self.cable_count()],
+            cable_length: vec![0.0; self.cable_count()],
             energy: Energy::default(),
             locked: state.locks.iter().map(|l| l.is_some()).collect(),
         };
@@ -966,7 +1069,8 @@ impl Model {
                 ws.mb
                     .generalised_force(&self.mb, &state.q, &state.v, &loads, &mut tau, &mut force);
                 let mut grav = 0.0;
-                let mut cl = [0.0; 3];
+                let nc = self.cable_count();
+                let mut cl = vec![0.0; nc];
                 for i in 0..n {
                     let (r, p) = ws.mb.pose(i);
                     grav -= self.mb.mass_of(i) * self.mb.gravity.dot(&p);
@@ -985,11 +1089,11 @@ impl Model {
                         bend: [q[0], q[1]],
                     });
                     let (t, l) = ws.mb.spans(i);
-                    for j in 0..3 {
+                    for j in 0..nc {
                         cl[j] += l[j];
-                    }
-                    if i == n - 1 {
-                        o.cable_tension_top = t;
+                        if i + 1 == self.mb.cables.ends[j] {
+                            o.cable_tension_top[j] = t[j];
+                        }
                     }
                 }
                 o.cable_length = cl;
@@ -1012,12 +1116,12 @@ impl Model {
     /// Elastic energy of the chambers (and engaged locks), J.
     pub fn elastic_energy(&self, state: &State) -> f64 {
         let dof = self.dof_per_segment();
-        let j = &self.mb.joint;
         let mut e = 0.0;
         for i in 0..self.guiders() {
             let q = &state.q[dof * i..dof * i + dof];
             match self.formulation {
                 Formulation::Multibody => {
+                    let j = self.mb.joint_of(i);
                     let jk = self.mb.joint_k(i);
                     for k in 0..4 {
                         e += 0.5 * jk[k] * (q[k] - j.q0[k]).powi(2);
@@ -1098,10 +1202,11 @@ pub struct Observation {
     /// Guider 1..n poses (index 0 = guider 1).
     pub world_from_guider: Vec<Pose>,
     pub segments: Vec<SegmentObs>,
-    /// Tension of each cable in its top span, N.
-    pub cable_tension_top: [f64; 3],
-    /// Length of each cable from the base plate to the top guider, m.
-    pub cable_length: [f64; 3],
+    /// Tension of each cable in its top span (the span below its end
+    /// guider), N, in cable order.
+    pub cable_tension_top: Vec<f64>,
+    /// Length of each cable from the base plate to its end guider, m.
+    pub cable_length: Vec<f64>,
     pub energy: Energy,
     /// Which segments are locked.
     pub locked: Vec<bool>,
@@ -1314,7 +1419,6 @@ const Q_NAMES_PAPER: [&str; 3] = ["bending θ", "rotation φ", "length L"];
 
 fn check_state(model: &Model, state: &State) -> Result<(), SimError> {
     let dof = model.dof_per_segment();
-    let l0 = model.params.segment_length;
     let names: &[&'static str] = match model.formulation {
         Formulation::Multibody => &Q_NAMES_MB,
         Formulation::Paper => &Q_NAMES_PAPER,
@@ -1346,6 +1450,7 @@ fn check_state(model: &Model, state: &State) -> Result<(), SimError> {
                 });
             }
         }
+        let l0 = model.l0(i);
         let len = state.q[dof * i + dof - 1];
         if len < 0.05 * l0 || len > 5.0 * l0 {
             return Err(SimError::Diverged {

@@ -18,6 +18,7 @@
 
 use super::kinematics::{self, DOF_PER_SEGMENT as D};
 use super::math::Dual;
+use super::params::MAX_CABLES;
 use nalgebra::{Matrix3, Matrix4, Matrix6, Matrix6x4, Vector3, Vector4, Vector6};
 
 /// Per-segment constants of the joint springs and dampers.
@@ -59,15 +60,75 @@ pub struct MbConsts {
     /// Direction-dependent capstan coefficient μ (`effects.coulomb_friction`;
     /// 0 = off).
     pub coulomb: f64,
+    /// Per-segment springs, dampers, masses and inertias (index 0 = segment
+    /// 1); empty when every segment has the values above (one section).
+    pub segments: Vec<SegmentConsts>,
+    /// Where every cable runs and ends. [`CableTable::srcbot`] builds the
+    /// SRC-Bot's three cables from `hole_radius` and `hole_scale`.
+    pub cables: CableTable,
+}
+
+/// One segment's own constants (multi-section robots).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SegmentConsts {
+    /// Springs, dampers and rest coordinates of the segment below the guider.
+    pub joint: JointConsts,
+    /// Mass of the guider at its top, kg (payload excluded).
+    pub mass: f64,
+    /// Rotational inertia of that guider about its centre, guider frame, kg·m².
+    pub inertia: Matrix3<f64>,
+}
+
+/// The cable routing: each cable's hole in every guider it passes, and the
+/// guider it is fixed to. Span i of cable j (below guider i + 1, 0-based i)
+/// runs straight from its hole in guider i to its hole in guider i + 1
+/// (guider 0 = the base plate); the cable has spans 0..end_j.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CableTable {
+    /// Number of cables.
+    pub count: usize,
+    /// Hole of cable j in guider g, in the guider's frame, m, at index
+    /// `g * count + j`, for guiders 0..=n (entries above a cable's end are
+    /// unused).
+    pub holes: Vec<Vector3<f64>>,
+    /// The guider each cable is fixed to, 1..=n.
+    pub ends: Vec<usize>,
+}
+
+impl CableTable {
+    /// The SRC-Bot's three cables at 0°, 120°, 240° on the circle of radius
+    /// `r` (m), cable j's radius scaled by `scale[j]`, all fixed to guider n.
+    pub fn srcbot(n: usize, r: f64, scale: &[f64; 3]) -> Self {
+        let h = holes(r, scale);
+        let mut holes = Vec::with_capacity(3 * (n + 1));
+        for _ in 0..=n {
+            holes.extend_from_slice(&h);
+        }
+        Self {
+            count: 3,
+            holes,
+            ends: vec![n; 3],
+        }
+    }
+
+    /// Hole of cable j in guider g (0 = base plate), m.
+    #[inline]
+    pub fn hole(&self, g: usize, j: usize) -> Vector3<f64> {
+        self.holes[g * self.count + j]
+    }
 }
 
 /// Forces acting during one step, resolved from the inputs.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Loads {
-    /// Motor forces F1..F3 pulling the cables, N (≥ 0).
-    pub motor: [f64; 3],
+    /// Motor force pulling each cable, N (≥ 0), in cable order; a cable
+    /// without an entry is slack.
+    pub motor: Vec<f64>,
     /// External force on each guider's centre, world frame, N (index 0 = guider 1).
     pub external: Vec<Vector3<f64>>,
+    /// External moment on each guider, world frame, N·m (index 0 = guider
+    /// 1); empty when no moment acts.
+    pub moments: Vec<Vector3<f64>>,
     /// For each segment, the pose it is locked to, if locked.
     pub locks: Vec<Option<[f64; 4]>>,
 }
@@ -107,13 +168,14 @@ fn holes(r: f64, scale: &[f64; 3]) -> [Vector3<f64>; 3] {
     [0, 1, 2].map(|j| u[j] * (r * scale[j]))
 }
 
-/// Length of the cable span from hole `h` of the lower guider to the same
-/// hole of the upper one (m) and its gradient in the joint's coordinates:
-/// the hole moves by `ang_k × (E h) + lin_k` per unit rate of coordinate k.
+/// Length of the cable span from hole `lo` of the lower guider (its frame)
+/// to hole `up` of the upper one (its frame), m, and its gradient in the
+/// joint's coordinates: the upper hole moves by `ang_k × (E up) + lin_k`
+/// per unit rate of coordinate k.
 #[inline]
-fn span(jf: &JointFrame, h: &Vector3<f64>) -> (f64, [f64; 4]) {
-    let eh = jf.rot * h;
-    let d = eh + jf.pos - h;
+fn span(jf: &JointFrame, lo: &Vector3<f64>, up: &Vector3<f64>) -> (f64, [f64; 4]) {
+    let eh = jf.rot * up;
+    let d = eh + jf.pos - lo;
     let len = d.norm();
     let dn = d / len;
     let mut g = [0.0; 4];
@@ -143,12 +205,6 @@ struct Body {
     linv: Matrix4<f64>,
     /// L⁻¹ (τ − Sᵀ pᴬ).
     uu: Vector4<f64>,
-    /// Tension of the three cables in the span below this guider, N.
-    tension: [f64; 3],
-    /// Lengths of the three spans below this guider, m.
-    span_len: [f64; 3],
-    /// Gradients of those lengths in this joint's coordinates.
-    span_grad: [[f64; 4]; 3],
 }
 
 impl Default for Body {
@@ -165,9 +221,6 @@ impl Default for Body {
             w: Matrix6x4::zeros(),
             linv: Matrix4::identity(),
             uu: Vector4::zeros(),
-            tension: [0.0; 3],
-            span_len: [0.0; 3],
-            span_grad: [[0.0; 4]; 3],
         }
     }
 }
@@ -187,6 +240,13 @@ struct WFactor {
 pub struct MbWorkspace {
     bodies: Vec<Body>,
     wf: Vec<WFactor>,
+    /// Tension of cable j in span i (below guider i + 1), N, at `i * count + j`
+    /// (0 above the cable's end); sized on first use.
+    tension: Vec<f64>,
+    /// Length of that span, m.
+    span_len: Vec<f64>,
+    /// Its gradient in the joint's coordinates.
+    span_grad: Vec<[f64; 4]>,
 }
 
 #[inline]
@@ -364,9 +424,22 @@ impl MbConsts {
     /// Mass of guider i (0-based body index) with its payload, kg.
     #[inline]
     pub fn mass_of(&self, i: usize) -> f64 {
-        match self.extra_mass.get(i) {
-            Some(m) => self.mass + m,
+        let mass = match self.segments.get(i) {
+            Some(s) => s.mass,
             None => self.mass,
+        };
+        match self.extra_mass.get(i) {
+            Some(m) => mass + m,
+            None => mass,
+        }
+    }
+
+    /// Springs, dampers and rest coordinates of segment i (0-based).
+    #[inline]
+    pub fn joint_of(&self, i: usize) -> &JointConsts {
+        match self.segments.get(i) {
+            Some(s) => &s.joint,
+            None => &self.joint,
         }
     }
 
@@ -374,14 +447,18 @@ impl MbConsts {
     /// about the world origin in world axes.
     #[inline]
     fn inertia_world_of(&self, i: usize, r: &Matrix3<f64>, o: &Vector3<f64>) -> Matrix6<f64> {
-        inertia_world(&self.inertia, self.mass_of(i), r, o)
+        let j = match self.segments.get(i) {
+            Some(s) => &s.inertia,
+            None => &self.inertia,
+        };
+        inertia_world(j, self.mass_of(i), r, o)
     }
 
     /// Spring rates of segment i (0-based): the joint's, with its
     /// `segment_bend` factor on the two bending rates.
     #[inline]
     pub fn joint_k(&self, i: usize) -> [f64; 4] {
-        let k = self.joint.k;
+        let k = self.joint_of(i).k;
         match self.segment_bend.get(i) {
             None => k,
             Some(f) => [k[0] * f, k[1] * f, k[2], k[3]],
@@ -391,7 +468,7 @@ impl MbConsts {
     /// Spring and damper rates of segment i (0-based; locks add theirs).
     #[inline]
     pub fn rates(&self, i: usize, lock: &Option<[f64; 4]>) -> ([f64; 4], [f64; 4]) {
-        let j = &self.joint;
+        let j = self.joint_of(i);
         let k = self.joint_k(i);
         match lock {
             None => (k, j.d),
@@ -415,6 +492,21 @@ impl MbWorkspace {
                 };
                 n
             ],
+            tension: Vec::new(),
+            span_len: Vec::new(),
+            span_grad: Vec::new(),
+        }
+    }
+
+    /// Size the per-span cable buffers for `count` cables (allocates only
+    /// when the count changes).
+    #[inline]
+    fn size_cables(&mut self, count: usize) {
+        let len = self.bodies.len() * count;
+        if self.tension.len() != len {
+            self.tension = vec![0.0; len];
+            self.span_len = vec![0.0; len];
+            self.span_grad = vec![[0.0; 4]; len];
         }
     }
 
@@ -509,21 +601,19 @@ impl MbWorkspace {
 
     /// Cable tensions span by span (eq 36-37 applied span by span, see
     /// `notes/model.md`) and the generalised cable forces added into `tau`.
-    fn cable_forces(
-        &mut self,
-        c: &MbConsts,
-        q: &[f64],
-        v: &[f64],
-        motor: &[f64; 3],
-        tau: &mut [f64],
-    ) {
+    /// A cable acts on the spans below its end guider only: its pull on the
+    /// guider it ends at (along its top span) and on each guider it passes
+    /// (the sum of the two span directions) both come out of the virtual
+    /// work of its tension on its span lengths.
+    fn cable_forces(&mut self, c: &MbConsts, q: &[f64], v: &[f64], motor: &[f64], tau: &mut [f64]) {
         if c.coulomb > 0.0 {
             self.cable_forces_capstan(c, q, v, motor, tau);
             return;
         }
         let n = self.bodies.len();
+        let nc = c.cables.count;
+        self.size_cables(nc);
         let eta = c.friction;
-        let holes = holes(c.hole_radius, &c.hole_scale);
         // Eq 37's factor of one edge bent by half of segment i's angle (1
         // without friction, and then no sine is taken).
         let edge = |i: usize| {
@@ -536,7 +626,10 @@ impl MbWorkspace {
         };
         // Edge at the base exit, segment 1's angle (eq 37's first factor).
         let mut e_prev = edge(0);
-        let mut t = motor.map(|f| f.max(0.0) * e_prev);
+        let mut t = [0.0f64; MAX_CABLES];
+        for j in 0..nc {
+            t[j] = motor.get(j).copied().unwrap_or(0.0).max(0.0) * e_prev;
+        }
         for i in 0..n {
             if i > 0 {
                 // Two edges at guider i (between spans i and i+1, 1-based):
@@ -544,15 +637,21 @@ impl MbWorkspace {
                 let e_i = edge(i);
                 let f = e_prev * e_i;
                 e_prev = e_i;
-                for tj in t.iter_mut() {
+                for tj in t[..nc].iter_mut() {
                     *tj *= f;
                 }
             }
-            let b = &mut self.bodies[i];
-            b.tension = t;
-            for j in 0..3 {
-                let (len, g) = span(&b.jf, &holes[j]);
-                b.span_len[j] = len;
+            let jf = &self.bodies[i].jf;
+            for j in 0..nc {
+                let idx = i * nc + j;
+                if i >= c.cables.ends[j] {
+                    self.tension[idx] = 0.0;
+                    self.span_len[idx] = 0.0;
+                    continue;
+                }
+                let (len, g) = span(jf, &c.cables.hole(i, j), &c.cables.hole(i + 1, j));
+                self.tension[idx] = t[j];
+                self.span_len[idx] = len;
                 for k in 0..D {
                     tau[D * i + k] -= t[j] * g[k];
                 }
@@ -570,36 +669,46 @@ impl MbWorkspace {
         c: &MbConsts,
         q: &[f64],
         v: &[f64],
-        motor: &[f64; 3],
+        motor: &[f64],
         tau: &mut [f64],
     ) {
         let n = self.bodies.len();
+        let nc = c.cables.count;
+        self.size_cables(nc);
         let eta = c.friction;
-        let holes = holes(c.hole_radius, &c.hole_scale);
         let theta_of = |i: usize| (q[D * i] * q[D * i] + q[D * i + 1] * q[D * i + 1]).sqrt();
         // Span lengths, gradients and rates.
-        let mut rate = vec![[0.0; 3]; n];
+        let mut rate = vec![0.0; n * nc];
         for i in 0..n {
-            let b = &mut self.bodies[i];
-            for j in 0..3 {
-                let (len, g) = span(&b.jf, &holes[j]);
-                b.span_len[j] = len;
-                b.span_grad[j] = g;
-                rate[i][j] = (0..D)
+            let jf = &self.bodies[i].jf;
+            for j in 0..nc {
+                let idx = i * nc + j;
+                if i >= c.cables.ends[j] {
+                    self.span_len[idx] = 0.0;
+                    self.span_grad[idx] = [0.0; 4];
+                    continue;
+                }
+                let (len, g) = span(jf, &c.cables.hole(i, j), &c.cables.hole(i + 1, j));
+                self.span_len[idx] = len;
+                self.span_grad[idx] = g;
+                rate[idx] = (0..D)
                     .map(|k| g[k] * v.get(D * i + k).copied().unwrap_or(0.0))
                     .sum();
             }
         }
         // Rate of the cable length above each hole (hole i is below span i).
-        let mut above = vec![[0.0; 3]; n];
-        let mut acc = [0.0; 3];
+        let mut above = vec![0.0; n * nc];
+        let mut acc = [0.0; MAX_CABLES];
         for i in (0..n).rev() {
-            for j in 0..3 {
-                acc[j] += rate[i][j];
+            for j in 0..nc {
+                acc[j] += rate[i * nc + j];
+                above[i * nc + j] = acc[j];
             }
-            above[i] = acc;
         }
-        let mut t = motor.map(|f| f.max(0.0));
+        let mut t = [0.0f64; MAX_CABLES];
+        for j in 0..nc {
+            t[j] = motor.get(j).copied().unwrap_or(0.0).max(0.0);
+        }
         for i in 0..n {
             let (alpha, eta_f) = if i == 0 {
                 let a = theta_of(0) / 2.0;
@@ -608,15 +717,19 @@ impl MbWorkspace {
                 let (a0, a1) = (theta_of(i - 1) / 2.0, theta_of(i) / 2.0);
                 (a0 + a1, (1.0 - eta * a0.sin()) * (1.0 - eta * a1.sin()))
             };
-            for j in 0..3 {
-                let w = -above[i][j];
+            for j in 0..nc {
+                let w = -above[i * nc + j];
                 t[j] *= eta_f
                     * (-c.coulomb * alpha * (w / super::effects::COULOMB_SLIP_SPEED).tanh()).exp();
             }
-            let b = &mut self.bodies[i];
-            b.tension = t;
-            for j in 0..3 {
-                let g = b.span_grad[j];
+            for j in 0..nc {
+                let idx = i * nc + j;
+                if i >= c.cables.ends[j] {
+                    self.tension[idx] = 0.0;
+                    continue;
+                }
+                self.tension[idx] = t[j];
+                let g = self.span_grad[idx];
                 for k in 0..D {
                     tau[D * i + k] -= t[j] * g[k];
                 }
@@ -632,8 +745,8 @@ impl MbWorkspace {
         locks: &[Option<[f64; 4]>],
         tau: &mut [f64],
     ) {
-        let j = &c.joint;
         for i in 0..q.len() / D {
+            let j = c.joint_of(i);
             let lock = locks.get(i).copied().flatten();
             let jk = c.joint_k(i);
             for k in 0..D {
@@ -668,6 +781,9 @@ impl MbWorkspace {
             }
             b.ia = c.inertia_world_of(i, &b.rot_world, &b.pos_world);
             b.pa = cross_f(&b.vel, &(b.ia * b.vel)) - join(b.pos_world.cross(&f), f);
+            if let Some(m) = loads.moments.get(i) {
+                b.pa -= join(*m, Vector3::zeros());
+            }
         }
     }
 
@@ -813,9 +929,13 @@ impl MbWorkspace {
         join(rt * w, rt * (v0 + w.cross(&b.pos_world)))
     }
 
-    /// Span tensions (N) and lengths (m) below guider i, after `accel`.
-    pub fn spans(&self, i: usize) -> ([f64; 3], [f64; 3]) {
-        (self.bodies[i].tension, self.bodies[i].span_len)
+    /// Span tensions (N) and lengths (m) of every cable below guider i
+    /// (0-based body index; 0 for cables that end lower), after `accel` or
+    /// `generalised_force`.
+    pub fn spans(&self, i: usize) -> (&[f64], &[f64]) {
+        let nc = self.tension.len() / self.bodies.len().max(1);
+        let r = i * nc..(i + 1) * nc;
+        (&self.tension[r.clone()], &self.span_len[r])
     }
 
     /// Kinetic energy, J, at the velocities of the last `kinematics` call.
@@ -833,7 +953,14 @@ impl MbWorkspace {
     /// Generalised gravity and external forces Σ J_vᵀ F at the q of the last
     /// `kinematics` call (velocities ignored), added into `tau`: the recursive
     /// Newton-Euler pass with zero velocity and acceleration.
-    pub fn static_loads(&self, c: &MbConsts, external: &[Vector3<f64>], tau: &mut [f64]) {
+    /// `moments` (world, N·m, per guider) may be empty.
+    pub fn static_loads(
+        &self,
+        c: &MbConsts,
+        external: &[Vector3<f64>],
+        moments: &[Vector3<f64>],
+        tau: &mut [f64],
+    ) {
         let mut f_above = Vector6::zeros();
         for i in (0..self.bodies.len()).rev() {
             let b = &self.bodies[i];
@@ -842,6 +969,9 @@ impl MbWorkspace {
                 fw += f;
             }
             f_above += join(b.pos_world.cross(&fw), fw);
+            if let Some(m) = moments.get(i) {
+                f_above += join(*m, Vector3::zeros());
+            }
             let g = b.s.transpose() * f_above;
             for k in 0..D {
                 tau[D * i + k] += g[k];
@@ -880,6 +1010,8 @@ mod tests {
             extra_mass: vec![],
             cubic: 0.0,
             coulomb: 0.0,
+            segments: vec![],
+            cables: CableTable::srcbot(n, 0.02, &[1.0; 3]),
         }
     }
 
@@ -904,7 +1036,8 @@ mod tests {
             v[4 * i..4 * i + 4].copy_from_slice(&[1.0 - 0.3 * x, 0.5 * x.cos(), -0.7, 0.01 * x]);
         }
         let loads = Loads {
-            motor: [3.0, 7.0, 1.0],
+            motor: vec![3.0, 7.0, 1.0],
+            moments: vec![],
             external: (0..n)
                 .map(|i| Vector3::new(0.1 * i as f64, -0.2, 0.05))
                 .collect(),
@@ -936,7 +1069,8 @@ mod tests {
         let mut ws = MbWorkspace::new(1);
         let len_at = |ws: &mut MbWorkspace, q: &[f64], j: usize| {
             ws.kinematics(q, &[0.0; 4]);
-            span(&ws.bodies[0].jf, &kinematics::hole(r, j))
+            let h = kinematics::hole(r, j);
+            span(&ws.bodies[0].jf, &h, &h)
         };
         for q in [
             [0.3, -0.2, 0.4, 0.05],

@@ -377,7 +377,8 @@ impl PaperWorkspace {
             pv += q[3 * i + 1];
         }
         let fac = c.friction_factor(q);
-        let ft = loads.motor.map(|f| f * fac);
+        let ft: [f64; 3] =
+            std::array::from_fn(|k| loads.motor.get(k).copied().unwrap_or(0.0) * fac);
         let j = super::kinematics::jacobian_eq34(tv, pv, 2.0 * c.radius);
         let g = -(j * Vector3::from(ft));
         ([g.x, g.y, g.z], ft)
@@ -438,8 +439,8 @@ impl PaperWorkspace {
             pv += q[3 * i + 1];
             lv += q[3 * i + 2];
         }
-        o.cable_length = super::kinematics::cable_lengths_eq8(tv, pv, lv, 2.0 * c.radius);
-        o.cable_tension_top = self.cable_generalised(c, q, loads).1;
+        o.cable_length = super::kinematics::cable_lengths_eq8(tv, pv, lv, 2.0 * c.radius).to_vec();
+        o.cable_tension_top = self.cable_generalised(c, q, loads).1.to_vec();
         o.energy.kinetic = ke;
         o.energy.gravity = grav;
     }

@@ -55,6 +55,157 @@ pub struct RobotParams {
     /// it had when it engaged by springs this many times stiffer than the
     /// chamber, so switching moves no guider discontinuously.
     pub lock_stiffness_factor: f64,
+    /// Sections of the robot, bottom to top (`[[robot.section]]`; see
+    /// `docs/robots.md`). Empty (the default): one section of `guiders`
+    /// guiders with the parameters above. When given, `guiders` is the sum of
+    /// the sections' guider counts.
+    #[serde(rename = "section", skip_serializing_if = "Vec::is_empty")]
+    pub sections: Vec<SectionParams>,
+    /// Cables in motor order (`[[robot.cable]]`). Empty (the default): the
+    /// SRC-Bot's three cables at 0°, 120°, 240° on the circle of diameter
+    /// `cable_circle_diameter`, each ending at the top guider.
+    #[serde(rename = "cable", skip_serializing_if = "Vec::is_empty")]
+    pub cables: Vec<CableParams>,
+}
+
+impl RobotParams {
+    /// Number of cables: 3 for the SRC-Bot (no `[[robot.cable]]` tables),
+    /// else one per table.
+    pub fn cable_count(&self) -> usize {
+        if self.cables.is_empty() {
+            3
+        } else {
+            self.cables.len()
+        }
+    }
+}
+
+/// Most cables a robot may have.
+pub const MAX_CABLES: usize = 12;
+
+/// A rod backbone (nitinol wire, spring-steel rod) instead of the SRC-Bot's
+/// elastic chamber: the segment stiffnesses follow from the material and
+/// the radius of a solid circular rod. Each disk interval is one
+/// constant-curvature segment of the chain (see `docs/robots.md`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RodBackbone {
+    /// Young's modulus E, Pa.
+    pub youngs_modulus: f64,
+    /// Shear modulus G, Pa.
+    pub shear_modulus: f64,
+    /// Rod radius r, m.
+    pub radius: f64,
+}
+
+impl RodBackbone {
+    /// Second moment of area I = π r⁴ / 4, m⁴.
+    pub fn area_moment(&self) -> f64 {
+        std::f64::consts::PI * self.radius.powi(4) / 4.0
+    }
+    /// Bending stiffness EI, N·m².
+    pub fn bending_stiffness(&self) -> f64 {
+        self.youngs_modulus * self.area_moment()
+    }
+    /// Torsional stiffness per unit length G J = G π r⁴ / 2, N·m² (the
+    /// quantity the SRC-Bot calls GA).
+    pub fn torsional_stiffness(&self) -> f64 {
+        self.shear_modulus * 2.0 * self.area_moment()
+    }
+    /// Axial stiffness E A / L0 of one segment of natural length L0 (m), N/m.
+    pub fn axial_stiffness(&self, l0: f64) -> f64 {
+        self.youngs_modulus * std::f64::consts::PI * self.radius * self.radius / l0
+    }
+}
+
+/// One section: a run of guiders with its own segment parameters. Every
+/// key left out takes the `[robot]` value.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SectionParams {
+    /// Number of guiders in this section, ≥ 1.
+    pub guiders: usize,
+    /// Natural length L0 of each of its segments, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segment_length: Option<f64>,
+    /// Bending stiffness EI, N·m².
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bending_stiffness: Option<f64>,
+    /// Torsional stiffness per unit length GA, N·m².
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torsional_stiffness: Option<f64>,
+    /// Axial stiffness K of one segment, N/m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub linear_stiffness: Option<f64>,
+    /// A rod backbone: gives EI, GA and K (exclusive with those three keys).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub backbone: Option<RodBackbone>,
+    /// Bending damping dθ, N·m·s/rad.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_bending: Option<f64>,
+    /// Twist damping dφ, N·m·s/rad.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_rotation: Option<f64>,
+    /// Axial damping dL, N·s/m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_linear: Option<f64>,
+    /// Mass of each guider, kg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guider_mass: Option<f64>,
+    /// Jθ of each guider, kg·m².
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia_bending: Option<f64>,
+    /// Jφ of each guider, kg·m².
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia_rotation: Option<f64>,
+    /// Outer radius of this section's guiders, m: no cable hole may lie
+    /// beyond it (default: no limit).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guider_radius: Option<f64>,
+    /// Whether this section's chambers lock when the lock is commanded
+    /// (default true).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lock: Option<bool>,
+}
+
+/// A cable helix: the hole angle at arc length s along the robot at rest
+/// is `start_deg + pitch_deg_per_m · s`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Helix {
+    /// Angle at the base, degrees.
+    pub start_deg: f64,
+    /// Turn per metre of arc length, degrees/m.
+    pub pitch_deg_per_m: f64,
+}
+
+/// One cable's routing: where its hole sits in every guider it passes
+/// (polar, in the guider's frame) and the guider it ends at. One of
+/// `angle_deg`, `angles_deg`, `helix`; one of `radius`, `radii` or neither.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct CableParams {
+    /// Hole radius, m, the same in every guider (default
+    /// `cable_circle_diameter / 2`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+    /// Hole radius per guider, m, from the base plate (guider 0) to the end
+    /// guider: `end + 1` values.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub radii: Vec<f64>,
+    /// Hole angle in every guider, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_deg: Option<f64>,
+    /// Hole angle per guider, degrees, base plate to end guider (`end + 1`
+    /// values).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub angles_deg: Vec<f64>,
+    /// Helical routing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub helix: Option<Helix>,
+    /// The guider the cable is fixed to, 1..n (default n, the top guider).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end: Option<usize>,
 }
 
 impl Default for RobotParams {
@@ -76,6 +227,8 @@ impl Default for RobotParams {
             gravity: [0.0, 0.0, -9.81],
             lock_gap: 0.004,
             lock_stiffness_factor: 100.0,
+            sections: Vec::new(),
+            cables: Vec::new(),
         }
     }
 }

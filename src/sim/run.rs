@@ -105,8 +105,8 @@ pub fn run(model: &Model, scenario: &Scenario, sample_every: u64) -> Result<RunR
 pub fn shaper_for(model: &Model, scenario: &Scenario) -> (InputShaper, Inputs) {
     let first = scenario.inputs_at(0.0);
     let past = match scenario.sim.initial {
-        InitialCondition::FirstInputs => first.motor_forces,
-        InitialCondition::Gravity | InitialCondition::Straight => [0.0; 3],
+        InitialCondition::FirstInputs => first.motor_forces.clone(),
+        InitialCondition::Gravity | InitialCondition::Straight => vec![0.0; model.cable_count()],
     };
     let shaper = InputShaper::new(model.effects(), past);
     let mut shaped = first;
@@ -164,7 +164,7 @@ pub fn run_streaming(
     let mut inputs: Inputs;
     for k in 1..=steps {
         inputs = scenario.inputs_at(state.t);
-        inputs.motor_forces = shaper.apply(state.t, dt, inputs.motor_forces);
+        inputs.motor_forces = shaper.apply(state.t, dt, std::mem::take(&mut inputs.motor_forces));
         let t0 = Instant::now();
         step(model, &mut state, &inputs, &mut ws)?;
         step_wall += t0.elapsed();
@@ -193,6 +193,11 @@ pub fn write_csv_header(w: &mut impl Write, n: usize) -> std::io::Result<()> {
     writeln!(w, "{}", csv_header(n).join(","))
 }
 
+/// [`write_csv_header`] for a robot with `cables` cables.
+pub fn write_csv_header_cables(w: &mut impl Write, n: usize, cables: usize) -> std::io::Result<()> {
+    writeln!(w, "{}", csv_header_cables(n, cables).join(","))
+}
+
 /// Writes one observation as a CSV row (see [`csv_row`]).
 pub fn write_csv_row(w: &mut impl Write, o: &Observation) -> std::io::Result<()> {
     let row = csv_row(o);
@@ -210,16 +215,21 @@ pub fn write_csv_row(w: &mut impl Write, o: &Observation) -> std::io::Result<()>
 /// `g<i>_theta`, `g<i>_phi`, `g<i>_psi` (rad), `g<i>_len` (m, arc length),
 /// then `cable<k>_len` (m), `cable<k>_tension` (N, top span), `energy` (J).
 pub fn csv_header(n: usize) -> Vec<String> {
+    csv_header_cables(n, 3)
+}
+
+/// [`csv_header`] for a robot with `cables` cables (`cable<k>` for k = 1..cables).
+pub fn csv_header_cables(n: usize, cables: usize) -> Vec<String> {
     let mut h = vec!["t".to_string()];
     for i in 1..=n {
         for c in ["x", "y", "z", "theta", "phi", "psi", "len"] {
             h.push(format!("g{i}_{c}"));
         }
     }
-    for k in 1..=3 {
+    for k in 1..=cables {
         h.push(format!("cable{k}_len"));
     }
-    for k in 1..=3 {
+    for k in 1..=cables {
         h.push(format!("cable{k}_tension"));
     }
     h.push("energy".into());
@@ -240,16 +250,36 @@ pub fn csv_row(o: &Observation) -> Vec<f64> {
             s.length,
         ]);
     }
-    r.extend(o.cable_length);
-    r.extend(o.cable_tension_top);
+    r.extend(&o.cable_length);
+    r.extend(&o.cable_tension_top);
     r.push(o.energy.total());
     r
+}
+
+/// Every guider's pose as CSV: `guider` (0 = base plate), `x,y,z` (m,
+/// world frame), `r11..r33` (the rotation from guider to world, row by row).
+/// Shortest round-trip floats.
+pub fn write_pose_csv(w: &mut impl Write, o: &Observation) -> std::io::Result<()> {
+    writeln!(w, "guider,x,y,z,r11,r12,r13,r21,r22,r23,r31,r32,r33")?;
+    writeln!(w, "0,0,0,0,1,0,0,0,1,0,0,0,1")?;
+    for (i, p) in o.world_from_guider.iter().enumerate() {
+        let (t, r) = (p.translation, p.rotation);
+        let mut line = format!("{},{},{},{}", i + 1, t.x, t.y, t.z);
+        for a in 0..3 {
+            for b in 0..3 {
+                line.push_str(&format!(",{}", r[(a, b)]));
+            }
+        }
+        writeln!(w, "{line}")?;
+    }
+    Ok(())
 }
 
 /// Write observations as CSV. Floats use Rust's shortest round-trip format,
 /// so reading the file back gives the same f64 values bit for bit.
 pub fn write_csv(w: &mut impl Write, n: usize, obs: &[Observation]) -> std::io::Result<()> {
-    write_csv_header(w, n)?;
+    let cables = obs.first().map_or(3, |o| o.cable_length.len());
+    write_csv_header_cables(w, n, cables)?;
     for o in obs {
         write_csv_row(w, o)?;
     }

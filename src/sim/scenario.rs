@@ -5,7 +5,9 @@
 //! guiders over time windows, and lock commands. See the README for the keys.
 
 use super::effects::Effects;
-use super::model::{ExternalForce, Inputs, Model, ParamError, validate_robot, validate_settings};
+use super::model::{
+    ExternalForce, ExternalMoment, Inputs, Model, ParamError, validate_robot, validate_settings,
+};
 use super::params::{Formulation, InitialCondition, RobotParams, SimSettings};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -16,8 +18,10 @@ use std::path::Path;
 pub struct Actuation {
     /// Time from which these forces act, s.
     pub t: f64,
-    /// Motor forces F1..F3, N, each ≥ 0 (cables only pull).
-    pub forces: [f64; 3],
+    /// Motor forces, N, each ≥ 0 (cables only pull), in the robot's cable
+    /// order (F1..F3 for the SRC-Bot); at most one per cable, cables left
+    /// out are slack.
+    pub forces: Vec<f64>,
 }
 
 /// An external force on one guider over a time window.
@@ -31,7 +35,15 @@ pub struct External {
     /// Guider, 1 = bottom .. n = top.
     pub guider: usize,
     /// Force at the guider's centre, N, world frame.
+    #[serde(default)]
     pub force: [f64; 3],
+    /// Moment on the guider, N·m, world frame (default 0).
+    #[serde(default, skip_serializing_if = "is_zero3")]
+    pub moment: [f64; 3],
+}
+
+fn is_zero3(v: &[f64; 3]) -> bool {
+    *v == [0.0; 3]
 }
 
 /// A lock command.
@@ -169,6 +181,44 @@ pub fn find_key_line(src: &str, section: &str, index: usize, key: &str) -> Optio
     header_line
 }
 
+/// The guider count of a robot read from `src` under table `table`: with
+/// `[[robot.section]]` tables and no `guiders` key, the sum of the
+/// sections' counts; otherwise the value read (validation then checks that
+/// it matches the sections).
+pub fn section_guiders(src: &str, robot: &RobotParams, table: &str) -> usize {
+    if robot.sections.is_empty() {
+        return robot.guiders;
+    }
+    let given = toml::from_str::<toml::Table>(src).ok().is_some_and(|t| {
+        table
+            .split('.')
+            .try_fold(&t, |t, k| t.get(k).and_then(|v| v.as_table()))
+            .is_some_and(|r| r.contains_key("guiders"))
+    });
+    if given {
+        robot.guiders
+    } else {
+        robot.sections.iter().map(|s| s.guiders).sum()
+    }
+}
+
+/// A parameter key as (table, index, key): `robot.segment_length` is
+/// ("robot", 0, "segment_length"), `robot.cable[2].end` is ("robot.cable",
+/// 2, "end"), `robot.section[0].backbone.radius` is ("robot.section", 0,
+/// "backbone") (the line of the inline table).
+fn split_key(full: &str) -> (String, usize, String) {
+    if let Some((head, rest)) = full.split_once('[')
+        && let Some((idx, tail)) = rest.split_once(']')
+        && let Ok(index) = idx.parse::<usize>()
+    {
+        let key = tail.trim_start_matches('.');
+        let key = key.split('.').next().unwrap_or(key);
+        return (head.to_string(), index, key.to_string());
+    }
+    let (sec, key) = full.split_once('.').unwrap_or(("", full));
+    (sec.to_string(), 0, key.to_string())
+}
+
 impl Scenario {
     /// An empty scenario: default robot, nothing commanded.
     pub fn empty(name: &str) -> Self {
@@ -204,6 +254,8 @@ impl Scenario {
             }
         })?;
         shape_error(src, file, &sc, &[])?;
+        let mut sc = sc;
+        sc.robot.guiders = section_guiders(src, &sc.robot, "robot");
         sc.check_in(src, file, "")?;
         Ok(sc)
     }
@@ -268,11 +320,11 @@ impl Scenario {
     /// Check the values; on error (section, index, key, message).
     fn validate(&self) -> Result<(), (String, usize, String, String)> {
         let param = |e: ParamError| {
-            let (sec, key) = e.key.split_once('.').unwrap_or(("", &e.key));
+            let (sec, index, key) = split_key(&e.key);
             (
-                sec.to_string(),
-                0,
-                key.to_string(),
+                sec,
+                index,
+                key,
                 format!("`{}` = {}: expected {}", e.key, e.value, e.expected),
             )
         };
@@ -333,6 +385,19 @@ impl Scenario {
                 );
             }
             last = a.t;
+            let nc = self.robot.cable_count();
+            if a.forces.len() > nc {
+                return err(
+                    "actuation",
+                    i,
+                    "forces",
+                    format!(
+                        "actuation entry {}: {} forces: expected at most one per cable ({nc}, in the order of the robot's cables)",
+                        i + 1,
+                        a.forces.len()
+                    ),
+                );
+            }
             if let Some(f) = a.forces.iter().find(|f| !(f.is_finite() && **f >= 0.0)) {
                 return err(
                     "actuation",
@@ -391,6 +456,14 @@ impl Scenario {
                     format!("external entry {}: expected a finite force in N", i + 1),
                 );
             }
+            if e.moment.iter().any(|f| !f.is_finite()) {
+                return err(
+                    "external",
+                    i,
+                    "moment",
+                    format!("external entry {}: expected a finite moment in N·m", i + 1),
+                );
+            }
         }
         let mut last = f64::NEG_INFINITY;
         for (i, l) in self.lock.iter().enumerate() {
@@ -432,8 +505,8 @@ impl Scenario {
             .iter()
             .rev()
             .find(|a| a.t <= t + eps)
-            .map(|a| a.forces)
-            .unwrap_or([0.0; 3]);
+            .map(|a| a.forces.clone())
+            .unwrap_or_else(|| vec![0.0; self.robot.cable_count()]);
         let lock = self
             .lock
             .iter()
@@ -450,9 +523,19 @@ impl Scenario {
                 force: e.force,
             })
             .collect();
+        let moments = self
+            .external
+            .iter()
+            .filter(|e| e.moment != [0.0; 3] && e.t_start <= t + eps && t + eps < e.t_end)
+            .map(|e| ExternalMoment {
+                guider: e.guider,
+                moment: e.moment,
+            })
+            .collect();
         Inputs {
             motor_forces,
             external,
+            moments,
             lock,
         }
     }
@@ -566,11 +649,11 @@ pub fn fig6b() -> Scenario {
     s.actuation = vec![
         Actuation {
             t: 0.0,
-            forces: [7.0, 0.0, 0.0],
+            forces: vec![7.0, 0.0, 0.0],
         },
         Actuation {
             t: 5.0,
-            forces: [7.0, 15.0, 15.0],
+            forces: vec![7.0, 15.0, 15.0],
         },
     ];
     s.external = vec![External {
@@ -578,6 +661,7 @@ pub fn fig6b() -> Scenario {
         t_end: 15.0,
         guider: 5,
         force: [5.0, 0.0, 0.0],
+        moment: [0.0; 3],
     }];
     s
 }
@@ -588,7 +672,10 @@ fn inplane(name: &str, desc: &str, steps: &[(f64, [f64; 3])]) -> Scenario {
     s.sim.duration = 10.0;
     s.actuation = steps
         .iter()
-        .map(|&(t, forces)| Actuation { t, forces })
+        .map(|&(t, forces)| Actuation {
+            t,
+            forces: forces.to_vec(),
+        })
         .collect();
     s
 }
@@ -617,7 +704,7 @@ fn load(name: &str, deg: f64, top: bool, force: [f64; 3]) -> Scenario {
     if deg > 0.0 {
         s.actuation = vec![Actuation {
             t: 0.0,
-            forces: [force_for_bend(deg), 0.0, 0.0],
+            forces: vec![force_for_bend(deg), 0.0, 0.0],
         }];
     }
     s.external = vec![External {
@@ -625,6 +712,7 @@ fn load(name: &str, deg: f64, top: bool, force: [f64; 3]) -> Scenario {
         t_end: 6.0,
         guider,
         force,
+        moment: [0.0; 3],
     }];
     s
 }
@@ -639,11 +727,11 @@ fn lock_demo() -> Scenario {
     s.actuation = vec![
         Actuation {
             t: 0.0,
-            forces: [10.0, 10.0, 10.0],
+            forces: vec![10.0, 10.0, 10.0],
         },
         Actuation {
             t: 2.0,
-            forces: [0.0, 0.0, 0.0],
+            forces: vec![0.0, 0.0, 0.0],
         },
     ];
     s.lock = vec![
@@ -662,12 +750,14 @@ fn lock_demo() -> Scenario {
             t_end: 5.0,
             guider: 5,
             force: [1.0, 0.0, 0.0],
+            moment: [0.0; 3],
         },
         External {
             t_start: 7.0,
             t_end: 9.0,
             guider: 5,
             force: [1.0, 0.0, 0.0],
+            moment: [0.0; 3],
         },
     ];
     s
@@ -704,7 +794,10 @@ pub fn excite() -> Scenario {
     ];
     s.actuation = steps
         .iter()
-        .map(|&(t, forces)| Actuation { t, forces })
+        .map(|&(t, forces)| Actuation {
+            t,
+            forces: forces.to_vec(),
+        })
         .collect();
     let n = s.robot.guiders;
     let ext = |t_start: f64, t_end: f64, force: [f64; 3]| External {
@@ -712,6 +805,7 @@ pub fn excite() -> Scenario {
         t_end,
         guider: n,
         force,
+        moment: [0.0; 3],
     };
     s.external = vec![
         ext(4.6, 5.0, [-0.3, 0.0, 0.0]),

@@ -12,7 +12,7 @@ use crate::render::{
     self, CableVis, ChamberVis, Color, ForceArrow, Ghost, GuiderVis, OrbitCamera, Polyline, Pose,
     Scene,
 };
-use crate::sim::kinematics::{CABLE_ANGLES, hole, segment_point};
+use crate::sim::kinematics::{CABLE_ANGLES, segment_point};
 use crate::sim::{Inputs, Model, Observation, Scenario, SimError};
 
 /// Guider disc radius as drawn (m): the paper gives none; Jφ = m R²/2 with
@@ -132,9 +132,26 @@ pub fn build_scene(
     let params = model.params();
     let hole_r = params.cable_circle_diameter / 2.0;
     let n = obs.world_from_guider.len();
+    let table = model.cables();
+    let layout = model.layout();
+    let multi = layout.sections() > 1;
     let mut scene = Scene::default();
     scene.base.hole_circle_radius = hole_r as f32;
     scene.base.hole_angles = CABLE_ANGLES.iter().map(|&a| a as f32).collect();
+    // The holes of guider g (0 = base) of a robot with its own routing: one
+    // per cable that reaches it (cables sharing a hole draw it twice).
+    let holes_of = |g: usize| -> (Vec<f32>, Vec<f32>) {
+        (0..table.count)
+            .filter(|&j| table.ends[j] >= g)
+            .map(|j| {
+                let h = table.hole(g, j);
+                (h.y.atan2(h.x) as f32, h.x.hypot(h.y) as f32)
+            })
+            .unzip()
+    };
+    if !params.cables.is_empty() {
+        (scene.base.hole_angles, _) = holes_of(0);
+    }
 
     let loaded: Vec<usize> = inputs.external.iter().map(|e| e.guider).collect();
     for i in 1..=n {
@@ -142,7 +159,14 @@ pub fn build_scene(
         g.radius = GUIDER_RADIUS;
         g.thickness = GUIDER_THICKNESS;
         g.hole_circle_radius = hole_r as f32;
-        g.hole_angles = scene.base.hole_angles.clone();
+        if params.cables.is_empty() {
+            g.hole_angles = scene.base.hole_angles.clone();
+        } else {
+            (g.hole_angles, g.hole_radii) = holes_of(i);
+        }
+        if multi && let Some(&s) = layout.section.get(i - 1) {
+            g.color = Some(section_color(s));
+        }
         g.highlighted = loaded.contains(&i) || options.highlighted_guider == Some(i);
         scene.guiders.push(g);
     }
@@ -153,17 +177,24 @@ pub fn build_scene(
         let frames = segment_frames(obs, i, options.chamber_samples, trim_start, half);
         let mut c = ChamberVis::new(frames);
         c.locked = obs.locked.get(i).copied().unwrap_or(false);
+        if multi && let Some(&s) = layout.section.get(i) {
+            let [r, g, b] = section_color(s).map(|c| 0.55 + 0.45 * c as f32 / 255.0);
+            c.color = Some([r, g, b, 1.0]);
+        }
         scene.chambers.push(c);
     }
     scene.locked = !obs.locked.is_empty() && obs.locked.iter().all(|&l| l);
 
-    for j in 0..3 {
-        let h = vec3(&hole(hole_r, j));
+    // Each cable from below the base through its own holes up to the
+    // guider it ends at.
+    for j in 0..table.count {
+        let h = vec3(&table.hole(0, j));
         let mut pts = vec![h - Vec3::Z * options.cable_tail, h];
-        pts.extend((1..=n).map(|i| guider_pose(obs, i).transform_point(h)));
+        let end = table.ends[j].min(n);
+        pts.extend((1..=end).map(|i| guider_pose(obs, i).transform_point(vec3(&table.hole(i, j)))));
         scene.cables.push(CableVis {
             points_in_world: pts,
-            tension: obs.cable_tension_top[j] as f32,
+            tension: obs.cable_tension_top.get(j).copied().unwrap_or(0.0) as f32,
             index: j,
         });
     }
@@ -179,6 +210,17 @@ pub fn build_scene(
         }
     }
     scene
+}
+
+/// Colour of section `s` (0-based) of a multi-section robot (sRGB).
+pub fn section_color(s: usize) -> [u8; 3] {
+    const PALETTE: [[u8; 3]; 4] = [
+        [70, 130, 200],
+        [230, 150, 40],
+        [80, 170, 90],
+        [180, 80, 160],
+    ];
+    PALETTE[s % PALETTE.len()]
 }
 
 /// A translucent ghost of an observation (guider discs and backbone).
