@@ -46,7 +46,7 @@ fn model(n: usize, hanging: bool) -> Model {
 /// spatial bend whose Jacobian couples every segment through gravity.
 fn bending_inputs(n: usize) -> Inputs {
     Inputs {
-        motor_forces: [3.0, 1.0, 0.5],
+        motor_forces: vec![3.0, 1.0, 0.5],
         external: vec![ExternalForce {
             guider: n,
             force: [0.05, 0.03, 0.0],

@@ -45,7 +45,8 @@ fn breakdown(sc: &srcbot::sim::scenario::Scenario) {
         external[e.guider - 1] += nalgebra::Vector3::from(e.force);
     }
     let loads = Loads {
-        motor: inp.motor_forces,
+        motor: inp.motor_forces.clone(),
+        moments: vec![],
         external,
         locks: vec![None; n],
     };
@@ -167,8 +168,9 @@ fn main() {
             s.q[4 * i + 1] = -0.01;
         }
         let inp = Inputs {
-            motor_forces: [0.5, 0.2, 0.1],
+            motor_forces: vec![0.5, 0.2, 0.1],
             external: Vec::new(),
+            moments: Vec::new(),
             lock: false,
         };
         let steps = 20_000 / n * 5;

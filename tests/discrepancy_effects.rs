@@ -154,7 +154,7 @@ fn stiffness_scale_per_direction() {
 #[test]
 fn cubic_stiffness_hardens_the_bend() {
     let pull = Inputs {
-        motor_forces: [7.0, 0.0, 0.0],
+        motor_forces: vec![7.0, 0.0, 0.0],
         ..Inputs::default()
     };
     let theta = |m: &Model| {
@@ -254,7 +254,7 @@ fn viscous_damping_reduces_the_overshoot() {
             },
         );
         let pull = Inputs {
-            motor_forces: [3.0, 0.0, 0.0],
+            motor_forces: vec![3.0, 0.0, 0.0],
             ..Inputs::default()
         };
         let fin = {
@@ -289,7 +289,7 @@ fn coulomb_friction_depends_on_sliding_direction() {
     let m = model(no_gravity(), fx);
     let free = model(no_gravity(), Effects::default());
     let f7 = Inputs {
-        motor_forces: [7.0, 0.0, 0.0],
+        motor_forces: vec![7.0, 0.0, 0.0],
         ..Inputs::default()
     };
     let (e1, e2) = (m.equilibrium(&f7).unwrap(), free.equilibrium(&f7).unwrap());
@@ -306,7 +306,7 @@ fn coulomb_friction_depends_on_sliding_direction() {
     assert!(t_in < 7.0 - 0.05, "pulled in: {t_in}");
     // Release from the 7 N pose to 3 N: the cable pays out.
     let f3 = Inputs {
-        motor_forces: [3.0, 0.0, 0.0],
+        motor_forces: vec![3.0, 0.0, 0.0],
         ..Inputs::default()
     };
     let mut s = e1;
@@ -325,7 +325,7 @@ fn run_applies_the_input_effects() {
     sc.sim.duration = 0.1;
     sc.actuation = vec![srcbot::sim::scenario::Actuation {
         t: 0.0,
-        forces: [5.0, 0.0, 0.0],
+        forces: vec![5.0, 0.0, 0.0],
     }];
     sc.effects.actuation_delay = 0.05;
     let m = sc.model().unwrap();
@@ -420,7 +420,7 @@ fn tip_under(m: &Model, inputs: &Inputs) -> nalgebra::Vector3<f64> {
 #[test]
 fn cable_moment_arm_scales_each_cables_bend() {
     let pull = Inputs {
-        motor_forces: [7.0, 0.0, 0.0],
+        motor_forces: vec![7.0, 0.0, 0.0],
         ..Inputs::default()
     };
     let nominal = tip_under(&model(no_gravity(), Effects::default()), &pull).x;
@@ -460,7 +460,7 @@ fn cable_moment_arm_scales_each_cables_bend() {
 #[test]
 fn segment_stiffness_changes_one_chamber() {
     let pull = Inputs {
-        motor_forces: [7.0, 0.0, 0.0],
+        motor_forces: vec![7.0, 0.0, 0.0],
         ..Inputs::default()
     };
     let m = model(
@@ -532,7 +532,7 @@ fn axial_stiffness_and_mass_scale_the_sag() {
 #[test]
 fn eq37_friction_adds_to_the_robots() {
     let pull = Inputs {
-        motor_forces: [7.0, 0.0, 0.0],
+        motor_forces: vec![7.0, 0.0, 0.0],
         ..Inputs::default()
     };
     let a = tip_under(

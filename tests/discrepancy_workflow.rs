@@ -205,15 +205,15 @@ fn indistinguishable_effects_are_reported_as_equivalent() {
     sc.actuation = vec![
         srcbot::sim::scenario::Actuation {
             t: 0.3,
-            forces: [2.0, 0.0, 0.0],
+            forces: vec![2.0, 0.0, 0.0],
         },
         srcbot::sim::scenario::Actuation {
             t: 1.2,
-            forces: [5.0, 2.0, 0.0],
+            forces: vec![5.0, 2.0, 0.0],
         },
         srcbot::sim::scenario::Actuation {
             t: 2.1,
-            forces: [6.0, 3.0, 1.0],
+            forces: vec![6.0, 3.0, 1.0],
         },
     ];
     let opts = SynthOptions {

@@ -174,7 +174,7 @@ fn cable_tension_gives_constant_curvature() {
     let fm = 7.0;
     let s = m
         .equilibrium(&Inputs {
-            motor_forces: [fm, 0.0, 0.0],
+            motor_forces: vec![fm, 0.0, 0.0],
             ..Inputs::default()
         })
         .unwrap();
@@ -201,7 +201,7 @@ fn cable_tension_gives_constant_curvature() {
     let mp = model(p.clone(), Formulation::Paper);
     let sp = mp
         .equilibrium(&Inputs {
-            motor_forces: [fm, 0.0, 0.0],
+            motor_forces: vec![fm, 0.0, 0.0],
             ..Inputs::default()
         })
         .unwrap();
@@ -234,13 +234,13 @@ fn three_cables_are_symmetric() {
     let b = [a[2], a[0], a[1]];
     let sa = m
         .equilibrium(&Inputs {
-            motor_forces: a,
+            motor_forces: a.to_vec(),
             ..Inputs::default()
         })
         .unwrap();
     let sb = m
         .equilibrium(&Inputs {
-            motor_forces: b,
+            motor_forces: b.to_vec(),
             ..Inputs::default()
         })
         .unwrap();
@@ -261,7 +261,10 @@ fn three_cables_are_symmetric() {
     for f in [a, b] {
         let mut sc = Scenario::empty("sym");
         sc.sim.duration = 0.3;
-        sc.actuation = vec![srcbot::sim::scenario::Actuation { t: 0.0, forces: f }];
+        sc.actuation = vec![srcbot::sim::scenario::Actuation {
+            t: 0.0,
+            forces: f.to_vec(),
+        }];
         runs.push(run(&m, &sc, 100).unwrap());
     }
     for (oa, ob) in runs[0].observations.iter().zip(&runs[1].observations) {
@@ -406,7 +409,7 @@ fn friction_lowers_tension_as_eq37() {
     let m = model(p.clone(), Formulation::Multibody);
     let fm = 7.0;
     let inp = Inputs {
-        motor_forces: [fm, 0.0, 0.0],
+        motor_forces: vec![fm, 0.0, 0.0],
         ..Inputs::default()
     };
     let s = m.equilibrium(&inp).unwrap();
@@ -723,7 +726,7 @@ fn any_number_of_guiders() {
             let mut ws = m.workspace();
             let mut s = m.equilibrium(&Inputs::default()).unwrap();
             let inp = Inputs {
-                motor_forces: [3.0, 1.0, 0.0],
+                motor_forces: vec![3.0, 1.0, 0.0],
                 ..tip_force(n, [0.2, 0.1, 0.0])
             };
             for _ in 0..200 {
@@ -800,6 +803,12 @@ fn long_chain_accelerations_satisfy_lagrange() {
         extra_mass: vec![],
         cubic: 0.0,
         coulomb: 0.0,
+        segments: vec![],
+        cables: srcbot::sim::multibody::CableTable::srcbot(
+            n,
+            p.cable_circle_diameter / 2.0,
+            &[1.0; 3],
+        ),
     };
     let nq = 4 * n;
     let mut seed = 777u64;
@@ -822,8 +831,9 @@ fn long_chain_accelerations_satisfy_lagrange() {
     }
     let mut ws = MbWorkspace::new(n);
     let loads = Loads {
-        motor: [0.0; 3],
+        motor: vec![0.0; 3],
         external: vec![nalgebra::Vector3::zeros(); n],
+        moments: vec![],
         locks: vec![None; n],
     };
     let (mut tau, mut qdd) = (vec![0.0; nq], vec![0.0; nq]);
@@ -885,7 +895,7 @@ fn long_chain_under_cables_does_not_gain_energy() {
     let mut s = m.straight_state();
     let f = [0.5, 0.2, 0.1];
     let inp = Inputs {
-        motor_forces: f,
+        motor_forces: f.to_vec(),
         ..Inputs::default()
     };
     let h_of =
@@ -931,7 +941,7 @@ fn chains_of_50_and_100_guiders_run() {
         let mut ws = m.workspace();
         let mut s = m.straight_state();
         let inp = Inputs {
-            motor_forces: [0.5, 0.2, 0.1],
+            motor_forces: vec![0.5, 0.2, 0.1],
             ..Inputs::default()
         };
         for _ in 0..1000 {

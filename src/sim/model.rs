@@ -1123,10 +1123,24 @@ impl Model {
                 Formulation::Multibody => {
                     let j = self.mb.joint_of(i);
                     let jk = self.mb.joint_k(i);
+                    let on_arc = self.mb.segments.get(i).is_some_and(|s| s.axial_on_arc);
                     for k in 0..4 {
-                        e += 0.5 * jk[k] * (q[k] - j.q0[k]).powi(2);
+                        let (x, x0) = if on_arc && k == 3 {
+                            (
+                                super::multibody::arc_and_gradient(q[0], q[1], q[3]).0,
+                                j.q0[3],
+                            )
+                        } else {
+                            (q[k], j.q0[k])
+                        };
+                        e += 0.5 * jk[k] * (x - x0).powi(2);
                         if let Some(l) = &state.locks[i] {
-                            e += 0.5 * self.mb.lock_factor * jk[k] * (q[k] - l[k]).powi(2);
+                            let xl = if on_arc && k == 3 {
+                                super::multibody::arc_and_gradient(l[0], l[1], l[3]).0
+                            } else {
+                                l[k]
+                            };
+                            e += 0.5 * self.mb.lock_factor * jk[k] * (x - xl).powi(2);
                         }
                     }
                 }
@@ -1496,11 +1510,12 @@ mod tests {
     /// load on the top guider, under gravity.
     fn bending_inputs(n: usize) -> Inputs {
         Inputs {
-            motor_forces: [3.0, 1.0, 0.5],
+            motor_forces: vec![3.0, 1.0, 0.5],
             external: vec![ExternalForce {
                 guider: n,
                 force: [0.05, 0.03, 0.0],
             }],
+            moments: vec![],
             lock: false,
         }
     }

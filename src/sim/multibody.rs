@@ -77,6 +77,20 @@ pub struct SegmentConsts {
     pub mass: f64,
     /// Rotational inertia of that guider about its centre, guider frame, kg·m².
     pub inertia: Matrix3<f64>,
+    /// The axial spring acts on the arc length L = C / sinc(θ/2) instead of
+    /// the chord C (a rod backbone, whose centreline keeps its length when
+    /// it bends; the SRC-Bot's chamber spring acts on the chord).
+    pub axial_on_arc: bool,
+}
+
+/// Arc length L = C / (2 k(θ²)) of a segment and its derivatives in u_x,
+/// u_y and C (k = sin(θ/2)/θ, smooth through θ = 0).
+#[inline]
+pub fn arc_and_gradient(ux: f64, uy: f64, chord: f64) -> (f64, [f64; 3]) {
+    let f = super::math::angle_fns(ux * ux + uy * uy);
+    let l = chord / (2.0 * f.k);
+    let d = -chord * f.dk / (f.k * f.k);
+    (l, [d * ux, d * uy, 1.0 / (2.0 * f.k)])
 }
 
 /// The cable routing: each cable's hole in every guider it passes, and the
@@ -754,6 +768,26 @@ impl MbWorkspace {
                 tau[idx] -= jk[k] * (q[idx] - j.q0[k]) + j.d[k] * v[idx];
                 if let Some(l) = lock {
                     tau[idx] -= c.lock_factor * (jk[k] * (q[idx] - l[k]) + j.d[k] * v[idx]);
+                }
+            }
+            if c.segments.get(i).is_some_and(|s| s.axial_on_arc) {
+                // Replace the chord spring by one on the arc length.
+                let (ux, uy, ch) = (q[D * i], q[D * i + 1], q[D * i + 3]);
+                tau[D * i + 3] += jk[3] * (ch - j.q0[3]);
+                if let Some(l) = lock {
+                    tau[D * i + 3] += c.lock_factor * jk[3] * (ch - l[3]);
+                }
+                let (arc, g) = arc_and_gradient(ux, uy, ch);
+                let f = jk[3] * (arc - j.q0[3]);
+                tau[D * i] -= f * g[0];
+                tau[D * i + 1] -= f * g[1];
+                tau[D * i + 3] -= f * g[2];
+                if let Some(l) = lock {
+                    let (arc_l, _) = arc_and_gradient(l[0], l[1], l[3]);
+                    let fl = c.lock_factor * jk[3] * (arc - arc_l);
+                    tau[D * i] -= fl * g[0];
+                    tau[D * i + 1] -= fl * g[1];
+                    tau[D * i + 3] -= fl * g[2];
                 }
             }
             if c.cubic != 0.0 {

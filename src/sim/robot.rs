@@ -201,6 +201,7 @@ pub fn layout(
                 },
                 mass,
                 inertia: Matrix3::from_diagonal(&Vector3::new(jb, jb, jr)),
+                axial_on_arc: s.backbone.is_some(),
             });
         }
     }
