@@ -7,8 +7,10 @@
 //! mix. Targets (checked by reading the figures, not asserted): a
 //! 2000-guider run under 100 MB, the gravity start of 500 guiders under 1 s.
 //! `cargo bench --bench scale -- CASE..` runs only the named cases (e.g.
-//! `bent_start:500`; the kinds are in `run_case`). Asserts nothing: time is noisy on a shared
-//! machine.
+//! `bent_start:500`; the kinds are in `run_case`). The `step_cables` cases
+//! print the cost of one step of multi-section robots with up to 12 cables
+//! (it should grow linearly in guiders and in cables). Asserts nothing:
+//! time is noisy on a shared machine.
 
 use srcbot::sim::run::run_streaming;
 use srcbot::sim::{
@@ -51,14 +53,70 @@ fn bending_inputs(n: usize) -> Inputs {
             guider: n,
             force: [0.05, 0.03, 0.0],
         }],
+        moments: Vec::new(),
         lock: false,
     }
+}
+
+/// A robot of `sections` sections of `per` guiders each (the default chamber
+/// parameters, gravity off) with `cables` cables spread around the circle,
+/// cable j ending at the top of section (j mod sections) + 1.
+fn cable_robot(sections: usize, per: usize, cables: usize) -> Model {
+    use srcbot::sim::params::{CableParams, SectionParams};
+    let p = RobotParams {
+        guiders: sections * per,
+        gravity: [0.0; 3],
+        sections: (0..sections)
+            .map(|_| SectionParams {
+                guiders: per,
+                ..SectionParams::default()
+            })
+            .collect(),
+        cables: (0..cables)
+            .map(|j| CableParams {
+                angle_deg: Some(360.0 * j as f64 / cables as f64),
+                end: Some(per * (j % sections + 1)),
+                ..CableParams::default()
+            })
+            .collect(),
+        ..RobotParams::default()
+    };
+    Model::new(p, Default::default(), &SimSettings::default()).expect("valid model")
+}
+
+/// µs per ROS34PW2 step of `m`, released from a gentle bend with every
+/// cable pulling lightly (best of 3 runs of `steps` steps).
+fn step_cost(m: &Model, steps: usize) -> Result<f64, srcbot::sim::SimError> {
+    let n = m.guiders();
+    let mut s = m.straight_state();
+    for i in 0..n {
+        s.q[4 * i] = 0.02;
+        s.q[4 * i + 1] = -0.01;
+    }
+    let inp = Inputs {
+        motor_forces: (0..m.cable_count()).map(|j| 0.1 + 0.1 * (j % 3) as f64).collect(),
+        ..Inputs::default()
+    };
+    let mut ws = m.workspace();
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        let t = Instant::now();
+        for _ in 0..steps {
+            srcbot::sim::step(m, &mut s, &inp, &mut ws)?;
+        }
+        best = best.min(t.elapsed().as_secs_f64() / steps as f64);
+    }
+    Ok(best * 1e6)
 }
 
 /// One case, in this process: prints one line.
 fn run_case(case: &str) {
     let (kind, n) = case.split_once(':').expect("case is kind:n");
-    let n: usize = n.parse().expect("guider count");
+    let n: usize = if kind == "step_cables" {
+        0
+    } else {
+        n.parse().expect("guider count")
+    };
     match kind {
         // A run of 0.1 s (100 steps of 1 ms, ROS34PW2) from the given start,
         // observed every step and the observations dropped.
@@ -120,6 +178,25 @@ fn run_case(case: &str) {
                 Err(e) => println!("  {kind:<16} n = {n:>5}: {wall:>8.3} s wall to the error: {e}"),
             }
         }
+        // Step cost with sections and cables: `step_cables:S` runs S (a
+        // label) = `1x5x3` style sections x guiders per section x cables.
+        "step_cables" => {
+            let dims: Vec<usize> = case["step_cables:".len()..]
+                .split('x')
+                .map(|v| v.parse().expect("SxGxC"))
+                .collect();
+            let (sections, per, cables) = (dims[0], dims[1], dims[2]);
+            let m = cable_robot(sections, per, cables);
+            let steps = 100_000 / (sections * per);
+            match step_cost(&m, steps) {
+                Ok(us) => println!(
+                    "  step_cables      {sections} x {per:>2} guiders, {cables:>2} cables: {us:>8.2} µs per step, {:.3} µs per guider, {:.4} µs per guider and cable",
+                    us / (sections * per) as f64,
+                    us / (sections * per * cables) as f64
+                ),
+                Err(e) => println!("  step_cables {sections}x{per}x{cables}: failed ({e})"),
+            }
+        }
         _ => panic!("unknown case {case}"),
     }
 }
@@ -149,6 +226,12 @@ fn main() {
             "bent_start:200",
             "bent_start:500",
             "bent_start:1000",
+            "step_cables:1x5x3",
+            "step_cables:1x20x3",
+            "step_cables:2x10x3",
+            "step_cables:2x10x6",
+            "step_cables:1x50x3",
+            "step_cables:1x50x12",
         ]
         .iter()
         .map(|s| s.to_string())

@@ -18,9 +18,8 @@ use std::path::Path;
 pub struct Actuation {
     /// Time from which these forces act, s.
     pub t: f64,
-    /// Motor forces, N, each ≥ 0 (cables only pull), in the robot's cable
-    /// order (F1..F3 for the SRC-Bot); at most one per cable, cables left
-    /// out are slack.
+    /// Motor forces, N, each ≥ 0 (cables only pull), one per cable in the
+    /// robot's cable order (F1..F3 for the SRC-Bot).
     pub forces: Vec<f64>,
 }
 
@@ -386,13 +385,13 @@ impl Scenario {
             }
             last = a.t;
             let nc = self.robot.cable_count();
-            if a.forces.len() > nc {
+            if a.forces.len() != nc {
                 return err(
                     "actuation",
                     i,
                     "forces",
                     format!(
-                        "actuation entry {}: {} forces: expected at most one per cable ({nc}, in the order of the robot's cables)",
+                        "actuation entry {}: {} forces: expected one per cable ({nc}, in the order of the robot's cables)",
                         i + 1,
                         a.forces.len()
                     ),
