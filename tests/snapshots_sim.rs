@@ -99,6 +99,68 @@ fn snapshot_sim_ghost_overlay() {
     check("sim_ghost_overlay", &scene);
 }
 
+/// The scene of the static equilibrium of `sc` under cable tensions (N).
+fn statics_scene(
+    sc: &srcbot::sim::Scenario,
+    tensions: &[f64],
+) -> (Scene, srcbot::sim::Observation) {
+    let model = sc.model().expect("model");
+    let inputs = srcbot::sim::Inputs {
+        motor_forces: tensions.to_vec(),
+        ..Default::default()
+    };
+    let state = model.equilibrium(&inputs).expect("equilibrium");
+    let obs = model
+        .observe(&state, &inputs, &mut model.workspace())
+        .expect("observe");
+    (
+        viz::build_scene(&model, &obs, &inputs, &SceneOptions::default()),
+        obs,
+    )
+}
+
+fn two_section() -> srcbot::sim::Scenario {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/tdcr_two_section.toml");
+    srcbot::sim::Scenario::load(&path).expect("asset")
+}
+
+#[test]
+fn snapshot_two_sections_in_an_s() {
+    // Section 1 bent towards +y by its 90° tendon, section 2 back towards
+    // -y by its -30° and 210° tendons: an S in the y-z plane.
+    let (scene, obs) = statics_scene(&two_section(), &[4.0, 0.0, 0.0, 0.0, 1.5, 1.5]);
+    let mid = obs.world_from_guider[9].rotation.column(2).y;
+    let top = obs.world_from_guider[19].rotation.column(2).y;
+    assert!(
+        mid > 0.2 && top < mid - 0.1,
+        "not an S: axis y {mid} at disk 10, {top} at the tip"
+    );
+    assert_eq!(scene.cables.len(), 6);
+    // Section 1's cables end at disk 10: base, its hole, 10 disks.
+    assert_eq!(scene.cables[0].points_in_world.len(), 12);
+    assert_eq!(scene.cables[3].points_in_world.len(), 22);
+    check("sim_two_sections_s", &scene);
+}
+
+#[test]
+fn snapshot_helical_cable() {
+    // One cable on a one-turn helix, pulled at 2 N: bent and twisted.
+    let mut sc = two_section();
+    sc.robot.cables = vec![srcbot::sim::params::CableParams {
+        radius: Some(0.01),
+        helix: Some(srcbot::sim::params::Helix {
+            start_deg: 0.0,
+            pitch_deg_per_m: 900.0,
+        }),
+        ..Default::default()
+    }];
+    sc.actuation.clear();
+    let (scene, obs) = statics_scene(&sc, &[2.0]);
+    assert!(obs.tip_in_world().xy().norm() > 0.03);
+    assert_eq!(scene.cables.len(), 1);
+    check("sim_helical_cable", &scene);
+}
+
 #[test]
 fn snapshot_command_writes_png() {
     let dir = std::env::temp_dir().join(format!("srcbot-snapshot-{}", std::process::id()));

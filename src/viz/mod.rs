@@ -164,8 +164,13 @@ pub fn build_scene(
         } else {
             (g.hole_angles, g.hole_radii) = holes_of(i);
         }
-        if multi && let Some(&s) = layout.section.get(i - 1) {
-            g.color = Some(section_color(s));
+        if let Some(&s) = layout.section.get(i - 1) {
+            if multi {
+                g.color = Some(section_color(s));
+            }
+            if let Some(r) = params.sections.get(s).and_then(|x| x.guider_radius) {
+                g.radius = r as f32;
+            }
         }
         g.highlighted = loaded.contains(&i) || options.highlighted_guider == Some(i);
         scene.guiders.push(g);
@@ -177,9 +182,17 @@ pub fn build_scene(
         let frames = segment_frames(obs, i, options.chamber_samples, trim_start, half);
         let mut c = ChamberVis::new(frames);
         c.locked = obs.locked.get(i).copied().unwrap_or(false);
-        if multi && let Some(&s) = layout.section.get(i) {
-            let [r, g, b] = section_color(s).map(|c| 0.55 + 0.45 * c as f32 / 255.0);
-            c.color = Some([r, g, b, 1.0]);
+        if let Some(&s) = layout.section.get(i) {
+            if multi {
+                let [r, g, b] = section_color(s).map(|c| 0.55 + 0.45 * c as f32 / 255.0);
+                c.color = Some([r, g, b, 1.0]);
+            }
+            // A rod backbone: a thin smooth tube of the rod's diameter (at
+            // least 3 mm, to stay visible).
+            if let Some(rod) = params.sections.get(s).and_then(|x| x.backbone) {
+                c.outer_radius = (rod.radius as f32).max(0.0015);
+                c.ripple_depth = 0.0;
+            }
         }
         scene.chambers.push(c);
     }
