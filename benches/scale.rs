@@ -94,7 +94,9 @@ fn step_cost(m: &Model, steps: usize) -> Result<f64, srcbot::sim::SimError> {
         s.q[4 * i + 1] = -0.01;
     }
     let inp = Inputs {
-        motor_forces: (0..m.cable_count()).map(|j| 0.1 + 0.1 * (j % 3) as f64).collect(),
+        motor_forces: (0..m.cable_count())
+            .map(|j| 0.1 + 0.1 * (j % 3) as f64)
+            .collect(),
         ..Inputs::default()
     };
     let mut ws = m.workspace();

@@ -13,7 +13,7 @@ fn live_run() -> Driver {
         (
             0,
             Command::Forces {
-                forces: [5.0, 0.0, 0.0],
+                forces: vec![5.0, 0.0, 0.0],
             },
         ),
         (
@@ -63,7 +63,7 @@ fn live_run() -> Driver {
         (
             650,
             Command::Forces {
-                forces: [5.0, 9.0, 3.0],
+                forces: vec![5.0, 9.0, 3.0],
             },
         ),
     ];
@@ -143,7 +143,7 @@ fn the_sim_thread_records_a_session_that_replays_exactly() {
     )
     .unwrap();
     sim.command(Command::Forces {
-        forces: [4.0, 0.0, 0.0],
+        forces: vec![4.0, 0.0, 0.0],
     });
     std::thread::sleep(Duration::from_millis(30));
     sim.command(Command::Drag {
@@ -181,7 +181,7 @@ fn the_sim_thread_records_a_session_that_replays_exactly() {
     assert_eq!(drags, 2, "{:?}", session.events);
     assert!(session.events.iter().any(|e| e.command
         == Command::Forces {
-            forces: [4.0, 0.0, 0.0]
+            forces: vec![4.0, 0.0, 0.0]
         }));
     let mut replay = Driver::from_session(&session).unwrap();
     replay.run_to(session.end_step).unwrap();

@@ -107,7 +107,7 @@ fn the_panels_show_the_state_they_are_given() {
     // Build a real published state: the default robot bent by 8 N on cable 1.
     let mut d = srcbot::app::driver::Driver::new(&builtin("default").unwrap()).unwrap();
     d.apply(srcbot::app::driver::Command::Forces {
-        forces: [8.0, 0.0, 0.0],
+        forces: vec![8.0, 0.0, 0.0],
     })
     .unwrap();
     d.run_to(200).unwrap();

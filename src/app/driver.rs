@@ -68,8 +68,9 @@ pub struct Load {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Command {
-    /// Motor forces F1..F3, N (cables only pull: negative values act as 0).
-    Forces { forces: [f64; 3] },
+    /// Motor forces, N, one per cable in the robot's cable order (cables
+    /// only pull: negative values act as 0; cables left out are slack).
+    Forces { forces: Vec<f64> },
     /// Lock (rigid) or unlock (continuum).
     Lock { locked: bool },
     /// Replace the external-force editor's loads.
@@ -262,7 +263,7 @@ impl Session {
                     step: k,
                     t,
                     command: Command::Forces {
-                        forces: crate::sim::model::first_three(&inputs.motor_forces),
+                        forces: inputs.motor_forces.clone(),
                     },
                 });
             }
@@ -374,8 +375,8 @@ use crate::sim::scenario::line_col;
 /// The commanded inputs, as the controls set them.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Controls {
-    /// Motor forces, N.
-    pub forces: [f64; 3],
+    /// Motor forces, N, in cable order.
+    pub forces: Vec<f64>,
     /// Lock commanded.
     pub lock: bool,
     /// Editor loads.
@@ -504,7 +505,7 @@ impl Driver {
         }
         match &command {
             Command::Forces { forces } => {
-                self.controls.forces = *forces;
+                self.controls.forces = forces.clone();
             }
             Command::Lock { locked } => self.controls.lock = *locked,
             Command::Loads { loads } => {
@@ -566,7 +567,13 @@ impl Driver {
 
     fn inputs_without_springs(&self) -> Inputs {
         Inputs {
-            motor_forces: self.controls.forces[..self.model.cable_count().min(3)].to_vec(),
+            motor_forces: self
+                .controls
+                .forces
+                .iter()
+                .copied()
+                .take(self.model.cable_count())
+                .collect(),
             external: self
                 .controls
                 .loads

@@ -46,7 +46,7 @@ pub struct Action {
     #[serde(default)]
     pub release: Option<bool>,
     #[serde(default)]
-    pub forces: Option<[f64; 3]>,
+    pub forces: Option<Vec<f64>>,
     #[serde(default)]
     pub lock: Option<bool>,
     #[serde(default)]
@@ -97,7 +97,7 @@ impl Script {
         crate::sim::scenario::shape_error(text, file, &s, &[]).map_err(|e| e.to_string())?;
         let at = |i: usize, key: &str| location(find_key_line(text, "action", i, key), None);
         for (i, a) in s.action.iter().enumerate() {
-            if let Some(f) = a.forces
+            if let Some(f) = &a.forces
                 && let Some(bad) = f.iter().find(|x| !(x.is_finite() && **x >= 0.0))
             {
                 return Err(format!(
@@ -228,9 +228,9 @@ impl Script {
             if a.release == Some(true) {
                 ui.script_drag(0, None);
             }
-            if let Some(f) = a.forces {
-                ui.forces = f;
-                ui.sim.command(Command::Forces { forces: f });
+            if let Some(f) = &a.forces {
+                ui.forces = f.clone();
+                ui.sim.command(Command::Forces { forces: f.clone() });
             }
             if let Some(l) = a.lock {
                 ui.sim.command(Command::Lock { locked: l });

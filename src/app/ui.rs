@@ -67,7 +67,7 @@ pub struct AppUi {
     /// The newest published sim state.
     pub latest: Option<Arc<Published>>,
     /// Slider values, N.
-    pub forces: [f64; 3],
+    pub forces: Vec<f64>,
     pub camera: OrbitCamera,
     /// Viewport size in physical pixels (the window layer renders at this size).
     pub viewport_px: [u32; 2],
@@ -125,7 +125,7 @@ impl AppUi {
         AppUi {
             sim,
             latest: None,
-            forces: [0.0; 3],
+            forces: vec![0.0; 3],
             camera: OrbitCamera::default(),
             viewport_px: [800, 600],
             viewport_rect: None,
@@ -172,11 +172,13 @@ impl AppUi {
             if let Some(old) = &self.latest
                 && old.controls.forces != p.controls.forces
             {
-                self.forces = p.controls.forces;
+                self.forces = p.controls.forces.clone();
             }
             if self.latest.is_none() {
-                self.forces = p.controls.forces;
+                self.forces = p.controls.forces.clone();
             }
+            // One slider per cable of the robot.
+            self.forces.resize(p.model.cable_count(), 0.0);
             self.paused = p.paused;
             self.latest = Some(p);
         }
@@ -197,8 +199,10 @@ impl AppUi {
             && self.teleop_solution.as_ref().is_none_or(|o| **o != *sol)
         {
             if self.teleop_on {
-                self.forces = sol.forces;
-                self.sim.command(Command::Forces { forces: sol.forces });
+                self.forces = sol.forces.clone();
+                self.sim.command(Command::Forces {
+                    forces: sol.forces.clone(),
+                });
             }
             self.teleop_solution = Some(sol);
         }
@@ -206,7 +210,7 @@ impl AppUi {
 
     fn send_forces(&mut self) {
         self.sim.command(Command::Forces {
-            forces: self.forces,
+            forces: self.forces.clone(),
         });
     }
 
@@ -224,7 +228,8 @@ impl AppUi {
         }
         self.last_frame = Some(now);
         self.poll();
-        self.hardware.update(self.forces);
+        self.hardware
+            .update(crate::sim::model::first_three(&self.forces));
 
         // Keyboard: Escape = emergency stop (hardware), Space = pause.
         let (esc, space) = ui.input(|i| {
@@ -339,7 +344,7 @@ impl AppUi {
         ui.heading("Motors");
         let max = self.options.max_force;
         let mut changed = false;
-        for k in 0..3 {
+        for k in 0..self.forces.len() {
             changed |= ui
                 .add(
                     egui::Slider::new(&mut self.forces[k], 0.0..=max)
@@ -354,7 +359,7 @@ impl AppUi {
         }
         ui.horizontal(|ui| {
             if ui.button("Zero forces").clicked() {
-                self.forces = [0.0; 3];
+                self.forces.iter_mut().for_each(|f| *f = 0.0);
                 self.send_forces();
             }
             ui.label("max");
@@ -555,11 +560,13 @@ impl AppUi {
         if let Some(s) = &self.teleop_solution {
             if s.reachable {
                 ui.label(format!(
-                    "reached within {:.2} mm: F = {:.2}, {:.2}, {:.2} N",
+                    "reached within {:.2} mm: F = {} N",
                     s.error * 1e3,
-                    s.forces[0],
-                    s.forces[1],
-                    s.forces[2]
+                    s.forces
+                        .iter()
+                        .map(|f| format!("{f:.2}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ));
             } else {
                 ui.colored_label(
@@ -589,7 +596,7 @@ impl AppUi {
             model: p.model.clone(),
             inputs,
             max_force: self.options.max_force,
-            guess: self.forces,
+            guess: self.forces.clone(),
         });
         self.last_teleop_request = Some(self.teleop_target);
     }
@@ -677,7 +684,7 @@ impl AppUi {
                 self.pins.clear();
                 self.sim.send(SimMessage::LoadScenario(Box::new(sc)));
                 self.sim.command(Command::Forces {
-                    forces: self.forces,
+                    forces: self.forces.clone(),
                 });
             }
             if ui.button("Undo edits").clicked()
