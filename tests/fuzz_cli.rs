@@ -461,7 +461,7 @@ fn scripted_actions_happen_at_their_sim_time_as_fast_as_possible() {
     let forces: Vec<u64> = sess
         .events
         .iter()
-        .filter(|e| matches!(e.command, srcbot::app::driver::Command::Forces { forces } if forces[0] == 5.0))
+        .filter(|e| matches!(&e.command, srcbot::app::driver::Command::Forces { forces } if forces[0] == 5.0))
         .map(|e| e.step)
         .collect();
     assert_eq!(forces, [500], "the action of t = 0.5 s at step 500");
