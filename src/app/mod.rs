@@ -93,6 +93,9 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         None => script::Script::default(),
     };
     script
+        .check_cables(scenario.robot.cable_count())
+        .map_err(AppError::Input)?;
+    script
         .check_guiders(scenario.robot.guiders)
         .map_err(AppError::Input)?;
     // A broken hardware config is found now, not at the first Connect.
@@ -149,6 +152,9 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         let s = driver::Session::load(p).map_err(|e| AppError::Input(e.to_string()))?;
         script
             .check_guiders(s.scenario.robot.guiders)
+            .map_err(AppError::Input)?;
+        script
+            .check_cables(s.scenario.robot.cable_count())
             .map_err(AppError::Input)?;
         sim.send(sim_thread::SimMessage::Replay {
             session: Box::new(s),

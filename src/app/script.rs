@@ -70,6 +70,9 @@ pub struct Script {
     /// found after loading), in file order.
     #[serde(skip)]
     lines: Vec<Option<usize>>,
+    /// Line and column of each action's `forces` array, in action order.
+    #[serde(skip)]
+    forces_at: Vec<(Option<usize>, Option<usize>)>,
     #[serde(skip)]
     file: String,
 }
@@ -131,6 +134,17 @@ impl Script {
         s.lines = (0..s.action.len())
             .map(|i| find_key_line(text, "action", i, "t"))
             .collect();
+        s.forces_at = (0..s.action.len())
+            .map(|i| {
+                let line = find_key_line(text, "action", i, "forces");
+                let col = line.and_then(|l| {
+                    let t = text.lines().nth(l - 1)?;
+                    let eq = t.find('=')?;
+                    Some(t[eq..].find('[').map_or(eq, |b| eq + b) + 1)
+                });
+                (line, col)
+            })
+            .collect();
         s.file = file.to_owned();
         for (i, a) in s.action.iter().enumerate() {
             let set = [
@@ -160,6 +174,7 @@ impl Script {
         order.sort_by(|&x, &y| s.action[x].t.total_cmp(&s.action[y].t));
         s.action = order.iter().map(|&k| s.action[k].clone()).collect();
         s.lines = order.iter().map(|&k| s.lines[k]).collect();
+        s.forces_at = order.iter().map(|&k| s.forces_at[k]).collect();
         s.next = 0;
         Ok(s)
     }
@@ -176,6 +191,24 @@ impl Script {
                     crate::sim::scenario::location(*line, None),
                     crate::text::num(a.t),
                     d.guider
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks that every `forces` action has one force per cable of a
+    /// robot with `cables` cables; the error names file:line:column.
+    pub fn check_cables(&self, cables: usize) -> Result<(), String> {
+        for (a, at) in self.action.iter().zip(&self.forces_at) {
+            if let Some(f) = &a.forces
+                && f.len() != cables
+            {
+                return Err(format!(
+                    "{}{}: `forces` has {} elements: expected {cables} (one per cable)",
+                    self.file,
+                    crate::sim::scenario::location(at.0, at.1),
+                    f.len()
                 ));
             }
         }

@@ -255,6 +255,28 @@ impl Scenario {
         shape_error(src, file, &sc, &[])?;
         let mut sc = sc;
         sc.robot.guiders = section_guiders(src, &sc.robot, "robot");
+        // One force per cable: point at the array, as a fixed-size array's
+        // shape error would.
+        let nc = sc.robot.cable_count();
+        for (i, act) in sc.actuation.iter().enumerate() {
+            if act.forces.len() != nc {
+                let line = find_key_line(src, "actuation", i, "forces");
+                let column = line.and_then(|l| {
+                    let text = src.lines().nth(l - 1)?;
+                    let eq = text.find('=')?;
+                    Some(text[eq..].find('[').map_or(eq, |b| eq + b) + 1)
+                });
+                return Err(ScenarioError {
+                    file: file.into(),
+                    line,
+                    column,
+                    message: format!(
+                        "`forces` has {} elements: expected {nc} (one per cable, in the robot's cable order)",
+                        act.forces.len()
+                    ),
+                });
+            }
+        }
         sc.check_in(src, file, "")?;
         Ok(sc)
     }
