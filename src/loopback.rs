@@ -39,7 +39,6 @@ use crate::sim::scenario::Actuation;
 use crate::sim::{InitialCondition, InputShaper, Inputs, Model, Scenario, State, Workspace, step};
 
 /// Cables of the simulated robot.
-const SIM_CABLES: usize = 3;
 
 /// Noise of the cable lengths a [`SimPlant`] reports by default, m (standard
 /// deviation, seeded): a real spool's reading is not the cable's length to
@@ -77,11 +76,11 @@ pub struct SimPlant {
     shaper: InputShaper,
     dt: f64,
     steps: u64,
-    pulls: [f64; SIM_CABLES],
-    rest_length: [f64; SIM_CABLES],
-    wound: [f64; SIM_CABLES],
-    rate: [f64; SIM_CABLES],
-    clean: [f64; SIM_CABLES],
+    pulls: Vec<f64>,
+    rest_length: Vec<f64>,
+    wound: Vec<f64>,
+    rate: Vec<f64>,
+    clean: Vec<f64>,
     length_noise_m: f64,
     noise: ChaCha8Rng,
     /// The time of the last `advance_to`, s (at or after the state's time).
@@ -103,7 +102,8 @@ impl SimPlant {
         let err = |e: String| PlantError(format!("{file}: {e}"));
         let model = scenario.model().map_err(|e| err(e.to_string()))?;
         let mut first = scenario.inputs_at(0.0);
-        first.motor_forces = [0.0; SIM_CABLES];
+        let cables = model.cable_count();
+        first.motor_forces = vec![0.0; cables];
         let state = match scenario.sim.initial {
             InitialCondition::Straight => model.straight_state(),
             _ => model.equilibrium(&first).map_err(|e| err(e.to_string()))?,
@@ -112,7 +112,7 @@ impl SimPlant {
         let obs = model
             .observe(&state, &first, &mut ws)
             .map_err(|e| err(e.to_string()))?;
-        let shaper = InputShaper::new(model.effects(), [0.0; SIM_CABLES]);
+        let shaper = InputShaper::new(model.effects(), vec![0.0; cables]);
         let dt = model.integration().dt;
         Ok(Self {
             file: file.to_owned(),
@@ -123,11 +123,11 @@ impl SimPlant {
             shaper,
             dt,
             steps: 0,
-            pulls: [0.0; SIM_CABLES],
+            pulls: vec![0.0; cables],
             rest_length: obs.cable_length,
-            wound: [0.0; SIM_CABLES],
-            rate: [0.0; SIM_CABLES],
-            clean: [0.0; SIM_CABLES],
+            wound: vec![0.0; cables],
+            rate: vec![0.0; cables],
+            clean: vec![0.0; cables],
             length_noise_m: PLANT_LENGTH_NOISE_M,
             noise: ChaCha8Rng::seed_from_u64(PLANT_NOISE_SEED),
             asked_t: 0.0,
@@ -187,7 +187,11 @@ impl SimPlant {
                 continue;
             };
             for c in [p.translation.x, p.translation.y, p.translation.z] {
-                let _ = write!(line, ",{}", c + tr.out.noise_m * tr.rng.sample::<f64, _>(StandardNormal));
+                let _ = write!(
+                    line,
+                    ",{}",
+                    c + tr.out.noise_m * tr.rng.sample::<f64, _>(StandardNormal)
+                );
             }
         }
         line.push('\n');
@@ -209,7 +213,7 @@ pub fn tracker_header(guiders: &[usize]) -> String {
 
 impl CablePlant for SimPlant {
     fn cables(&self) -> usize {
-        SIM_CABLES
+        self.pulls.len()
     }
 
     fn advance_to(&mut self, t: Duration, tensions_n: &[f64]) -> Result<(), PlantError> {
@@ -217,7 +221,7 @@ impl CablePlant for SimPlant {
         // Steps ending at or before t run under the pulls held so far.
         while (self.steps + 1) as f64 * self.dt <= t + 1e-12 {
             let mut inputs: Inputs = self.scenario.inputs_at(self.state.t);
-            inputs.motor_forces = self.shaper.apply(self.state.t, self.dt, self.pulls);
+            inputs.motor_forces = self.shaper.apply(self.state.t, self.dt, self.pulls.clone());
             step(&self.model, &mut self.state, &inputs, &mut self.ws)
                 .map_err(|e| PlantError(format!("{}: {e}", self.file)))?;
             self.steps += 1;
@@ -225,11 +229,12 @@ impl CablePlant for SimPlant {
                 .model
                 .observe(&self.state, &inputs, &mut self.ws)
                 .map_err(|e| PlantError(format!("{}: {e}", self.file)))?;
-            for k in 0..SIM_CABLES {
+            for k in 0..self.pulls.len() {
                 let wound = self.rest_length[k] - obs.cable_length[k];
                 self.rate[k] = (wound - self.clean[k]) / self.dt;
                 self.clean[k] = wound;
-                self.wound[k] = wound + self.length_noise_m * self.noise.sample::<f64, _>(StandardNormal);
+                self.wound[k] =
+                    wound + self.length_noise_m * self.noise.sample::<f64, _>(StandardNormal);
             }
             self.emit_tracker(&obs);
         }
@@ -291,9 +296,9 @@ pub enum ExportError {
     Empty,
     /// More motors than the simulator has cables.
     #[error(
-        "{0} motors: the simulator models {SIM_CABLES} cables, so a measured run of more motors cannot be compared with it"
+        "{0} motors but the robot has {1} cables: expected one motor per cable, in the robot's cable order"
     )]
-    TooManyMotors(usize),
+    MotorCount(usize, usize),
     /// The nominal model does not build or start.
     #[error("the nominal model: {0}")]
     Model(String),
@@ -326,12 +331,8 @@ fn secs(d: Duration, origin: Duration) -> f64 {
 
 /// The forces sent in a row (the force of the current each frame carried),
 /// by cable (motor k winds cable k + 1).
-pub fn forces_of(row: &TelemetryRow) -> [f64; SIM_CABLES] {
-    let mut f = [0.0; SIM_CABLES];
-    for (k, m) in row.motors.iter().take(SIM_CABLES).enumerate() {
-        f[k] = m.sent_force_n;
-    }
-    f
+pub fn forces_of(row: &TelemetryRow) -> Vec<f64> {
+    row.motors.iter().map(|m| m.sent_force_n).collect()
 }
 
 /// The `[[actuation]]` schedule of `rows`: an entry at t = 0 and one at every
@@ -367,8 +368,9 @@ pub fn measured_run(
     let first = rows.first().ok_or(ExportError::Empty)?;
     let last = rows.last().ok_or(ExportError::Empty)?;
     let motors = first.motors.len();
-    if motors > SIM_CABLES {
-        return Err(ExportError::TooManyMotors(motors));
+    let cables = nominal.robot.cable_count();
+    if motors != cables {
+        return Err(ExportError::MotorCount(motors, cables));
     }
     let origin = first.t;
     let mut sc = nominal.clone();

@@ -68,8 +68,9 @@ pub struct Load {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Command {
-    /// Motor forces F1..F3, N (cables only pull: negative values act as 0).
-    Forces { forces: [f64; 3] },
+    /// Motor forces, N, one per cable in the robot's cable order (cables
+    /// only pull: negative values act as 0; cables left out are slack).
+    Forces { forces: Vec<f64> },
     /// Lock (rigid) or unlock (continuum).
     Lock { locked: bool },
     /// Replace the external-force editor's loads.
@@ -262,7 +263,7 @@ impl Session {
                     step: k,
                     t,
                     command: Command::Forces {
-                        forces: inputs.motor_forces,
+                        forces: inputs.motor_forces.clone(),
                     },
                 });
             }
@@ -375,8 +376,8 @@ use crate::sim::scenario::line_col;
 /// The commanded inputs, as the controls set them.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Controls {
-    /// Motor forces, N.
-    pub forces: [f64; 3],
+    /// Motor forces, N, in cable order.
+    pub forces: Vec<f64>,
     /// Lock commanded.
     pub lock: bool,
     /// Editor loads.
@@ -411,7 +412,7 @@ pub struct Driver {
     shaper: crate::sim::InputShaper,
     /// The motor forces the last step applied, after the input-side effects
     /// and clamped at 0 (cables only pull), N: the pull at each motor.
-    applied: [f64; 3],
+    applied: Vec<f64>,
 }
 
 impl Driver {
@@ -436,7 +437,7 @@ impl Driver {
             pending: Default::default(),
             positions: None,
             shaper,
-            applied: [0.0; 3],
+            applied: Vec::new(),
         })
     }
 
@@ -472,8 +473,8 @@ impl Driver {
     }
     /// The motor forces the last step applied (after the input-side
     /// effects, clamped at 0), N; 0 before the first step.
-    pub fn applied_forces(&self) -> [f64; 3] {
-        self.applied
+    pub fn applied_forces(&self) -> &[f64] {
+        &self.applied
     }
     /// Scheduled events not applied yet.
     pub fn pending(&self) -> usize {
@@ -536,7 +537,7 @@ impl Driver {
         }
         match &command {
             Command::Forces { forces } => {
-                self.controls.forces = *forces;
+                self.controls.forces = forces.clone();
             }
             Command::Lock { locked } => self.controls.lock = *locked,
             Command::Loads { loads } => {
@@ -598,7 +599,13 @@ impl Driver {
 
     fn inputs_without_springs(&self) -> Inputs {
         Inputs {
-            motor_forces: self.controls.forces,
+            motor_forces: self
+                .controls
+                .forces
+                .iter()
+                .copied()
+                .take(self.model.cable_count())
+                .collect(),
             external: self
                 .controls
                 .loads
@@ -609,6 +616,7 @@ impl Driver {
                     force: l.force,
                 })
                 .collect(),
+            moments: Vec::new(),
             lock: self.controls.lock,
         }
     }
@@ -666,8 +674,10 @@ impl Driver {
         }
         let mut inputs = self.inputs()?;
         let dt = self.model.integration().dt;
-        inputs.motor_forces = self.shaper.apply(self.state.t, dt, inputs.motor_forces);
-        self.applied = inputs.motor_forces.map(|f| f.max(0.0));
+        inputs.motor_forces =
+            self.shaper
+                .apply(self.state.t, dt, std::mem::take(&mut inputs.motor_forces));
+        self.applied = inputs.motor_forces.iter().map(|f| f.max(0.0)).collect();
         step(&self.model, &mut self.state, &inputs, &mut self.ws)?;
         self.positions = None;
         Ok(())

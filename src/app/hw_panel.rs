@@ -208,7 +208,7 @@ impl HwPanel {
     /// Per frame: feed the watchdog with the sliders when mirroring (slider k
     /// drives the motor of cable k; motors of cables without a slider hold
     /// the pretension), read the latest snapshot and cable displacement.
-    pub fn update(&mut self, forces: [f64; 3]) {
+    pub fn update(&mut self, forces: &[f64]) {
         let Some(h) = &self.handle else {
             return;
         };
@@ -249,7 +249,7 @@ impl HwPanel {
     pub fn ui(
         &mut self,
         ui: &mut egui::Ui,
-        sim_cable_lengths: Option<[f64; 3]>,
+        sim_cable_lengths: Option<Vec<f64>>,
         status: &mut String,
     ) {
         ui.horizontal(|ui| {
@@ -367,6 +367,7 @@ impl HwPanel {
                 );
                 ui.monospace(
                     sim_cable_lengths
+                        .as_ref()
                         .and_then(|l| l.get(k).copied())
                         .map_or("-".into(), |l| format!("{:.2}", l * 1e3)),
                 );

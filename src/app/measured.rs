@@ -397,7 +397,7 @@ impl Tracker {
     /// and, when cables were measured, cable lengths (m).
     fn snap(&self, driver: &mut Driver) -> Result<Snap, DriverError> {
         let len = if self.run.cables.is_empty() {
-            [0.0; 3]
+            Vec::new()
         } else {
             driver.observe()?.0.cable_length
         };
@@ -423,9 +423,9 @@ impl Tracker {
         let mut changed = false;
         if self.next < n && robot(self.next) <= t0 {
             let now = self.snap(driver)?;
-            let force = driver.applied_forces();
+            let force = driver.applied_forces().to_vec();
             while self.next < n && robot(self.next) <= t0 {
-                self.compare(self.next, &now, force, &effects);
+                self.compare(self.next, &now, &force, &effects);
                 self.next += 1;
                 changed = true;
             }
@@ -439,7 +439,7 @@ impl Tracker {
         driver.step()?;
         if needed {
             let next = self.snap(driver)?;
-            let force = driver.applied_forces();
+            let force = driver.applied_forces().to_vec();
             let t1 = driver.state().t;
             let prev = self
                 .prev
@@ -456,9 +456,14 @@ impl Tracker {
                         .zip(&next.pos)
                         .map(|(a, b)| [0, 1, 2].map(|k| lerp(a[k], b[k])))
                         .collect(),
-                    len: [0, 1, 2].map(|k| lerp(prev.len[k], next.len[k])),
+                    len: prev
+                        .len
+                        .iter()
+                        .zip(&next.len)
+                        .map(|(&a, &b)| lerp(a, b))
+                        .collect(),
                 };
-                self.compare(self.next, &at, force, &effects);
+                self.compare(self.next, &at, &force, &effects);
                 self.next += 1;
                 changed = true;
             }
@@ -472,7 +477,7 @@ impl Tracker {
 
     /// Compares sample `k` with the sim at that time: `sim` (guider centres
     /// in m, world; cable lengths in m) and the motor forces `force` (N).
-    fn compare(&mut self, k: usize, sim: &Snap, force: [f64; 3], effects: &Effects) {
+    fn compare(&mut self, k: usize, sim: &Snap, force: &[f64], effects: &Effects) {
         let data = &self.run.data;
         let mut errors = Vec::with_capacity(self.run.tracks.len());
         for (t, acc) in self.run.tracks.iter().zip(&mut self.status.guiders) {
@@ -504,8 +509,9 @@ impl Tracker {
             let j = c.cable - 1;
             if let Some(ci) = c.len
                 && let Some(v) = data.channels[ci].values[k]
+                && let Some(&l) = sim.len.get(j)
             {
-                let e = v - sim.len[j];
+                let e = v - l;
                 acc.len_sum += e;
                 acc.len_sum_sq += e * e;
                 acc.len_count += 1;
@@ -513,7 +519,7 @@ impl Tracker {
             if let Some(ci) = c.tension
                 && let Some(v) = data.channels[ci].values[k]
             {
-                let e = v - force[j];
+                let e = v - force.get(j).copied().unwrap_or(0.0);
                 acc.tension_sum_sq += e * e;
                 acc.tension_count += 1;
             }
@@ -534,7 +540,7 @@ struct Snap {
     /// Guider centres, m, world.
     pos: Vec<[f64; 3]>,
     /// Cable lengths from the base plate, m.
-    len: [f64; 3],
+    len: Vec<f64>,
 }
 
 /// What the measured-run panel asks the app to do.

@@ -150,7 +150,7 @@ fn start_hardware_session(ui: &mut AppUi, arm: bool) -> Result<(), AppError> {
     let start = Instant::now();
     let mut armed_asked = false;
     loop {
-        ui.hardware.update(ui.forces);
+        ui.hardware.update(&ui.forces);
         let s = ui.hardware.snapshot.clone();
         match s.as_ref().map(|s| s.state) {
             Some(crate::hw::BridgeState::Armed) => {
@@ -205,6 +205,9 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         Some(p) => script::Script::load(p).map_err(AppError::Input)?,
         None => script::Script::default(),
     };
+    script
+        .check_cables(scenario.robot.cable_count())
+        .map_err(AppError::Input)?;
     script
         .check_guiders(scenario.robot.guiders)
         .map_err(AppError::Input)?;
@@ -287,6 +290,9 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         script
             .check_guiders(s.scenario.robot.guiders)
             .map_err(AppError::Input)?;
+        script
+            .check_cables(s.scenario.robot.cable_count())
+            .map_err(AppError::Input)?;
         sim.send(sim_thread::SimMessage::Replay {
             session: Box::new(s),
             step: 0,
@@ -360,7 +366,7 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         })?;
         std::fs::write(p, text).map_err(|e| AppError::Input(format!("{}: {e}", p.display())))?;
     }
-    ui.hardware.update(ui.forces);
+    ui.hardware.update(&ui.forces);
     ui.hardware.disconnect();
     if let Some(dir) = &opts.export_measured {
         let msg = ui

@@ -46,7 +46,7 @@ pub struct Action {
     #[serde(default)]
     pub release: Option<bool>,
     #[serde(default)]
-    pub forces: Option<[f64; 3]>,
+    pub forces: Option<Vec<f64>>,
     #[serde(default)]
     pub lock: Option<bool>,
     #[serde(default)]
@@ -70,6 +70,9 @@ pub struct Script {
     /// found after loading), in file order.
     #[serde(skip)]
     lines: Vec<Option<usize>>,
+    /// Line and column of each action's `forces` array, in action order.
+    #[serde(skip)]
+    forces_at: Vec<(Option<usize>, Option<usize>)>,
     #[serde(skip)]
     file: String,
 }
@@ -97,7 +100,7 @@ impl Script {
         crate::sim::scenario::shape_error(text, file, &s, &[]).map_err(|e| e.to_string())?;
         let at = |i: usize, key: &str| location(find_key_line(text, "action", i, key), None);
         for (i, a) in s.action.iter().enumerate() {
-            if let Some(f) = a.forces
+            if let Some(f) = &a.forces
                 && let Some(bad) = f.iter().find(|x| !(x.is_finite() && **x >= 0.0))
             {
                 return Err(format!(
@@ -131,6 +134,17 @@ impl Script {
         s.lines = (0..s.action.len())
             .map(|i| find_key_line(text, "action", i, "t"))
             .collect();
+        s.forces_at = (0..s.action.len())
+            .map(|i| {
+                let line = find_key_line(text, "action", i, "forces");
+                let col = line.and_then(|l| {
+                    let t = text.lines().nth(l - 1)?;
+                    let eq = t.find('=')?;
+                    Some(t[eq..].find('[').map_or(eq, |b| eq + b) + 1)
+                });
+                (line, col)
+            })
+            .collect();
         s.file = file.to_owned();
         for (i, a) in s.action.iter().enumerate() {
             let set = [
@@ -160,6 +174,7 @@ impl Script {
         order.sort_by(|&x, &y| s.action[x].t.total_cmp(&s.action[y].t));
         s.action = order.iter().map(|&k| s.action[k].clone()).collect();
         s.lines = order.iter().map(|&k| s.lines[k]).collect();
+        s.forces_at = order.iter().map(|&k| s.forces_at[k]).collect();
         s.next = 0;
         Ok(s)
     }
@@ -176,6 +191,24 @@ impl Script {
                     crate::sim::scenario::location(*line, None),
                     crate::text::num(a.t),
                     d.guider
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks that every `forces` action has one force per cable of a
+    /// robot with `cables` cables; the error names file:line:column.
+    pub fn check_cables(&self, cables: usize) -> Result<(), String> {
+        for (a, at) in self.action.iter().zip(&self.forces_at) {
+            if let Some(f) = &a.forces
+                && f.len() != cables
+            {
+                return Err(format!(
+                    "{}{}: `forces` has {} elements: expected {cables} (one per cable)",
+                    self.file,
+                    crate::sim::scenario::location(at.0, at.1),
+                    f.len()
                 ));
             }
         }
@@ -228,9 +261,9 @@ impl Script {
             if a.release == Some(true) {
                 ui.script_drag(0, None);
             }
-            if let Some(f) = a.forces {
-                ui.forces = f;
-                ui.sim.command(Command::Forces { forces: f });
+            if let Some(f) = &a.forces {
+                ui.forces = f.clone();
+                ui.sim.command(Command::Forces { forces: f.clone() });
             }
             if let Some(l) = a.lock {
                 ui.sim.command(Command::Lock { locked: l });

@@ -69,7 +69,7 @@ pub struct AppUi {
     /// The newest published sim state.
     pub latest: Option<Arc<Published>>,
     /// Slider values, N.
-    pub forces: [f64; 3],
+    pub forces: Vec<f64>,
     pub camera: OrbitCamera,
     /// Viewport size in physical pixels (the window layer renders at this size).
     pub viewport_px: [u32; 2],
@@ -133,7 +133,7 @@ impl AppUi {
         AppUi {
             sim,
             latest: None,
-            forces: [0.0; 3],
+            forces: vec![0.0; 3],
             camera: OrbitCamera::default(),
             viewport_px: [800, 600],
             viewport_rect: None,
@@ -250,11 +250,13 @@ impl AppUi {
             if let Some(old) = &self.latest
                 && old.controls.forces != p.controls.forces
             {
-                self.forces = p.controls.forces;
+                self.forces = p.controls.forces.clone();
             }
             if self.latest.is_none() {
-                self.forces = p.controls.forces;
+                self.forces = p.controls.forces.clone();
             }
+            // One slider per cable of the robot.
+            self.forces.resize(p.model.cable_count(), 0.0);
             self.paused = p.paused;
             self.latest = Some(p);
         }
@@ -276,8 +278,10 @@ impl AppUi {
             && self.teleop_solution.as_ref().is_none_or(|o| **o != *sol)
         {
             if self.teleop_on {
-                self.forces = sol.forces;
-                self.sim.command(Command::Forces { forces: sol.forces });
+                self.forces = sol.forces.clone();
+                self.sim.command(Command::Forces {
+                    forces: sol.forces.clone(),
+                });
             }
             self.teleop_solution = Some(sol);
         }
@@ -285,7 +289,7 @@ impl AppUi {
 
     fn send_forces(&mut self) {
         self.sim.command(Command::Forces {
-            forces: self.forces,
+            forces: self.forces.clone(),
         });
     }
 
@@ -303,7 +307,7 @@ impl AppUi {
         }
         self.last_frame = Some(now);
         self.poll();
-        self.hardware.update(self.forces);
+        self.hardware.update(&self.forces);
 
         // Keyboard: Escape = emergency stop (hardware), Space = pause.
         let (esc, space) = ui.input(|i| {
@@ -418,7 +422,7 @@ impl AppUi {
         ui.heading("Motors");
         let max = self.options.max_force;
         let mut changed = false;
-        for k in 0..3 {
+        for k in 0..self.forces.len() {
             changed |= ui
                 .add(
                     egui::Slider::new(&mut self.forces[k], 0.0..=max)
@@ -433,7 +437,7 @@ impl AppUi {
         }
         ui.horizontal(|ui| {
             if ui.button("Zero forces").clicked() {
-                self.forces = [0.0; 3];
+                self.forces.iter_mut().for_each(|f| *f = 0.0);
                 self.send_forces();
             }
             ui.label("max");
@@ -544,7 +548,10 @@ impl AppUi {
         egui::CollapsingHeader::new("Hardware")
             .default_open(false)
             .show(ui, |ui| {
-                let sim_lengths = self.latest.as_ref().map(|p| p.observation.cable_length);
+                let sim_lengths = self
+                    .latest
+                    .as_ref()
+                    .map(|p| p.observation.cable_length.clone());
                 self.hardware.ui(ui, sim_lengths, &mut self.status)
             });
     }
@@ -651,11 +658,13 @@ impl AppUi {
         if let Some(s) = &self.teleop_solution {
             if s.reachable {
                 ui.label(format!(
-                    "reached within {:.2} mm: F = {:.2}, {:.2}, {:.2} N",
+                    "reached within {:.2} mm: F = {} N",
                     s.error * 1e3,
-                    s.forces[0],
-                    s.forces[1],
-                    s.forces[2]
+                    s.forces
+                        .iter()
+                        .map(|f| format!("{f:.2}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ));
             } else {
                 ui.colored_label(
@@ -679,13 +688,13 @@ impl AppUi {
             return;
         };
         let mut inputs = p.inputs.clone();
-        inputs.motor_forces = [0.0; 3];
+        inputs.motor_forces = Vec::new();
         w.request(TeleopRequest {
             target: self.teleop_target,
             model: (*p.model).clone(),
             inputs,
             max_force: self.options.max_force,
-            guess: self.forces,
+            guess: self.forces.clone(),
         });
         self.last_teleop_request = Some(self.teleop_target);
     }
@@ -773,7 +782,7 @@ impl AppUi {
                 self.pins.clear();
                 self.sim.send(SimMessage::LoadScenario(Box::new(sc)));
                 self.sim.command(Command::Forces {
-                    forces: self.forces,
+                    forces: self.forces.clone(),
                 });
             }
             if ui.button("Undo edits").clicked()
@@ -955,14 +964,17 @@ impl AppUi {
             ui.end_row();
             for (k, l8) in eq8.iter().enumerate() {
                 ui.label(format!("{}", k + 1));
-                ui.monospace(format!("{:.2}", o.cable_tension_top[k]));
-                ui.monospace(format!("{:.2}", o.cable_length[k] * 1e3));
+                let at = |v: &[f64]| v.get(k).copied().unwrap_or(0.0);
+                ui.monospace(format!("{:.2}", at(&o.cable_tension_top)));
+                ui.monospace(format!("{:.2}", at(&o.cable_length) * 1e3));
                 ui.monospace(format!("{:.2}", l8 * 1e3));
                 ui.end_row();
             }
         });
         let j = jacobian_eq34(theta_v, phi_v, dc);
-        let f = nalgebra::Vector3::from(p.inputs.motor_forces.map(|x| x.max(0.0)));
+        let f = nalgebra::Vector3::from(
+            crate::sim::model::first_three(&p.inputs.motor_forces).map(|x| x.max(0.0)),
+        );
         let g = -(j * f);
         ui.label("Generalised forces (eq 34)");
         ui.monospace(format!(
