@@ -373,3 +373,22 @@ fn bad_inputs_to_the_workflow_are_errors_not_lies() {
     assert!(out.nominal_holdout.overall_mm > 0.0 && out.nominal_holdout.overall_mm.is_finite());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Cable channels are read for any cable up to twelve and checked against
+/// the robot's own count: a six-cable column is accepted by the parser and
+/// refused for the three-cable SRC-Bot, naming the column and the range.
+#[test]
+fn cable_channels_follow_the_robots_cable_count() {
+    let src = "t,cable1_len,cable6_tension\n0,0.3,1\n0.01,0.3,1.5\n0.02,0.3,2\n";
+    let m = Measured::from_csv(src, "six.csv").expect("cables 1..12 parse");
+    assert!(m.check_cables(6, "six.csv").is_ok());
+    let e = m.check_cables(3, "six.csv").unwrap_err().to_string();
+    assert!(
+        e.contains("cable6_tension") && e.contains("cables 1..3"),
+        "{e}"
+    );
+    let e = Measured::from_csv("t,cable13_len\n0,1\n1,2\n", "x.csv")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("x.csv:1:3") && e.contains("k = 1..12"), "{e}");
+}

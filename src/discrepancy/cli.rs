@@ -154,6 +154,7 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
     let sc = Scenario::resolve(&a.scenario)?;
     let m = Measured::load(&a.measured)?;
     m.check_guiders(sc.robot.guiders, &a.measured.display().to_string())?;
+    m.check_cables(sc.robot.cable_count(), &a.measured.display().to_string())?;
     let validation = match a.validation.as_str() {
         "events" => ValidationScheme::Events,
         "tail" => ValidationScheme::Tail(a.holdout),

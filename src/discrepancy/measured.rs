@@ -3,7 +3,7 @@
 //! The same column names as `srcbot simulate` writes: `t` (s, required, first
 //! or anywhere), and per observed guider i (1 = bottom .. n = top) `g<i>_x`,
 //! `g<i>_y`, `g<i>_z` (m, world frame) and optionally `g<i>_theta` (rad, the
-//! bending angle of segment i); per cable k (1..3) optionally `cable<k>_len`
+//! bending angle of segment i); per cable k (1..12, up to the robot's cable count) optionally `cable<k>_len`
 //! (m, from the motor encoders: compared up to a constant, since an encoder
 //! counts from wherever it started) and `cable<k>_tension` (N, from the motor
 //! currents: the pull at the motor). Any subset of guiders, coordinates and
@@ -137,9 +137,13 @@ fn parse_column(name: &str) -> Result<Option<(usize, Quantity)>, ()> {
     }
     if let Some(rest) = name.strip_prefix("cable")
         && let Some((k, what)) = rest.split_once('_')
-        && matches!(k, "1" | "2" | "3")
+        && !k.is_empty()
+        && k.bytes().all(|b| b.is_ascii_digit())
     {
         let k: usize = k.parse().map_err(|_| ())?;
+        if !(1..=crate::sim::params::MAX_CABLES).contains(&k) {
+            return Err(());
+        }
         return match what {
             "len" => Ok(Some((k, Quantity::CableLen))),
             "tension" => Ok(Some((k, Quantity::CableTension))),
@@ -235,7 +239,7 @@ impl Measured {
                         hline,
                         Some(col),
                         format!(
-                            "unknown column `{name}`: expected `t`, `g<i>_x`, `g<i>_y`, `g<i>_z` or `g<i>_theta` (i ≥ 1), `cable<k>_len` or `cable<k>_tension` (k = 1..3), or another column `srcbot simulate` writes"
+                            "unknown column `{name}`: expected `t`, `g<i>_x`, `g<i>_y`, `g<i>_z` or `g<i>_theta` (i ≥ 1), `cable<k>_len` or `cable<k>_tension` (k = 1..12), or another column `srcbot simulate` writes"
                         ),
                     ));
                 }
@@ -384,6 +388,26 @@ impl Measured {
             ))
         })?;
         Self::from_csv(&src, &file)
+    }
+
+    /// Check the cable channels against a robot of `cables` cables.
+    pub fn check_cables(&self, cables: usize, file: &str) -> Result<(), MeasuredError> {
+        if let Some(c) = self
+            .channels
+            .iter()
+            .find(|c| c.quantity.is_cable() && c.guider > cables)
+        {
+            return Err(MeasuredError {
+                file: file.into(),
+                line: Some(1),
+                column: None,
+                message: format!(
+                    "column `{}`: the robot has cables 1..{cables}: expected cable1..cable{cables}",
+                    c.name()
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// Check the guiders against a robot of `n` guiders.

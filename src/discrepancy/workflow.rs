@@ -1058,6 +1058,7 @@ pub fn run_workflow(
     }
     let model = scenario.model()?;
     m.check_guiders(model.guiders(), "measured data")
+        .and_then(|()| m.check_cables(model.cable_count(), "measured data"))
         .map_err(|e| WorkflowError::Data(e.to_string()))?;
     let (t0, t1) = (m.times[0], *m.times.last().unwrap_or(&m.times[0]));
     let dur = scenario.sim.duration;
