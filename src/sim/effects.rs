@@ -20,7 +20,7 @@
 //!   data (`discrepancy::predict`). `srcbot simulate` writes the robot in its
 //!   own clock and frame and ignores them.
 
-use super::model::ParamError;
+use super::error::ParamError;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 

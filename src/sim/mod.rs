@@ -14,6 +14,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod effects;
+pub mod error;
 pub mod integrate;
 pub mod kinematics;
 pub mod krylov;
@@ -25,6 +26,8 @@ pub mod params;
 pub mod robot;
 pub mod run;
 pub mod scenario;
+pub mod state;
+pub mod validate;
 
 pub use effects::{Effects, InputShaper};
 pub use model::{

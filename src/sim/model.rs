@@ -4,149 +4,20 @@
 //! that is not part of the state.
 
 use super::effects::Effects;
+pub use super::error::{ParamError, SimError};
 use super::integrate::{self, Buffers, Dopri5, System};
 use super::kinematics::{self, DOF_PER_SEGMENT};
 use super::krylov;
 use super::multibody::{CableTable, JointConsts, Loads, MbConsts, MbWorkspace};
 use super::paper::{PaperConsts, PaperWorkspace};
-use super::params::{
-    Formulation, InitialCondition, IntegratorKind, MAX_STEPS, RobotParams, SimSettings,
-};
+use super::params::{Formulation, InitialCondition, IntegratorKind, RobotParams, SimSettings};
 use super::robot::{self, Layout};
+pub use super::state::{
+    Energy, ExternalForce, ExternalMoment, Inputs, Observation, Pose, SegmentObs, State,
+    first_three,
+};
+pub use super::validate::{MAX_GUIDERS, validate_robot, validate_settings};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
-use serde::{Deserialize, Serialize};
-
-/// Invalid parameters.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("invalid parameter `{key}` = {value}: expected {expected}")]
-pub struct ParamError {
-    /// The file key of the parameter (e.g. `robot.guider_mass`).
-    pub key: String,
-    /// The offending value, as text.
-    pub value: String,
-    /// What was expected.
-    pub expected: String,
-}
-
-/// Failures of a simulation.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum SimError {
-    /// A quantity became NaN or infinite.
-    #[error("non-finite {quantity} of guider {guider} at t = {t:.6} s")]
-    NonFinite {
-        t: f64,
-        guider: usize,
-        quantity: &'static str,
-    },
-    /// The state left the physically meaningful range (the integration blew up).
-    #[error(
-        "state diverged at t = {t:.6} s: {quantity} of guider {guider} = {value:.6e} ({limit})"
-    )]
-    Diverged {
-        t: f64,
-        guider: usize,
-        quantity: &'static str,
-        value: f64,
-        limit: &'static str,
-    },
-    /// The static equilibrium's Newton step could not be solved: the
-    /// Jacobian is singular (a direction without stiffness at this pose).
-    #[error(
-        "static equilibrium: singular Jacobian at Newton iteration {iteration} (residual {residual:.3e}); the pose or the loads leave a direction without stiffness"
-    )]
-    EquilibriumSingular { iteration: usize, residual: f64 },
-    /// The static equilibrium's matrix-free Newton step ([`StaticSolver::Krylov`])
-    /// could not reduce the linear residual.
-    #[error(
-        "static equilibrium: the linear solve of Newton iteration {iteration} (GMRES, {products} Jacobian-vector products) left {relative:.3e} of its residual (static residual {residual:.3e}); the pose or the loads leave a direction without stiffness"
-    )]
-    EquilibriumKrylov {
-        iteration: usize,
-        residual: f64,
-        products: usize,
-        relative: f64,
-    },
-    /// The static equilibrium solve did not converge.
-    #[error(
-        "static equilibrium did not converge after {iterations} Newton iterations (residual {residual:.3e})"
-    )]
-    Equilibrium { iterations: usize, residual: f64 },
-    /// The static equilibrium converged to a pose outside the physical range
-    /// (the loads need more than the chambers can carry).
-    #[error(
-        "static equilibrium has no physical solution: {quantity} of guider {guider} would be {value:.6e} ({limit}); the loads (or gravity on this many guiders) are more than the chambers carry"
-    )]
-    EquilibriumUnphysical {
-        guider: usize,
-        quantity: &'static str,
-        value: f64,
-        limit: &'static str,
-    },
-    /// The adaptive solver failed.
-    #[error(transparent)]
-    Adaptive(#[from] integrate::AdaptiveError),
-    /// Inputs that do not fit the model.
-    #[error("bad input: {0}")]
-    Input(String),
-}
-
-/// A force on one guider's centre, world frame.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ExternalForce {
-    /// Guider index, 1 = bottom .. n = top.
-    pub guider: usize,
-    /// Force, N, world frame.
-    pub force: [f64; 3],
-}
-
-/// The first three entries of per-cable values (zeros past the end): the
-/// SRC-Bot's three cables, for code that shows exactly three.
-pub fn first_three(v: &[f64]) -> [f64; 3] {
-    std::array::from_fn(|k| v.get(k).copied().unwrap_or(0.0))
-}
-
-/// A moment on one guider, world frame.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ExternalMoment {
-    /// Guider index, 1 = bottom .. n = top.
-    pub guider: usize,
-    /// Moment, N·m, world frame.
-    pub moment: [f64; 3],
-}
-
-/// Everything commanded from outside during one step (held constant over it).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Inputs {
-    /// Motor forces pulling the cables, N, in the robot's cable order (F1..F3
-    /// for the SRC-Bot). Cables only pull: negative values act as 0; cables
-    /// past the end of the list are slack. More entries than cables is an
-    /// input error.
-    pub motor_forces: Vec<f64>,
-    /// External forces on guiders.
-    pub external: Vec<ExternalForce>,
-    /// External moments on guiders.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub moments: Vec<ExternalMoment>,
-    /// Lock command: when true, each segment whose chord has closed to
-    /// C0 - lock_gap locks at its current pose; when false all locks release.
-    pub lock: bool,
-}
-
-/// The mutable state: plain data, cloneable, comparable, serialisable.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct State {
-    /// Simulation time, s.
-    pub t: f64,
-    /// Number of steps taken.
-    pub step: u64,
-    /// Generalised coordinates, segment by segment. Multibody: `[u_x, u_y, ψ, C]`
-    /// (rad, rad, rad, m); paper: `[θ, φ, L]` (rad, rad, m).
-    pub q: Vec<f64>,
-    /// Their rates (rad/s, m/s).
-    pub v: Vec<f64>,
-    /// For each segment, the coordinates it is locked to, if its lock is engaged.
-    pub locks: Vec<Option<Vec<f64>>>,
-}
 
 /// Integration settings the model was compiled with.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -185,18 +56,6 @@ pub struct Workspace {
     arm: Vec<nalgebra::Matrix4<f64>>,
 }
 
-fn check(key: &str, v: f64, ok: bool, expected: &str) -> Result<(), ParamError> {
-    if ok && v.is_finite() {
-        Ok(())
-    } else {
-        Err(ParamError {
-            key: key.into(),
-            value: crate::text::num(v),
-            expected: expected.into(),
-        })
-    }
-}
-
 /// How the static equilibrium's Newton steps solve their linear system.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum StaticSolver {
@@ -223,152 +82,6 @@ const KRYLOV_RESTART: usize = 50;
 
 /// Most Jacobian-vector products in one Newton step of [`StaticSolver::Krylov`].
 const KRYLOV_MAX_PRODUCTS: usize = 600;
-
-/// Largest number of guiders accepted (keeps a typo from allocating gigabytes).
-pub const MAX_GUIDERS: usize = 10_000;
-
-/// Validate robot parameters; the error names the file key.
-pub fn validate_robot(p: &RobotParams) -> Result<(), ParamError> {
-    if p.guiders < 1 || p.guiders > MAX_GUIDERS {
-        return Err(ParamError {
-            key: "robot.guiders".into(),
-            value: p.guiders.to_string(),
-            expected: format!("an integer from 1 to {MAX_GUIDERS}"),
-        });
-    }
-    let pos = "a positive number";
-    check(
-        "robot.segment_length",
-        p.segment_length,
-        p.segment_length > 0.0,
-        "a positive length in m",
-    )?;
-    check(
-        "robot.cable_circle_diameter",
-        p.cable_circle_diameter,
-        p.cable_circle_diameter > 0.0,
-        "a positive diameter in m",
-    )?;
-    check(
-        "robot.guider_mass",
-        p.guider_mass,
-        p.guider_mass > 0.0,
-        "a positive mass in kg",
-    )?;
-    check(
-        "robot.inertia_bending",
-        p.inertia_bending,
-        p.inertia_bending > 0.0,
-        pos,
-    )?;
-    check(
-        "robot.inertia_rotation",
-        p.inertia_rotation,
-        p.inertia_rotation > 0.0,
-        pos,
-    )?;
-    check(
-        "robot.bending_stiffness",
-        p.bending_stiffness,
-        p.bending_stiffness > 0.0,
-        pos,
-    )?;
-    check(
-        "robot.torsional_stiffness",
-        p.torsional_stiffness,
-        p.torsional_stiffness > 0.0,
-        pos,
-    )?;
-    check(
-        "robot.linear_stiffness",
-        p.linear_stiffness,
-        p.linear_stiffness > 0.0,
-        pos,
-    )?;
-    let nonneg = "a number ≥ 0";
-    check(
-        "robot.damping_bending",
-        p.damping_bending,
-        p.damping_bending >= 0.0,
-        nonneg,
-    )?;
-    check(
-        "robot.damping_rotation",
-        p.damping_rotation,
-        p.damping_rotation >= 0.0,
-        nonneg,
-    )?;
-    check(
-        "robot.damping_linear",
-        p.damping_linear,
-        p.damping_linear >= 0.0,
-        nonneg,
-    )?;
-    check(
-        "robot.friction",
-        p.friction,
-        (0.0..1.0).contains(&p.friction),
-        "a coefficient in [0, 1)",
-    )?;
-    for g in p.gravity {
-        check("robot.gravity", g, true, "a finite 3-vector in m/s²")?;
-    }
-    check(
-        "robot.lock_gap",
-        p.lock_gap,
-        p.lock_gap >= 0.0 && p.lock_gap < p.segment_length,
-        "a gap in m, ≥ 0 and below segment_length",
-    )?;
-    check(
-        "robot.lock_stiffness_factor",
-        p.lock_stiffness_factor,
-        p.lock_stiffness_factor >= 0.0,
-        nonneg,
-    )?;
-    let (layout, _) = robot::layout(p, 1.0, |k| k, |d| d)?;
-    robot::cable_table(p, &layout, &[1.0; 3])?;
-    Ok(())
-}
-
-/// Validate integration settings; the error names the file key.
-pub fn validate_settings(s: &SimSettings) -> Result<(), ParamError> {
-    check(
-        "sim.dt",
-        s.dt,
-        s.dt > 0.0 && s.dt <= 0.1,
-        "a step in s, in (0, 0.1]",
-    )?;
-    check(
-        "sim.duration",
-        s.duration,
-        s.duration >= 0.0,
-        "a duration in s, ≥ 0",
-    )?;
-    let steps = s.duration / s.dt;
-    if steps > MAX_STEPS as f64 {
-        return Err(ParamError {
-            key: "sim.dt".into(),
-            value: format!(
-                "{} s with sim.duration = {} s",
-                crate::text::num(s.dt),
-                crate::text::num(s.duration)
-            ),
-            expected: format!(
-                "at most {} steps, but dt and duration give {} steps (a larger dt or a shorter duration)",
-                crate::text::num(MAX_STEPS as f64),
-                crate::text::num(steps)
-            ),
-        });
-    }
-    check(
-        "sim.rtol",
-        s.rtol,
-        s.rtol > 0.0 && s.rtol < 1.0,
-        "a tolerance in (0, 1)",
-    )?;
-    check("sim.atol", s.atol, s.atol > 0.0, "a positive tolerance")?;
-    Ok(())
-}
 
 impl Model {
     /// Compile and validate a model.
@@ -1166,74 +879,6 @@ fn weighted_norm(r: &[f64], scale: &[f64]) -> f64 {
             f64::INFINITY
         }
     })
-}
-
-/// A rigid transform: `world_from_guider` maps guider coordinates to world.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Pose {
-    pub rotation: Matrix3<f64>,
-    /// m
-    pub translation: Vector3<f64>,
-}
-
-/// One segment's shape.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SegmentObs {
-    /// Bending angle θ, rad.
-    pub theta: f64,
-    /// Bending-plane direction φ, rad.
-    pub phi: f64,
-    /// Twist ψ, rad.
-    pub psi: f64,
-    /// Arc length L, m.
-    pub length: f64,
-    /// Chord C, m.
-    pub chord: f64,
-    /// Bending vector (u_x, u_y), rad (paper: θ cos φ, θ sin φ).
-    pub bend: [f64; 2],
-}
-
-/// Energy, J.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct Energy {
-    pub kinetic: f64,
-    pub elastic: f64,
-    pub gravity: f64,
-}
-
-impl Energy {
-    /// Kinetic + elastic + gravitational, J.
-    pub fn total(&self) -> f64 {
-        self.kinetic + self.elastic + self.gravity
-    }
-}
-
-/// What a state shows: poses, shapes, cables, energy.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Observation {
-    /// s
-    pub t: f64,
-    /// Guider 1..n poses (index 0 = guider 1).
-    pub world_from_guider: Vec<Pose>,
-    pub segments: Vec<SegmentObs>,
-    /// Tension of each cable in its top span (the span below its end
-    /// guider), N, in cable order.
-    pub cable_tension_top: Vec<f64>,
-    /// Length of each cable from the base plate to its end guider, m.
-    pub cable_length: Vec<f64>,
-    pub energy: Energy,
-    /// Which segments are locked.
-    pub locked: Vec<bool>,
-}
-
-impl Observation {
-    /// Position of the top guider's centre, m, world frame.
-    pub fn tip_in_world(&self) -> Vector3<f64> {
-        self.world_from_guider
-            .last()
-            .map(|p| p.translation)
-            .unwrap_or_default()
-    }
 }
 
 /// The multibody system as the integrators see it.

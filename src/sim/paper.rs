@@ -30,9 +30,9 @@
 
 use super::integrate::System;
 use super::math::{Dual, HyperDual, M3, Real, V3, angle_fns, cross, dot, mat_mul, mat_vec};
-use super::model::{Observation, Pose, SegmentObs};
 use super::multibody::Loads;
 use super::params::RobotParams;
+use super::state::{Observation, Pose, SegmentObs};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 /// Constants of the paper formulation.
@@ -393,7 +393,7 @@ impl PaperWorkspace {
     pub fn observe(
         &mut self,
         c: &PaperConsts,
-        state: &super::model::State,
+        state: &super::state::State,
         loads: &Loads,
         o: &mut Observation,
     ) {

@@ -10,7 +10,7 @@
 //! and `[[robot.cable]]` tables this is the SRC-Bot: one section, three
 //! cables at 0°, 120°, 240° ending at the top guider.
 
-use super::model::ParamError;
+use super::error::ParamError;
 use super::multibody::{CableTable, JointConsts, SegmentConsts};
 use super::params::{CableParams, MAX_CABLES, RobotParams};
 use nalgebra::{Matrix3, Vector3};

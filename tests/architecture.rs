@@ -1,0 +1,291 @@
+//! The layering ARCHITECTURE.md promises, read from the source: the modules
+//! of `src/sim` import each other without a cycle, `src/sim` imports nothing
+//! of the renderer, the app, the hardware bridge or rerun, and `src/render`
+//! and `src/hw` import nothing of the rest of the crate.
+//!
+//! The check reads every path in the non-test code of a file (`use` lines
+//! and paths in expressions alike): `super::NAME` and `crate::sim::NAME`
+//! inside `src/sim`, and `crate::NAME` anywhere. Names that `sim/mod.rs`
+//! re-exports are traced to the module that defines them.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+fn source(path: &Path) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    // Unit tests may import anything: only the code above them counts.
+    let code = match text.find("#[cfg(test)]\nmod tests") {
+        Some(i) => &text[..i],
+        None => &text[..],
+    };
+    // Comments (doc links name other modules without importing them).
+    code.lines()
+        .map(|l| match l.find("//") {
+            Some(i) => &l[..i],
+            None => l,
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Every identifier that follows `prefix` in `code`, with the rest of the
+/// path (up to a character that cannot be in a path), e.g. for `super::`:
+/// `model::{Inputs, Model}` gives "model" and the group's names.
+fn paths_after<'a>(code: &'a str, prefix: &str) -> Vec<&'a str> {
+    let mut out = Vec::new();
+    let mut from = 0;
+    while let Some(i) = code[from..].find(prefix) {
+        let start = from + i;
+        let before = code[..start].chars().last();
+        from = start + prefix.len();
+        // `super::super::` or `a::super::` are not what we look for.
+        if before.is_some_and(|c| c.is_alphanumeric() || c == '_' || c == ':') {
+            continue;
+        }
+        let rest = &code[from..];
+        let end = rest
+            .find(|c: char| {
+                !(c.is_alphanumeric()
+                    || c == '_'
+                    || c == ':'
+                    || c == '{'
+                    || c == '}'
+                    || c == ','
+                    || c == ' '
+                    || c == '\n'
+                    || c == '*')
+            })
+            .unwrap_or(rest.len());
+        // A `{` group runs to its matching `}`.
+        let path = &rest[..end];
+        let path = match (path.find('{'), path.find('}')) {
+            (Some(_), Some(close)) => &path[..=close],
+            (Some(open), None) => &path[..open],
+            _ => path.split([' ', '\n', ',', '}']).next().unwrap_or(""),
+        };
+        out.push(path);
+    }
+    out
+}
+
+/// The first segment of a path, and for a `{..}` group right after the
+/// prefix, each member's first segment.
+fn heads(path: &str) -> Vec<String> {
+    let path = path.trim();
+    if let Some(inner) = path.strip_prefix('{') {
+        let inner = inner.trim_end_matches('}');
+        return inner
+            .split(',')
+            .map(|p| p.trim().split("::").next().unwrap_or("").trim().to_string())
+            .filter(|s| !s.is_empty())
+            .collect();
+    }
+    vec![path.split("::").next().unwrap_or("").trim().to_string()]
+}
+
+fn sim_modules(dir: &Path) -> BTreeSet<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.unwrap().path();
+            let stem = p.file_stem()?.to_str()?.to_string();
+            (p.extension()? == "rs" && stem != "mod").then_some(stem)
+        })
+        .collect()
+}
+
+/// Names `sim/mod.rs` re-exports, with the module that defines each.
+fn reexports(mod_rs: &str) -> BTreeMap<String, String> {
+    let mut out = BTreeMap::new();
+    for p in paths_after(mod_rs, "pub use ") {
+        let p = p.trim();
+        let Some((module, names)) = p.split_once("::") else {
+            continue;
+        };
+        let names = names.trim().trim_start_matches('{').trim_end_matches('}');
+        for n in names.split(',') {
+            let n = n.trim();
+            if !n.is_empty() {
+                out.insert(n.to_string(), module.trim().to_string());
+            }
+        }
+    }
+    out
+}
+
+fn sim_graph() -> BTreeMap<String, BTreeSet<String>> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/sim");
+    let modules = sim_modules(&dir);
+    let exported = reexports(&source(&dir.join("mod.rs")));
+    let resolve = |name: &str| -> Option<String> {
+        if modules.contains(name) {
+            Some(name.to_string())
+        } else {
+            exported.get(name).cloned()
+        }
+    };
+    let mut graph = BTreeMap::new();
+    for m in &modules {
+        let code = source(&dir.join(format!("{m}.rs")));
+        let mut deps = BTreeSet::new();
+        for prefix in ["super::", "crate::sim::"] {
+            for p in paths_after(&code, prefix) {
+                for h in heads(p) {
+                    if let Some(d) = resolve(&h)
+                        && &d != m
+                    {
+                        deps.insert(d);
+                    }
+                }
+            }
+        }
+        graph.insert(m.clone(), deps);
+    }
+    graph
+}
+
+/// A cycle of the graph, if any (depth-first search).
+fn find_cycle(graph: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
+    fn visit(
+        n: &str,
+        graph: &BTreeMap<String, BTreeSet<String>>,
+        state: &mut BTreeMap<String, u8>,
+        stack: &mut Vec<String>,
+    ) -> Option<Vec<String>> {
+        state.insert(n.to_string(), 1);
+        stack.push(n.to_string());
+        for d in graph.get(n).into_iter().flatten() {
+            match state.get(d.as_str()).copied().unwrap_or(0) {
+                1 => {
+                    let i = stack.iter().position(|s| s == d).unwrap_or(0);
+                    let mut c = stack[i..].to_vec();
+                    c.push(d.clone());
+                    return Some(c);
+                }
+                0 => {
+                    if let Some(c) = visit(d, graph, state, stack) {
+                        return Some(c);
+                    }
+                }
+                _ => {}
+            }
+        }
+        stack.pop();
+        state.insert(n.to_string(), 2);
+        None
+    }
+    let mut state = BTreeMap::new();
+    for n in graph.keys() {
+        if state.get(n.as_str()).copied().unwrap_or(0) == 0 {
+            let mut stack = Vec::new();
+            if let Some(c) = visit(n, graph, &mut state, &mut stack) {
+                return Some(c);
+            }
+        }
+    }
+    None
+}
+
+#[test]
+fn the_cycle_finder_finds_cycles() {
+    let g = |edges: &[(&str, &str)]| {
+        let mut m: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+        for (a, b) in edges {
+            m.entry(a.to_string()).or_default().insert(b.to_string());
+            m.entry(b.to_string()).or_default();
+        }
+        m
+    };
+    assert_eq!(find_cycle(&g(&[("a", "b"), ("b", "c")])), None);
+    let c = find_cycle(&g(&[("a", "b"), ("b", "c"), ("c", "a")])).expect("a cycle");
+    assert_eq!(c.first(), c.last());
+    assert_eq!(c.len(), 4);
+    // The path reader sees groups, nested paths and expression paths.
+    let code = "use super::model::{A, B};\nuse super::{kinematics, math::Dual};\nlet x = super::paper::f();";
+    let mut hs: Vec<String> = paths_after(code, "super::")
+        .into_iter()
+        .flat_map(heads)
+        .collect();
+    hs.sort();
+    assert_eq!(hs, ["kinematics", "math", "model", "paper"]);
+}
+
+#[test]
+fn sim_modules_form_layers_without_a_cycle() {
+    let graph = sim_graph();
+    assert!(graph.len() >= 8, "read the modules of src/sim: {graph:?}");
+    if let Some(c) = find_cycle(&graph) {
+        panic!(
+            "src/sim has an import cycle: {}\nthe whole graph: {graph:#?}",
+            c.join(" -> ")
+        );
+    }
+}
+
+/// `crate::NAME` paths of every file under `src/<dir>`, as (file, NAME).
+fn crate_refs(dir: &str) -> Vec<(String, String)> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src").join(dir);
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(&root).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "rs") {
+            let code = source(&p);
+            for path in paths_after(&code, "crate::") {
+                for h in heads(path) {
+                    out.push((p.display().to_string(), h));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The leaf helpers at the bottom of the crate (number formatting, input
+/// text, files, CSV): any layer may use them, and they import nothing.
+const LEAVES: [&str; 3] = ["text", "files", "csvio"];
+
+#[test]
+fn leaf_helpers_import_nothing_of_the_crate() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    for leaf in LEAVES {
+        let code = source(&root.join(format!("{leaf}.rs")));
+        let refs: Vec<String> = paths_after(&code, "crate::")
+            .into_iter()
+            .flat_map(heads)
+            .collect();
+        assert!(refs.is_empty(), "src/{leaf}.rs imports {refs:?}");
+    }
+}
+
+#[test]
+fn render_and_hw_import_nothing_of_the_rest() {
+    for dir in ["render", "hw"] {
+        let foreign: Vec<_> = crate_refs(dir)
+            .into_iter()
+            .filter(|(_, h)| h != dir && !LEAVES.contains(&h.as_str()))
+            .collect();
+        assert!(
+            foreign.is_empty(),
+            "src/{dir} imports from the rest of the crate: {foreign:?}"
+        );
+    }
+}
+
+#[test]
+fn sim_knows_nothing_of_render_app_hw_or_rerun() {
+    let foreign: Vec<_> = crate_refs("sim")
+        .into_iter()
+        .filter(|(_, h)| ["render", "app", "hw", "rr", "viz", "discrepancy"].contains(&h.as_str()))
+        .collect();
+    assert!(
+        foreign.is_empty(),
+        "src/sim imports a layer above it: {foreign:?}"
+    );
+    let code: String = std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("src/sim"))
+        .unwrap()
+        .map(|e| source(&e.unwrap().path()))
+        .collect();
+    for external in ["wgpu::", "winit::", "egui", "rerun::"] {
+        assert!(!code.contains(external), "src/sim uses {external}");
+    }
+}
