@@ -8,7 +8,7 @@
 //! // At rest in the static equilibrium under gravity.
 //! let mut state = model.equilibrium(&Inputs::default()).unwrap();
 //! // Pull cable 1 (at 0°) with 7 N for 0.1 s.
-//! let pull = Inputs { motor_forces: [7.0, 0.0, 0.0], ..Inputs::default() };
+//! let pull = Inputs { motor_forces: vec![7.0, 0.0, 0.0], ..Inputs::default() };
 //! for _ in 0..100 {
 //!     step(&model, &mut state, &pull, &mut ws).unwrap();
 //! }

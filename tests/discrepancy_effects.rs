@@ -17,7 +17,8 @@ fn no_gravity() -> RobotParams {
 }
 
 fn model(p: RobotParams, fx: Effects) -> Model {
-    Model::with_all(p, Formulation::Multibody, &SimSettings::default(), fx).expect("valid model")
+    Model::with_effects_and_settings(p, Formulation::Multibody, &SimSettings::default(), fx)
+        .expect("valid model")
 }
 
 fn tip_force(f: [f64; 3]) -> Inputs {
@@ -487,7 +488,7 @@ fn segment_stiffness_changes_one_chamber() {
         segment_stiffness: vec![1.0, 2.0],
         ..Effects::default()
     };
-    let e = Model::with_all(
+    let e = Model::with_effects_and_settings(
         no_gravity(),
         Formulation::Multibody,
         &SimSettings::default(),

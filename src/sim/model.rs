@@ -48,12 +48,18 @@ pub struct Workspace {
     /// The paper formulation's dense matrices (O(n²)): made on first use by
     /// that formulation only, so a multibody workspace stays O(n).
     paper: Option<PaperWorkspace>,
-    buf: Buffers,
-    tau: Vec<f64>,
+    /// Stage vectors of the fixed-step integrators.
+    integrator_buffers: Buffers,
+    /// Generalised forces τ of one evaluation (N·m or N per coordinate).
+    joint_forces: Vec<f64>,
+    /// The adaptive integrator's state, when that integrator runs.
     dopri: Option<Dopri5>,
+    /// The loads of the current step (motor forces, external forces, locks).
     loads: Loads,
-    kblk: Vec<nalgebra::Matrix4<f64>>,
-    arm: Vec<nalgebra::Matrix4<f64>>,
+    /// Per segment, the 4x4 stiffness K of its springs and engaged lock.
+    joint_stiffness: Vec<nalgebra::Matrix4<f64>>,
+    /// Per segment, the armature γhD + (γh)²K of the Rosenbrock-W matrix.
+    armature: Vec<nalgebra::Matrix4<f64>>,
 }
 
 /// How the static equilibrium's Newton steps solve their linear system.
@@ -90,13 +96,13 @@ impl Model {
         formulation: Formulation,
         settings: &SimSettings,
     ) -> Result<Self, ParamError> {
-        Self::with_all(params, formulation, settings, Effects::default())
+        Self::with_effects_and_settings(params, formulation, settings, Effects::default())
     }
 
     /// [`Model::new`] with the model extensions of an `[effects]` table
     /// (see [`Effects`]); effects that change the dynamics need the multibody
     /// formulation.
-    pub fn with_all(
+    pub fn with_effects_and_settings(
         params: RobotParams,
         formulation: Formulation,
         settings: &SimSettings,
@@ -226,7 +232,7 @@ impl Model {
             atol: self.integration.atol,
             ..SimSettings::default()
         };
-        Self::with_all(self.params.clone(), self.formulation, &s, effects)
+        Self::with_effects_and_settings(self.params.clone(), self.formulation, &s, effects)
     }
 
     /// The model extensions in force (all off for a plain model).
@@ -331,11 +337,11 @@ impl Model {
                 Formulation::Paper => Some(PaperWorkspace::new(n)),
                 Formulation::Multibody => None,
             },
-            buf: Buffers::new(nq),
-            tau: vec![0.0; nq],
+            integrator_buffers: Buffers::new(nq),
+            joint_forces: vec![0.0; nq],
             dopri: None,
-            kblk: vec![nalgebra::Matrix4::zeros(); n],
-            arm: vec![nalgebra::Matrix4::zeros(); n],
+            joint_stiffness: vec![nalgebra::Matrix4::zeros(); n],
+            armature: vec![nalgebra::Matrix4::zeros(); n],
             loads: Loads {
                 motor: vec![0.0; self.cable_count()],
                 external: vec![Vector3::zeros(); n],
@@ -886,22 +892,23 @@ struct MbSystem<'a> {
     c: &'a MbConsts,
     loads: &'a Loads,
     ws: &'a mut MbWorkspace,
-    tau: &'a mut Vec<f64>,
+    joint_forces: &'a mut Vec<f64>,
     /// Per-segment stiffness in the W matrix: springs and locks.
-    kblk: &'a mut Vec<nalgebra::Matrix4<f64>>,
+    joint_stiffness: &'a mut Vec<nalgebra::Matrix4<f64>>,
     /// Per-segment armature γhD + (γh)²K of the W matrix.
-    arm: &'a mut Vec<nalgebra::Matrix4<f64>>,
+    armature: &'a mut Vec<nalgebra::Matrix4<f64>>,
 }
 
 impl System for MbSystem<'_> {
     fn dim(&self) -> usize {
-        self.tau.len()
+        self.joint_forces.len()
     }
     fn accel(&mut self, q: &[f64], v: &[f64], a: &mut [f64]) {
-        self.ws.accel(self.c, q, v, self.loads, self.tau, a);
+        self.ws
+            .accel(self.c, q, v, self.loads, self.joint_forces, a);
     }
     fn factor_w(&mut self, gh: f64) {
-        for (i, a) in self.arm.iter_mut().enumerate() {
+        for (i, a) in self.armature.iter_mut().enumerate() {
             let (k, d) = self.c.rates(i, &self.loads.locks[i]);
             // Springs and locks only: the cable's geometric stiffness was tried
             // here and left out (no accuracy gain on Fig 6(b), 60% more cost).
@@ -909,13 +916,13 @@ impl System for MbSystem<'_> {
             for j in 0..4 {
                 kb[(j, j)] += k[j];
             }
-            self.kblk[i] = kb;
+            self.joint_stiffness[i] = kb;
             *a = kb * (gh * gh);
             for j in 0..4 {
                 a[(j, j)] += gh * d[j];
             }
         }
-        self.ws.factor_w(self.c, self.arm);
+        self.ws.factor_w(self.c, self.armature);
     }
     fn solve_w(&mut self, rhs: &mut [f64]) {
         self.ws.solve_w(rhs);
@@ -933,10 +940,10 @@ impl System for MbSystem<'_> {
         _tmp: &mut [f64],
     ) {
         self.ws
-            .generalised_force(self.c, q, v, self.loads, self.tau, uv);
+            .generalised_force(self.c, q, v, self.loads, self.joint_forces, uv);
         self.factor_w(gh);
         for i in 0..self.c.n {
-            let kb = &self.kblk[i];
+            let kb = &self.joint_stiffness[i];
             for j in 0..4 {
                 let idx = 4 * i + j;
                 let mut kv = 0.0;
@@ -954,7 +961,7 @@ impl System for MbSystem<'_> {
     fn apply_kd(&self, gh: f64, rx: &[f64], rv: &[f64], out: &mut [f64]) {
         for i in 0..self.c.n {
             let (_, d) = self.c.rates(i, &self.loads.locks[i]);
-            let kb = &self.kblk[i];
+            let kb = &self.joint_stiffness[i];
             for j in 0..4 {
                 let idx = 4 * i + j;
                 let mut acc = d[j] * rv[idx];
@@ -991,9 +998,9 @@ pub fn step(
                 c: &model.mb,
                 loads: &loads,
                 ws: &mut ws.mb,
-                tau: &mut ws.tau,
-                kblk: &mut ws.kblk,
-                arm: &mut ws.arm,
+                joint_forces: &mut ws.joint_forces,
+                joint_stiffness: &mut ws.joint_stiffness,
+                armature: &mut ws.armature,
             };
             advance(
                 model,
@@ -1002,7 +1009,7 @@ pub fn step(
                 v,
                 state.t,
                 h,
-                &mut ws.buf,
+                &mut ws.integrator_buffers,
                 &mut ws.dopri,
             )
         }
@@ -1019,7 +1026,7 @@ pub fn step(
                 v,
                 state.t,
                 h,
-                &mut ws.buf,
+                &mut ws.integrator_buffers,
                 &mut ws.dopri,
             )
         }

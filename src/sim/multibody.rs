@@ -206,19 +206,19 @@ struct Body {
     /// Motion subspace (world).
     s: Matrix6x4<f64>,
     /// Velocity-product acceleration c = Ṡq̇ (world; includes V × v_J).
-    c: Vector6<f64>,
+    bias_accel: Vector6<f64>,
     /// Spatial velocity (world).
     vel: Vector6<f64>,
     rot_world: Matrix3<f64>,
     pos_world: Vector3<f64>,
-    /// Articulated inertia and bias force.
-    ia: Matrix6<f64>,
-    pa: Vector6<f64>,
+    /// Articulated inertia Iᴬ and bias force pᴬ.
+    art_inertia: Matrix6<f64>,
+    art_bias: Vector6<f64>,
     /// W = Iᴬ S L⁻ᵀ and L⁻¹, with L the Cholesky factor of Sᵀ Iᴬ S.
     w: Matrix6x4<f64>,
     linv: Matrix4<f64>,
     /// L⁻¹ (τ − Sᵀ pᴬ).
-    uu: Vector4<f64>,
+    scaled_force: Vector4<f64>,
 }
 
 impl Default for Body {
@@ -226,15 +226,15 @@ impl Default for Body {
         Self {
             jf: JointFrame::default(),
             s: Matrix6x4::zeros(),
-            c: Vector6::zeros(),
+            bias_accel: Vector6::zeros(),
             vel: Vector6::zeros(),
             rot_world: Matrix3::identity(),
             pos_world: Vector3::zeros(),
-            ia: Matrix6::zeros(),
-            pa: Vector6::zeros(),
+            art_inertia: Matrix6::zeros(),
+            art_bias: Vector6::zeros(),
             w: Matrix6x4::zeros(),
             linv: Matrix4::identity(),
-            uu: Vector4::zeros(),
+            scaled_force: Vector4::zeros(),
         }
     }
 }
@@ -604,7 +604,7 @@ impl MbWorkspace {
             let odot = vp + wp.cross(&pos) + rl;
             let c_ang = wp.cross(&ra) + parent_rot * ad;
             let c_lin = wp.cross(&rl) + parent_rot * ld + odot.cross(&ra) + pos.cross(&c_ang);
-            b.c = join(c_ang, c_lin);
+            b.bias_accel = join(c_ang, c_lin);
             let vel = parent_vel + join(ra, rl + pos.cross(&ra));
             b.vel = vel;
             b.rot_world = rot;
@@ -804,7 +804,7 @@ impl MbWorkspace {
 
     /// Kinematics at (q, v), the joint-space forces τ (joint springs, dampers,
     /// locks and cables) into `tau`, and for every body its spatial inertia
-    /// (into `ia`) and bias force V ×f I V − f_ext (into `pa`), f_ext being
+    /// (into `art_inertia`) and bias force V ×f I V − f_ext (into `art_bias`), f_ext being
     /// gravity and the external force.
     fn prepare(&mut self, c: &MbConsts, q: &[f64], v: &[f64], loads: &Loads, tau: &mut [f64]) {
         self.kinematics(q, v);
@@ -816,10 +816,10 @@ impl MbWorkspace {
             if let Some(fe) = loads.external.get(i) {
                 f += fe;
             }
-            b.ia = c.inertia_world_of(i, &b.rot_world, &b.pos_world);
-            b.pa = cross_f(&b.vel, &(b.ia * b.vel)) - join(b.pos_world.cross(&f), f);
+            b.art_inertia = c.inertia_world_of(i, &b.rot_world, &b.pos_world);
+            b.art_bias = cross_f(&b.vel, &(b.art_inertia * b.vel)) - join(b.pos_world.cross(&f), f);
             if let Some(m) = loads.moments.get(i) {
-                b.pa -= join(*m, Vector3::zeros());
+                b.art_bias -= join(*m, Vector3::zeros());
             }
         }
     }
@@ -857,13 +857,13 @@ impl MbWorkspace {
         // each body's force is I a plus its bias force.
         let mut acc = Vector6::zeros();
         for b in self.bodies.iter_mut() {
-            acc += b.c;
-            b.pa += b.ia * acc;
+            acc += b.bias_accel;
+            b.art_bias += b.art_inertia * acc;
         }
         let mut f_above = Vector6::zeros();
         for i in (0..self.bodies.len()).rev() {
             let b = &self.bodies[i];
-            f_above += b.pa;
+            f_above += b.art_bias;
             let g = b.s.transpose() * f_above;
             for k in 0..D {
                 out[D * i + k] = tau[D * i + k] - g[k];
@@ -879,15 +879,15 @@ impl MbWorkspace {
             let (lower, upper) = self.bodies.split_at_mut(i);
             let b = &mut upper[0];
             let ti = Vector4::new(tau[D * i], tau[D * i + 1], tau[D * i + 2], tau[D * i + 3]);
-            let (w, linv, proj) = articulate(&b.ia, &b.s, None);
-            let uu = linv * (ti - b.s.transpose() * b.pa);
+            let (w, linv, proj) = articulate(&b.art_inertia, &b.s, None);
+            let scaled = linv * (ti - b.s.transpose() * b.art_bias);
             b.w = w;
             b.linv = linv;
-            b.uu = uu;
+            b.scaled_force = scaled;
             if i > 0 {
                 let parent = &mut lower[i - 1];
-                parent.pa += b.pa + w * uu + proj * b.c;
-                parent.ia += proj;
+                parent.art_bias += b.art_bias + w * scaled + proj * b.bias_accel;
+                parent.art_inertia += proj;
             }
         }
     }
@@ -896,9 +896,9 @@ impl MbWorkspace {
     fn forward(&mut self, qdd: &mut [f64]) {
         let mut parent_acc = Vector6::zeros();
         for (i, b) in self.bodies.iter_mut().enumerate() {
-            let a = parent_acc + b.c;
+            let a = parent_acc + b.bias_accel;
             // x = L⁻ᵀ (L⁻¹ u − Wᵀ a) = D⁻¹ (u − Uᵀ a).
-            let x = b.linv.transpose() * (b.uu - b.w.transpose() * a);
+            let x = b.linv.transpose() * (b.scaled_force - b.w.transpose() * a);
             for k in 0..D {
                 qdd[D * i + k] = x[k];
             }

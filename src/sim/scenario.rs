@@ -104,6 +104,18 @@ pub struct ScenarioError {
     pub message: String,
 }
 
+/// What [`Scenario::validate`] found wrong, before it is placed in the file:
+/// the table (`section`, e.g. `actuation`, `robot.section`), which entry of
+/// an array of tables (`index`, 0 for a plain table), the key, and the
+/// message.
+#[derive(Debug, Clone, PartialEq)]
+struct Invalid {
+    section: String,
+    index: usize,
+    key: String,
+    message: String,
+}
+
 /// `:line:col`, `:line` or nothing, for error messages of the form `file:line:col: …`.
 pub fn location(line: Option<usize>, col: Option<usize>) -> String {
     match (line, col) {
@@ -286,19 +298,26 @@ impl Scenario {
     /// that file (`""` for a scenario file, `"scenario"` inside a session):
     /// the error names the file and the line of the key at fault.
     pub fn check_in(&self, src: &str, file: &str, prefix: &str) -> Result<(), ScenarioError> {
-        self.validate().map_err(|(section, index, key, message)| {
-            let section = match (prefix.is_empty(), section.is_empty()) {
-                (true, _) => section,
-                (false, true) => prefix.to_owned(),
-                (false, false) => format!("{prefix}.{section}"),
-            };
-            ScenarioError {
-                file: file.into(),
-                line: find_key_line(src, &section, index, &key),
-                column: None,
-                message,
-            }
-        })
+        self.validate().map_err(
+            |Invalid {
+                 section,
+                 index,
+                 key,
+                 message,
+             }| {
+                let section = match (prefix.is_empty(), section.is_empty()) {
+                    (true, _) => section,
+                    (false, true) => prefix.to_owned(),
+                    (false, false) => format!("{prefix}.{section}"),
+                };
+                ScenarioError {
+                    file: file.into(),
+                    line: find_key_line(src, &section, index, &key),
+                    column: None,
+                    message,
+                }
+            },
+        )
     }
 
     /// Read a scenario file.
@@ -341,15 +360,15 @@ impl Scenario {
     }
 
     /// Check the values; on error (section, index, key, message).
-    fn validate(&self) -> Result<(), (String, usize, String, String)> {
+    fn validate(&self) -> Result<(), Invalid> {
         let param = |e: ParamError| {
-            let (sec, index, key) = split_key(&e.key);
-            (
-                sec,
+            let (section, index, key) = split_key(&e.key);
+            Invalid {
+                section,
                 index,
                 key,
-                format!("`{}` = {}: expected {}", e.key, e.value, e.expected),
-            )
+                message: format!("`{}` = {}: expected {}", e.key, e.value, e.expected),
+            }
         };
         validate_robot(&self.robot).map_err(param)?;
         validate_settings(&self.sim).map_err(param)?;
@@ -357,16 +376,21 @@ impl Scenario {
             .validate(self.robot.guiders, self.robot.damping_bending)
             .map_err(param)?;
         if self.model.formulation == Formulation::Paper && self.effects.changes_dynamics() {
-            return Err((
-                "effects".into(),
-                0,
-                String::new(),
-                "[effects]: with model.formulation = \"paper\" only actuation_delay, actuator_lag, cable_slack and hysteresis are supported: expected model.formulation = \"multibody\"".into(),
-            ));
+            return Err(Invalid {
+                section: "effects".into(),
+                index: 0,
+                key: String::new(),
+                message: "[effects]: with model.formulation = \"paper\" only actuation_delay, actuator_lag, cable_slack and hysteresis are supported: expected model.formulation = \"multibody\"".into(),
+            });
         }
         let n = self.robot.guiders;
         let err = |sec: &str, i: usize, key: &str, msg: String| {
-            Err((sec.to_string(), i, key.to_string(), msg))
+            Err(Invalid {
+                section: sec.to_string(),
+                index: i,
+                key: key.to_string(),
+                message: msg,
+            })
         };
         let mut last = f64::NEG_INFINITY;
         for (i, a) in self.actuation.iter().enumerate() {
@@ -509,7 +533,7 @@ impl Scenario {
 
     /// The compiled model of this scenario.
     pub fn model(&self) -> Result<Model, ParamError> {
-        Model::with_all(
+        Model::with_effects_and_settings(
             self.robot.clone(),
             self.model.formulation,
             &self.sim,
