@@ -38,8 +38,6 @@ use crate::hw::tracker::PositionSample;
 use crate::sim::scenario::Actuation;
 use crate::sim::{InitialCondition, InputShaper, Inputs, Model, Scenario, State, Workspace, step};
 
-/// Cables of the simulated robot.
-
 /// Noise of the cable lengths a [`SimPlant`] reports by default, m (standard
 /// deviation, seeded): a real spool's reading is not the cable's length to
 /// the micrometre (winding, cable stretch), and `srcbot synth` gives its
