@@ -24,5 +24,6 @@ pub mod loopback;
 pub mod render;
 pub mod rr;
 pub mod sim;
+pub mod slot;
 pub mod text;
 pub mod viz;

@@ -241,8 +241,8 @@ fn crate_refs(dir: &str) -> Vec<(String, String)> {
 }
 
 /// The leaf helpers at the bottom of the crate (number formatting, input
-/// text, files, CSV): any layer may use them, and they import nothing.
-const LEAVES: [&str; 3] = ["text", "files", "csvio"];
+/// text, files, CSV, the latest-value slot): any layer may use them, and they import nothing.
+const LEAVES: [&str; 4] = ["text", "files", "csvio", "slot"];
 
 #[test]
 fn leaf_helpers_import_nothing_of_the_crate() {

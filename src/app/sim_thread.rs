@@ -4,8 +4,8 @@
 //! through a latest-value slot ([`Latest`]) and plot samples through a
 //! bounded channel that drops samples rather than block.
 
+use std::sync::Arc;
 use std::sync::mpsc::{self, Receiver, Sender, SyncSender, TryRecvError};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use super::driver::{Command, Controls, Driver, DriverError, Session};
@@ -128,37 +128,7 @@ pub struct Published {
     pub recording_note: Option<String>,
 }
 
-/// A latest-value slot: the writer replaces, readers clone the newest.
-/// Neither side waits longer than a pointer swap.
-pub struct Latest<T> {
-    inner: Mutex<Option<Arc<T>>>,
-}
-
-impl<T> Default for Latest<T> {
-    fn default() -> Self {
-        Self {
-            inner: Mutex::new(None),
-        }
-    }
-}
-
-impl<T> Latest<T> {
-    /// Replace the value.
-    pub fn publish(&self, value: T) {
-        let v = Arc::new(value);
-        match self.inner.lock() {
-            Ok(mut g) => *g = Some(v),
-            Err(p) => *p.into_inner() = Some(v),
-        }
-    }
-    /// The newest value, if any.
-    pub fn get(&self) -> Option<Arc<T>> {
-        match self.inner.lock() {
-            Ok(g) => g.clone(),
-            Err(p) => p.into_inner().clone(),
-        }
-    }
-}
+pub use crate::slot::Latest;
 
 /// The UI's end of the sim thread.
 pub struct SimHandle {

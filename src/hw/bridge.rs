@@ -31,10 +31,12 @@
 //! Dropping the bridge (also while unwinding from a panic) sends 0x80 to every
 //! motor.
 
+use std::sync::Arc;
 use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
-use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+
+use crate::slot::Latest;
 
 use thiserror::Error;
 
@@ -771,38 +773,6 @@ impl<T: Transport> Drop for Bridge<T> {
     }
 }
 
-/// A latest-value slot: the writer replaces, readers clone. Neither waits on
-/// the bus; the lock is held only for a clone.
-#[derive(Debug)]
-pub struct LatestSlot<T: Clone> {
-    inner: Arc<Mutex<T>>,
-}
-
-impl<T: Clone> Clone for LatestSlot<T> {
-    fn clone(&self) -> Self {
-        Self {
-            inner: Arc::clone(&self.inner),
-        }
-    }
-}
-
-impl<T: Clone> LatestSlot<T> {
-    /// A slot holding `value`.
-    pub fn new(value: T) -> Self {
-        Self {
-            inner: Arc::new(Mutex::new(value)),
-        }
-    }
-    /// Replaces the value.
-    pub fn publish(&self, value: T) {
-        *self.inner.lock().unwrap_or_else(|e| e.into_inner()) = value;
-    }
-    /// A copy of the latest value.
-    pub fn latest(&self) -> T {
-        self.inner.lock().unwrap_or_else(|e| e.into_inner()).clone()
-    }
-}
-
 enum Command {
     SetForces(Vec<f64>, Instant),
     Arm,
@@ -818,7 +788,7 @@ enum Command {
 /// `std::process::exit`, which runs no destructors.
 pub struct BridgeHandle {
     tx: Sender<Command>,
-    slot: LatestSlot<BridgeSnapshot>,
+    slot: Arc<Latest<BridgeSnapshot>>,
     telemetry: TelemetryLog,
     thread: Option<JoinHandle<()>>,
 }
@@ -828,8 +798,8 @@ impl BridgeHandle {
     /// telemetry goes to [`BridgeHandle::telemetry`].
     pub fn spawn<T: Transport + 'static>(bridge: Bridge<T>) -> std::io::Result<Self> {
         let (tx, rx) = mpsc::channel();
-        let slot = LatestSlot::new(bridge.snapshot());
-        let thread_slot = slot.clone();
+        let slot = Arc::new(Latest::new(bridge.snapshot()));
+        let thread_slot = Arc::clone(&slot);
         let telemetry = TelemetryLog::new();
         let thread_log = telemetry.clone();
         let thread = std::thread::Builder::new()
@@ -870,11 +840,15 @@ impl BridgeHandle {
     }
     /// The latest snapshot; never waits on the bus.
     pub fn snapshot(&self) -> BridgeSnapshot {
-        self.slot.latest()
+        let latest = self
+            .slot
+            .get()
+            .expect("the slot is made holding a snapshot");
+        (*latest).clone()
     }
     /// The slot the snapshots are published to (for another reader thread).
-    pub fn snapshot_slot(&self) -> LatestSlot<BridgeSnapshot> {
-        self.slot.clone()
+    pub fn snapshot_slot(&self) -> Arc<Latest<BridgeSnapshot>> {
+        Arc::clone(&self.slot)
     }
     /// Stops the thread and waits for it: the motors get 0x80.
     pub fn shutdown(mut self) {
@@ -898,7 +872,7 @@ impl Drop for BridgeHandle {
 fn run<T: Transport>(
     mut bridge: Bridge<T>,
     rx: Receiver<Command>,
-    slot: LatestSlot<BridgeSnapshot>,
+    slot: Arc<Latest<BridgeSnapshot>>,
     log: TelemetryLog,
 ) {
     let start = Instant::now();
@@ -938,13 +912,14 @@ mod tests {
     use super::*;
     use crate::hw::emulator::Emulator;
     use crate::hw::transport::{EmulatorTransport, lock_emulator};
+    use std::sync::Mutex;
 
     fn _assert_send<T: Send>() {}
     #[test]
     fn snapshot_and_handle_are_send() {
         _assert_send::<BridgeSnapshot>();
         _assert_send::<BridgeHandle>();
-        _assert_send::<LatestSlot<BridgeSnapshot>>();
+        _assert_send::<Arc<Latest<BridgeSnapshot>>>();
     }
 
     /// The current clamp is a second line behind the config's consistency

@@ -30,8 +30,8 @@ pub mod tracker;
 pub mod transport;
 
 pub use bridge::{
-    ArmError, Bridge, BridgeError, BridgeHandle, BridgeSnapshot, BridgeState, LatestSlot,
-    MotorSnapshot, WatchdogStage,
+    ArmError, Bridge, BridgeError, BridgeHandle, BridgeSnapshot, BridgeState, MotorSnapshot,
+    WatchdogStage,
 };
 pub use cli::{ProbedMotor, open_transport, probe, stop_all};
 pub use codec::{Frame, Protocol};
