@@ -438,25 +438,26 @@ fn run_headless(
 }
 
 fn write_trajectory(ui: &AppUi, path: &std::path::Path) -> std::io::Result<()> {
-    use std::io::Write;
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(
-        w,
-        "t,tip_x,tip_y,tip_z,cable1_tension,cable2_tension,cable3_tension,energy"
-    )?;
+    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut w = crate::csvio::Writer::new(file);
+    w.names(&[
+        "t",
+        "tip_x",
+        "tip_y",
+        "tip_z",
+        "cable1_tension",
+        "cable2_tension",
+        "cable3_tension",
+        "energy",
+    ])?;
     for s in &ui.history {
-        writeln!(
-            w,
-            "{},{},{},{},{},{},{},{}",
-            s.t,
-            s.tip_in_world[0],
-            s.tip_in_world[1],
-            s.tip_in_world[2],
-            s.tension[0],
-            s.tension[1],
-            s.tension[2],
-            s.energy
-        )?;
+        let row = [s.t]
+            .into_iter()
+            .chain(s.tip_in_world)
+            .chain(s.tension)
+            .chain([s.energy]);
+        w.values(row.map(Some))?;
     }
-    w.flush()
+    let mut file = w.into_inner()?;
+    std::io::Write::flush(&mut file)
 }
