@@ -16,6 +16,7 @@
 pub mod effects;
 pub mod error;
 pub mod integrate;
+pub mod integration_params;
 pub mod kinematics;
 pub mod krylov;
 pub mod math;
@@ -30,6 +31,7 @@ pub mod state;
 pub mod validate;
 
 pub use effects::{Effects, InputShaper};
+pub use integration_params::IntegrationParameters;
 pub use model::{
     Energy, ExternalForce, ExternalMoment, Inputs, Model, Observation, ParamError, Pose,
     SegmentObs, SimError, State, StaticSolver, Workspace, step,

@@ -6,6 +6,7 @@
 use super::effects::Effects;
 pub use super::error::{ParamError, SimError};
 use super::integrate::{self, Buffers, Dopri5, System};
+pub use super::integration_params::IntegrationParameters;
 use super::kinematics::{self, DOF_PER_SEGMENT};
 use super::krylov;
 use super::multibody::{CableTable, JointConsts, Loads, MbConsts, MbWorkspace};
@@ -19,22 +20,12 @@ pub use super::state::{
 pub use super::validate::{MAX_GUIDERS, validate_robot, validate_settings};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
-/// Integration settings the model was compiled with.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Integration {
-    /// Step, s.
-    pub dt: f64,
-    pub integrator: IntegratorKind,
-    pub rtol: f64,
-    pub atol: f64,
-}
-
 /// The compiled, validated, immutable model.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Model {
     params: RobotParams,
     formulation: Formulation,
-    integration: Integration,
+    integration: IntegrationParameters,
     layout: Layout,
     mb: MbConsts,
     paper: PaperConsts,
@@ -210,11 +201,9 @@ impl Model {
         Ok(Self {
             params,
             formulation,
-            integration: Integration {
-                dt: settings.dt,
+            integration: IntegrationParameters {
                 integrator: settings.integrator.resolve(formulation),
-                rtol: settings.rtol,
-                atol: settings.atol,
+                ..IntegrationParameters::from(settings)
             },
             layout,
             mb,
@@ -225,13 +214,7 @@ impl Model {
 
     /// A copy of this model with other effects (validated).
     pub fn with_effects(&self, effects: Effects) -> Result<Self, ParamError> {
-        let s = SimSettings {
-            dt: self.integration.dt,
-            integrator: self.integration.integrator,
-            rtol: self.integration.rtol,
-            atol: self.integration.atol,
-            ..SimSettings::default()
-        };
+        let s = self.integration.settings();
         Self::with_effects_and_settings(self.params.clone(), self.formulation, &s, effects)
     }
 
@@ -261,7 +244,9 @@ impl Model {
     pub fn formulation(&self) -> Formulation {
         self.formulation
     }
-    pub fn integration(&self) -> Integration {
+    /// The integration parameters (the integrator resolved for the
+    /// formulation).
+    pub fn integration(&self) -> IntegrationParameters {
         self.integration
     }
     /// Number of guiders n.
@@ -302,16 +287,15 @@ impl Model {
         dt: f64,
         integrator: IntegratorKind,
     ) -> Result<Self, ParamError> {
-        let s = SimSettings {
+        let s = IntegrationParameters {
             dt,
             integrator,
-            rtol: self.integration.rtol,
-            atol: self.integration.atol,
-            ..SimSettings::default()
-        };
+            ..self.integration
+        }
+        .settings();
         validate_settings(&s)?;
         let mut m = self.clone();
-        m.integration = Integration {
+        m.integration = IntegrationParameters {
             dt,
             integrator: integrator.resolve(self.formulation),
             ..m.integration

@@ -342,12 +342,14 @@ pub enum InitialCondition {
     Straight,
 }
 
-/// Integration settings.
 /// Most fixed steps (or `dopri5` outputs) one run may take: 1e9 steps of the
 /// 5-guider robot take hours; more is a mistyped dt or duration, and would
 /// otherwise run for days or wrap the step counter.
 pub const MAX_STEPS: u64 = 1_000_000_000;
 
+/// The `[sim]` table of a scenario: the integration settings a model is
+/// compiled with ([`crate::sim::IntegrationParameters`]) and the length and
+/// start of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimSettings {
