@@ -5,7 +5,7 @@
 use super::params::{IntegratorKind, SimSettings};
 
 /// The integration parameters a [`crate::sim::Model`] is compiled with and
-/// [`crate::sim::step`] uses. Plain data; [`Default`] gives the values below.
+/// [`crate::sim::step`](fn@crate::sim::step) uses. Plain data; [`Default`] gives the values below.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IntegrationParameters {
     /// Step of the fixed-step integrators (ROS2, ROS2x, ROS23, ROS34PW2,

@@ -2,7 +2,7 @@
 //! says), stepped at a fixed dt, deterministic.
 //!
 //! Shape: an immutable, validated [`Model`], a plain-data [`State`], per-step
-//! [`Inputs`], and one entry point [`step`]`(&Model, &mut State, &Inputs,
+//! [`Inputs`], and one entry point [`step`](fn@step)`(&Model, &mut State, &Inputs,
 //! &mut Workspace)`. Scratch memory ([`Workspace`]) is not part of the state.
 //! This module knows nothing of rendering, UI or files other than its own
 //! scenario format.
@@ -22,19 +22,24 @@ pub mod krylov;
 pub mod math;
 pub mod model;
 pub mod multibody;
+pub mod observe;
 pub mod paper;
 pub mod params;
 pub mod robot;
 pub mod run;
 pub mod scenario;
 pub mod state;
+pub mod statics;
+pub mod step;
 pub mod validate;
 
 pub use effects::{Effects, InputShaper};
 pub use integration_params::IntegrationParameters;
 pub use model::{
     Energy, ExternalForce, ExternalMoment, Inputs, Model, Observation, ParamError, Pose,
-    SegmentObs, SimError, State, StaticSolver, Workspace, step,
+    SegmentObs, SimError, State, Workspace,
 };
 pub use params::{Formulation, InitialCondition, IntegratorKind, RobotParams, SimSettings};
 pub use scenario::{Scenario, ScenarioError};
+pub use statics::StaticSolver;
+pub use step::step;

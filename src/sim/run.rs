@@ -1,7 +1,8 @@
 //! Running a scenario from start to end, and the trajectory CSV format.
 
 use super::effects::InputShaper;
-use super::model::{Inputs, Model, Observation, SimError, State, step};
+use super::model::{Inputs, Model, Observation, SimError, State};
+use super::step::step;
 use super::params::InitialCondition;
 use super::scenario::Scenario;
 use std::io::Write;

@@ -1,0 +1,123 @@
+//! What a state looks like from outside: poses, segment shapes, cable
+//! tensions and lengths, and the energies ([`Observation`]).
+
+use super::error::SimError;
+use super::kinematics;
+use super::model::{Model, Workspace};
+use super::paper::PaperWorkspace;
+use super::params::Formulation;
+use super::state::{Energy, Inputs, Observation, Pose, SegmentObs, State};
+
+impl Model {
+    /// Everything worth reporting about a state.
+    pub fn observe(
+        &self,
+        state: &State,
+        inputs: &Inputs,
+        ws: &mut Workspace,
+    ) -> Result<Observation, SimError> {
+        let mut loads = ws.loads.clone();
+        self.resolve(state, inputs, &mut loads)?;
+        let n = self.guiders();
+        let mut o = Observation {
+            t: state.t,
+            world_from_guider: Vec::with_capacity(n),
+            segments: Vec::with_capacity(n),
+            cable_tension_top: vec![0.0; self.cable_count()],
+            cable_length: vec![0.0; self.cable_count()],
+            energy: Energy::default(),
+            locked: state.locks.iter().map(|l| l.is_some()).collect(),
+        };
+        match self.formulation {
+            Formulation::Multibody => {
+                // Poses, velocities, tensions and span lengths; the generalised
+                // force itself is not needed (no articulated-body pass).
+                let mut force = vec![0.0; self.nq()];
+                let mut tau = vec![0.0; self.nq()];
+                ws.mb
+                    .generalised_force(&self.mb, &state.q, &state.v, &loads, &mut tau, &mut force);
+                let mut grav = 0.0;
+                let nc = self.cable_count();
+                let mut cl = vec![0.0; nc];
+                for i in 0..n {
+                    let (r, p) = ws.mb.pose(i);
+                    grav -= self.mb.mass_of(i) * self.mb.gravity.dot(&p);
+                    o.world_from_guider.push(Pose {
+                        rotation: r,
+                        translation: p,
+                    });
+                    let q = &state.q[4 * i..4 * i + 4];
+                    let (th, ph) = kinematics::bend_angle_plane(q[0], q[1]);
+                    o.segments.push(SegmentObs {
+                        theta: th,
+                        phi: ph,
+                        psi: q[2],
+                        length: kinematics::arc_length(q[3], th),
+                        chord: q[3],
+                        bend: [q[0], q[1]],
+                    });
+                    let (t, l) = ws.mb.spans(i);
+                    for j in 0..nc {
+                        cl[j] += l[j];
+                        if i + 1 == self.mb.cables.ends[j] {
+                            o.cable_tension_top[j] = t[j];
+                        }
+                    }
+                }
+                o.cable_length = cl;
+                o.energy = Energy {
+                    kinetic: ws.mb.kinetic_energy(&self.mb),
+                    elastic: self.elastic_energy(state),
+                    gravity: grav,
+                };
+            }
+            Formulation::Paper => {
+                ws.paper
+                    .get_or_insert_with(|| PaperWorkspace::new(n))
+                    .observe(&self.paper, state, &loads, &mut o);
+                o.energy.elastic = self.elastic_energy(state);
+            }
+        }
+        Ok(o)
+    }
+
+    /// Elastic energy of the chambers (and engaged locks), J.
+    pub fn elastic_energy(&self, state: &State) -> f64 {
+        let dof = self.dof_per_segment();
+        let mut e = 0.0;
+        for i in 0..self.guiders() {
+            let q = &state.q[dof * i..dof * i + dof];
+            match self.formulation {
+                Formulation::Multibody => {
+                    let j = self.mb.joint_of(i);
+                    let jk = self.mb.joint_k(i);
+                    let on_arc = self.mb.segments.get(i).is_some_and(|s| s.axial_on_arc);
+                    for k in 0..4 {
+                        let (x, x0) = if on_arc && k == 3 {
+                            (
+                                super::multibody::arc_and_gradient(q[0], q[1], q[3]).0,
+                                j.q0[3],
+                            )
+                        } else {
+                            (q[k], j.q0[k])
+                        };
+                        e += 0.5 * jk[k] * (x - x0).powi(2);
+                        if let Some(l) = &state.locks[i] {
+                            let xl = if on_arc && k == 3 {
+                                super::multibody::arc_and_gradient(l[0], l[1], l[3]).0
+                            } else {
+                                l[k]
+                            };
+                            e += 0.5 * self.mb.lock_factor * jk[k] * (x - xl).powi(2);
+                        }
+                    }
+                }
+                Formulation::Paper => {
+                    e += self
+                        .paper
+                        .elastic_energy_segment(q, state.locks[i].as_deref());
+                }
+            }
+        }
+        e
+    }}
