@@ -37,7 +37,7 @@ fn breakdown(sc: &srcbot::sim::scenario::Scenario) {
         let inp = sc.inputs_at(s.t);
         step(&m, &mut s, &inp, &mut ws).expect("step");
     }
-    let c = m.multibody_consts();
+    let c = m.multibody_consts().expect("fig6b is a multibody model");
     let n = c.n;
     let inp = sc.inputs_at(s.t);
     let mut external = vec![nalgebra::Vector3::zeros(); n];

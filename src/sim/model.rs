@@ -26,33 +26,111 @@ use nalgebra::{Matrix3, Vector3};
 #[derive(Clone, Debug, PartialEq)]
 pub struct Model {
     pub(super) params: RobotParams,
-    pub(super) formulation: Formulation,
     pub(super) integration: IntegrationParameters,
     pub(super) layout: Layout,
-    pub(super) mb: MbConsts,
-    pub(super) paper: PaperConsts,
+    pub(super) dynamics: Dynamics,
     pub(super) effects: Effects,
+}
+
+/// The equations of motion of a model: one formulation
+/// ([`Formulation`]) with the constants it runs on.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) enum Dynamics {
+    /// The multibody chain, O(n) in time and memory.
+    Multibody(MbConsts),
+    /// The paper's equations (dense, O(n²) memory). Its equations place the
+    /// SRC-Bot's three cables themselves; `cables` is the same routing as a
+    /// table, for [`Model::cables`] (counting and drawing the cables).
+    Paper {
+        consts: PaperConsts,
+        cables: CableTable,
+    },
 }
 
 /// Scratch memory of [`step`](fn@crate::sim::step); create with [`Model::workspace`].
 #[derive(Clone, Debug)]
 pub struct Workspace {
-    pub(super) mb: MbWorkspace,
-    /// The paper formulation's dense matrices (O(n²)): made on first use by
-    /// that formulation only, so a multibody workspace stays O(n).
-    pub(super) paper: Option<PaperWorkspace>,
+    /// The formulation's own scratch memory.
+    pub(super) dynamics: DynamicsWorkspace,
     /// Stage vectors of the fixed-step integrators.
     pub(super) integrator_buffers: Buffers,
-    /// Generalised forces τ of one evaluation (N·m or N per coordinate).
-    pub(super) joint_forces: Vec<f64>,
     /// The adaptive integrator's state, when that integrator runs.
     pub(super) dopri: Option<Dopri5>,
     /// The loads of the current step (motor forces, external forces, locks).
     pub(super) loads: Loads,
+}
+
+/// The scratch memory of one formulation, matching [`Dynamics`]: O(n) for
+/// the multibody chain, the dense O(n²) matrices only for the paper's
+/// equations.
+#[derive(Clone, Debug)]
+pub(super) enum DynamicsWorkspace {
+    Multibody(MbScratch),
+    Paper(PaperWorkspace),
+}
+
+/// The multibody formulation's scratch memory: the bodies of the
+/// articulated-body algorithm and the per-segment matrices of the
+/// Rosenbrock-W matrix.
+#[derive(Clone, Debug)]
+pub(super) struct MbScratch {
+    /// Bodies, joint frames and factors of the articulated-body algorithm.
+    pub(super) bodies: MbWorkspace,
+    /// Generalised forces τ of one evaluation (N·m or N per coordinate).
+    pub(super) joint_forces: Vec<f64>,
     /// Per segment, the 4x4 stiffness K of its springs and engaged lock.
     pub(super) joint_stiffness: Vec<nalgebra::Matrix4<f64>>,
     /// Per segment, the armature γhD + (γh)²K of the Rosenbrock-W matrix.
     pub(super) armature: Vec<nalgebra::Matrix4<f64>>,
+}
+
+impl MbScratch {
+    fn new(n: usize) -> Self {
+        Self {
+            bodies: MbWorkspace::new(n),
+            joint_forces: vec![0.0; DOF_PER_SEGMENT * n],
+            joint_stiffness: vec![nalgebra::Matrix4::zeros(); n],
+            armature: vec![nalgebra::Matrix4::zeros(); n],
+        }
+    }
+}
+
+impl DynamicsWorkspace {
+    /// The multibody scratch memory for n guiders (made anew when this
+    /// workspace was made for the paper formulation).
+    pub(super) fn multibody(&mut self, n: usize) -> &mut MbScratch {
+        if !matches!(self, DynamicsWorkspace::Multibody(_)) {
+            *self = DynamicsWorkspace::Multibody(MbScratch::new(n));
+        }
+        match self {
+            DynamicsWorkspace::Multibody(s) => s,
+            DynamicsWorkspace::Paper(_) => unreachable!("made just above"),
+        }
+    }
+
+    /// The paper formulation's matrices for n guiders (made anew when this
+    /// workspace was made for the multibody formulation).
+    pub(super) fn paper(&mut self, n: usize) -> &mut PaperWorkspace {
+        if !matches!(self, DynamicsWorkspace::Paper(_)) {
+            *self = DynamicsWorkspace::Paper(PaperWorkspace::new(n));
+        }
+        match self {
+            DynamicsWorkspace::Paper(w) => w,
+            DynamicsWorkspace::Multibody(_) => unreachable!("made just above"),
+        }
+    }
+}
+
+#[cfg(test)]
+impl Workspace {
+    /// The paper formulation's dense matrices, if this workspace holds them
+    /// (only a workspace of a paper-formulation model does).
+    fn paper_matrices(&self) -> Option<&PaperWorkspace> {
+        match &self.dynamics {
+            DynamicsWorkspace::Paper(w) => Some(w),
+            DynamicsWorkspace::Multibody(_) => None,
+        }
+    }
 }
 
 impl Model {
@@ -133,7 +211,12 @@ impl Model {
             },
         )?;
         let cables = robot::cable_table(p, &layout, &e.cable_moment_arm)?;
-        let mb = MbConsts {
+        let dynamics = match formulation {
+            Formulation::Paper => Dynamics::Paper {
+                consts: PaperConsts::new(p),
+                cables,
+            },
+            Formulation::Multibody => Dynamics::Multibody(MbConsts {
             n: p.guiders,
             mass: p.guider_mass * ms,
             inertia: Matrix3::from_diagonal(&Vector3::new(
@@ -171,18 +254,16 @@ impl Model {
             coulomb: e.coulomb_friction,
             segments,
             cables,
+        }),
         };
-        let paper = PaperConsts::new(p);
         Ok(Self {
             params,
-            formulation,
             integration: IntegrationParameters {
                 integrator: settings.integrator.resolve(formulation),
                 ..IntegrationParameters::from(settings)
             },
             layout,
-            mb,
-            paper,
+            dynamics,
             effects,
         })
     }
@@ -190,7 +271,7 @@ impl Model {
     /// A copy of this model with other effects (validated).
     pub fn with_effects(&self, effects: Effects) -> Result<Self, ParamError> {
         let s = self.integration.settings();
-        Self::with_effects_and_settings(self.params.clone(), self.formulation, &s, effects)
+        Self::with_effects_and_settings(self.params.clone(), self.formulation(), &s, effects)
     }
 
     /// The model extensions in force (all off for a plain model).
@@ -209,15 +290,23 @@ impl Model {
     }
 
     /// The constants the multibody formulation's ABA runs on (for
-    /// benchmarks and tests that drive [`MbWorkspace`] directly).
-    pub fn multibody_consts(&self) -> &MbConsts {
-        &self.mb
+    /// benchmarks and tests that drive [`MbWorkspace`] directly); `None` for
+    /// the paper formulation.
+    pub fn multibody_consts(&self) -> Option<&MbConsts> {
+        match &self.dynamics {
+            Dynamics::Multibody(c) => Some(c),
+            Dynamics::Paper { .. } => None,
+        }
     }
     pub fn params(&self) -> &RobotParams {
         &self.params
     }
+    /// The equations of motion the model integrates.
     pub fn formulation(&self) -> Formulation {
-        self.formulation
+        match self.dynamics {
+            Dynamics::Multibody(_) => Formulation::Multibody,
+            Dynamics::Paper { .. } => Formulation::Paper,
+        }
     }
     /// The integration parameters (the integrator resolved for the
     /// formulation).
@@ -230,11 +319,14 @@ impl Model {
     }
     /// Number of cables (and motors).
     pub fn cable_count(&self) -> usize {
-        self.mb.cables.count
+        self.cables().count
     }
     /// Where the cables run: holes per guider, end guiders.
     pub fn cables(&self) -> &CableTable {
-        &self.mb.cables
+        match &self.dynamics {
+            Dynamics::Multibody(c) => &c.cables,
+            Dynamics::Paper { cables, .. } => cables,
+        }
     }
     /// Per-segment lengths, stiffnesses, sections and locks.
     pub fn layout(&self) -> &Layout {
@@ -246,9 +338,9 @@ impl Model {
     }
     /// Coordinates per segment: 4 (multibody) or 3 (paper).
     pub fn dof_per_segment(&self) -> usize {
-        match self.formulation {
-            Formulation::Multibody => DOF_PER_SEGMENT,
-            Formulation::Paper => 3,
+        match self.dynamics {
+            Dynamics::Multibody(_) => DOF_PER_SEGMENT,
+            Dynamics::Paper { .. } => 3,
         }
     }
     /// Total number of generalised coordinates.
@@ -272,7 +364,7 @@ impl Model {
         let mut m = self.clone();
         m.integration = IntegrationParameters {
             dt,
-            integrator: integrator.resolve(self.formulation),
+            integrator: integrator.resolve(self.formulation()),
             ..m.integration
         };
         Ok(m)
@@ -291,16 +383,12 @@ impl Model {
         let n = self.guiders();
         let nq = self.nq();
         Workspace {
-            mb: MbWorkspace::new(n),
-            paper: match self.formulation {
-                Formulation::Paper => Some(PaperWorkspace::new(n)),
-                Formulation::Multibody => None,
+            dynamics: match self.dynamics {
+                Dynamics::Multibody(_) => DynamicsWorkspace::Multibody(MbScratch::new(n)),
+                Dynamics::Paper { .. } => DynamicsWorkspace::Paper(PaperWorkspace::new(n)),
             },
             integrator_buffers: Buffers::new(nq),
-            joint_forces: vec![0.0; nq],
             dopri: None,
-            joint_stiffness: vec![nalgebra::Matrix4::zeros(); n],
-            armature: vec![nalgebra::Matrix4::zeros(); n],
             loads: Loads {
                 motor: vec![0.0; self.cable_count()],
                 external: vec![Vector3::zeros(); n],
@@ -413,9 +501,9 @@ impl Model {
 
     /// Chord of segment i in the state (m).
     pub fn chord(&self, q: &[f64], i: usize) -> f64 {
-        match self.formulation {
-            Formulation::Multibody => q[DOF_PER_SEGMENT * i + 3],
-            Formulation::Paper => {
+        match self.dynamics {
+            Dynamics::Multibody(_) => q[DOF_PER_SEGMENT * i + 3],
+            Dynamics::Paper { .. } => {
                 let th = q[3 * i];
                 q[3 * i + 2] / super::math::arc_over_chord(th)
             }
@@ -454,7 +542,7 @@ mod tests {
     /// one does (reference: the formulation; exact).
     #[test]
     fn paper_storage_only_for_the_paper_formulation() {
-        assert!(model(50).workspace().paper.is_none());
+        assert!(model(50).workspace().paper_matrices().is_none());
         let p = Model::new(
             RobotParams {
                 guiders: 50,
@@ -464,6 +552,6 @@ mod tests {
             &SimSettings::default(),
         )
         .unwrap();
-        assert!(p.workspace().paper.is_some());
+        assert!(p.workspace().paper_matrices().is_some());
     }
 }

@@ -3,9 +3,8 @@
 
 use super::error::SimError;
 use super::kinematics;
-use super::model::{Model, Workspace};
-use super::paper::PaperWorkspace;
-use super::params::Formulation;
+use super::model::{Dynamics, Model, Workspace};
+use super::multibody::arc_and_gradient;
 use super::state::{Energy, Inputs, Observation, Pose, SegmentObs, State};
 
 impl Model {
@@ -28,20 +27,20 @@ impl Model {
             energy: Energy::default(),
             locked: state.locks.iter().map(|l| l.is_some()).collect(),
         };
-        match self.formulation {
-            Formulation::Multibody => {
+        match &self.dynamics {
+            Dynamics::Multibody(c) => {
                 // Poses, velocities, tensions and span lengths; the generalised
                 // force itself is not needed (no articulated-body pass).
+                let mb = &mut ws.dynamics.multibody(n).bodies;
                 let mut force = vec![0.0; self.nq()];
                 let mut tau = vec![0.0; self.nq()];
-                ws.mb
-                    .generalised_force(&self.mb, &state.q, &state.v, &loads, &mut tau, &mut force);
+                mb.generalised_force(c, &state.q, &state.v, &loads, &mut tau, &mut force);
                 let mut grav = 0.0;
                 let nc = self.cable_count();
                 let mut cl = vec![0.0; nc];
                 for i in 0..n {
-                    let (r, p) = ws.mb.pose(i);
-                    grav -= self.mb.mass_of(i) * self.mb.gravity.dot(&p);
+                    let (r, p) = mb.pose(i);
+                    grav -= c.mass_of(i) * c.gravity.dot(&p);
                     o.world_from_guider.push(Pose {
                         rotation: r,
                         translation: p,
@@ -56,25 +55,25 @@ impl Model {
                         chord: q[3],
                         bend: [q[0], q[1]],
                     });
-                    let (t, l) = ws.mb.spans(i);
+                    let (t, l) = mb.spans(i);
                     for j in 0..nc {
                         cl[j] += l[j];
-                        if i + 1 == self.mb.cables.ends[j] {
+                        if i + 1 == c.cables.ends[j] {
                             o.cable_tension_top[j] = t[j];
                         }
                     }
                 }
                 o.cable_length = cl;
                 o.energy = Energy {
-                    kinetic: ws.mb.kinetic_energy(&self.mb),
+                    kinetic: mb.kinetic_energy(c),
                     elastic: self.elastic_energy(state),
                     gravity: grav,
                 };
             }
-            Formulation::Paper => {
-                ws.paper
-                    .get_or_insert_with(|| PaperWorkspace::new(n))
-                    .observe(&self.paper, state, &loads, &mut o);
+            Dynamics::Paper { consts, .. } => {
+                ws.dynamics
+                    .paper(n)
+                    .observe(consts, state, &loads, &mut o);
                 o.energy.elastic = self.elastic_energy(state);
             }
         }
@@ -85,39 +84,38 @@ impl Model {
     pub fn elastic_energy(&self, state: &State) -> f64 {
         let dof = self.dof_per_segment();
         let mut e = 0.0;
-        for i in 0..self.guiders() {
-            let q = &state.q[dof * i..dof * i + dof];
-            match self.formulation {
-                Formulation::Multibody => {
-                    let j = self.mb.joint_of(i);
-                    let jk = self.mb.joint_k(i);
-                    let on_arc = self.mb.segments.get(i).is_some_and(|s| s.axial_on_arc);
+        match &self.dynamics {
+            Dynamics::Multibody(c) => {
+                for i in 0..self.guiders() {
+                    let q = &state.q[dof * i..dof * i + dof];
+                    let j = c.joint_of(i);
+                    let jk = c.joint_k(i);
+                    let on_arc = c.segments.get(i).is_some_and(|s| s.axial_on_arc);
                     for k in 0..4 {
                         let (x, x0) = if on_arc && k == 3 {
-                            (
-                                super::multibody::arc_and_gradient(q[0], q[1], q[3]).0,
-                                j.q0[3],
-                            )
+                            (arc_and_gradient(q[0], q[1], q[3]).0, j.q0[3])
                         } else {
                             (q[k], j.q0[k])
                         };
                         e += 0.5 * jk[k] * (x - x0).powi(2);
                         if let Some(l) = &state.locks[i] {
                             let xl = if on_arc && k == 3 {
-                                super::multibody::arc_and_gradient(l[0], l[1], l[3]).0
+                                arc_and_gradient(l[0], l[1], l[3]).0
                             } else {
                                 l[k]
                             };
-                            e += 0.5 * self.mb.lock_factor * jk[k] * (x - xl).powi(2);
+                            e += 0.5 * c.lock_factor * jk[k] * (x - xl).powi(2);
                         }
                     }
                 }
-                Formulation::Paper => {
-                    e += self
-                        .paper
-                        .elastic_energy_segment(q, state.locks[i].as_deref());
+            }
+            Dynamics::Paper { consts, .. } => {
+                for i in 0..self.guiders() {
+                    let q = &state.q[dof * i..dof * i + dof];
+                    e += consts.elastic_energy_segment(q, state.locks[i].as_deref());
                 }
             }
         }
         e
-    }}
+    }
+}

@@ -4,10 +4,8 @@
 
 use super::error::SimError;
 use super::krylov;
-use super::model::{Model, Workspace};
+use super::model::{Dynamics, Model, Workspace};
 use super::multibody::Loads;
-use super::paper::PaperWorkspace;
-use super::params::Formulation;
 use super::state::{Inputs, State};
 use super::step::check_state;
 use nalgebra::{DMatrix, DVector};
@@ -68,7 +66,8 @@ impl Model {
         let nq = self.nq();
         let solver = match solver {
             StaticSolver::Auto
-                if self.formulation == Formulation::Paper || nq <= DENSE_STATIC_MAX_DOF =>
+                if matches!(self.dynamics, Dynamics::Paper { .. })
+                    || nq <= DENSE_STATIC_MAX_DOF =>
             {
                 StaticSolver::Dense
             }
@@ -218,21 +217,16 @@ impl Model {
     ) -> Result<Vec<f64>, SimError> {
         let nq = q.len();
         let dof = self.dof_per_segment();
-        let p = &self.params;
         let unit: Vec<f64> = (0..nq).map(|k| self.static_unit(k)).collect();
         let precond: Vec<f64> = (0..nq)
             .map(|k| {
                 let i = k / dof;
-                let stiffness = match self.formulation {
-                    Formulation::Multibody => self.mb.rates(i, &loads.locks[i]).0[k % dof],
-                    Formulation::Paper => {
-                        let kk = [
-                            p.bending_stiffness / p.segment_length,
-                            p.torsional_stiffness / p.segment_length,
-                            p.linear_stiffness,
-                        ][k % dof];
+                let stiffness = match &self.dynamics {
+                    Dynamics::Multibody(c) => c.rates(i, &loads.locks[i]).0[k % dof],
+                    Dynamics::Paper { consts: c, .. } => {
+                        let kk = [c.ei / c.l0, c.ga / c.l0, c.k][k % dof];
                         let lock = if loads.locks[i].is_some() {
-                            p.lock_stiffness_factor
+                            c.lock_factor
                         } else {
                             0.0
                         };
@@ -305,18 +299,16 @@ impl Model {
     fn static_residual(&self, ws: &mut Workspace, q: &[f64], loads: &Loads, r: &mut [f64]) {
         r.iter_mut().for_each(|x| *x = 0.0);
         let zero = vec![0.0; q.len()];
-        match self.formulation {
-            Formulation::Multibody => {
-                ws.mb.kinematics(q, &zero);
-                ws.mb.internal_static(&self.mb, q, loads, r);
-                ws.mb
-                    .static_loads(&self.mb, &loads.external, &loads.moments, r);
+        let n = self.guiders();
+        match &self.dynamics {
+            Dynamics::Multibody(c) => {
+                let mb = &mut ws.dynamics.multibody(n).bodies;
+                mb.kinematics(q, &zero);
+                mb.internal_static(c, q, loads, r);
+                mb.static_loads(c, &loads.external, &loads.moments, r);
             }
-            Formulation::Paper => {
-                let n = self.guiders();
-                ws.paper
-                    .get_or_insert_with(|| PaperWorkspace::new(n))
-                    .static_residual(&self.paper, q, loads, r);
+            Dynamics::Paper { consts, .. } => {
+                ws.dynamics.paper(n).static_residual(consts, q, loads, r);
             }
         }
     }
@@ -337,7 +329,7 @@ fn weighted_norm(r: &[f64], scale: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::params::{RobotParams, SimSettings};
+    use crate::sim::params::{Formulation, RobotParams, SimSettings};
     use crate::sim::state::ExternalForce;
 
     fn model(n: usize) -> Model {

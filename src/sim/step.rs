@@ -3,9 +3,8 @@
 
 use super::error::SimError;
 use super::integrate::{self, Buffers, Dopri5, System};
-use super::model::{Model, Workspace};
+use super::model::{Dynamics, Model, Workspace};
 use super::multibody::{Loads, MbConsts, MbWorkspace};
-use super::paper::PaperWorkspace;
 use super::params::{Formulation, IntegratorKind};
 use super::state::{Inputs, State};
 
@@ -114,15 +113,17 @@ pub fn step(
     }
     let h = model.integration.dt;
     let (q, v) = (&mut state.q, &mut state.v);
-    let result = match model.formulation {
-        Formulation::Multibody => {
+    let n = model.guiders();
+    let result = match &model.dynamics {
+        Dynamics::Multibody(c) => {
+            let scratch = ws.dynamics.multibody(n);
             let mut sys = MbSystem {
-                c: &model.mb,
+                c,
                 loads: &loads,
-                ws: &mut ws.mb,
-                joint_forces: &mut ws.joint_forces,
-                joint_stiffness: &mut ws.joint_stiffness,
-                armature: &mut ws.armature,
+                ws: &mut scratch.bodies,
+                joint_forces: &mut scratch.joint_forces,
+                joint_stiffness: &mut scratch.joint_stiffness,
+                armature: &mut scratch.armature,
             };
             advance(
                 model,
@@ -135,12 +136,8 @@ pub fn step(
                 &mut ws.dopri,
             )
         }
-        Formulation::Paper => {
-            let n = model.guiders();
-            let mut sys = ws
-                .paper
-                .get_or_insert_with(|| PaperWorkspace::new(n))
-                .system(&model.paper, &loads);
+        Dynamics::Paper { consts, .. } => {
+            let mut sys = ws.dynamics.paper(n).system(consts, &loads);
             advance(
                 model,
                 &mut sys,
@@ -161,7 +158,7 @@ pub fn step(
 }
 
 fn gamma(model: &Model) -> f64 {
-    match model.formulation {
+    match model.formulation() {
         Formulation::Multibody => integrate::ROS2_GAMMA,
         Formulation::Paper => integrate::ROS2_GAMMA_ROBUST,
     }
@@ -178,7 +175,7 @@ fn advance<S: System>(
     buf: &mut Buffers,
     dopri: &mut Option<Dopri5>,
 ) -> Result<(), SimError> {
-    match model.integration.integrator.resolve(model.formulation) {
+    match model.integration.integrator.resolve(model.formulation()) {
         IntegratorKind::Ros2 => integrate::ros2_step(sys, q, v, h, gamma(model), buf),
         IntegratorKind::Ros2x => integrate::ros2x_step(sys, q, v, h, gamma(model), buf),
         IntegratorKind::Ros34pw2 | IntegratorKind::Auto => {
@@ -207,7 +204,7 @@ const Q_NAMES_PAPER: [&str; 3] = ["bending θ", "rotation φ", "length L"];
 
 pub(super) fn check_state(model: &Model, state: &State) -> Result<(), SimError> {
     let dof = model.dof_per_segment();
-    let names: &[&'static str] = match model.formulation {
+    let names: &[&'static str] = match model.formulation() {
         Formulation::Multibody => &Q_NAMES_MB,
         Formulation::Paper => &Q_NAMES_PAPER,
     };
@@ -249,7 +246,7 @@ pub(super) fn check_state(model: &Model, state: &State) -> Result<(), SimError> 
                 limit: "length outside 0.05-5 times segment_length",
             });
         }
-        let bend = match model.formulation {
+        let bend = match model.formulation() {
             Formulation::Multibody => {
                 (state.q[dof * i].powi(2) + state.q[dof * i + 1].powi(2)).sqrt()
             }
