@@ -28,6 +28,7 @@ pub mod params;
 pub mod robot;
 pub mod run;
 pub mod scenario;
+pub mod solve;
 pub mod state;
 pub mod statics;
 pub mod step;

@@ -6,9 +6,9 @@ use super::error::SimError;
 use super::krylov;
 use super::model::{Dynamics, Model, Workspace};
 use super::multibody::Loads;
+use super::solve::{Equations, NewtonOptions, NewtonOutcome, dense_newton_direction, newton};
 use super::state::{Inputs, State};
 use super::step::check_state;
-use nalgebra::{DMatrix, DVector};
 
 /// How the static equilibrium's Newton steps solve their linear system.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -36,6 +36,7 @@ const KRYLOV_RESTART: usize = 50;
 
 /// Most Jacobian-vector products in one Newton step of [`StaticSolver::Krylov`].
 const KRYLOV_MAX_PRODUCTS: usize = 600;
+
 impl Model {
     /// Static equilibrium at rest under gravity and the given inputs (cable
     /// forces, external forces; locks are ignored): Newton's method on the
@@ -79,55 +80,49 @@ impl Model {
         state.v.iter_mut().for_each(|x| *x = 0.0);
         let mut loads = ws.loads.clone();
         self.resolve(&state, inputs, &mut loads)?;
-        let mut r = vec![0.0; nq];
-        let mut rp = vec![0.0; nq];
-        let mut rm = vec![0.0; nq];
         let scale = self.static_scale();
-        let max_iter = 60;
-        let mut last = f64::INFINITY;
-        for iteration in 1..=max_iter {
-            self.static_residual(&mut ws, &state.q, &loads, &mut r);
-            let norm = weighted_norm(&r, &scale);
-            last = norm;
-            if norm < 1e-13 {
-                return self.physical_equilibrium(state);
-            }
-            let dx = match solver {
+        let options = NewtonOptions {
+            scale: &scale,
+            tolerance: 1e-13,
+            step_tolerance: 1e-15,
+            max_iterations: 60,
+            fallback_tolerance: 1e-9,
+            min_step_fraction: 1e-3,
+        };
+        let mut eqs = StaticEquations {
+            model: self,
+            ws: &mut ws,
+            loads: &loads,
+        };
+        let (mut rp, mut rm) = (vec![0.0; nq], vec![0.0; nq]);
+        let outcome = newton(
+            &mut eqs,
+            &mut state.q,
+            &options,
+            |eqs, q, r, iteration, norm| match solver {
                 StaticSolver::Krylov => self.krylov_newton_step(
-                    &mut ws, &state.q, &loads, &r, &scale, &mut rp, &mut rm, iteration, norm,
-                )?,
-                StaticSolver::Dense | StaticSolver::Auto => self
-                    .dense_newton_step(&mut ws, &state.q, &loads, &r, &mut rp, &mut rm)
-                    .ok_or(SimError::EquilibriumSingular {
-                        iteration,
-                        residual: norm,
-                    })?,
-            };
-            // Backtracking line search on the residual norm.
-            let mut alpha = 1.0;
-            let base = state.q.clone();
-            loop {
-                for k in 0..nq {
-                    state.q[k] = base[k] - alpha * dx[k];
+                    eqs.ws, q, &loads, r, &scale, &mut rp, &mut rm, iteration, norm,
+                ),
+                StaticSolver::Dense | StaticSolver::Auto => {
+                    dense_newton_direction(eqs, q, r, |k| 1e-6 * self.static_unit(k)).ok_or(
+                        SimError::EquilibriumSingular {
+                            iteration,
+                            residual: norm,
+                        },
+                    )
                 }
-                self.static_residual(&mut ws, &state.q, &loads, &mut rp);
-                if weighted_norm(&rp, &scale) < norm || alpha < 1e-3 {
-                    break;
-                }
-                alpha *= 0.5;
-            }
-            let dx_max = dx.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-            if dx_max * alpha < 1e-15 {
-                return self.physical_equilibrium(state);
-            }
+            },
+        )?;
+        match outcome {
+            NewtonOutcome::Converged(_) => self.physical_equilibrium(state),
+            NewtonOutcome::NotConverged {
+                iterations,
+                residual,
+            } => Err(SimError::Equilibrium {
+                iterations,
+                residual,
+            }),
         }
-        if last < 1e-9 {
-            return self.physical_equilibrium(state);
-        }
-        Err(SimError::Equilibrium {
-            iterations: max_iter,
-            residual: last,
-        })
     }
 
     /// A converged equilibrium, if it lies in the range a step accepts
@@ -159,37 +154,6 @@ impl Model {
         } else {
             1.0
         }
-    }
-
-    /// Newton step J⁻¹ r with the Jacobian J by central differences (one
-    /// column per coordinate, 2·nq residuals) and a dense LU: O(nq²) memory,
-    /// O(nq³) time. `None` when J is singular.
-    fn dense_newton_step(
-        &self,
-        ws: &mut Workspace,
-        q: &[f64],
-        loads: &Loads,
-        r: &[f64],
-        rp: &mut [f64],
-        rm: &mut [f64],
-    ) -> Option<Vec<f64>> {
-        let nq = q.len();
-        let mut jac = DMatrix::zeros(nq, nq);
-        let mut qp = q.to_vec();
-        for k in 0..nq {
-            let h = 1e-6 * self.static_unit(k);
-            let orig = qp[k];
-            qp[k] = orig + h;
-            self.static_residual(ws, &qp, loads, rp);
-            qp[k] = orig - h;
-            self.static_residual(ws, &qp, loads, rm);
-            qp[k] = orig;
-            for i in 0..nq {
-                jac[(i, k)] = (rp[i] - rm[i]) / (2.0 * h);
-            }
-        }
-        let rhs = DVector::from_column_slice(r);
-        jac.lu().solve(&rhs).map(|dx| dx.as_slice().to_vec())
     }
 
     /// Newton step J⁻¹ r without forming J: GMRES on the scaled system
@@ -314,22 +278,25 @@ impl Model {
     }
 }
 
-/// Largest |r_k / scale_k|; infinite when any entry is not finite (a NaN
-/// residual must not read as converged).
-fn weighted_norm(r: &[f64], scale: &[f64]) -> f64 {
-    r.iter().zip(scale).fold(0.0, |m, (x, s)| {
-        let v = (x / s).abs();
-        if v.is_finite() {
-            m.max(v)
-        } else {
-            f64::INFINITY
-        }
-    })
+/// The static force balance of a model under fixed loads, as the Newton
+/// solver sees it.
+struct StaticEquations<'a> {
+    model: &'a Model,
+    ws: &'a mut Workspace,
+    loads: &'a Loads,
 }
+
+impl Equations for StaticEquations<'_> {
+    fn residual(&mut self, q: &[f64], r: &mut [f64]) {
+        self.model.static_residual(self.ws, q, self.loads, r);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::sim::params::{Formulation, RobotParams, SimSettings};
+    use crate::sim::solve::scaled_max_norm;
     use crate::sim::state::ExternalForce;
 
     fn model(n: usize) -> Model {
@@ -379,7 +346,7 @@ mod tests {
             let mut r = vec![0.0; m.nq()];
             for (name, s) in [("dense", &dense), ("krylov", &krylov)] {
                 m.static_residual(&mut ws, &s.q, &loads, &mut r);
-                let norm = weighted_norm(&r, &scale);
+                let norm = scaled_max_norm(&r, &scale);
                 assert!(norm < 1e-13, "n = {n}, {name}: residual {norm:e}");
             }
             let bend = dense
@@ -419,13 +386,5 @@ mod tests {
                 && msg.contains("chord C of guider 1"),
             "{msg}"
         );
-    }
-
-    /// A NaN anywhere in the residual is an infinite norm, never a
-    /// converged 0 (reference: the definition; exact).
-    #[test]
-    fn nan_residual_is_not_converged() {
-        assert_eq!(weighted_norm(&[0.0, f64::NAN], &[1.0, 1.0]), f64::INFINITY);
-        assert_eq!(weighted_norm(&[0.5, -2.0], &[1.0, 4.0]), 0.5);
     }
 }
