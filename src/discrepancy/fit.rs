@@ -1,8 +1,10 @@
-//! Levenberg-Marquardt least squares on a few parameters with box bounds,
-//! forward-difference Jacobians, and confidence intervals from the Gauss-Newton
-//! covariance s² (JᵀJ)⁻¹, s² = SSE/(N - k).
+//! Fits of a few model parameters with box bounds: Levenberg-Marquardt (the
+//! crate's solver, [`crate::sim::solve`], with this module's settings), a
+//! one-parameter bracketing search, and confidence intervals from the
+//! Gauss-Newton covariance s² (JᵀJ)⁻¹, s² = SSE/(N - k).
 
-use nalgebra::{DMatrix, DVector};
+use crate::sim::solve::{self, Damping, LmOptions, LmStop};
+use nalgebra::DMatrix;
 
 /// A finished fit.
 #[derive(Clone, Debug, PartialEq)]
@@ -20,10 +22,47 @@ pub struct FitResult {
     pub evals: usize,
 }
 
+/// The settings of [`levenberg_marquardt`]: forward differences of 1% of
+/// each parameter's scale, λ from 1e-3 (divided by 3 after an accepted
+/// step, down to 1e-9; times 4 after a rejected one; a fit gives up at
+/// 1e8), and it stops at a step that moves no parameter by more than 1e-6
+/// of its scale, or after an accepted step that gains less than 1e-4 of the
+/// SSE (far inside the confidence interval, which is ΔSSE ≈ 4 s²) or moves
+/// no parameter by more than 1e-3 of its scale.
+pub fn fit_options(max_iter: usize) -> LmOptions {
+    LmOptions {
+        max_iterations: max_iter,
+        difference_step: 0.01,
+        exact_difference_step: false,
+        final_jacobian: true,
+        damping: Damping {
+            initial: 1e-3,
+            accept: (1.0, 3.0),
+            floor: 1e-9,
+            reject: 4.0,
+            singular: 10.0,
+            max: 1e8,
+            max_trials: usize::MAX,
+            min_diagonal: 1e-12,
+        },
+        prior: None,
+        stop: LmStop {
+            residual: 0.0,
+            trial_step: 1e-6,
+            accepted_step: 1e-3,
+            relative_gain: 1e-4,
+            absolute_gain: 0.0,
+        },
+    }
+}
+
 /// Minimise |r(x)|² from `x0` inside `bounds`, with `scale` the typical size
-/// of each parameter. `residual` returns `None` where the model cannot be
-/// evaluated (e.g. the simulation diverged), which the search treats as a
-/// worse point.
+/// of each parameter, by the crate's bounded Levenberg-Marquardt
+/// ([`crate::sim::solve::levenberg_marquardt`] with [`fit_options`]).
+/// `residual` returns `None` where the model cannot be evaluated (e.g. the
+/// simulation diverged), which the search treats as a worse point; `None`
+/// when it cannot be evaluated at the start or at a Jacobian's difference
+/// step.
 pub fn levenberg_marquardt(
     mut residual: impl FnMut(&[f64]) -> Option<Vec<f64>>,
     x0: &[f64],
@@ -31,96 +70,16 @@ pub fn levenberg_marquardt(
     scale: &[f64],
     max_iter: usize,
 ) -> Option<FitResult> {
-    let k = x0.len();
-    let clamp = |x: &mut [f64]| {
-        for i in 0..k {
-            x[i] = x[i].clamp(bounds[i].0, bounds[i].1);
-        }
-    };
-    let mut x = x0.to_vec();
-    clamp(&mut x);
-    let mut evals = 1;
-    let mut r = residual(&x)?;
-    let n = r.len();
-    let sse_of = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
-    let mut sse = sse_of(&r);
-    let mut lambda = 1e-3;
-    let jacobian = |x: &[f64],
-                    r: &[f64],
-                    evals: &mut usize,
-                    residual: &mut dyn FnMut(&[f64]) -> Option<Vec<f64>>|
-     -> Option<DMatrix<f64>> {
-        let mut j = DMatrix::zeros(n, k);
-        for c in 0..k {
-            let mut h = 0.01 * scale[c];
-            if x[c] + h > bounds[c].1 {
-                h = -h;
-            }
-            let mut xp = x.to_vec();
-            xp[c] += h;
-            *evals += 1;
-            let rp = residual(&xp)?;
-            for i in 0..n {
-                j[(i, c)] = (rp[i] - r[i]) / h;
-            }
-        }
-        Some(j)
-    };
-    let mut jac = jacobian(&x, &r, &mut evals, &mut residual)?;
-    for _ in 0..max_iter {
-        let jt = jac.transpose();
-        let a = &jt * &jac;
-        let g = &jt * DVector::from_column_slice(&r);
-        let mut accepted = false;
-        let mut small_step = false;
-        while lambda < 1e8 {
-            let mut m = a.clone();
-            for i in 0..k {
-                let d = a[(i, i)].max(1e-12 / (scale[i] * scale[i]));
-                m[(i, i)] += lambda * d;
-            }
-            let Some(step) = m.lu().solve(&(-&g)) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let mut xn: Vec<f64> = (0..k).map(|i| x[i] + step[i]).collect();
-            clamp(&mut xn);
-            let moved = (0..k)
-                .map(|i| ((xn[i] - x[i]) / scale[i]).abs())
-                .fold(0.0, f64::max);
-            if moved < 1e-6 {
-                small_step = true;
-                break;
-            }
-            evals += 1;
-            match residual(&xn) {
-                Some(rn) if sse_of(&rn) < sse => {
-                    let gain = (sse - sse_of(&rn)) / sse.max(1e-300);
-                    x = xn;
-                    r = rn;
-                    sse = sse_of(&r);
-                    lambda = (lambda / 3.0).max(1e-9);
-                    accepted = true;
-                    // Converged once a step gains less than 1e-4 of the SSE (far
-                    // inside the confidence interval, which is ΔSSE ≈ 4 s²).
-                    small_step = gain < 1e-4 || moved < 1e-3;
-                    break;
-                }
-                _ => lambda *= 4.0,
-            }
-        }
-        if !accepted || small_step {
-            break;
-        }
-        jac = jacobian(&x, &r, &mut evals, &mut residual)?;
-    }
-    let ci95 = confidence(&jac, sse, n);
+    let out = solve::levenberg_marquardt(&mut residual, x0, bounds, scale, &fit_options(max_iter))
+        .ok()?;
+    let n = out.residual.len();
+    let ci95 = confidence(&out.jacobian, out.sse, n);
     Some(FitResult {
-        x,
-        sse,
+        x: out.x,
+        sse: out.sse,
         n,
         ci95,
-        evals,
+        evals: out.evaluations,
     })
 }
 
