@@ -17,6 +17,7 @@ pub mod effects;
 pub mod error;
 pub mod integrate;
 pub mod integration_params;
+pub mod inverse;
 pub mod kinematics;
 pub mod krylov;
 pub mod math;
