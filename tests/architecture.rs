@@ -1,7 +1,9 @@
 //! The layering ARCHITECTURE.md promises, read from the source: the modules
-//! of `src/sim` import each other without a cycle, `src/sim` imports nothing
-//! of the renderer, the app, the hardware bridge or rerun, and `src/render`
-//! and `src/hw` import nothing of the rest of the crate.
+//! of `src/sim` import each other without a cycle, its leaves (plain data
+//! and numerical kernels) import none of the others, the model imports
+//! nothing of what runs on it, `src/sim` imports nothing of the renderer,
+//! the app, the hardware bridge or rerun, and `src/render` and `src/hw`
+//! import nothing of the rest of the crate.
 //!
 //! The check reads every path in the non-test code of a file (`use` lines
 //! and paths in expressions alike): `super::NAME` and `crate::sim::NAME`
@@ -218,6 +220,42 @@ fn sim_modules_form_layers_without_a_cycle() {
         panic!(
             "src/sim has an import cycle: {}\nthe whole graph: {graph:#?}",
             c.join(" -> ")
+        );
+    }
+}
+
+/// The leaves of `src/sim`: the plain data of a step and the numerical
+/// kernels (dual numbers, GMRES, the Newton and least-squares solvers),
+/// which every module above may use.
+const SIM_LEAVES: [&str; 4] = ["state", "math", "krylov", "solve"];
+
+#[test]
+fn sim_leaves_import_nothing_of_sim() {
+    let graph = sim_graph();
+    for leaf in SIM_LEAVES {
+        let deps = graph
+            .get(leaf)
+            .unwrap_or_else(|| panic!("src/sim/{leaf}.rs is missing"));
+        assert!(deps.is_empty(), "src/sim/{leaf}.rs imports {deps:?}");
+    }
+}
+
+/// The modules that run on a compiled model: each imports `model`, and
+/// `model` (compilation, accessors, workspace) imports none of them.
+const ON_THE_MODEL: [&str; 6] = ["step", "statics", "observe", "inverse", "run", "scenario"];
+
+#[test]
+fn the_model_imports_nothing_that_runs_on_it() {
+    let graph = sim_graph();
+    let model = &graph["model"];
+    for m in ON_THE_MODEL {
+        assert!(
+            graph.get(m).is_some_and(|d| d.contains("model")),
+            "src/sim/{m}.rs is missing or does not run on the model"
+        );
+        assert!(
+            !model.contains(m),
+            "src/sim/model.rs imports {m}, which runs on the model"
         );
     }
 }
