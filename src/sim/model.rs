@@ -34,6 +34,9 @@ pub struct Model {
 
 /// The equations of motion of a model: one formulation
 /// ([`Formulation`]) with the constants it runs on.
+// A model holds one of these, never a collection of them: the multibody
+// constants stay inline rather than behind a box the step would go through.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub(super) enum Dynamics {
     /// The multibody chain, O(n) in time and memory.
@@ -217,44 +220,44 @@ impl Model {
                 cables,
             },
             Formulation::Multibody => Dynamics::Multibody(MbConsts {
-            n: p.guiders,
-            mass: p.guider_mass * ms,
-            inertia: Matrix3::from_diagonal(&Vector3::new(
-                p.inertia_bending * ms,
-                p.inertia_bending * ms,
-                p.inertia_rotation * ms,
-            )),
-            joint: JointConsts {
-                k: [
-                    p.bending_stiffness / l0 * e.stiffness_scale[0],
-                    p.bending_stiffness / l0 * e.stiffness_scale[1],
-                    p.torsional_stiffness / l0,
-                    p.linear_stiffness * e.axial_stiffness_scale,
-                ],
-                d: [
-                    p.damping_bending + e.viscous_damping,
-                    p.damping_bending + e.viscous_damping,
-                    p.damping_rotation,
-                    p.damping_linear,
-                ],
-                q0: [0.0, 0.0, 0.0, l0],
-            },
-            hole_radius: p.cable_circle_diameter / 2.0,
-            hole_scale: e.cable_moment_arm,
-            segment_bend: if e.segment_stiffness.iter().all(|&f| f == 1.0) {
-                Vec::new()
-            } else {
-                e.segment_stiffness.clone()
-            },
-            friction: p.friction + e.eq37_friction,
-            gravity: Vector3::from(e.tilted_gravity(p.gravity)),
-            lock_factor: p.lock_stiffness_factor,
-            extra_mass,
-            cubic: e.cubic_stiffness,
-            coulomb: e.coulomb_friction,
-            segments,
-            cables,
-        }),
+                n: p.guiders,
+                mass: p.guider_mass * ms,
+                inertia: Matrix3::from_diagonal(&Vector3::new(
+                    p.inertia_bending * ms,
+                    p.inertia_bending * ms,
+                    p.inertia_rotation * ms,
+                )),
+                joint: JointConsts {
+                    k: [
+                        p.bending_stiffness / l0 * e.stiffness_scale[0],
+                        p.bending_stiffness / l0 * e.stiffness_scale[1],
+                        p.torsional_stiffness / l0,
+                        p.linear_stiffness * e.axial_stiffness_scale,
+                    ],
+                    d: [
+                        p.damping_bending + e.viscous_damping,
+                        p.damping_bending + e.viscous_damping,
+                        p.damping_rotation,
+                        p.damping_linear,
+                    ],
+                    q0: [0.0, 0.0, 0.0, l0],
+                },
+                hole_radius: p.cable_circle_diameter / 2.0,
+                hole_scale: e.cable_moment_arm,
+                segment_bend: if e.segment_stiffness.iter().all(|&f| f == 1.0) {
+                    Vec::new()
+                } else {
+                    e.segment_stiffness.clone()
+                },
+                friction: p.friction + e.eq37_friction,
+                gravity: Vector3::from(e.tilted_gravity(p.gravity)),
+                lock_factor: p.lock_stiffness_factor,
+                extra_mass,
+                cubic: e.cubic_stiffness,
+                coulomb: e.coulomb_friction,
+                segments,
+                cables,
+            }),
         };
         Ok(Self {
             params,
@@ -429,7 +432,12 @@ impl Model {
     }
 
     /// Resolve inputs into loads (checks guider indices).
-    pub(super) fn resolve(&self, state: &State, inputs: &Inputs, loads: &mut Loads) -> Result<(), SimError> {
+    pub(super) fn resolve(
+        &self,
+        state: &State,
+        inputs: &Inputs,
+        loads: &mut Loads,
+    ) -> Result<(), SimError> {
         let n = self.guiders();
         let nc = self.cable_count();
         if inputs.motor_forces.len() > nc {

@@ -71,9 +71,7 @@ impl Model {
                 };
             }
             Dynamics::Paper { consts, .. } => {
-                ws.dynamics
-                    .paper(n)
-                    .observe(consts, state, &loads, &mut o);
+                ws.dynamics.paper(n).observe(consts, state, &loads, &mut o);
                 o.energy.elastic = self.elastic_energy(state);
             }
         }

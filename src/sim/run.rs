@@ -2,9 +2,9 @@
 
 use super::effects::InputShaper;
 use super::model::{Inputs, Model, Observation, SimError, State};
-use super::step::step;
 use super::params::InitialCondition;
 use super::scenario::Scenario;
+use super::step::step;
 use std::io::Write;
 use std::time::{Duration, Instant};
 

@@ -428,8 +428,7 @@ pub fn levenberg_marquardt<P: LeastSquares>(
             } else {
                 h
             };
-            let yp = eval(&mut *problem, &xp)
-                .ok_or(LmError::Jacobian { parameter: c })?;
+            let yp = eval(&mut *problem, &xp).ok_or(LmError::Jacobian { parameter: c })?;
             if yp.len() != n {
                 return Err(LmError::Shape {
                     what: "the outputs",
@@ -539,7 +538,10 @@ mod tests {
     /// converged 0 (reference: the definition; exact).
     #[test]
     fn nan_residual_is_not_converged() {
-        assert_eq!(scaled_max_norm(&[0.0, f64::NAN], &[1.0, 1.0]), f64::INFINITY);
+        assert_eq!(
+            scaled_max_norm(&[0.0, f64::NAN], &[1.0, 1.0]),
+            f64::INFINITY
+        );
         assert_eq!(scaled_max_norm(&[0.5, -2.0], &[1.0, 4.0]), 0.5);
     }
 
@@ -627,7 +629,10 @@ mod tests {
             &lm_options(),
         )
         .unwrap();
-        assert!((out.x[0] - 2.0).abs() < 1e-6 && (out.x[1] + 1.0).abs() < 1e-6, "{out:?}");
+        assert!(
+            (out.x[0] - 2.0).abs() < 1e-6 && (out.x[1] + 1.0).abs() < 1e-6,
+            "{out:?}"
+        );
         let bounded = [(-10.0, 1.5), (-10.0, 10.0)];
         let out = levenberg_marquardt(
             &mut Data(&mut line, data),
