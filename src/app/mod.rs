@@ -3,6 +3,7 @@
 //! - [`driver`]: the deterministic core (model, state, commands, sessions).
 //! - [`sim_thread`]: paces a driver to the wall clock in its own thread.
 //! - [`ui`]: the plain UI state struct drawn each frame with egui.
+//! - [`panels`]: one struct per panel, each returning what the user asked for.
 //! - [`camera`]: orbit / pan / zoom, picking rays, the drag plane.
 //! - [`teleop`]: inverse statics for task-space teleop.
 //! - [`hw_panel`]: the hardware panel over [`crate::hw`].
@@ -19,6 +20,7 @@ pub mod camera;
 pub mod driver;
 pub mod hw_panel;
 pub mod measured;
+pub mod panels;
 pub mod plots;
 pub mod report_view;
 pub mod script;
