@@ -58,7 +58,7 @@ fn moving_a_slider_changes_the_force_the_sim_receives() {
     slider(&h, "F2 (N)").set_value_accesskit(12.5);
     h.run_steps(2);
     assert_eq!(
-        h.state().forces,
+        h.state().motors.forces,
         [0.0, 12.5, 0.0],
         "slider value in the UI state"
     );
@@ -137,7 +137,7 @@ fn the_panels_show_the_state_they_are_given() {
     });
     h.run_steps(3);
     assert_eq!(
-        h.state().forces,
+        h.state().motors.forces,
         [8.0, 0.0, 0.0],
         "sliders follow the sim's controls"
     );
@@ -231,8 +231,8 @@ fn dragging_a_guider_pulls_it_and_shift_pins_it() {
         let p = a.latest.clone().unwrap();
         let t = p.observation.world_from_guider[4].translation;
         (
-            a.viewport_rect.unwrap(),
-            a.camera,
+            a.viewport.rect.unwrap(),
+            a.viewport.camera,
             glam::Vec3::new(t.x as f32, t.y as f32, t.z as f32),
         )
     };

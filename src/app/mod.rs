@@ -2,7 +2,7 @@
 //!
 //! - [`driver`]: the deterministic core (model, state, commands, sessions).
 //! - [`sim_thread`]: paces a driver to the wall clock in its own thread.
-//! - [`ui`]: the plain UI state struct drawn each frame with egui.
+//! - [`ui`]: the controller: lays out the panels, carries out their intents.
 //! - [`panels`]: one struct per panel, each returning what the user asked for.
 //! - [`camera`]: orbit / pan / zoom, picking rays, the drag plane.
 //! - [`teleop`]: inverse statics for task-space teleop.
@@ -152,7 +152,7 @@ fn start_hardware_session(ui: &mut AppUi, arm: bool) -> Result<(), AppError> {
     let start = Instant::now();
     let mut armed_asked = false;
     loop {
-        ui.hardware.update(&ui.forces);
+        ui.hardware.update(&ui.motors.forces);
         let s = ui.hardware.snapshot.clone();
         match s.as_ref().map(|s| s.state) {
             Some(crate::hw::BridgeState::Armed) => {
@@ -313,12 +313,12 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         },
         &scenario.name,
     );
-    ui.speed = speed;
+    ui.top_bar.speed = speed;
     if let Some(p) = &opts.record.rrd {
-        ui.rrd_path = p.display().to_string();
+        ui.rerun.rrd_path = p.display().to_string();
     }
     if let Some(e) = opts.record.log_every {
-        ui.log_every = e;
+        ui.rerun.log_every = e;
     }
     ui.paused = opts.paused;
     if let Some(r) = report {
@@ -368,7 +368,7 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         })?;
         std::fs::write(p, text).map_err(|e| AppError::Input(format!("{}: {e}", p.display())))?;
     }
-    ui.hardware.update(&ui.forces);
+    ui.hardware.update(&ui.motors.forces);
     ui.hardware.disconnect();
     if let Some(dir) = &opts.export_measured {
         let msg = ui

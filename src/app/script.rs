@@ -262,7 +262,7 @@ impl Script {
                 ui.script_drag(0, None);
             }
             if let Some(f) = &a.forces {
-                ui.forces = f.clone();
+                ui.motors.forces = f.clone();
                 ui.sim.command(Command::Forces { forces: f.clone() });
             }
             if let Some(l) = a.lock {

@@ -130,7 +130,7 @@ impl WindowApp {
             return;
         };
         // 1. The 3D scene into its texture, at last frame's viewport size.
-        let want = self.ui.viewport_px;
+        let want = self.ui.viewport.px;
         if let Some(scene) = self.ui.scene() {
             let renderer = g.renderer.get_or_insert_with(|| {
                 let samples = Renderer::best_sample_count(&rs.adapter, SCENE_FORMAT);
@@ -182,7 +182,13 @@ impl WindowApp {
                 renderer.resize(&rs.device, want[0], want[1]);
             }
             if let Some(t) = &g.target {
-                renderer.render(&rs.device, &rs.queue, &t.view, &scene, &self.ui.camera);
+                renderer.render(
+                    &rs.device,
+                    &rs.queue,
+                    &t.view,
+                    &scene,
+                    &self.ui.viewport.camera,
+                );
             }
         }
 
