@@ -22,7 +22,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::driver::Command;
+use super::panels::Intent;
 use super::ui::AppUi;
 
 /// A drag of one guider toward a world point.
@@ -262,11 +262,13 @@ impl Script {
                 ui.script_drag(0, None);
             }
             if let Some(f) = &a.forces {
-                ui.motors.forces = f.clone();
-                ui.sim.command(Command::Forces { forces: f.clone() });
+                ui.apply(Intent::SetForces {
+                    forces: f.clone(),
+                    stop_teleop: false,
+                });
             }
             if let Some(l) = a.lock {
-                ui.sim.command(Command::Lock { locked: l });
+                ui.apply(Intent::SetLock(l));
             }
             if let Some(p) = &a.screenshot {
                 ui.screenshot_request = Some(p.into());
