@@ -611,3 +611,44 @@ fn save_robot_file(path: &Path, scenario: &Scenario) -> String {
     }
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_controller_writes_the_robot_file_a_panel_asks_for() {
+        let (sim, _rx, _slot) = SimHandle::detached();
+        let mut app = AppUi::new(sim, UiOptions::default(), "default");
+        let dir = std::env::temp_dir().join(format!("srcbot-controller-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("robot.toml");
+        let mut sc = Scenario::empty("saved from srcbot app");
+        sc.robot.guiders = 7;
+        app.apply(Intent::SaveRobotFile {
+            path: path.clone(),
+            scenario: Box::new(sc),
+        });
+        assert_eq!(app.status, format!("saved {}", path.display()));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let back = Scenario::from_toml(&text, "robot.toml").unwrap();
+        assert_eq!(back.robot.guiders, 7);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn moved_sliders_take_the_forces_back_from_teleop() {
+        let (sim, rx, _slot) = SimHandle::detached();
+        let mut app = AppUi::new(sim, UiOptions::default(), "default");
+        app.teleop.on = true;
+        app.apply(Intent::SetForces {
+            forces: vec![1.0, 2.0, 3.0],
+            stop_teleop: true,
+        });
+        assert!(!app.teleop.on);
+        assert_eq!(app.motors.forces, [1.0, 2.0, 3.0]);
+        assert!(matches!(
+            rx.try_recv(),
+            Ok(SimMessage::Command(Command::Forces { forces })) if forces == [1.0, 2.0, 3.0]
+        ));
+    }
+}

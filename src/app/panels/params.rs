@@ -153,3 +153,44 @@ impl ParamsPanel {
     }
 }
 
+#[cfg(test)]
+mod tests {
+    use egui_kittest::Harness;
+    use egui_kittest::kittest::Queryable;
+
+    use super::*;
+
+    #[test]
+    fn save_robot_file_asks_for_the_draft_and_writes_nothing() {
+        let dir = std::env::temp_dir().join(format!("srcbot-params-panel-{}", std::process::id()));
+        let path = dir.join("robot.toml");
+        let mut panel = ParamsPanel {
+            path: path.display().to_string(),
+            ..ParamsPanel::default()
+        };
+        panel.draft.guiders = 7;
+        // The panel's fields have labels beside them, not accesskit names:
+        // no accessibility check here.
+        let mut h = Harness::builder()
+            .with_accessibility_check(false)
+            .build_ui_state(
+                |ui, s: &mut (ParamsPanel, Vec<Intent>)| {
+                    let asked = s.0.ui(ui, &PanelContext::default());
+                    s.1.extend(asked);
+                },
+                (panel, Vec::new()),
+            );
+        h.get_by_label("Save robot file").click();
+        h.run_steps(2);
+        let asked = &h.state().1;
+        assert!(
+            matches!(
+                asked.as_slice(),
+                [Intent::SaveRobotFile { path: p, scenario }]
+                    if *p == path && scenario.robot.guiders == 7
+            ),
+            "{asked:?}"
+        );
+        assert!(!dir.exists(), "the panel itself writes nothing");
+    }
+}
