@@ -6,7 +6,8 @@
 //!   parameters and hidden `[effects]`; its `[[external]]` pushes and
 //!   `[[lock]]` commands play on the plant's clock, its `[[actuation]]` is
 //!   ignored: the motors pull), stepped at the file's dt in the emulator's
-//!   clock. Optionally it writes a tracker stream of guider positions with
+//!   clock. The file's input-side effects act in the drives
+//!   ([`CablePlant::drive`]), its other effects in the robot. Optionally it writes a tracker stream of guider positions with
 //!   noise, as a camera would ([`TrackerOut`]).
 //! - [`measured_run`]: a hardware session's telemetry as the two files
 //!   `srcbot discrepancy` takes: a scenario whose `[[actuation]]` entries are
@@ -39,12 +40,10 @@ use crate::sim::scenario::Actuation;
 use crate::sim::{InitialCondition, InputShaper, Inputs, Model, Scenario, State, Workspace, step};
 
 /// Noise of the cable lengths a [`SimPlant`] reports by default, m (standard
-/// deviation, seeded): a real spool's reading is not the cable's length to
-/// the micrometre (winding, cable stretch), and `srcbot synth` gives its
-/// encoder channels the same 50 µm. Without it the workflow would judge the
-/// drive's own sub-millisecond timing (current loop, 1 ms steps on both
-/// sides, about 0.05 mm on a moving cable) a model error.
-pub const PLANT_LENGTH_NOISE_M: f64 = 2e-4;
+/// deviation, seeded): a spool's reading is not the cable's length to the
+/// micrometre (winding, cable stretch); 50 µm, the default cable-length
+/// noise of `srcbot synth` ([`crate::discrepancy::synth::SynthOptions`]).
+pub const PLANT_LENGTH_NOISE_M: f64 = 5e-5;
 /// Seed of that noise.
 pub const PLANT_NOISE_SEED: u64 = 0x5eed_cab1e;
 
@@ -62,6 +61,9 @@ pub struct TrackerOut {
     pub noise_m: f64,
     /// Seed of the noise.
     pub seed: u64,
+    /// The tracker's clock minus the plant's, s: the time written on each
+    /// line is plant time plus this (a camera's clock is not the bridge's).
+    pub clock_offset_s: f64,
 }
 
 /// srcbot's model as the robot behind the emulated motors.
@@ -83,6 +85,8 @@ pub struct SimPlant {
     noise: ChaCha8Rng,
     /// The time of the last `advance_to`, s (at or after the state's time).
     asked_t: f64,
+    /// The time of the last `drive`, s.
+    drive_t: f64,
     tracker: Option<TrackerState>,
 }
 
@@ -129,6 +133,7 @@ impl SimPlant {
             length_noise_m: PLANT_LENGTH_NOISE_M,
             noise: ChaCha8Rng::seed_from_u64(PLANT_NOISE_SEED),
             asked_t: 0.0,
+            drive_t: 0.0,
             tracker: None,
         })
     }
@@ -179,7 +184,7 @@ impl SimPlant {
             return;
         }
         tr.next_t += tr.out.every_s.max(1e-4);
-        let mut line = format!("{}", obs.t);
+        let mut line = format!("{}", obs.t + tr.out.clock_offset_s);
         for &g in &tr.out.guiders {
             let Some(p) = obs.world_from_guider.get(g.wrapping_sub(1)) else {
                 continue;
@@ -219,7 +224,7 @@ impl CablePlant for SimPlant {
         // Steps ending at or before t run under the pulls held so far.
         while (self.steps + 1) as f64 * self.dt <= t + 1e-12 {
             let mut inputs: Inputs = self.scenario.inputs_at(self.state.t);
-            inputs.motor_forces = self.shaper.apply(self.state.t, self.dt, self.pulls.clone());
+            inputs.motor_forces.clone_from(&self.pulls);
             step(&self.model, &mut self.state, &inputs, &mut self.ws)
                 .map_err(|e| PlantError(format!("{}: {e}", self.file)))?;
             self.steps += 1;
@@ -243,6 +248,24 @@ impl CablePlant for SimPlant {
         Ok(())
     }
 
+    /// The file's input-side effects (actuation delay and lag, cable play
+    /// and slack) act in the drives: the motor current, and so the tension
+    /// the bridge reads, shows them, as the discrepancy workflow's model of
+    /// those effects has it (its `cable<k>_tension` is the force after
+    /// them).
+    fn drive(&mut self, t: Duration, pulls_n: &mut [f64]) {
+        let t = t.as_secs_f64();
+        let h = (t - self.drive_t).max(0.0);
+        self.drive_t = t;
+        if !self.shaper.is_active() {
+            return;
+        }
+        let shaped = self.shaper.apply(t, h, pulls_n.to_vec());
+        for (p, s) in pulls_n.iter_mut().zip(shaped) {
+            *p = s;
+        }
+    }
+
     /// Between steps the length moves on at the last step's rate (so a
     /// reading within a step is not a step old).
     fn wound_in(&self, k: usize) -> (f64, f64) {
@@ -257,11 +280,16 @@ impl CablePlant for SimPlant {
 pub const PLANT_TRACKER_EVERY_S: f64 = 0.01;
 /// Noise per coordinate of that stream, m (a stereo camera's 0.3 mm).
 pub const PLANT_TRACKER_NOISE_M: f64 = 3e-4;
+/// That stream's clock minus the plant's, s: the camera's clock reads a
+/// quarter second ahead, so an export must estimate the offset (see
+/// [`crate::hw::tracker::clock_offset_channels`]) to line the positions up.
+pub const PLANT_TRACKER_CLOCK_OFFSET_S: f64 = 0.25;
 
 /// [`load_plant`], the plant also writing its top guider's position to the
 /// file `tracker` (created afresh, header first) every
-/// [`PLANT_TRACKER_EVERY_S`] with [`PLANT_TRACKER_NOISE_M`] of noise, on the
-/// plant's clock: a camera that watches the emulated robot.
+/// [`PLANT_TRACKER_EVERY_S`] with [`PLANT_TRACKER_NOISE_M`] of noise, on a
+/// clock [`PLANT_TRACKER_CLOCK_OFFSET_S`] ahead of the plant's: a camera
+/// that watches the emulated robot.
 pub fn load_plant_with_tracker(path: &Path, tracker: &Path) -> Result<Box<dyn CablePlant>, String> {
     let plant = SimPlant::load(path).map_err(|e| e.to_string())?;
     let top = plant.guiders();
@@ -275,6 +303,7 @@ pub fn load_plant_with_tracker(path: &Path, tracker: &Path) -> Result<Box<dyn Ca
         every_s: PLANT_TRACKER_EVERY_S,
         noise_m: PLANT_TRACKER_NOISE_M,
         seed: PLANT_NOISE_SEED ^ 1,
+        clock_offset_s: PLANT_TRACKER_CLOCK_OFFSET_S,
     })))
 }
 
@@ -353,6 +382,128 @@ pub fn actuation_of(rows: &[TelemetryRow], origin: Duration) -> Vec<Actuation> {
     out
 }
 
+/// The part of a session [`tracker_offset`] looks at, s of bridge time from
+/// the first row: the offset is found from the first motions, and the
+/// nominal simulation it needs stays short however long the session was.
+pub const OFFSET_WINDOW_S: f64 = 30.0;
+
+/// The tracker clock against the bridge clock: `offset` such that tracker
+/// time t is bridge time t − offset, s; None when the stream or the cables
+/// never move, or the nominal model cannot run.
+///
+/// The tracked guiders are matched against the measured cable displacements
+/// and tensions ([`crate::hw::tracker::clock_offset_channels`], a lagged
+/// regression on a 1 ms grid, model-free). A camera sees guiders and the
+/// bridge sees cables, two different quantities: during a transient the
+/// chambers shorten at once under the tension while the bending follows
+/// with the robot's inertia, so against the displacements alone the guiders
+/// lag, and the match would read that lag as clock offset (about 6 ms on
+/// the default robot); with the tensions beside them the regression
+/// separates the axial part from the bending, and about 1 ms is left. The
+/// nominal model, driven by the forces the bridge sent, gives what is left:
+/// the same regression of its guiders against its cables, on one clock. The
+/// offset is the first minus the second. Only the first [`OFFSET_WINDOW_S`]
+/// of the session are used.
+pub fn tracker_offset(
+    nominal: &Scenario,
+    rows: &[TelemetryRow],
+    positions: &[PositionSample],
+) -> Option<f64> {
+    let origin = rows.first()?.t;
+    let window = Duration::from_secs_f64(OFFSET_WINDOW_S);
+    let rows: Vec<TelemetryRow> = rows
+        .iter()
+        .take_while(|r| r.t <= origin + window)
+        .cloned()
+        .collect();
+    let guiders: Vec<usize> = positions.first()?.guiders.iter().map(|g| g.0).collect();
+    let mut sc = export_scenario(nominal, &rows, origin).ok()?;
+    sc.sim.duration = sc.sim.duration.min(OFFSET_WINDOW_S);
+    let model = sc.model().ok()?;
+    if guiders.iter().any(|&g| g == 0 || g > model.guiders()) {
+        return None;
+    }
+    let every = (0.002 / model.integration().dt).round().max(1.0) as u64;
+    let sim = crate::sim::run::run(&model, &sc, every).ok()?;
+    let o0 = origin.as_secs_f64();
+    let rest = &sim.observations.first()?.cable_length;
+    let sim_cables: Vec<(f64, Vec<f64>)> = sim
+        .observations
+        .iter()
+        .map(|o| {
+            let wound = rest.iter().zip(&o.cable_length).map(|(r, l)| r - l);
+            (o0 + o.t, wound.chain(o.cable_tension_top.iter().copied()).collect())
+        })
+        .collect();
+    let sim_guiders: Vec<(f64, Vec<f64>)> = sim
+        .observations
+        .iter()
+        .map(|o| {
+            let mut v = Vec::with_capacity(3 * guiders.len());
+            for &g in &guiders {
+                let p = o.world_from_guider[g - 1].translation;
+                v.extend([p.x, p.y, p.z]);
+            }
+            (o0 + o.t, v)
+        })
+        .collect();
+    let measured_cables: Vec<(f64, Vec<f64>)> = rows
+        .iter()
+        .filter_map(|r| {
+            let mut v = vec![0.0; 2 * r.motors.len()];
+            let mut at = None;
+            for (k, m) in r.motors.iter().enumerate() {
+                let s = m.sample.as_ref()?;
+                v[k] = s.cable_displacement_m;
+                v[r.motors.len() + k] = s.cable_tension_n;
+                at = Some(s.sampled_at.as_secs_f64());
+            }
+            Some((at?, v))
+        })
+        .collect();
+    // The tracker's own start plus the window (its clock is not the bridge's).
+    let end = positions[0].t + OFFSET_WINDOW_S + crate::hw::tracker::MAX_OFFSET_S;
+    let tracked: Vec<(f64, Vec<f64>)> = positions
+        .iter()
+        .filter_map(|p| {
+            let mut v = Vec::with_capacity(3 * guiders.len());
+            for g in &guiders {
+                v.extend(p.guiders.iter().find(|x| x.0 == *g)?.1);
+            }
+            Some((p.t, v))
+        })
+        .take_while(|(t, _)| *t <= end)
+        .collect();
+    let seen = crate::hw::tracker::clock_offset_channels(&tracked, &measured_cables)?;
+    let robot_lag = crate::hw::tracker::clock_offset_channels(&sim_guiders, &sim_cables)?;
+    Some(seen - robot_lag)
+}
+
+/// The nominal scenario driven by the forces of `rows` (see
+/// [`measured_run`]), t = 0 at bridge time `origin`.
+fn export_scenario(
+    nominal: &Scenario,
+    rows: &[TelemetryRow],
+    origin: Duration,
+) -> Result<Scenario, ExportError> {
+    let first = rows.first().ok_or(ExportError::Empty)?;
+    let last = rows.last().ok_or(ExportError::Empty)?;
+    let motors = first.motors.len();
+    let cables = nominal.robot.cable_count();
+    if motors != cables {
+        return Err(ExportError::MotorCount(motors, cables));
+    }
+    let mut sc = nominal.clone();
+    sc.name = format!("{} (measured run)", nominal.name);
+    sc.description = "forces commanded by the hardware bridge, cycle by cycle".into();
+    sc.actuation = actuation_of(rows, origin);
+    sc.external.clear();
+    sc.lock.clear();
+    sc.sim.initial = InitialCondition::Gravity;
+    sc.sim.duration = secs(last.t, origin);
+    Ok(sc)
+}
+
 /// A hardware session's telemetry `rows` (and tracker `positions`, on the
 /// tracker's clock: tracker time t is bridge time t - `tracker_offset_s`) as
 /// a measured run against the `nominal` scenario's robot. t = 0 is the first
@@ -366,19 +517,8 @@ pub fn measured_run(
     let first = rows.first().ok_or(ExportError::Empty)?;
     let last = rows.last().ok_or(ExportError::Empty)?;
     let motors = first.motors.len();
-    let cables = nominal.robot.cable_count();
-    if motors != cables {
-        return Err(ExportError::MotorCount(motors, cables));
-    }
     let origin = first.t;
-    let mut sc = nominal.clone();
-    sc.name = format!("{} (measured run)", nominal.name);
-    sc.description = "forces commanded by the hardware bridge, cycle by cycle".into();
-    sc.actuation = actuation_of(rows, origin);
-    sc.external.clear();
-    sc.lock.clear();
-    sc.sim.initial = InitialCondition::Gravity;
-    sc.sim.duration = secs(last.t, origin);
+    let sc = export_scenario(nominal, rows, origin)?;
     let model = sc.model().map_err(|e| ExportError::Model(e.to_string()))?;
     let rest = model
         .equilibrium(&Inputs::default())

@@ -1,18 +1,26 @@
 //! The whole loop without a bus: the real `srcbot` binary runs a scripted
 //! headless hardware session (`--hardware emulator:v3_5 --plant FILE`:
-//! connect, arm, mirror the scripted sliders through the real bridge on the
-//! wall clock) against an emulated robot with a hidden effect, exports the
-//! measured run, and `srcbot discrepancy` on the exported files names the
-//! effect; the same session against a plant equal to the nominal model
-//! names no bending-stiffness effect and shows a gap far below the hidden
-//! effect's. The exported forces are checked bit for bit against what the
-//! bridge sent.
+//! connect, arm, mirror the scripted sliders through the real bridge and the
+//! byte-level motor emulator) against an emulated robot, exports the
+//! measured run, and `srcbot discrepancy` on the exported files judges it.
+//! A headless session against the emulator runs on the sim's clock, so each
+//! session here is the same on every run (checked) and the verdicts below
+//! are exact expectations, not likely ones.
 //!
-//! Cost: two 3.4 s sessions (wall clock) and two workflow runs restricted
-//! with `--only` to five candidates (a few seconds each), about 20 s in all.
-//! V3.5 motors: their torque frames and replies share one current step
-//! (0.01 A), so the tension channel compares like with like (V1.62 requests
-//! in steps of 0.016 A and replies in 0.0161 A).
+//! - a 20% softer chamber bending stiffness in the "real robot", with its
+//!   camera stream attached (on a clock 0.25 s off the bridge's): named,
+//!   fitted at 0.8, the gap closes; the camera's clock offset is found;
+//! - a 30 ms actuation delay in the robot's drives: named, fitted at 30 ms;
+//! - a robot equal to the nominal model: "the model agrees".
+//!
+//! The exported forces are checked bit for bit against what the bridge sent.
+//!
+//! Cost: four sessions (3.3 s of robot time each, well under a second of
+//! wall time on the sim's clock) and three workflow runs restricted with
+//! `--only` to five candidates (a few seconds each). V3.5 motors: their
+//! torque frames and replies share one current step (0.01 A), so the tension
+//! channel compares like with like (V1.62 requests in steps of 0.016 A and
+//! replies in 0.0161 A).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -30,6 +38,8 @@ fn tmpdir(name: &str) -> PathBuf {
     d
 }
 
+/// Step, hold, step on two cables, hold, step on the third: every cable and
+/// both bending directions move.
 const SCRIPT: &str = "[[action]]\nt = 0.3\nforces = [8.0, 0.0, 0.0]\n\
 [[action]]\nt = 1.3\nforces = [2.0, 6.0, 0.0]\n\
 [[action]]\nt = 2.3\nforces = [0.0, 0.0, 7.0]\n\
@@ -37,37 +47,49 @@ const SCRIPT: &str = "[[action]]\nt = 0.3\nforces = [8.0, 0.0, 0.0]\n\
 
 const ONLY: &str = "stiffness_scale,actuation_delay,viscous_damping,cable_slack,payload_mass";
 
-/// Runs a session against `plant` (TOML text), exports to `dir/run`.
-fn session(dir: &Path, plant: &str) -> PathBuf {
+/// The camera clock's lead over the plant's (`srcbot::loopback`).
+const CAMERA_OFFSET_S: f64 = srcbot::loopback::PLANT_TRACKER_CLOCK_OFFSET_S;
+
+struct Run {
+    dir: PathBuf,
+    stderr: String,
+}
+
+/// Runs a session against `plant` (TOML text), exports to `dir/run`; with
+/// `camera`, the plant's camera stream is attached as the position stream.
+fn session(dir: &Path, plant: &str, camera: bool) -> Run {
+    std::fs::create_dir_all(dir).unwrap();
     let plant_file = dir.join("plant.toml");
     std::fs::write(&plant_file, plant).unwrap();
     let script = dir.join("script.toml");
     std::fs::write(&script, SCRIPT).unwrap();
     let out = dir.join("run");
-    let o = Command::new(bin())
-        .args([
-            "app",
-            "--headless",
-            "--hardware",
-            "emulator:v3_5",
-            "--plant",
-        ])
-        .arg(&plant_file)
-        .arg("--script")
-        .arg(&script)
-        .arg("--export-measured")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "session failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let mut cmd = Command::new(bin());
+    cmd.args([
+        "app",
+        "--headless",
+        "--speed",
+        "0",
+        "--hardware",
+        "emulator:v3_5",
+        "--plant",
+    ])
+    .arg(&plant_file)
+    .arg("--script")
+    .arg(&script)
+    .arg("--export-measured")
+    .arg(&out);
+    if camera {
+        let cam = dir.join("camera.csv");
+        cmd.arg("--plant-tracker").arg(&cam).arg("--tracker").arg(&cam);
+    }
+    let o = cmd.output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "session failed: {stderr}");
     for f in ["scenario.toml", "measured.csv", "telemetry.csv"] {
         assert!(out.join(f).is_file(), "{f} not written");
     }
-    out
+    Run { dir: out, stderr }
 }
 
 fn discrepancy(run: &Path) -> serde_json::Value {
@@ -107,19 +129,28 @@ fn sent_forces(run: &Path) -> Vec<(f64, [f64; 3])> {
         .collect()
 }
 
+/// The fitted value and 95% half-width of parameter `name`.
+fn param(s: &serde_json::Value, name: &str) -> (f64, f64) {
+    let v = s["parameters"][name]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{name} not fitted: {}", s["verdict"]));
+    let ci = s["ci95"][name].as_f64().unwrap_or(f64::NAN);
+    (v, ci)
+}
+
 #[test]
-fn hidden_stiffness_is_named_and_a_nominal_plant_is_not_misread() {
-    // 20% softer bending in the "real robot".
+fn hidden_softer_chambers_are_named_from_the_cables_and_the_camera() {
     let soft = session(
         &tmpdir("soft"),
         "name = \"soft robot\"\n[effects]\nstiffness_scale = [0.8, 0.8]\n",
+        true,
     );
 
     // The exported forces are what the bridge sent, bit for bit: at every
     // cycle's time the scenario's schedule gives exactly the sent forces
     // (reference: telemetry.csv, written from the same rows; tolerance 0).
-    let sc = Scenario::load(&soft.join("scenario.toml")).unwrap();
-    let sent = sent_forces(&soft);
+    let sc = Scenario::load(&soft.dir.join("scenario.toml")).unwrap();
+    let sent = sent_forces(&soft.dir);
     assert!(sent.len() > 1000, "{} cycles", sent.len());
     let moved = sent.iter().filter(|(_, f)| f[0] > 5.0).count();
     assert!(moved > 100, "the scripted 8 N never reached the motors");
@@ -140,55 +171,84 @@ fn hidden_stiffness_is_named_and_a_nominal_plant_is_not_misread() {
         );
     }
 
-    let s = discrepancy(&soft);
-    // The verdict: usually "missing effect: stiffness_scale"; on a loaded
-    // machine the wall-clock loop's jitter can leave the residual structured
-    // enough for "unexplained" with stiffness_scale in the best partial
-    // candidate, sometimes beside a small second effect. Either way the best
-    // fitted set with stiffness_scale lands on the hidden factors and closes
-    // most of the gap.
-    let verdict = s["verdict"].as_str().unwrap_or("").to_string();
-    assert_ne!(s["verdict_kind"], "agrees", "{verdict}");
-    assert!(verdict.contains("stiffness_scale"), "{verdict}");
-    let single = s["candidates"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|c| {
-            c["effects"]
-                .as_array()
-                .is_some_and(|e| e.iter().any(|x| x == "stiffness_scale"))
-        })
-        .unwrap_or_else(|| panic!("no fitted set has stiffness_scale: {verdict}"));
-    let before = single["holdout_before_mm"].as_f64().unwrap();
-    let after = single["holdout_after_mm"].as_f64().unwrap();
-    assert!(after < 0.5 * before, "gap {before} -> {after} mm");
-    // The fitted factors: within 0.05 of the hidden 0.8 (the fits' own 95%
-    // intervals are about 1e-3; 0.05 allows for the run-to-run jitter of a
-    // wall-clock session while failing on a wrong mechanism).
-    for p in single["params"].as_array().unwrap() {
-        if !p["name"]
-            .as_str()
-            .unwrap_or("")
-            .starts_with("stiffness_scale")
-        {
-            continue;
-        }
-        let v = p["value"].as_f64().unwrap_or(f64::NAN);
-        assert!((v - 0.8).abs() < 0.05, "{} = {v}", p["name"]);
-    }
-
-    // The same session against the nominal robot.
-    let nominal = session(&tmpdir("nominal"), "name = \"nominal robot\"\n");
-    let n = discrepancy(&nominal);
-    let gap = n["gap_before_mm"].as_f64().unwrap();
+    // The camera's clock offset, estimated from the motion (reference: the
+    // 0.25 s the emulated camera's clock leads by; tolerance 2 ms: the
+    // estimate's 1 ms grid, and 1 ms for how the softer robot's guiders lag
+    // its cables differently from the nominal model's, which the estimate's
+    // correction for that lag cannot know).
+    let offset: f64 = soft
+        .stderr
+        .split("clock offset ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no clock offset in: {}", soft.stderr));
     assert!(
-        n["effect"] != "stiffness_scale",
-        "a nominal plant read as softer: {}",
-        n["verdict"]
+        (offset - CAMERA_OFFSET_S).abs() <= 0.002,
+        "clock offset {offset} s vs {CAMERA_OFFSET_S} s"
     );
-    // Reference: the hidden effect's gap; a fifth of it bounds what the
-    // loop itself (sub-millisecond timing of the drive, the phase of the
-    // chambers' axial ringing, the plant's 0.2 mm length noise) leaves.
-    assert!(gap < 0.2 * before, "nominal gap {gap} mm vs {before} mm");
+    let csv = std::fs::read_to_string(soft.dir.join("measured.csv")).unwrap();
+    let header = csv.lines().find(|l| l.starts_with("t,")).unwrap();
+    assert!(header.contains("g5_x"), "no camera columns: {header}");
+
+    let s = discrepancy(&soft.dir);
+    assert_eq!(s["verdict_kind"], "explained", "{}", s["verdict"]);
+    assert_eq!(s["effect"], "stiffness_scale", "{}", s["verdict"]);
+    assert_eq!(s["effects"].as_array().map(Vec::len), Some(1), "{}", s["verdict"]);
+    // The fitted factors (reference: the hidden 0.8; tolerance: the fit's
+    // own 95% interval, at least 0.005 for the loop's drive and sensors,
+    // which the nominal model does not have).
+    for name in ["stiffness_scale[0]", "stiffness_scale[1]"] {
+        let Some(v) = s["parameters"][name].as_f64() else {
+            continue;
+        };
+        let ci = s["ci95"][name].as_f64().unwrap_or(0.0);
+        assert!(
+            (v - 0.8).abs() <= ci.max(0.005),
+            "{name} = {v} ± {ci}: {}",
+            s["parameters"]
+        );
+    }
+    assert!(
+        s["parameters"].as_object().is_some_and(|p| !p.is_empty()),
+        "no parameter fitted: {}",
+        s["verdict"]
+    );
+    let (before, after) = (
+        s["gap_before_mm"].as_f64().unwrap(),
+        s["gap_after_mm"].as_f64().unwrap(),
+    );
+    assert!(after < 0.2 * before, "gap {before} -> {after} mm");
+}
+
+#[test]
+fn a_hidden_drive_delay_is_named() {
+    let run = session(
+        &tmpdir("delay"),
+        "name = \"slow drives\"\n[effects]\nactuation_delay = 0.03\n",
+        false,
+    );
+    let s = discrepancy(&run.dir);
+    assert_eq!(s["verdict_kind"], "explained", "{}", s["verdict"]);
+    assert_eq!(s["effect"], "actuation_delay", "{}", s["verdict"]);
+    // Reference: the hidden 30 ms; tolerance 2 ms: one bridge cycle, the
+    // resolution at which the motors see a new command.
+    let (v, ci) = param(&s, "actuation_delay");
+    assert!((v - 0.03).abs() <= 0.002, "delay {v} ± {ci} s");
+}
+
+#[test]
+fn a_nominal_robot_agrees_and_a_session_is_the_same_on_every_run() {
+    let dir = tmpdir("nominal");
+    let a = session(&dir.join("a"), "name = \"nominal robot\"\n", false);
+    let b = session(&dir.join("b"), "name = \"nominal robot\"\n", false);
+    for f in ["scenario.toml", "measured.csv", "telemetry.csv"] {
+        let (x, y) = (
+            std::fs::read(a.dir.join(f)).unwrap(),
+            std::fs::read(b.dir.join(f)).unwrap(),
+        );
+        assert!(x == y, "{f} differs between two runs of one session");
+    }
+    let s = discrepancy(&a.dir);
+    assert_eq!(s["verdict_kind"], "agrees", "{}", s["verdict"]);
 }

@@ -9,23 +9,118 @@
 //! Connect); "Export measured run" writes it as `scenario.toml` (the forces
 //! commanded) and `measured.csv` (cable lengths and tensions, plus the guider
 //! positions of an attached position stream) for `srcbot discrepancy`.
+//!
+//! The bridge runs on one of two clocks ([`HwClock`]): in its own thread on
+//! the wall clock (real motors, or the emulator in the windowed app), or, for
+//! a headless scripted session against the emulator, on the sim's clock: the
+//! app's loop advances it cycle by cycle to the sim time, so the session and
+//! its exported run are the same on every run.
 
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use egui::Color32;
 
 use crate::hw::bridge::{BridgeHandle, BridgeSnapshot, BridgeState, WatchdogStage};
+use crate::hw::rig::EmulatorRig;
 use crate::hw::telemetry::TelemetryLog;
-use crate::hw::tracker::{TrackerReader, TrackerSource, clock_offset};
+use crate::hw::tracker::{TrackerReader, TrackerSource};
 use crate::hw::{Bridge, HardwareConfig, Protocol};
 use crate::sim::Scenario;
+
+/// Which clock the bridge runs on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum HwClock {
+    /// Its own thread, on the wall clock.
+    #[default]
+    Wall,
+    /// The sim's clock, advanced by [`HwPanel::advance_to_sim_time`]: the
+    /// emulator only (a CAN bus keeps the wall clock).
+    Sim,
+}
+
+/// A running bridge.
+enum Link {
+    /// In its own thread on the wall clock.
+    Wall(BridgeHandle),
+    /// On the sim's clock: bridge time is `origin` + sim time, where `origin`
+    /// is the bridge time at which the session was armed (or first advanced).
+    Sim {
+        rig: Box<EmulatorRig>,
+        origin: Option<Duration>,
+    },
+}
+
+impl Link {
+    fn snapshot(&self) -> BridgeSnapshot {
+        match self {
+            Link::Wall(h) => h.snapshot(),
+            Link::Sim { rig, .. } => rig.snapshot(),
+        }
+    }
+    fn telemetry(&self) -> TelemetryLog {
+        match self {
+            Link::Wall(h) => h.telemetry(),
+            Link::Sim { rig, .. } => rig.telemetry(),
+        }
+    }
+    fn arm(&mut self) {
+        match self {
+            Link::Wall(h) => h.arm(),
+            Link::Sim { rig, .. } => {
+                // A refusal shows in the snapshot's disarm reason.
+                let now = rig.now;
+                let _ = rig.bridge.arm(now);
+            }
+        }
+    }
+    fn disarm(&mut self) {
+        match self {
+            Link::Wall(h) => h.disarm(),
+            Link::Sim { rig, .. } => rig.bridge.disarm(),
+        }
+    }
+    fn emergency_stop(&mut self) {
+        match self {
+            Link::Wall(h) => h.emergency_stop(),
+            Link::Sim { rig, .. } => rig.bridge.emergency_stop(),
+        }
+    }
+    /// Sends `forces` (N): once, stamped now, on the wall clock; on the sim's
+    /// clock at every cycle from now on, as a UI refreshing its sliders would
+    /// (`None` stops that).
+    fn set_forces(&mut self, forces: Option<&[f64]>) {
+        match self {
+            Link::Wall(h) => {
+                if let Some(f) = forces {
+                    h.set_forces(f);
+                }
+            }
+            Link::Sim { rig, .. } => {
+                rig.hold_forces = forces.map(<[f64]>::to_vec);
+                if let Some(f) = forces {
+                    rig.set_forces(f);
+                }
+            }
+        }
+    }
+    fn shutdown(self) {
+        match self {
+            Link::Wall(h) => h.shutdown(),
+            // Dropping the bridge sends 0x80 to every motor.
+            Link::Sim { rig, .. } => drop(rig),
+        }
+    }
+}
 
 /// Panel state.
 pub struct HwPanel {
     /// Interface spec: `can0`, `emulator`, `emulator:v3_5`.
     pub spec: String,
+    /// The clock the next Connect runs the bridge on.
+    pub clock: HwClock,
     config_path: Option<PathBuf>,
-    handle: Option<BridgeHandle>,
+    handle: Option<Link>,
     config: Option<HardwareConfig>,
     /// Send the sliders to the motors every frame.
     pub mirror: bool,
@@ -56,6 +151,7 @@ impl HwPanel {
     pub fn new(config_path: Option<PathBuf>) -> HwPanel {
         HwPanel {
             spec: "emulator".into(),
+            clock: HwClock::Wall,
             config_path,
             handle: None,
             config: None,
@@ -94,7 +190,15 @@ impl HwPanel {
 
     /// Writes the measured run of the current (or last) connection to `dir`
     /// (`scenario.toml`, `measured.csv`, `telemetry.csv`); returns a summary.
-    pub fn export_measured(&self, dir: &Path) -> Result<String, String> {
+    pub fn export_measured(&mut self, dir: &Path) -> Result<String, String> {
+        // After the session, the whole stream: a followed file is read to
+        // its end (its writer, an emulated camera, has stopped with the
+        // robot).
+        if !self.connected()
+            && let Some(t) = self.tracker.as_mut()
+        {
+            t.stop();
+        }
         let log = self
             .telemetry
             .as_ref()
@@ -109,21 +213,28 @@ impl HwPanel {
             .as_ref()
             .map(|t| t.samples())
             .unwrap_or_default();
-        let offset = if positions.is_empty() {
-            0.0
+        let estimate = if positions.is_empty() {
+            None
         } else {
-            tracker_offset(&positions, &rows).unwrap_or(0.0)
+            crate::loopback::tracker_offset(&nominal, &rows, &positions)
         };
+        let offset = estimate.unwrap_or(0.0);
         let run = crate::loopback::measured_run(&nominal, &rows, &positions, offset)
             .map_err(|e| e.to_string())?;
         run.write(dir).map_err(|e| e.to_string())?;
         Ok(format!(
-            "wrote {}: {} cycles, {} actuation entries, {} tracker samples (clock offset {:.3} s){}",
+            "wrote {}: {} cycles, {} actuation entries, {} tracker samples{}{}",
             dir.display(),
             rows.len(),
             run.scenario.actuation.len(),
             positions.len(),
-            offset,
+            match (positions.is_empty(), estimate) {
+                (true, _) => String::new(),
+                (false, Some(o)) => format!(" (clock offset {o:.3} s)"),
+                (false, None) => " (clock offset not found: the stream or the cables never \
+                     moved, or the nominal model does not run; 0 s used)"
+                    .to_string(),
+            },
             match log.dropped() {
                 0 => String::new(),
                 n => format!("; {n} cycles past the log's capacity were not kept"),
@@ -164,10 +275,29 @@ impl HwPanel {
             Some(t) => crate::loopback::load_plant_with_tracker(p, t),
             None => crate::loopback::load_plant(p),
         };
-        let result = crate::hw::cli::open_transport_with(&self.spec, &cfg.motor_ids, &loader)
-            .map_err(|e| e.to_string())
-            .and_then(|t| Bridge::new(cfg.clone(), t).map_err(|e| e.to_string()))
-            .and_then(|b| BridgeHandle::spawn(b).map_err(|e| e.to_string()));
+        let result = match self.clock {
+            HwClock::Sim => {
+                crate::hw::cli::open_emulator(&self.spec, &cfg.motor_ids, &loader)
+                    .map_err(|e| e.to_string())
+                    .and_then(|emu| {
+                        emu.ok_or_else(|| {
+                            "a CAN bus runs on the wall clock, not the sim's".to_string()
+                        })
+                    })
+                    .and_then(|emu| EmulatorRig::new(cfg.clone(), emu).map_err(|e| e.to_string()))
+                    .map(|rig| Link::Sim {
+                        rig: Box::new(rig),
+                        origin: None,
+                    })
+            }
+            HwClock::Wall => {
+                crate::hw::cli::open_transport_with(&self.spec, &cfg.motor_ids, &loader)
+                    .map_err(|e| e.to_string())
+                    .and_then(|t| Bridge::new(cfg.clone(), t).map_err(|e| e.to_string()))
+                    .and_then(|b| BridgeHandle::spawn(b).map_err(|e| e.to_string()))
+                    .map(Link::Wall)
+            }
+        };
         match result {
             Ok(h) => {
                 self.telemetry = Some(h.telemetry());
@@ -191,16 +321,54 @@ impl HwPanel {
     }
 
     /// Requests arming (a refusal shows in the snapshot's disarm reason).
-    pub fn arm(&self) {
-        if let Some(h) = &self.handle {
+    pub fn arm(&mut self) {
+        if let Some(h) = &mut self.handle {
             h.arm();
         }
+    }
+
+    /// On the sim's clock ([`HwClock::Sim`]): runs the bridge's cycles up to
+    /// sim time `t_s` (s). Sim time 0 is the bridge time at which this is
+    /// first called (after connecting and arming, which run on the bridge's
+    /// own cycles, see [`HwPanel::run_cycles`]). On the wall clock it does
+    /// nothing.
+    pub fn advance_to_sim_time(&mut self, t_s: f64) {
+        if let Some(Link::Sim { rig, origin }) = &mut self.handle {
+            let o = *origin.get_or_insert(rig.now);
+            let t = Duration::try_from_secs_f64(t_s.max(0.0)).unwrap_or(Duration::MAX);
+            rig.advance_to(o.saturating_add(t));
+        }
+    }
+
+    /// On the sim's clock, before the sim's time starts: runs `n` bridge
+    /// cycles (connecting, arming). On the wall clock it does nothing (the
+    /// bridge's thread cycles by itself).
+    pub fn run_cycles(&mut self, n: usize) {
+        if let Some(Link::Sim { rig, origin: None }) = &mut self.handle {
+            rig.steps(n);
+        }
+    }
+
+    /// On the sim's clock: the bridge's time since Connect.
+    pub fn bridge_time(&self) -> Option<Duration> {
+        match &self.handle {
+            Some(Link::Sim { rig, .. }) => Some(rig.now),
+            _ => None,
+        }
+    }
+
+    /// The clock of the running bridge (`None` when disconnected).
+    pub fn running_clock(&self) -> Option<HwClock> {
+        self.handle.as_ref().map(|l| match l {
+            Link::Wall(_) => HwClock::Wall,
+            Link::Sim { .. } => HwClock::Sim,
+        })
     }
 
     /// Emergency stop: 0x80 to every motor, latched until re-armed.
     pub fn emergency_stop(&mut self) {
         self.mirror = false;
-        if let Some(h) = &self.handle {
+        if let Some(h) = &mut self.handle {
             h.emergency_stop();
         }
     }
@@ -209,12 +377,14 @@ impl HwPanel {
     /// drives the motor of cable k; motors of cables without a slider hold
     /// the pretension), read the latest snapshot and cable displacement.
     pub fn update(&mut self, forces: &[f64]) {
-        let Some(h) = &self.handle else {
+        let Some(h) = &mut self.handle else {
             return;
         };
         let n = self.displacement.len();
         if self.mirror {
-            h.set_forces(&forces[..n.min(forces.len())]);
+            h.set_forces(Some(&forces[..n.min(forces.len())]));
+        } else {
+            h.set_forces(None);
         }
         let s = h.snapshot();
         if let (Some(tap), Some(log)) = (&self.rerun_tap, &self.telemetry)
@@ -302,7 +472,7 @@ impl HwPanel {
             if ui
                 .add_enabled(s.state == BridgeState::Connected, egui::Button::new("Arm"))
                 .clicked()
-                && let Some(h) = &self.handle
+                && let Some(h) = &mut self.handle
             {
                 h.arm();
                 *status = "arming the motors".into();
@@ -310,7 +480,7 @@ impl HwPanel {
             if ui
                 .add_enabled(s.state == BridgeState::Armed, egui::Button::new("Disarm"))
                 .clicked()
-                && let Some(h) = &self.handle
+                && let Some(h) = &mut self.handle
             {
                 h.disarm();
                 self.mirror = false;
@@ -427,39 +597,4 @@ impl Drop for HwPanel {
     fn drop(&mut self) {
         self.disconnect();
     }
-}
-
-/// The tracker clock against the bridge clock ([`clock_offset`]) from the
-/// distance of the first tracked guider from its start and the summed
-/// cable displacement.
-pub fn tracker_offset(
-    positions: &[crate::hw::tracker::PositionSample],
-    rows: &[crate::hw::telemetry::TelemetryRow],
-) -> Option<f64> {
-    let start = positions.first()?.guiders.first()?.1;
-    let a: Vec<(f64, f64)> = positions
-        .iter()
-        .filter_map(|p| {
-            let q = p.guiders.first()?.1;
-            let d = (0..3)
-                .map(|i| (q[i] - start[i]).powi(2))
-                .sum::<f64>()
-                .sqrt();
-            Some((p.t, d))
-        })
-        .collect();
-    let b: Vec<(f64, f64)> = rows
-        .iter()
-        .filter_map(|r| {
-            let mut sum = 0.0;
-            let mut at = None;
-            for m in &r.motors {
-                let s = m.sample.as_ref()?;
-                sum += s.cable_displacement_m.abs();
-                at = Some(s.sampled_at.as_secs_f64());
-            }
-            Some((at?, sum))
-        })
-        .collect();
-    clock_offset(&a, &b)
 }

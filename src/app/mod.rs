@@ -147,9 +147,15 @@ fn start_hardware_session(ui: &mut AppUi, arm: bool) -> Result<(), AppError> {
     if !arm {
         return Ok(());
     }
+    let sim_clock = ui.hardware.running_clock() == Some(hw_panel::HwClock::Sim);
     let start = Instant::now();
     let mut armed_asked = false;
     loop {
+        if sim_clock {
+            // The bridge's own cycles: connecting and arming take bridge
+            // time, not wall time.
+            ui.hardware.run_cycles(1);
+        }
         ui.hardware.update(&ui.forces);
         let s = ui.hardware.snapshot.clone();
         match s.as_ref().map(|s| s.state) {
@@ -167,7 +173,12 @@ fn start_hardware_session(ui: &mut AppUi, arm: bool) -> Result<(), AppError> {
             }
             _ => {}
         }
-        if start.elapsed() > HARDWARE_CONNECT_LIMIT {
+        if (if sim_clock {
+            ui.hardware.bridge_time().unwrap_or_default()
+        } else {
+            start.elapsed()
+        }) > HARDWARE_CONNECT_LIMIT
+        {
             let why = s
                 .and_then(|s| s.disarm_reason.or(s.fatal_error))
                 .unwrap_or_else(|| "the motors did not answer".into());
@@ -177,7 +188,9 @@ fn start_hardware_session(ui: &mut AppUi, arm: bool) -> Result<(), AppError> {
                 HARDWARE_CONNECT_LIMIT.as_secs()
             )));
         }
-        std::thread::sleep(Duration::from_millis(5));
+        if !sim_clock {
+            std::thread::sleep(Duration::from_millis(5));
+        }
     }
 }
 
@@ -334,6 +347,16 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
     ui.hardware.rerun_tap = hw_tap;
     ui.hardware.plant_tracker = opts.plant_tracker.clone();
     if let Some(h) = hardware {
+        // A headless session against the emulator runs on the sim's clock:
+        // the same session, cycle for cycle, on every run.
+        if opts.headless
+            && matches!(
+                crate::hw::cli::parse_spec(&h),
+                Ok(crate::hw::cli::InterfaceSpec::Emulator { .. })
+            )
+        {
+            ui.hardware.clock = hw_panel::HwClock::Sim;
+        }
         ui.hardware.spec = h;
         start_hardware_session(&mut ui, opts.headless)?;
     }
@@ -392,6 +415,9 @@ fn run_headless(
         let frame_start = Instant::now();
         ui.poll();
         let t = ui.latest.as_ref().map_or(0.0, |p| p.observation.t);
+        // The bridge's cycles up to now run under the sliders before this
+        // tick's actions.
+        ui.hardware.advance_to_sim_time(t);
         let tick = script.tick(t, &mut ui);
         if tick.quit || finish.due(t) {
             break;

@@ -75,7 +75,7 @@ fn noise_floor(q: Quantity) -> f64 {
 }
 
 /// Noise from the data, channel by channel: each sample's deviation from the
-/// straight line through its two neighbours (white noise of σ gives
+/// straight line through its two neighbours in that channel (white noise of σ gives
 /// σ √(1 + a² + b²) for the interpolation weights a, b; the signal's curvature
 /// adds little at camera rates), normalised and summarised by the median
 /// absolute deviation, which ignores the few samples at steps. Floors: see
@@ -83,13 +83,17 @@ fn noise_floor(q: Quantity) -> f64 {
 pub fn estimate_noise(m: &Measured) -> Noise {
     let mut per = Vec::with_capacity(m.channels.len());
     for c in &m.channels {
+        // The channel's own samples: a channel sampled apart from the others
+        // (a camera beside the encoders) has empty cells between its samples.
+        let own: Vec<(f64, f64)> = m
+            .times
+            .iter()
+            .zip(&c.values)
+            .filter_map(|(t, v)| v.map(|v| (*t, v)))
+            .collect();
         let mut d = Vec::new();
-        for k in 1..m.times.len().saturating_sub(1) {
-            let (Some(a), Some(b), Some(cn)) = (c.values[k - 1], c.values[k], c.values[k + 1])
-            else {
-                continue;
-            };
-            let (t0, t1, t2) = (m.times[k - 1], m.times[k], m.times[k + 1]);
+        for w in own.windows(3) {
+            let [(t0, a), (t1, b), (t2, cn)] = [w[0], w[1], w[2]];
             let wa = (t2 - t1) / (t2 - t0);
             let wb = (t1 - t0) / (t2 - t0);
             d.push(((b - (wa * a + wb * cn)) / (1.0 + wa * wa + wb * wb).sqrt()).abs());

@@ -249,6 +249,24 @@ pub fn open_transport_with(
     emulator_ids: &[u8],
     load_plant: PlantLoader<'_>,
 ) -> Result<Box<dyn Transport>, TransportError> {
+    match open_emulator(spec, emulator_ids, load_plant)? {
+        Some(emu) => Ok(Box::new(EmulatorTransport::realtime(Arc::new(Mutex::new(
+            emu,
+        ))))),
+        None => open_socketcan(spec),
+    }
+}
+
+/// The emulator of an `emulator...` spec (motors `emulator_ids`, with the
+/// plant of a `plant=FILE` spec attached), at time 0 on its own clock; `None`
+/// for a CAN interface. The caller chooses the clock: wrap it in
+/// [`EmulatorTransport::realtime`] for the wall clock, or drive it with
+/// [`super::rig::EmulatorRig`] on a fake one.
+pub fn open_emulator(
+    spec: &str,
+    emulator_ids: &[u8],
+    load_plant: PlantLoader<'_>,
+) -> Result<Option<Emulator>, TransportError> {
     match parse_spec(spec)? {
         InterfaceSpec::Emulator { protocol, plant } => {
             let mut emu = Emulator::new(protocol, emulator_ids);
@@ -256,10 +274,9 @@ pub fn open_transport_with(
                 let plant = load_plant(&p).map_err(TransportError::Plant)?;
                 emu.attach_plant(plant);
             }
-            let emu = Arc::new(Mutex::new(emu));
-            Ok(Box::new(EmulatorTransport::realtime(emu)))
+            Ok(Some(emu))
         }
-        InterfaceSpec::Can(iface) => open_socketcan(&iface),
+        InterfaceSpec::Can(_) => Ok(None),
     }
 }
 

@@ -13,7 +13,9 @@
 //!
 //! With a [`CablePlant`] attached ([`Emulator::attach_plant`]) the spring is
 //! replaced by a simulated robot: motor `i` (in ID-list order) winds the
-//! plant's cable `i`, its pull `max(0, Kt·η·I)/r` drives the robot, and its
+//! plant's cable `i`, its current follows the drive's target at once (no
+//! current-loop lag: the plant models its drives, [`CablePlant::drive`]),
+//! its pull `max(0, Kt·η·I)/r` drives the robot, and its
 //! output angle and speed are the robot's taken-in cable length and rate over
 //! the spool radius. A plant that fails leaves every motor silent (no more
 //! replies, as if the rig lost power), so the bridge disarms; the reason is
@@ -143,6 +145,9 @@ pub struct EmulatedMotor {
     pub faults: Faults,
     drive: DriveState,
     command_a: f64,
+    /// With a plant: the current the loop aims at, A, after the plant's
+    /// model of the drive ([`CablePlant::drive`]); the command otherwise.
+    drive_target_a: Option<f64>,
     current_a: f64,
     speed_rad_s: f64,
     angle_rad: f64,
@@ -161,6 +166,7 @@ impl EmulatedMotor {
             faults: Faults::default(),
             drive: DriveState::Off,
             command_a: 0.0,
+            drive_target_a: None,
             current_a: 0.0,
             speed_rad_s: 0.0,
             angle_rad: 0.0,
@@ -236,6 +242,15 @@ impl EmulatedMotor {
         self.drive == DriveState::Running && !self.errors().over_temperature
     }
 
+    /// The pull the command asks for, N (0 while the output is off).
+    fn commanded_pull_n(&self) -> f64 {
+        if !self.output_enabled() {
+            return 0.0;
+        }
+        let m = &self.model;
+        m.torque_constant_nm_per_a * m.efficiency * self.command_a / m.spool_radius_m
+    }
+
     /// The pull on the cable when a plant holds its other end, N: the output
     /// torque over the spool radius, never negative (a cable only pulls).
     pub fn plant_pull_n(&self) -> f64 {
@@ -247,11 +262,15 @@ impl EmulatedMotor {
     fn step_electrical(&mut self, dt: f64) {
         let m = self.model;
         let target = if self.output_enabled() {
-            self.command_a.clamp(-m.max_current_a, m.max_current_a)
+            self.drive_target_a
+                .unwrap_or(self.command_a)
+                .clamp(-m.max_current_a, m.max_current_a)
         } else {
             0.0
         };
-        let alpha = if m.current_time_constant_s > 0.0 {
+        // On a plant the drive is ideal (see `super::plant`): the current
+        // follows at once, and a plant models its drives' dynamics itself.
+        let alpha = if m.current_time_constant_s > 0.0 && !self.on_plant {
             1.0 - (-dt / m.current_time_constant_s).exp()
         } else {
             1.0
@@ -503,12 +522,38 @@ impl Emulator {
             let h = dt.as_secs_f64();
             for m in &mut self.motors {
                 m.check_comm_timeout(now);
+            }
+            self.drive_plant(now);
+            for m in &mut self.motors {
                 m.step_electrical(h);
                 if !m.on_plant {
                     m.step_spring(h);
                 }
             }
             self.step_plant(now);
+        }
+    }
+
+    /// Lets the plant shape the drives' targets ([`CablePlant::drive`]).
+    fn drive_plant(&mut self, now: Duration) {
+        let Some(plant) = self.plant.as_mut() else {
+            return;
+        };
+        if self.plant_error.is_some() {
+            return;
+        }
+        let mut asked: Vec<f64> = self
+            .motors
+            .iter()
+            .take(self.pulls.len())
+            .map(EmulatedMotor::commanded_pull_n)
+            .collect();
+        plant.drive(now, &mut asked);
+        for (m, pull) in self.motors.iter_mut().zip(asked) {
+            if m.on_plant {
+                let k = m.model.torque_constant_nm_per_a * m.model.efficiency;
+                m.drive_target_a = (k > 0.0).then(|| pull * m.model.spool_radius_m / k);
+            }
         }
     }
 

@@ -4,8 +4,9 @@
 //! [`super::emulator`]). With one, the motors' spools wind the cables of a
 //! simulated robot: every physics sub-step the emulator hands the plant each
 //! motor's pull, `T = max(0, Kt·η·I)/r` (N, the output torque over the spool
-//! radius: the drive is taken as ideal, its inertia and friction belong to the
-//! plant if anywhere), the plant advances to the emulator's clock, and the
+//! radius: the drive is taken as ideal, its current follows its target at
+//! once, and its lag, inertia and friction belong to the plant if anywhere,
+//! see [`CablePlant::drive`]), the plant advances to the emulator's clock, and the
 //! motor's output angle becomes the length of cable the robot has taken in
 //! over the spool radius, `θ = Δℓ/r`. The plant's own physics (its time step,
 //! its hidden effects) is its business; this module knows nothing of it.
@@ -26,6 +27,16 @@ pub trait CablePlant: Send {
     /// cable pulls `tensions_n` (N, one per cable, ≥ 0) that act from now on.
     /// A `t` not later than the plant's time only updates the pulls.
     fn advance_to(&mut self, t: Duration, tensions_n: &[f64]) -> Result<(), PlantError>;
+
+    /// The drives as the plant has them: `pulls_n` holds, per cable, the
+    /// pull the motor's current command asks for at `t` (N, the command's
+    /// torque over the spool radius; 0 while the output is off), and the
+    /// plant may replace each by the pull the drive's current loop aims at
+    /// instead (a latency, a lag, a dead band of the drive), so that the
+    /// motor current, and the tension the bridge reads from it, show that
+    /// behaviour. Called every physics sub-step before [`Self::advance_to`].
+    /// The default leaves the commands as they are.
+    fn drive(&mut self, _t: Duration, _pulls_n: &mut [f64]) {}
 
     /// Cable `k`'s length taken in since the plant started, m (positive when
     /// the robot's cable shortens, i.e. the spool winds in), and its rate, m/s.

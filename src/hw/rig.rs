@@ -1,5 +1,8 @@
 //! A bridge wired to an emulator on one fake clock: the harness of the
-//! hardware tests, usable by any test that needs "motors" without a bus.
+//! hardware tests, usable by any test that needs "motors" without a bus, and
+//! the app's hardware link when a headless scripted session drives the
+//! emulator (the session then runs on the sim's clock, so it is the same on
+//! every run whatever the machine's load).
 
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
@@ -7,6 +10,7 @@ use std::time::Duration;
 use super::bridge::{ArmError, Bridge, BridgeError, BridgeSnapshot};
 use super::config::HardwareConfig;
 use super::emulator::Emulator;
+use super::telemetry::TelemetryLog;
 use super::transport::{EmulatorTransport, SharedEmulator, lock_emulator};
 
 /// Bridge + emulator sharing a fake clock that starts at 0.
@@ -20,6 +24,9 @@ pub struct EmulatorRig {
     /// When set, every [`EmulatorRig::step`] first sends these forces, N,
     /// like a UI that refreshes its sliders every frame.
     pub hold_forces: Option<Vec<f64>>,
+    /// Every cycle's telemetry, as [`super::BridgeHandle::telemetry`] keeps
+    /// it for a bridge on the wall clock.
+    telemetry: TelemetryLog,
 }
 
 impl EmulatorRig {
@@ -32,7 +39,13 @@ impl EmulatorRig {
             bridge,
             now: Duration::ZERO,
             hold_forces: None,
+            telemetry: TelemetryLog::new(),
         })
+    }
+
+    /// The telemetry of every cycle so far.
+    pub fn telemetry(&self) -> TelemetryLog {
+        self.telemetry.clone()
     }
 
     /// Locks the emulator (fault injection, inspection).
@@ -50,6 +63,16 @@ impl EmulatorRig {
         }
         self.emu().advance_to(now);
         self.bridge.cycle(now);
+        self.telemetry.push(self.bridge.telemetry());
+    }
+
+    /// Runs every cycle due at or before `t` (none if `t` is not a full
+    /// period past the clock).
+    pub fn advance_to(&mut self, t: Duration) {
+        let period = self.bridge.config().cycle_period();
+        while self.now + period <= t {
+            self.step();
+        }
     }
 
     /// `n` cycles.

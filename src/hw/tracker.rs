@@ -332,6 +332,12 @@ impl TrackerReader {
         lock(&self.parser).bad_lines()
     }
 
+    /// Reads what is left (a file: to its end now) and stops the thread;
+    /// the samples stay readable.
+    pub fn stop(&mut self) {
+        self.stop_thread();
+    }
+
     /// Reads what is left, stops the thread and returns the parser.
     pub fn finish(mut self) -> TrackerParser {
         self.stop_thread();
@@ -354,80 +360,148 @@ impl Drop for TrackerReader {
 
 /// Grid step of [`clock_offset`], s.
 pub const OFFSET_GRID_S: f64 = 0.001;
-/// Largest offset [`clock_offset`] looks for, s.
+/// Largest offset [`clock_offset`] looks for, s, either side of the
+/// difference of the two streams' start times.
 pub const MAX_OFFSET_S: f64 = 1.0;
 
 /// Estimates the tracker clock against the bridge clock: `offset` such that
 /// a tracker time `t` is bridge time `t - offset`, s. `tracker` is the
-/// tracker's motion signal (e.g. the distance of a guider from where it
-/// started) and `bridge` the bridge's (e.g. the summed cable displacement),
-/// each as (time s on its own clock, value). Both are normalised by their
-/// largest excursion, cut after their first motion (until the signal first
-/// reaches 90% of its largest excursion, plus half that again), resampled on
-/// a [`OFFSET_GRID_S`] grid; the offset within ±[`MAX_OFFSET_S`] of the
-/// difference of the two start times that matches them best (least squares
-/// over the shift: the peak of the cross-correlation of the normalised
-/// signals) is returned, to the grid step. None when either signal never moves.
+/// tracker's motion signal (e.g. the guiders' coordinates) and `bridge` the
+/// bridge's (e.g. each cable's displacement), each as (time s on its own
+/// clock, one value per channel). See [`clock_offset_channels`].
 pub fn clock_offset(tracker: &[(f64, f64)], bridge: &[(f64, f64)]) -> Option<f64> {
-    fn onset(sig: &[(f64, f64)]) -> Option<(f64, Vec<f64>)> {
-        let (t0, v0) = *sig.first()?;
-        let dev: Vec<(f64, f64)> = sig.iter().map(|(t, v)| (*t, (v - v0).abs())).collect();
-        let peak = dev.iter().map(|d| d.1).fold(0.0, f64::max);
-        if peak.is_nan() || peak <= 0.0 {
-            return None;
-        }
-        // The first motion: up to the first time it reaches 90% of its peak.
-        let end = dev.iter().find(|d| d.1 >= 0.9 * peak)?.0;
-        let t_end = end + 0.5 * (end - t0).max(0.05);
-        let n = ((t_end - t0) / OFFSET_GRID_S).ceil() as usize + 1;
-        let mut out = Vec::with_capacity(n);
-        let mut j = 0;
-        for i in 0..n {
-            let t = t0 + i as f64 * OFFSET_GRID_S;
-            while j + 1 < dev.len() && dev[j + 1].0 <= t {
-                j += 1;
-            }
-            let v = match dev.get(j + 1) {
-                Some(b) if b.0 > dev[j].0 => {
-                    let a = dev[j];
-                    let s = ((t - a.0) / (b.0 - a.0)).clamp(0.0, 1.0);
-                    a.1 + s * (b.1 - a.1)
-                }
-                _ => dev[j].1,
-            };
-            out.push((v / peak).min(1.0));
-        }
-        Some((t0, out))
+    let one = |s: &[(f64, f64)]| s.iter().map(|(t, v)| (*t, vec![*v])).collect::<Vec<_>>();
+    clock_offset_channels(&one(tracker), &one(bridge))
+}
+
+/// [`clock_offset`] for signals of several channels.
+///
+/// For each candidate offset on a [`OFFSET_GRID_S`] grid within
+/// ±[`MAX_OFFSET_S`] of the difference of the two start times, the bridge
+/// channels are read (linearly interpolated, held at their first and last
+/// values outside their span: before the bridge starts the robot rests) at
+/// the tracker's sample times shifted onto the bridge clock, and every
+/// tracker channel is fitted by least squares as a constant plus a linear
+/// combination of them. The offset with the smallest total squared residual
+/// is returned, to the grid step. This is the cross-correlation of the
+/// motion generalised to many channels: near rest, a guider's displacement
+/// is a linear function of the cable displacements (the kinematics'
+/// Jacobian), so the fit needs no model of the robot, and it uses every
+/// motion of the run, not only the first. None when either signal never
+/// moves, or the channels are not the same in every sample.
+pub fn clock_offset_channels(
+    tracker: &[(f64, Vec<f64>)],
+    bridge: &[(f64, Vec<f64>)],
+) -> Option<f64> {
+    let ny = tracker.first()?.1.len();
+    let nx = bridge.first()?.1.len();
+    let finite = |s: &[(f64, Vec<f64>)], n: usize| {
+        s.iter()
+            .all(|(t, v)| t.is_finite() && v.len() == n && v.iter().all(|x| x.is_finite()))
+    };
+    if ny == 0 || nx == 0 || !finite(tracker, ny) || !finite(bridge, nx) {
+        return None;
     }
-    let (ta, a) = onset(tracker)?;
-    let (tb, b) = onset(bridge)?;
-    // A(ta + i·g) = B(ta + i·g - offset) = b[i + k] for offset = ta - tb - k·g.
-    let at = |v: &[f64], i: i64| -> f64 {
-        if i < 0 {
-            0.0
-        } else {
-            v.get(i as usize)
-                .copied()
-                .unwrap_or_else(|| v.last().copied().unwrap_or(0.0))
+    let moves = |s: &[(f64, Vec<f64>)], n: usize| {
+        (0..n).any(|c| s.iter().any(|(_, v)| v[c] != s[0].1[c]))
+    };
+    if !moves(tracker, ny) || !moves(bridge, nx) {
+        return None;
+    }
+    // Centre the tracker channels: the constant of each fit.
+    let n = tracker.len() as f64;
+    let y_mean: Vec<f64> = (0..ny)
+        .map(|c| tracker.iter().map(|(_, v)| v[c]).sum::<f64>() / n)
+        .collect();
+    let y_ss: f64 = tracker
+        .iter()
+        .map(|(_, v)| (0..ny).map(|c| (v[c] - y_mean[c]).powi(2)).sum::<f64>())
+        .sum();
+    let read = |t: f64, out: &mut [f64]| {
+        let j = bridge.partition_point(|(tb, _)| *tb <= t);
+        match (j.checked_sub(1).map(|i| &bridge[i]), bridge.get(j)) {
+            (Some(a), Some(b)) if b.0 > a.0 => {
+                let s = (t - a.0) / (b.0 - a.0);
+                for (c, o) in out.iter_mut().enumerate() {
+                    *o = a.1[c] + s * (b.1[c] - a.1[c]);
+                }
+            }
+            (Some(a), _) => out.copy_from_slice(&a.1),
+            (None, Some(b)) => out.copy_from_slice(&b.1),
+            (None, None) => out.fill(0.0),
         }
     };
+    let (ta, tb) = (tracker[0].0, bridge[0].0);
     let g = OFFSET_GRID_S;
     let k_lo = ((ta - tb - MAX_OFFSET_S) / g).ceil() as i64;
     let k_hi = ((ta - tb + MAX_OFFSET_S) / g).floor() as i64;
-    let span = (MAX_OFFSET_S / g) as i64;
-    let len = a.len().max(b.len()) as i64;
-    let mut best = (f64::INFINITY, 0i64);
+    // The bridge channels at the shifted tracker times, row by row.
+    let mut rows = vec![0.0; tracker.len() * nx];
+    let mut x_mean = vec![0.0; nx];
+    let mut best: Option<(f64, f64)> = None;
     for k in k_lo..=k_hi {
-        let mut sq = 0.0;
-        for i in -span..len + span {
-            let d = at(&a, i) - at(&b, i + k);
-            sq += d * d;
+        let offset = k as f64 * g;
+        // Normal equations of the centred fit: Sxx b = Sxy per channel.
+        for ((t, _), r) in tracker.iter().zip(rows.chunks_exact_mut(nx)) {
+            read(t - offset, r);
         }
-        if sq < best.0 {
-            best = (sq, k);
+        x_mean.fill(0.0);
+        for r in rows.chunks_exact(nx) {
+            for (m, v) in x_mean.iter_mut().zip(r) {
+                *m += v / n;
+            }
+        }
+        let mut sxx = nalgebra::DMatrix::<f64>::zeros(nx, nx);
+        let mut sxy = nalgebra::DMatrix::<f64>::zeros(nx, ny);
+        for (r, (_, y)) in rows.chunks_exact(nx).zip(tracker) {
+            for a in 0..nx {
+                let xa = r[a] - x_mean[a];
+                for b in 0..nx {
+                    sxx[(a, b)] += xa * (r[b] - x_mean[b]);
+                }
+                for c in 0..ny {
+                    sxy[(a, c)] += xa * (y[c] - y_mean[c]);
+                }
+            }
+        }
+        // In correlation form, so that channels of different units (m, N)
+        // weigh alike: a channel that does not move over the tracker's span
+        // carries nothing, and a small ridge keeps the solve defined.
+        let scale: Vec<f64> = (0..nx).map(|a| sxx[(a, a)].sqrt()).collect();
+        if scale.iter().all(|d| !(*d > 0.0)) {
+            continue;
+        }
+        for a in 0..nx {
+            for b in 0..nx {
+                sxx[(a, b)] = if scale[a] > 0.0 && scale[b] > 0.0 {
+                    sxx[(a, b)] / (scale[a] * scale[b])
+                } else {
+                    0.0
+                };
+            }
+            sxx[(a, a)] = if scale[a] > 0.0 { 1.0 + 1e-9 } else { 1.0 };
+            for c in 0..ny {
+                sxy[(a, c)] = if scale[a] > 0.0 {
+                    sxy[(a, c)] / scale[a]
+                } else {
+                    0.0
+                };
+            }
+        }
+        let Some(chol) = sxx.clone().cholesky() else {
+            continue;
+        };
+        let beta = chol.solve(&sxy);
+        // Residual SS = Syy - tr(betaᵀ Sxy).
+        let explained: f64 = (0..ny)
+            .map(|c| (0..nx).map(|a| beta[(a, c)] * sxy[(a, c)]).sum::<f64>())
+            .sum();
+        let sse = y_ss - explained;
+        if best.is_none_or(|(b, _)| sse < b) {
+            best = Some((sse, offset));
         }
     }
-    Some(ta - tb - best.1 as f64 * g)
+    best.map(|(_, o)| o)
 }
 
 #[cfg(test)]
