@@ -432,7 +432,10 @@ pub fn tracker_offset(
         .iter()
         .map(|o| {
             let wound = rest.iter().zip(&o.cable_length).map(|(r, l)| r - l);
-            (o0 + o.t, wound.chain(o.cable_tension_top.iter().copied()).collect())
+            (
+                o0 + o.t,
+                wound.chain(o.cable_tension_top.iter().copied()).collect(),
+            )
         })
         .collect();
     let sim_guiders: Vec<(f64, Vec<f64>)> = sim

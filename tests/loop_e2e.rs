@@ -81,7 +81,10 @@ fn session(dir: &Path, plant: &str, camera: bool) -> Run {
     .arg(&out);
     if camera {
         let cam = dir.join("camera.csv");
-        cmd.arg("--plant-tracker").arg(&cam).arg("--tracker").arg(&cam);
+        cmd.arg("--plant-tracker")
+            .arg(&cam)
+            .arg("--tracker")
+            .arg(&cam);
     }
     let o = cmd.output().unwrap();
     let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
@@ -194,7 +197,12 @@ fn hidden_softer_chambers_are_named_from_the_cables_and_the_camera() {
     let s = discrepancy(&soft.dir);
     assert_eq!(s["verdict_kind"], "explained", "{}", s["verdict"]);
     assert_eq!(s["effect"], "stiffness_scale", "{}", s["verdict"]);
-    assert_eq!(s["effects"].as_array().map(Vec::len), Some(1), "{}", s["verdict"]);
+    assert_eq!(
+        s["effects"].as_array().map(Vec::len),
+        Some(1),
+        "{}",
+        s["verdict"]
+    );
     // The fitted factors (reference: the hidden 0.8; tolerance: the fit's
     // own 95% interval, at least 0.005 for the loop's drive and sensors,
     // which the nominal model does not have).

@@ -276,20 +276,16 @@ impl HwPanel {
             None => crate::loopback::load_plant(p),
         };
         let result = match self.clock {
-            HwClock::Sim => {
-                crate::hw::cli::open_emulator(&self.spec, &cfg.motor_ids, &loader)
-                    .map_err(|e| e.to_string())
-                    .and_then(|emu| {
-                        emu.ok_or_else(|| {
-                            "a CAN bus runs on the wall clock, not the sim's".to_string()
-                        })
-                    })
-                    .and_then(|emu| EmulatorRig::new(cfg.clone(), emu).map_err(|e| e.to_string()))
-                    .map(|rig| Link::Sim {
-                        rig: Box::new(rig),
-                        origin: None,
-                    })
-            }
+            HwClock::Sim => crate::hw::cli::open_emulator(&self.spec, &cfg.motor_ids, &loader)
+                .map_err(|e| e.to_string())
+                .and_then(|emu| {
+                    emu.ok_or_else(|| "a CAN bus runs on the wall clock, not the sim's".to_string())
+                })
+                .and_then(|emu| EmulatorRig::new(cfg.clone(), emu).map_err(|e| e.to_string()))
+                .map(|rig| Link::Sim {
+                    rig: Box::new(rig),
+                    origin: None,
+                }),
             HwClock::Wall => {
                 crate::hw::cli::open_transport_with(&self.spec, &cfg.motor_ids, &loader)
                     .map_err(|e| e.to_string())

@@ -42,6 +42,11 @@ pub struct Noise {
     /// Per measured channel (in the order of [`Measured::channels`]), in the
     /// channel's unit: what its residuals are whitened by.
     pub channels: Vec<f64>,
+    /// Per measured channel, the step its values are quantised to (its
+    /// unit), when they lie on a lattice: an encoder's count, a current
+    /// sensor's least significant bit. None for a channel of continuous
+    /// values. See [`quantum`].
+    pub quanta: Vec<Option<f64>>,
 }
 
 impl Noise {
@@ -49,6 +54,48 @@ impl Noise {
     pub fn of(&self, i: usize) -> f64 {
         self.channels[i]
     }
+
+    /// Whether channel `i`'s error is mostly its quantisation: a quantiser's
+    /// error is a function of the true value, so it stays put while the
+    /// value holds still and is not white, whatever the model.
+    pub fn quantisation_dominated(&self, i: usize) -> bool {
+        self.quanta
+            .get(i)
+            .copied()
+            .flatten()
+            .is_some_and(|q| q / 12f64.sqrt() >= 0.5 * self.channels[i])
+    }
+}
+
+/// Least number of value changes from which a channel's lattice is judged.
+const QUANTUM_MIN_CHANGES: usize = 20;
+
+/// The step `q` that a channel's samples are quantised to, when every change
+/// between consecutive samples is a whole multiple of one step (to 1e-6 of
+/// it, for the rounding of values printed in decimal) and at least
+/// [`QUANTUM_MIN_CHANGES`] changes show it. The step is the smallest change.
+/// A continuous signal with noise has changes of every size, and none is
+/// found.
+pub fn quantum(values: &[f64]) -> Option<f64> {
+    let changes: Vec<f64> = values
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .filter(|d| *d > 0.0)
+        .collect();
+    if changes.len() < QUANTUM_MIN_CHANGES {
+        return None;
+    }
+    let scale = values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let q = changes.iter().copied().fold(f64::INFINITY, f64::min);
+    // Below the values' own rounding a "step" is noise in the last digits.
+    if q <= scale * 1e-12 {
+        return None;
+    }
+    let on_lattice = changes.iter().all(|d| {
+        let n = (d / q).round();
+        (d - n * q).abs() <= 1e-6 * q * n.max(1.0) + scale * 1e-12
+    });
+    on_lattice.then_some(q)
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -78,10 +125,15 @@ fn noise_floor(q: Quantity) -> f64 {
 /// straight line through its two neighbours in that channel (white noise of σ gives
 /// σ √(1 + a² + b²) for the interpolation weights a, b; the signal's curvature
 /// adds little at camera rates), normalised and summarised by the median
-/// absolute deviation, which ignores the few samples at steps. Floors: see
-/// [`noise_floor`].
+/// absolute deviation, which ignores the few samples at steps. A channel
+/// quantised to a step `q` (see [`quantum`]) whose deviation stays within
+/// one step has the quantiser's error, `q / √12` (uniform over one step):
+/// there the deviation is zero on the staircase's flats and half a step
+/// where it climbs, which says nothing of the noise. Over several steps the
+/// two add in quadrature. Floors: see [`noise_floor`].
 pub fn estimate_noise(m: &Measured) -> Noise {
     let mut per = Vec::with_capacity(m.channels.len());
+    let mut quanta = Vec::with_capacity(m.channels.len());
     for c in &m.channels {
         // The channel's own samples: a channel sampled apart from the others
         // (a camera beside the encoders) has empty cells between its samples.
@@ -99,12 +151,20 @@ pub fn estimate_noise(m: &Measured) -> Noise {
             d.push(((b - (wa * a + wb * cn)) / (1.0 + wa * wa + wb * wb).sqrt()).abs());
         }
         let med = median(&mut d);
-        let floor = noise_floor(c.quantity);
-        per.push(if med.is_finite() {
-            (1.4826 * med).max(floor)
-        } else {
-            floor
-        });
+        let sigma = if med.is_finite() { 1.4826 * med } else { 0.0 };
+        let vals: Vec<f64> = own.iter().map(|(_, v)| *v).collect();
+        let q = quantum(&vals);
+        let est = match q {
+            // Noise within one step: the deviation measures the staircase
+            // (half a step wherever the value moves), not the noise; the
+            // quantiser's error is what is left.
+            Some(q) if sigma <= q => q / 12f64.sqrt(),
+            // Noise over several steps: the quantiser's error adds to it.
+            Some(q) => (sigma * sigma + q * q / 12.0).sqrt(),
+            None => sigma,
+        };
+        per.push(est.max(noise_floor(c.quantity)));
+        quanta.push(q);
     }
     let pooled = |pick: fn(Quantity) -> bool| {
         let mut v: Vec<f64> = m
@@ -121,6 +181,7 @@ pub fn estimate_noise(m: &Measured) -> Noise {
         pos: pooled(Quantity::is_position),
         theta: pooled(|q| q == Quantity::Theta),
         channels: per,
+        quanta,
     }
 }
 
@@ -347,15 +408,29 @@ pub fn gaps(m: &Measured, p: &Prediction, noise: &Noise, w: Window) -> Gaps {
 }
 
 /// Pooled lag-1 autocorrelation of the residual over consecutive samples of
-/// each channel in `w`, and the number of pairs. White noise gives about
-/// N(0, 1/pairs); a model error gives a large positive value.
-pub fn lag1_autocorrelation(m: &Measured, p: &Prediction, w: Window) -> (f64, usize) {
+/// each channel in `w`, and the number of pairs. Consecutive means the
+/// channel's own consecutive samples: a camera's rows between the encoders'
+/// pair with each other, not with the empty cells between them; a sample
+/// outside `w` breaks the chain. Channels whose error is mostly quantisation
+/// ([`Noise::quantisation_dominated`]) are left out: their error is
+/// correlated by construction. White noise gives about N(0, 1/pairs); a
+/// model error gives a large positive value.
+pub fn lag1_autocorrelation(
+    m: &Measured,
+    p: &Prediction,
+    noise: &Noise,
+    w: Window,
+) -> (f64, usize) {
     let (mut num, mut den, mut pairs) = (0.0, 0.0, 0usize);
     for ci in 0..m.channels.len() {
+        if noise.quantisation_dominated(ci) {
+            continue;
+        }
+        // The channel's own samples, in order; None for one outside `w`.
         let e: Vec<Option<f64>> = channel_residuals(m, p, ci)
             .into_iter()
             .enumerate()
-            .map(|(k, v)| v.filter(|_| w.contains(k)))
+            .filter_map(|(k, v)| v.map(|v| Some(v).filter(|_| w.contains(k))))
             .collect();
         let vals: Vec<f64> = e.iter().flatten().copied().collect();
         if vals.len() < 3 {
@@ -385,8 +460,8 @@ pub fn lag1_autocorrelation(m: &Measured, p: &Prediction, w: Window) -> (f64, us
 
 /// Whether the residual in `w` is structured rather than white: its pooled
 /// lag-1 autocorrelation exceeds 5 standard errors of white noise.
-pub fn is_structured(m: &Measured, p: &Prediction, w: Window) -> (bool, f64, f64) {
-    let (r1, pairs) = lag1_autocorrelation(m, p, w);
+pub fn is_structured(m: &Measured, p: &Prediction, noise: &Noise, w: Window) -> (bool, f64, f64) {
+    let (r1, pairs) = lag1_autocorrelation(m, p, noise, w);
     let limit = 5.0 / (pairs.max(1) as f64).sqrt();
     (r1 > limit, r1, limit)
 }
@@ -413,9 +488,12 @@ pub struct Localisation {
     pub motion: Vec<ClassGap>,
     /// Level of the total commanded cable force.
     pub load_level: Vec<ClassGap>,
-    /// Pooled lag-1 autocorrelation of the residual, and its white-noise limit.
+    /// Pooled lag-1 autocorrelation of the residual, its white-noise limit,
+    /// and the number of sample pairs behind it (0 when every channel's
+    /// error is mostly quantisation, which no whiteness test can judge).
     pub lag1: f64,
     pub lag1_limit: f64,
+    pub lag1_pairs: usize,
     /// Lag (s) that best aligns the nominal prediction with the measurement
     /// (measured(t) ≈ nominal(t - lag)), and the RMS error there, mm.
     pub best_shift_s: f64,
@@ -550,6 +628,7 @@ pub fn localise(
     m: &Measured,
     p: &Prediction,
     sc: &Scenario,
+    noise: &Noise,
     w: Window,
     shifted: impl Fn(f64) -> Option<Prediction>,
 ) -> Localisation {
@@ -614,7 +693,7 @@ pub fn localise(
             "cable forces ≥ 20 N".into()
         })
     });
-    let (lag1, pairs) = lag1_autocorrelation(m, p, w);
+    let (lag1, pairs) = lag1_autocorrelation(m, p, noise, w);
     // Correlations on the top observed guider, pooled over its observed axes.
     let (mut rv, mut vv, mut rd, mut dd, mut rf, mut ff) =
         (vec![], vec![], vec![], vec![], vec![], vec![]);
@@ -658,6 +737,7 @@ pub fn localise(
         load_level,
         lag1,
         lag1_limit: 5.0 / (pairs.max(1) as f64).sqrt(),
+        lag1_pairs: pairs,
         best_shift_s: best_shift,
         best_shift_rmse_mm: best_rmse,
         corr_velocity: corr(&rv, &vv),

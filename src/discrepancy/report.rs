@@ -276,8 +276,17 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
     let cols: Vec<String> = m
         .channels
         .iter()
-        .zip(&out.noise.channels)
-        .map(|(c, n)| format!("{} (noise {} {})", c.name(), fmt_num(*n), c.quantity.unit()))
+        .zip(out.noise.channels.iter().zip(&out.noise.quanta))
+        .map(|(c, (n, q))| match q {
+            Some(q) => format!(
+                "{} (noise {} {u}, quantised in steps of {} {u})",
+                c.name(),
+                fmt_num(*n),
+                fmt_num(*q),
+                u = c.quantity.unit()
+            ),
+            None => format!("{} (noise {} {})", c.name(), fmt_num(*n), c.quantity.unit()),
+        })
         .collect();
     let _ = writeln!(
         s,
@@ -411,17 +420,25 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
         &l.motion,
     );
     class_table(&mut s, "load level", &l.load_level);
-    let _ = writeln!(
-        s,
-        "- Residual structure: lag-1 autocorrelation {:.3} (white noise would stay below {:.3}): the residual is {}.",
-        l.lag1,
-        l.lag1_limit,
-        if l.lag1 > l.lag1_limit {
-            "structured, a model error"
-        } else {
-            "white, consistent with noise"
-        }
-    );
+    if l.lag1_pairs == 0 {
+        let _ = writeln!(
+            s,
+            "- Residual structure: not tested; every measured channel's error is mostly its quantisation, which is not white whatever the model."
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "- Residual structure: lag-1 autocorrelation {:.3} over {} sample pairs (white noise would stay below {:.3}): the residual is {}.",
+            l.lag1,
+            l.lag1_pairs,
+            l.lag1_limit,
+            if l.lag1 > l.lag1_limit {
+                "structured, a model error"
+            } else {
+                "white, consistent with noise"
+            }
+        );
+    }
     let _ = writeln!(
         s,
         "- Best time shift of the nominal run: {:+.0} ms (RMSE {:.2} mm{}).",

@@ -877,7 +877,7 @@ fn fit_set(
     cand.holdout_after_mm = gaps(ctx.m, &pred, &ctx.noise, ctx.val.judge()).overall_mm;
     cand.holdout_mse = ctx.holdout_mse(&pred);
     cand.whitened_rms = analysis::whitened_rms(ctx.m, &pred, &ctx.noise, Window::All);
-    let (_, r1, lim) = is_structured(ctx.m, &pred, Window::All);
+    let (_, r1, lim) = is_structured(ctx.m, &pred, &ctx.noise, Window::All);
     cand.explains = cand.whitened_rms <= AGREE_RMS && white_enough(r1, lim);
     cand.holdout_ratio = cand.holdout_mse / nominal.holdout_mse.max(1e-300);
     if k_free == 0 {
@@ -1159,7 +1159,7 @@ pub fn run_workflow(
         }
         Some(out)
     };
-    let localisation = analysis::localise(m, &nominal, scenario, Window::All, shifted);
+    let localisation = analysis::localise(m, &nominal, scenario, &ctx.noise, Window::All, shifted);
     let x_nom: Vec<f64> = ctx.params.iter().map(|p| p.spec.off).collect();
 
     // The base: the nominal model, with the camera frame registered.
@@ -1319,7 +1319,7 @@ pub fn run_workflow(
         }
     };
     let nominal_white = {
-        let (st, _, _) = is_structured(m, &base_pred, Window::All);
+        let (st, _, _) = is_structured(m, &base_pred, &ctx.noise, Window::All);
         !st && analysis::whitened_rms(m, &base_pred, &ctx.noise, Window::All) <= AGREE_RMS
     };
     let mut cands: Vec<Candidate> = Vec::new();
@@ -1517,8 +1517,8 @@ pub fn run_workflow(
             .and_then(|mm| predict(&mm, scenario, &m.times).ok())
             .unwrap_or_else(|| base_pred.clone())
     };
-    let (_, r_b, lim_b) = is_structured(m, &base_pred, Window::All);
-    let (_, r_a, lim_a) = is_structured(m, &augmented, Window::All);
+    let (_, r_b, lim_b) = is_structured(m, &base_pred, &ctx.noise, Window::All);
+    let (_, r_a, lim_a) = is_structured(m, &augmented, &ctx.noise, Window::All);
     let rms_before = analysis::whitened_rms(m, &base_pred, &ctx.noise, Window::All);
     let rms_after = analysis::whitened_rms(m, &augmented, &ctx.noise, Window::All);
     let kind = if !chosen.is_empty() {
@@ -1551,7 +1551,7 @@ pub fn run_workflow(
     } else {
         augmented
     };
-    let (_, r_a, lim_a) = is_structured(m, &augmented, Window::All);
+    let (_, r_a, lim_a) = is_structured(m, &augmented, &ctx.noise, Window::All);
     Ok(Outcome {
         nominal_train: gaps(m, &nominal, &ctx.noise, ctx.val.train()),
         nominal_holdout: gaps(m, &nominal, &ctx.noise, ctx.val.judge()),

@@ -402,9 +402,8 @@ pub fn clock_offset_channels(
     if ny == 0 || nx == 0 || !finite(tracker, ny) || !finite(bridge, nx) {
         return None;
     }
-    let moves = |s: &[(f64, Vec<f64>)], n: usize| {
-        (0..n).any(|c| s.iter().any(|(_, v)| v[c] != s[0].1[c]))
-    };
+    let moves =
+        |s: &[(f64, Vec<f64>)], n: usize| (0..n).any(|c| s.iter().any(|(_, v)| v[c] != s[0].1[c]));
     if !moves(tracker, ny) || !moves(bridge, nx) {
         return None;
     }
