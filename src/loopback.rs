@@ -18,8 +18,9 @@
 //!   CSV of cable lengths (`cable<k>_len`, m: the nominal model's initial
 //!   length minus the displacement the encoder counted; the workflow compares
 //!   lengths up to a constant) and tensions (`cable<k>_tension`, N, from the
-//!   motor currents), plus guider positions when a position stream was
-//!   attached.
+//!   motor currents, each at the time of the frame that set its current:
+//!   the cycle before the reply), plus guider positions when a position
+//!   stream was attached.
 //!
 //! This module is where `hw` and `sim` meet; neither knows the other.
 
@@ -541,14 +542,23 @@ pub fn measured_run(
     };
     let width = 2 * motors + 3 * guiders.len();
     let mut table: BTreeMap<Duration, Vec<Option<f64>>> = BTreeMap::new();
+    // A motor's reply carries the current from before the frame of its own
+    // cycle acts: the current the previous cycle's frame set, which flowed
+    // since that cycle. A simulation places a force at the time it starts
+    // to act (a step's observation shows the force of the step it begins),
+    // so each tension goes to the time of the same motor's previous sample;
+    // the first sample's time takes the second's, the last has none.
+    let mut previous: Vec<Option<Duration>> = vec![None; motors];
     for r in rows {
         for (k, m) in r.motors.iter().enumerate() {
             if let Some(s) = &m.sample {
-                let row = table
-                    .entry(s.sampled_at.max(origin))
-                    .or_insert_with(|| vec![None; width]);
-                row[k] = Some(rest[k] - s.cable_displacement_m);
-                row[motors + k] = Some(s.cable_tension_n);
+                let at = s.sampled_at.max(origin);
+                table.entry(at).or_insert_with(|| vec![None; width])[k] =
+                    Some(rest[k] - s.cable_displacement_m);
+                if let Some(before) = previous[k].replace(at) {
+                    table.entry(before).or_insert_with(|| vec![None; width])[motors + k] =
+                        Some(s.cable_tension_n);
+                }
             }
         }
     }

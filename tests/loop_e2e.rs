@@ -239,6 +239,12 @@ fn a_hidden_drive_delay_is_named() {
     let s = discrepancy(&run.dir);
     assert_eq!(s["verdict_kind"], "explained", "{}", s["verdict"]);
     assert_eq!(s["effect"], "actuation_delay", "{}", s["verdict"]);
+    assert_eq!(
+        s["effects"].as_array().map(Vec::len),
+        Some(1),
+        "{}",
+        s["verdict"]
+    );
     // Reference: the hidden 30 ms; tolerance 2 ms: one bridge cycle, the
     // resolution at which the motors see a new command.
     let (v, ci) = param(&s, "actuation_delay");

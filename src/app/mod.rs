@@ -5,7 +5,8 @@
 //! - [`ui`]: the controller: lays out the panels, carries out their intents.
 //! - [`panels`]: one struct per panel, each returning what the user asked for.
 //! - [`camera`]: orbit / pan / zoom, picking rays, the drag plane.
-//! - [`teleop`]: inverse statics for task-space teleop.
+//! - [`teleop`]: the worker thread of task-space teleop (the inverse statics
+//!   is [`crate::sim::inverse`]).
 //! - [`hw_panel`]: the hardware panel over [`crate::hw`].
 //! - [`measured`]: a measured run played with the sim, its ghost, the
 //!   residual tracker (sim thread) and panel.

@@ -1,10 +1,7 @@
 //! The simulation sampled at the measured times: every guider's position and
 //! bending angle, linearly interpolated between the two integration steps
 //! around each sample time (an observation is computed only at those steps),
-//! and each cable's length and motor-side tension. A tension is read as a
-//! sensor reads it: a sample at time t sees the force that acted up to t, so
-//! a sample at the very time a command changes (a motor's reply to the frame
-//! that carries the change) still shows the force before it.
+//! and each cable's length and motor-side tension.
 //!
 //! The observation-side effects of the model act here: `clock_offset` moves
 //! the sample times onto the robot's clock, `measurement_frame` maps the guider
@@ -133,6 +130,10 @@ fn lerp(a: &Sample, b: &Sample, s: f64) -> Sample {
     }
 }
 
+/// How close to a step's end (s) a sample time counts as that instant: far
+/// below any step, far above the rounding of a sum of steps.
+const ON_STEP: f64 = 1e-9;
+
 /// Simulate `model` under the inputs of `scenario` (its input-side effects
 /// included) from the scenario's initial condition up to the last of `times`
 /// (s, increasing, on the measurement's clock), and sample it there. Times
@@ -149,8 +150,14 @@ pub fn predict(model: &Model, scenario: &Scenario, times: &[f64]) -> Result<Pred
     let steps = step_count(t_end, dt) + 1;
     let mut out: Vec<(Sample, Vec<f64>)> = Vec::with_capacity(times.len());
     let mut idx = 0;
-    // Samples up to the start see the forces of the robot's past.
+    // Samples before the start see the forces of the robot's past; one at the
+    // start sees the first step's (a command at t = 0 acts from t = 0).
     let past = shaper.past_output();
+    let at_start = {
+        let mut peek = shaper.clone();
+        let f = peek.apply(state.t, dt, scenario.inputs_at(state.t).motor_forces);
+        f.into_iter().map(|f| f.max(0.0)).collect::<Vec<_>>()
+    };
     let mut prev = observe(model, scenario, &state, &mut ws)?;
     while idx < times.len() && times[idx] <= state.t {
         out.push((
@@ -158,15 +165,16 @@ pub fn predict(model: &Model, scenario: &Scenario, times: &[f64]) -> Result<Pred
                 guiders: prev.guiders.clone(),
                 lengths: prev.lengths.clone(),
             },
-            past.clone(),
+            if times[idx] < state.t {
+                past.clone()
+            } else {
+                at_start.clone()
+            },
         ));
         idx += 1;
     }
     let mut prev_fresh = true;
     let mut force = past;
-    // Within this of a step's start a sample lies at the start (the times
-    // are sums of steps, rounded).
-    let at_start_eps = 1e-9;
     let nc = model.cable_count();
     for _ in 0..steps {
         if idx >= times.len() {
@@ -174,28 +182,23 @@ pub fn predict(model: &Model, scenario: &Scenario, times: &[f64]) -> Result<Pred
         }
         let t0 = state.t;
         let t1 = t0 + dt;
-        let needed = times[idx] < t1;
+        // A sample within `ON_STEP` of the step's end lies on the next
+        // step's start (the times are sums of steps, rounded): it sees that
+        // step's force, as the observation of a run at that time does.
+        let needed = times[idx] < t1 - ON_STEP;
         if needed && !prev_fresh {
             prev = observe(model, scenario, &state, &mut ws)?;
         }
         let mut inputs = scenario.inputs_at(state.t);
         inputs.motor_forces = shaper.apply(state.t, dt, std::mem::take(&mut inputs.motor_forces));
-        let before = std::mem::replace(
-            &mut force,
-            inputs.motor_forces.iter().map(|f| f.max(0.0)).collect(),
-        );
+        force = inputs.motor_forces.iter().map(|f| f.max(0.0)).collect();
         step(model, &mut state, &inputs, &mut ws)?;
         if needed {
             let next = observe(model, scenario, &state, &mut ws)?;
             let t1 = state.t;
-            while idx < times.len() && times[idx] < t1 {
+            while idx < times.len() && times[idx] < t1 - ON_STEP {
                 let s = ((times[idx] - t0) / (t1 - t0)).clamp(0.0, 1.0);
-                let f = if times[idx] <= t0 + at_start_eps {
-                    &before
-                } else {
-                    &force
-                };
-                out.push((lerp(&prev, &next, s), f.clone()));
+                out.push((lerp(&prev, &next, s), force.clone()));
                 idx += 1;
             }
             prev = next;

@@ -942,6 +942,31 @@ fn below(a: f64, b: f64) -> bool {
 /// A set to fit: its effects, the linear screening's step, its screening ΔBIC.
 type Todo = (Vec<usize>, Option<Vec<f64>>, f64);
 
+/// The members of `c` none of whose parameters' 95% intervals exclude the
+/// value that switches the effect off: the fit does not need them.
+fn idle_members(c: &Candidate, ctx: &Ctx) -> Vec<String> {
+    c.effects
+        .iter()
+        .filter(|name| {
+            let excludes = c
+                .params
+                .iter()
+                .filter(|p| p.name == **name || p.name.starts_with(&format!("{name}[")))
+                .any(|p| {
+                    let off = ctx
+                        .params
+                        .iter()
+                        .find(|q| q.spec.name == p.name)
+                        .map(|q| q.spec.off)
+                        .unwrap_or(0.0);
+                    (p.value - off).abs() > p.ci95
+                });
+            !excludes
+        })
+        .cloned()
+        .collect()
+}
+
 /// Check the safeguards of `c` against the nominal model and its subsets.
 fn judge(c: &mut Candidate, all: &[Candidate], opts: &Options, ctx: &Ctx) {
     let mut why = Vec::new();
@@ -962,26 +987,10 @@ fn judge(c: &mut Candidate, all: &[Candidate], opts: &Options, ctx: &Ctx) {
         ));
     }
     // Each member's parameters exclude "off".
-    for name in &c.effects {
-        let own: Vec<&FittedParam> = c
-            .params
-            .iter()
-            .filter(|p| p.name == *name || p.name.starts_with(&format!("{name}[")))
-            .collect();
-        let excludes = own.iter().any(|p| {
-            let off = ctx
-                .params
-                .iter()
-                .find(|q| q.spec.name == p.name)
-                .map(|q| q.spec.off)
-                .unwrap_or(0.0);
-            (p.value - off).abs() > p.ci95
-        });
-        if !excludes {
-            why.push(format!(
-                "the 95% interval of {name} includes the value that switches it off"
-            ));
-        }
+    for name in idle_members(c, ctx) {
+        why.push(format!(
+            "the 95% interval of {name} includes the value that switches it off"
+        ));
     }
     // Each member earns its place.
     if c.effects.len() > 1 {
@@ -1411,9 +1420,15 @@ pub fn run_workflow(
             .total_cmp(&b.delta_bic)
             .then_with(|| a.effects.cmp(&b.effects))
     });
-    let chosen_set = cands.iter().position(|c| c.significant);
-    // Refit the chosen set on the scenario's own model.
-    if let (Some(ci), Some(_)) = (chosen_set, &coarse) {
+    let mut chosen_set = cands.iter().position(|c| c.significant);
+    // Refit the chosen set on the scenario's own model. The coarse search
+    // corrects its stand-in by the nominal run's discretisation error, which
+    // is off where a candidate moves the transients (a delay shifts them);
+    // another member can soak up that error there. A member the refit
+    // no longer needs (its interval includes "off") is dropped, and the set
+    // without it, when it was a significant candidate, is refitted and
+    // chosen instead.
+    if let (Some(_), Some(_)) = (chosen_set, &coarse) {
         let fine = Ctx {
             model: &model,
             correction: None,
@@ -1427,25 +1442,58 @@ pub fn run_workflow(
             params: ctx.params.clone(),
             frame: ctx.frame.clone(),
         };
-        let c = &cands[ci];
-        let set: Vec<usize> = c
-            .effects
-            .iter()
-            .filter_map(|n| ctx.effects.iter().position(|e| e.name == n))
-            .collect();
-        let idx = ctx.param_indices(&set);
-        let d: Vec<f64> = idx
-            .iter()
-            .zip(&c.params)
-            .map(|(&i, p)| p.value - x_base[i])
-            .collect();
-        progress(0, 1, opts.max_effects + 2);
-        let mut f = fit_set(&fine, &set, Some(&d), c.screening_delta_bic, opts, &base);
-        progress(1, 1, opts.max_effects + 2);
-        if f.error.is_none() {
+        while let Some(ci) = chosen_set {
+            let c = &cands[ci];
+            let set: Vec<usize> = c
+                .effects
+                .iter()
+                .filter_map(|n| ctx.effects.iter().position(|e| e.name == n))
+                .collect();
+            let idx = ctx.param_indices(&set);
+            let d: Vec<f64> = idx
+                .iter()
+                .zip(&c.params)
+                .map(|(&i, p)| p.value - x_base[i])
+                .collect();
+            progress(0, 1, opts.max_effects + 2);
+            let mut f = fit_set(&fine, &set, Some(&d), c.screening_delta_bic, opts, &base);
+            progress(1, 1, opts.max_effects + 2);
+            if f.error.is_some() {
+                break;
+            }
             f.significant = c.significant;
             f.rejected_because = c.rejected_because.clone();
+            let frame_name = frame_effect.map(|e| ctx.effects[e].name);
+            let idle: Vec<String> = idle_members(&f, &fine)
+                .into_iter()
+                .filter(|n| Some(n.as_str()) != frame_name)
+                .collect();
+            let keep: Vec<String> = f
+                .effects
+                .iter()
+                .filter(|n| !idle.contains(n))
+                .cloned()
+                .collect();
+            let smaller = (!idle.is_empty() && !keep.is_empty())
+                .then(|| {
+                    cands
+                        .iter()
+                        .position(|o| o.error.is_none() && o.significant && o.effects == keep)
+                })
+                .flatten();
+            if let Some(j) = smaller {
+                f.significant = false;
+                for name in &idle {
+                    f.rejected_because.push(format!(
+                        "refitted on the scenario's own model, the 95% interval of {name} includes the value that switches it off"
+                    ));
+                }
+                cands[ci] = f;
+                chosen_set = Some(j);
+                continue;
+            }
             cands[ci] = f;
+            break;
         }
     }
 
