@@ -467,7 +467,7 @@ pub fn clock_offset_channels(
         // weigh alike: a channel that does not move over the tracker's span
         // carries nothing, and a small ridge keeps the solve defined.
         let scale: Vec<f64> = (0..nx).map(|a| sxx[(a, a)].sqrt()).collect();
-        if scale.iter().all(|d| !(*d > 0.0)) {
+        if !scale.iter().any(|d| *d > 0.0) {
             continue;
         }
         for a in 0..nx {
