@@ -746,3 +746,121 @@ pub fn localise(
         settle_s: settle,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::StandardNormal;
+
+    /// A cable-length channel sampled every 2 ms: a slow swing of 20 mm
+    /// amplitude plus Gaussian noise of `sigma` (m), quantised to `q` (m)
+    /// when given, as an encoder counting whole steps would report it.
+    fn cable_run(sigma: f64, q: Option<f64>, seed: u64) -> Measured {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut csv = String::from("t,cable1_len\n");
+        for k in 0..3000 {
+            let t = k as f64 * 0.002;
+            let n: f64 = rng.sample(StandardNormal);
+            let v = 0.28 + 0.02 * (t * 1.3).sin() + sigma * n;
+            let v = q.map_or(v, |q| (v / q).round() * q);
+            csv.push_str(&format!("{t},{v}\n"));
+        }
+        Measured::from_csv(&csv, "test.csv").unwrap()
+    }
+
+    /// One encoder count on a 20 mm spool that reports whole degrees, m.
+    const Q: f64 = 0.02 * std::f64::consts::PI / 180.0;
+
+    #[test]
+    fn the_step_of_a_quantised_channel_is_found() {
+        let m = cable_run(5e-5, Some(Q), 1);
+        let vals: Vec<f64> = m.channels[0].values.iter().flatten().copied().collect();
+        let q = quantum(&vals).expect("a lattice");
+        // Reference: the step the values were rounded to; tolerance: the
+        // rounding of the printed decimals, far below a step.
+        assert!((q - Q).abs() <= 1e-9 * Q, "{q} vs {Q}");
+        // A continuous signal with noise has changes of every size.
+        let m = cable_run(5e-5, None, 2);
+        let vals: Vec<f64> = m.channels[0].values.iter().flatten().copied().collect();
+        assert_eq!(quantum(&vals), None);
+        // Too few changes to judge a lattice.
+        assert_eq!(quantum(&[0.0, 0.0, 1.0, 1.0, 3.0]), None);
+    }
+
+    #[test]
+    fn a_quantised_channel_has_the_quantisers_noise() {
+        // Noise well within one step: the quantiser's error, uniform over a
+        // step, is what is left. Reference: q/√12, exact by construction.
+        let n = estimate_noise(&cable_run(5e-5, Some(Q), 3));
+        assert!(n.quanta[0].is_some(), "{:?}", n);
+        assert!(
+            (n.channels[0] - Q / 12f64.sqrt()).abs() <= 1e-9 * Q,
+            "{:?}",
+            n
+        );
+        assert!(n.quantisation_dominated(0));
+        // Noise over several steps: the two in quadrature. Reference:
+        // √(σ² + q²/12); tolerance 10%, the spread of a median absolute
+        // deviation over 3000 samples (about 2.5%) and the swing's curvature.
+        let sigma = 5.0 * Q;
+        let n = estimate_noise(&cable_run(sigma, Some(Q), 4));
+        let want = (sigma * sigma + Q * Q / 12.0).sqrt();
+        assert!(n.quanta[0].is_some(), "{:?}", n);
+        assert!(
+            (n.channels[0] / want - 1.0).abs() < 0.10,
+            "{} vs {want}",
+            n.channels[0]
+        );
+        assert!(!n.quantisation_dominated(0));
+        // Without quantisation the estimate is the noise itself (same
+        // tolerance).
+        let n = estimate_noise(&cable_run(5e-5, None, 5));
+        assert_eq!(n.quanta[0], None);
+        assert!((n.channels[0] / 5e-5 - 1.0).abs() < 0.10, "{:?}", n);
+    }
+
+    /// A camera channel on every other row (the encoders' rows between),
+    /// against a prediction of 0: its residual is what the rows hold.
+    fn interleaved(residual: impl Fn(usize) -> f64) -> (Measured, Prediction) {
+        let mut csv = String::from("t,g5_x,cable1_len\n");
+        for k in 0..2000 {
+            let t = k as f64 * 0.002;
+            if k % 2 == 0 {
+                csv.push_str(&format!("{t},{},\n", residual(k / 2)));
+            } else {
+                csv.push_str(&format!("{t},,0.28\n"));
+            }
+        }
+        let m = Measured::from_csv(&csv, "test.csv").unwrap();
+        let p = Prediction {
+            guiders: vec![vec![[0.0; 4]; 5]; m.times.len()],
+            cables: vec![vec![[0.28, 0.0]; 3]; m.times.len()],
+        };
+        (m, p)
+    }
+
+    #[test]
+    fn the_whiteness_test_pairs_a_channels_own_samples() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let white: Vec<f64> = (0..1000)
+            .map(|_| 3e-4 * rng.sample::<f64, _>(StandardNormal))
+            .collect();
+        let (m, p) = interleaved(|j| white[j]);
+        let noise = estimate_noise(&m);
+        let (r1, pairs) = lag1_autocorrelation(&m, &p, &noise, Window::All);
+        // Every one of the camera's 1000 samples pairs with the next.
+        // (The constant cable channel has no variance and adds nothing.)
+        assert_eq!(pairs, 999);
+        // Reference: white noise gives r1 ~ N(0, 1/999); tolerance 5 of its
+        // standard errors, the limit `is_structured` uses.
+        assert!(r1.abs() < 5.0 / 999f64.sqrt(), "{r1}");
+        assert!(!is_structured(&m, &p, &noise, Window::All).0);
+        // A slow drift on the same rows is structured.
+        let (m, p) = interleaved(|j| 1e-3 * (j as f64 * 0.01).sin() + white[j]);
+        let noise = estimate_noise(&m);
+        let (structured, r1, _) = is_structured(&m, &p, &noise, Window::All);
+        assert!(structured && r1 > 0.5, "{r1}");
+    }
+}
