@@ -34,6 +34,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
+use crate::hw::config::SensorResolution;
 use crate::hw::plant::{CablePlant, PlantError};
 use crate::hw::telemetry::TelemetryRow;
 use crate::hw::tracker::PositionSample;
@@ -511,12 +512,15 @@ fn export_scenario(
 /// A hardware session's telemetry `rows` (and tracker `positions`, on the
 /// tracker's clock: tracker time t is bridge time t - `tracker_offset_s`) as
 /// a measured run against the `nominal` scenario's robot. t = 0 is the first
-/// row.
+/// row. With the motors' `resolution`, the measured CSV declares it for
+/// every cable channel (a `# resolution:` line), so that the workflow knows
+/// each channel's quantisation without guessing it from the data.
 pub fn measured_run(
     nominal: &Scenario,
     rows: &[TelemetryRow],
     positions: &[PositionSample],
     tracker_offset_s: f64,
+    resolution: Option<SensorResolution>,
 ) -> Result<MeasuredRun, ExportError> {
     let first = rows.first().ok_or(ExportError::Empty)?;
     let last = rows.last().ok_or(ExportError::Empty)?;
@@ -581,7 +585,18 @@ pub fn measured_run(
             }
         }
     }
-    let mut csv = String::from("# measured run exported from a hardware session\nt");
+    let mut csv = String::from("# measured run exported from a hardware session\n");
+    if let Some(r) = resolution {
+        csv.push_str("# resolution:");
+        for k in 1..=motors {
+            let _ = write!(csv, " cable{k}_len={}", r.cable_len_m);
+        }
+        for k in 1..=motors {
+            let _ = write!(csv, " cable{k}_tension={}", r.tension_n);
+        }
+        csv.push('\n');
+    }
+    csv.push('t');
     for k in 1..=motors {
         let _ = write!(csv, ",cable{k}_len");
     }

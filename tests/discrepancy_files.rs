@@ -49,6 +49,53 @@ fn bad_measured_files_say_where_and_what() {
     assert!(Measured::from_csv("t,g5_x\n0,\n1,\n", "e.csv").is_err());
 }
 
+/// A `# resolution:` line declares each sensor's step; it survives a round
+/// trip through `to_csv`, and a bad one says where and what.
+#[test]
+fn declared_resolutions_are_read_and_checked() {
+    let src = "# encoder and current steps\n# resolution: cable1_len=3.5e-4 cable1_tension=0.889\n\
+               t,cable1_len,cable1_tension,g5_x\n0,0.28,0,0.1\n0.002,0.28035,0.889,0.1\n";
+    let m = Measured::from_csv(src, "r.csv").unwrap();
+    let step = |name: &str| {
+        m.channels
+            .iter()
+            .find(|c| c.name() == name)
+            .and_then(|c| c.resolution)
+    };
+    assert_eq!(step("cable1_len"), Some(3.5e-4));
+    assert_eq!(step("cable1_tension"), Some(0.889));
+    assert_eq!(step("g5_x"), None);
+    let back = Measured::from_csv(&m.to_csv(), "back.csv").unwrap();
+    assert_eq!(back, m);
+    let cases: &[(&str, usize, &str)] = &[
+        (
+            "# resolution: cable2_len=1e-4\nt,cable1_len\n0,1\n1,2\n",
+            1,
+            "no such measured column",
+        ),
+        (
+            "# resolution: cable1_len=-1\nt,cable1_len\n0,1\n1,2\n",
+            1,
+            "a finite number > 0",
+        ),
+        (
+            "t,cable1_len\n# resolution: cable1_len\n0,1\n1,2\n",
+            2,
+            "`NAME=STEP` pairs",
+        ),
+        (
+            "# resolution: cable1_len=1e-4 cable1_len=2e-4\nt,cable1_len\n0,1\n1,2\n",
+            1,
+            "given twice",
+        ),
+    ];
+    for (src, line, msg) in cases {
+        let e = Measured::from_csv(src, "bad.csv").unwrap_err();
+        assert_eq!(e.line, Some(*line), "{src:?}: {e}");
+        assert!(e.to_string().contains(msg), "{src:?}: {e}");
+    }
+}
+
 /// A `srcbot simulate` CSV reads as a perfect measurement, and the sampled
 /// simulation reproduces it at the step times. Reference: the run's own
 /// observations; tolerance 1e-12 m (interpolation at a step time is exact up

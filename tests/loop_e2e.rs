@@ -58,6 +58,11 @@ struct Run {
 /// Runs a session against `plant` (TOML text), exports to `dir/run`; with
 /// `camera`, the plant's camera stream is attached as the position stream.
 fn session(dir: &Path, plant: &str, camera: bool) -> Run {
+    session_on(dir, "emulator:v3_5", plant, camera)
+}
+
+/// [`session`] on the motors of interface `iface`.
+fn session_on(dir: &Path, iface: &str, plant: &str, camera: bool) -> Run {
     std::fs::create_dir_all(dir).unwrap();
     let plant_file = dir.join("plant.toml");
     std::fs::write(&plant_file, plant).unwrap();
@@ -71,7 +76,7 @@ fn session(dir: &Path, plant: &str, camera: bool) -> Run {
         "--speed",
         "0",
         "--hardware",
-        "emulator:v3_5",
+        iface,
         "--plant",
     ])
     .arg(&plant_file)
@@ -264,5 +269,36 @@ fn a_nominal_robot_agrees_and_a_session_is_the_same_on_every_run() {
         assert!(x == y, "{f} differs between two runs of one session");
     }
     let s = discrepancy(&a.dir);
+    assert_eq!(s["verdict_kind"], "agrees", "{}", s["verdict"]);
+}
+
+/// V1.62 motors (the emulator's default): their torque frames resolve
+/// 0.016 A and their replies 33/2048 A, so the tension they report is the
+/// sent force re-quantised, up to 0.7 N off it; their encoders resolve
+/// 0.85 µm of cable. The export declares both steps, and a robot equal to
+/// the nominal model still agrees.
+#[test]
+fn a_nominal_robot_on_v1_62_motors_agrees() {
+    let run = session_on(
+        &tmpdir("v162"),
+        "emulator",
+        "name = \"nominal robot\"\n",
+        false,
+    );
+    let csv = std::fs::read_to_string(run.dir.join("measured.csv")).unwrap();
+    let declared = csv
+        .lines()
+        .find_map(|l| l.strip_prefix("# resolution:"))
+        .unwrap_or_else(|| panic!("no resolution line: {}", &csv[..200]));
+    // Reference: Kt·η/r × 33/2048 A = 2.09 × 0.85 / 0.02 × 33/2048 N with
+    // the default hardware config; tolerance: float rounding.
+    let want = 2.09 * 0.85 / 0.02 * 33.0 / 2048.0;
+    let tension: f64 = declared
+        .split_whitespace()
+        .find_map(|p| p.strip_prefix("cable1_tension="))
+        .and_then(|v| v.parse().ok())
+        .unwrap();
+    assert!((tension - want).abs() < 1e-9, "{tension} vs {want}");
+    let s = discrepancy(&run.dir);
     assert_eq!(s["verdict_kind"], "agrees", "{}", s["verdict"]);
 }

@@ -219,8 +219,14 @@ impl HwPanel {
             crate::loopback::tracker_offset(&nominal, &rows, &positions)
         };
         let offset = estimate.unwrap_or(0.0);
-        let run = crate::loopback::measured_run(&nominal, &rows, &positions, offset)
-            .map_err(|e| e.to_string())?;
+        let run = crate::loopback::measured_run(
+            &nominal,
+            &rows,
+            &positions,
+            offset,
+            self.config.as_ref().map(|c| c.sensor_resolution()),
+        )
+        .map_err(|e| e.to_string())?;
         run.write(dir).map_err(|e| e.to_string())?;
         Ok(format!(
             "wrote {}: {} cycles, {} actuation entries, {} tracker samples{}{}",

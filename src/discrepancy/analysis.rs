@@ -43,9 +43,9 @@ pub struct Noise {
     /// channel's unit: what its residuals are whitened by.
     pub channels: Vec<f64>,
     /// Per measured channel, the step its values are quantised to (its
-    /// unit), when they lie on a lattice: an encoder's count, a current
-    /// sensor's least significant bit. None for a channel of continuous
-    /// values. See [`quantum`].
+    /// unit): the file's declared resolution, or else the lattice the values
+    /// lie on (an encoder's count, a current sensor's least significant bit;
+    /// see [`quantum`]). None for a channel of continuous values.
     pub quanta: Vec<Option<f64>>,
 }
 
@@ -126,7 +126,8 @@ fn noise_floor(q: Quantity) -> f64 {
 /// σ √(1 + a² + b²) for the interpolation weights a, b; the signal's curvature
 /// adds little at camera rates), normalised and summarised by the median
 /// absolute deviation, which ignores the few samples at steps. A channel
-/// quantised to a step `q` (see [`quantum`]) whose deviation stays within
+/// quantised to a step `q` (its declared resolution, or else the lattice
+/// its values lie on: see [`quantum`]) whose deviation stays within
 /// one step has the quantiser's error, `q / √12` (uniform over one step):
 /// there the deviation is zero on the staircase's flats and half a step
 /// where it climbs, which says nothing of the noise. Over several steps the
@@ -153,7 +154,7 @@ pub fn estimate_noise(m: &Measured) -> Noise {
         let med = median(&mut d);
         let sigma = if med.is_finite() { 1.4826 * med } else { 0.0 };
         let vals: Vec<f64> = own.iter().map(|(_, v)| *v).collect();
-        let q = quantum(&vals);
+        let q = c.resolution.or_else(|| quantum(&vals));
         let est = match q {
             // Noise within one step: the deviation measures the staircase
             // (half a step wherever the value moves), not the noise; the

@@ -81,6 +81,9 @@ pub struct Channel {
     pub quantity: Quantity,
     /// One value per row of [`Measured::times`]; `None` = missing sample.
     pub values: Vec<Option<f64>>,
+    /// The smallest step the sensor resolves, in the channel's unit, when
+    /// the file declares it (a `# resolution:` line); None otherwise.
+    pub resolution: Option<f64>,
 }
 
 impl Channel {
@@ -231,6 +234,7 @@ impl Measured {
                         guider: g,
                         quantity: q,
                         values: Vec::new(),
+                        resolution: None,
                     });
                 }
                 Ok(None) => cols.push(None),
@@ -258,6 +262,45 @@ impl Measured {
                 None,
                 "no measured column: expected at least one of `g<i>_x`, `g<i>_y`, `g<i>_z`, `g<i>_theta`, `cable<k>_len`, `cable<k>_tension`".into(),
             ));
+        }
+        // Declared sensor resolutions: `# resolution: NAME=STEP NAME=STEP`.
+        for (no, line) in src.lines().enumerate() {
+            let no = no + 1;
+            let Some(rest) = line.trim_start().strip_prefix('#') else {
+                continue;
+            };
+            let Some(list) = rest.trim_start().strip_prefix("resolution:") else {
+                continue;
+            };
+            for item in list.split_whitespace() {
+                let expected = "expected `NAME=STEP` pairs separated by spaces, NAME a measured column of this file and STEP its sensor's resolution in the column's unit (a finite number > 0)";
+                let Some((name, value)) = item.split_once('=') else {
+                    return Err(err(no, None, format!("resolution `{item}`: {expected}")));
+                };
+                let Some(ch) = channels.iter_mut().find(|c| c.name() == name) else {
+                    return Err(err(
+                        no,
+                        None,
+                        format!(
+                            "resolution of `{name}`: the header has no such measured column; {expected}"
+                        ),
+                    ));
+                };
+                let step = value
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite() && *v > 0.0 && *v <= MAX_MAGNITUDE)
+                    .ok_or_else(|| {
+                        err(
+                            no,
+                            None,
+                            format!("resolution of `{name}` = `{value}`: {expected}"),
+                        )
+                    })?;
+                if ch.resolution.replace(step).is_some() {
+                    return Err(err(no, None, format!("resolution of `{name}` given twice")));
+                }
+            }
         }
         let mut times = Vec::new();
         for row in rows {
@@ -453,11 +496,17 @@ impl Measured {
         self.channels.iter().any(|c| c.quantity.is_position())
     }
 
-    /// Write as CSV (shortest round-trip floats; empty cells for missing).
+    /// Write as CSV (shortest round-trip floats; empty cells for missing;
+    /// declared resolutions on a `# resolution:` line first).
     pub fn to_csv(&self) -> String {
         // Writing into memory cannot fail, and names and numbers are ASCII.
         const IN_MEMORY: &str = "CSV written into memory";
         let mut w = crate::csvio::Writer::new(Vec::new());
+        let declared: Vec<String> = self
+            .channels
+            .iter()
+            .filter_map(|c| c.resolution.map(|q| format!("{}={q}", c.name())))
+            .collect();
         let mut names = vec!["t".to_string()];
         names.extend(self.channels.iter().map(Channel::name));
         w.names(&names).expect(IN_MEMORY);
@@ -465,6 +514,11 @@ impl Measured {
             let row = std::iter::once(Some(*t)).chain(self.channels.iter().map(|c| c.values[k]));
             w.values(row).expect(IN_MEMORY);
         }
-        String::from_utf8(w.into_inner().expect(IN_MEMORY)).expect(IN_MEMORY)
+        let body = String::from_utf8(w.into_inner().expect(IN_MEMORY)).expect(IN_MEMORY);
+        if declared.is_empty() {
+            body
+        } else {
+            format!("# resolution: {}\n{body}", declared.join(" "))
+        }
     }
 }

@@ -221,6 +221,7 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
                 guider: g,
                 quantity: q,
                 values: Vec::with_capacity(times.len()),
+                resolution: None,
             });
         }
     }
@@ -232,6 +233,7 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
                     guider: k,
                     quantity: q,
                     values: Vec::with_capacity(times.len()),
+                    resolution: None,
                 });
             }
         }

@@ -14,7 +14,7 @@ use std::time::Duration;
 use serde::Deserialize;
 use toml::Spanned;
 
-use super::codec::{MAX_MOTOR_ID, MIN_MOTOR_ID, Protocol};
+use super::codec::{MAX_MOTOR_ID, MIN_MOTOR_ID, Protocol, V1_62_ENCODER_COUNTS};
 
 /// Default number of cables, hence motors (the SRC-Bot's three).
 pub const CABLES: usize = 3;
@@ -250,7 +250,37 @@ fn float_field(key: &str, v: Option<Spanned<f64>>, default: f64, spans: &mut Spa
     }
 }
 
+/// The smallest changes a motor's replies resolve, in cable terms.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorResolution {
+    /// Cable displacement per step of the reported angle, m: the spool
+    /// radius times one encoder count at the output (V1.62: 2π / (16384 ×
+    /// `encoder_gear_ratio`)) or one degree of output angle (V3.5).
+    pub cable_len_m: f64,
+    /// Cable tension per step of the reported current, N: `Kt·η/r` times
+    /// the reply's current step (V1.62: 33/2048 A; V3.5: 0.01 A).
+    pub tension_n: f64,
+}
+
 impl HardwareConfig {
+    /// How finely the motors' replies resolve cable length and tension.
+    pub fn sensor_resolution(&self) -> SensorResolution {
+        let angle_rad = match self.protocol {
+            Protocol::V1_62 => {
+                2.0 * std::f64::consts::PI
+                    / (f64::from(V1_62_ENCODER_COUNTS) * self.encoder_gear_ratio)
+            }
+            Protocol::V3_5 => 1f64.to_radians(),
+        };
+        SensorResolution {
+            cable_len_m: angle_rad * self.spool_radius_m,
+            tension_n: self.protocol.reply_amps_per_lsb()
+                * self.torque_constant_nm_per_a
+                * self.efficiency
+                / self.spool_radius_m,
+        }
+    }
+
     /// Reads, parses and validates a config file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let file = path.display().to_string();
