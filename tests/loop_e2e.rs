@@ -302,3 +302,75 @@ fn a_nominal_robot_on_v1_62_motors_agrees() {
     let s = discrepancy(&run.dir);
     assert_eq!(s["verdict_kind"], "agrees", "{}", s["verdict"]);
 }
+
+/// With a recording on, every bridge cycle's telemetry goes to rerun under
+/// `/world/hardware/motor_<k>/...`: the recording holds one sample per
+/// cycle of `telemetry.csv`, with the same sent forces (reference: the
+/// telemetry rows, written from the same cycles; tolerance 0) and the same
+/// measured tensions.
+#[test]
+fn a_hardware_session_is_recorded_cycle_by_cycle() {
+    use rerun::external::arrow::array::{Array, Float64Array};
+    let dir = tmpdir("rrd");
+    let plant = dir.join("plant.toml");
+    std::fs::write(&plant, "name = \"nominal robot\"\n").unwrap();
+    let script = dir.join("script.toml");
+    std::fs::write(&script, SCRIPT).unwrap();
+    let rrd = dir.join("session.rrd");
+    let out = dir.join("run");
+    let o = Command::new(bin())
+        .args([
+            "app",
+            "--headless",
+            "--speed",
+            "0",
+            "--hardware",
+            "emulator:v3_5",
+            "--plant",
+        ])
+        .arg(&plant)
+        .arg("--script")
+        .arg(&script)
+        .arg("--export-measured")
+        .arg(&out)
+        .arg("--rrd")
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rec = srcbot::rr::read::Recording::open(&rrd).unwrap();
+    let series = |entity: &str| -> Vec<f64> {
+        rec.rows()
+            .into_iter()
+            .filter(|r| r.entity == entity && r.component.ends_with(":scalars"))
+            .flat_map(|r| {
+                r.value
+                    .as_any()
+                    .downcast_ref::<Float64Array>()
+                    .map(|a| a.values().to_vec())
+                    .unwrap_or_default()
+            })
+            .collect()
+    };
+    let text = std::fs::read_to_string(out.join("telemetry.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!(rows.len() > 1000, "{} cycles", rows.len());
+    for k in 1..=3 {
+        for (name, column) in [
+            ("sent_force_n", format!("motor{k}_sent_force_n")),
+            ("cable_tension_n", format!("motor{k}_cable_tension_n")),
+        ] {
+            let c = head.iter().position(|h| *h == column).unwrap();
+            let want: Vec<f64> = rows
+                .iter()
+                .filter(|r| !r[c].is_empty())
+                .map(|r| r[c].parse().unwrap())
+                .collect();
+            let got = series(&format!("world/hardware/motor_{k}/{name}"));
+            assert_eq!(got.len(), want.len(), "motor {k} {name}: samples");
+            assert_eq!(got, want, "motor {k} {name}");
+        }
+    }
+}
