@@ -39,7 +39,7 @@ use crate::hw::plant::{CablePlant, PlantError};
 use crate::hw::telemetry::TelemetryRow;
 use crate::hw::tracker::PositionSample;
 use crate::sim::scenario::Actuation;
-use crate::sim::{InitialCondition, InputShaper, Inputs, Model, Scenario, State, Workspace, step};
+use crate::sim::{InitialCondition, InputShaper, Inputs, Model, Runner, Scenario, State};
 
 /// Noise of the cable lengths a [`SimPlant`] reports by default, m (standard
 /// deviation, seeded): a spool's reading is not the cable's length to the
@@ -73,8 +73,9 @@ pub struct SimPlant {
     file: String,
     scenario: Scenario,
     model: Model,
-    state: State,
-    ws: Workspace,
+    /// The robot's run; the motor forces reach it as the drives deliver
+    /// them (the drives apply the input-side effects, see `drive`).
+    runner: Runner,
     shaper: InputShaper,
     dt: f64,
     steps: u64,
@@ -112,9 +113,9 @@ impl SimPlant {
             InitialCondition::Straight => model.straight_state(),
             _ => model.equilibrium(&first).map_err(|e| err(e.to_string()))?,
         };
-        let mut ws = model.workspace();
-        let obs = model
-            .observe(&state, &first, &mut ws)
+        let mut runner = Runner::from_state(&model, state);
+        let obs = runner
+            .observe(&model, &first)
             .map_err(|e| err(e.to_string()))?;
         let shaper = InputShaper::new(model.effects(), vec![0.0; cables]);
         let dt = model.integration().dt;
@@ -122,8 +123,7 @@ impl SimPlant {
             file: file.to_owned(),
             scenario,
             model,
-            state,
-            ws,
+            runner,
             shaper,
             dt,
             steps: 0,
@@ -156,7 +156,7 @@ impl SimPlant {
     pub fn with_tracker(mut self, out: TrackerOut) -> Self {
         self.tracker = Some(TrackerState {
             rng: ChaCha8Rng::seed_from_u64(out.seed),
-            next_t: self.state.t,
+            next_t: self.runner.state().t,
             out,
             failed: false,
         });
@@ -170,12 +170,12 @@ impl SimPlant {
 
     /// Plant time, s.
     pub fn time(&self) -> f64 {
-        self.state.t
+        self.runner.state().t
     }
 
     /// The plant's state.
     pub fn state(&self) -> &State {
-        &self.state
+        self.runner.state()
     }
 
     fn emit_tracker(&mut self, obs: &crate::sim::Observation) {
@@ -225,14 +225,16 @@ impl CablePlant for SimPlant {
         let t = t.as_secs_f64();
         // Steps ending at or before t run under the pulls held so far.
         while (self.steps + 1) as f64 * self.dt <= t + 1e-12 {
-            let mut inputs: Inputs = self.scenario.inputs_at(self.state.t);
+            let mut inputs: Inputs = self.scenario.inputs_at(self.runner.state().t);
             inputs.motor_forces.clone_from(&self.pulls);
-            step(&self.model, &mut self.state, &inputs, &mut self.ws)
+            let inputs = self
+                .runner
+                .step(&self.model, inputs)
                 .map_err(|e| PlantError(format!("{}: {e}", self.file)))?;
             self.steps += 1;
             let obs = self
-                .model
-                .observe(&self.state, &inputs, &mut self.ws)
+                .runner
+                .observe(&self.model, &inputs)
                 .map_err(|e| PlantError(format!("{}: {e}", self.file)))?;
             for k in 0..self.pulls.len() {
                 let wound = self.rest_length[k] - obs.cable_length[k];
@@ -246,7 +248,7 @@ impl CablePlant for SimPlant {
         for (k, p) in self.pulls.iter_mut().enumerate() {
             *p = tensions_n.get(k).copied().unwrap_or(0.0).max(0.0);
         }
-        self.asked_t = t.max(self.state.t);
+        self.asked_t = t.max(self.runner.state().t);
         Ok(())
     }
 
@@ -272,7 +274,7 @@ impl CablePlant for SimPlant {
     /// reading within a step is not a step old).
     fn wound_in(&self, k: usize) -> (f64, f64) {
         match (self.wound.get(k), self.rate.get(k)) {
-            (Some(&w), Some(&r)) => (w + r * (self.asked_t - self.state.t), r),
+            (Some(&w), Some(&r)) => (w + r * (self.asked_t - self.runner.state().t), r),
             _ => (0.0, 0.0),
         }
     }
@@ -343,7 +345,7 @@ pub enum ExportError {
 
 /// A hardware session as files `srcbot discrepancy` reads.
 #[derive(Clone, Debug)]
-pub struct MeasuredRun {
+pub struct ExportedRun {
     /// The nominal scenario with the commanded forces as `[[actuation]]`.
     pub scenario: Scenario,
     /// The measured CSV.
@@ -521,7 +523,7 @@ pub fn measured_run(
     positions: &[PositionSample],
     tracker_offset_s: f64,
     resolution: Option<SensorResolution>,
-) -> Result<MeasuredRun, ExportError> {
+) -> Result<ExportedRun, ExportError> {
     let first = rows.first().ok_or(ExportError::Empty)?;
     let last = rows.last().ok_or(ExportError::Empty)?;
     let motors = first.motors.len();
@@ -627,7 +629,7 @@ pub fn measured_run(
         }
         csv.push('\n');
     }
-    Ok(MeasuredRun {
+    Ok(ExportedRun {
         scenario: sc,
         measured_csv: csv,
         telemetry_csv: crate::hw::telemetry::telemetry_csv(rows, origin),
@@ -635,7 +637,7 @@ pub fn measured_run(
     })
 }
 
-impl MeasuredRun {
+impl ExportedRun {
     /// Writes `dir/scenario.toml`, `dir/measured.csv` and `dir/telemetry.csv`
     /// (creating `dir`).
     pub fn write(&self, dir: &Path) -> Result<(), ExportError> {

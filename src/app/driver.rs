@@ -6,9 +6,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::sim::runner::{Runner, Stepper};
 use crate::sim::{
-    ExternalForce, Inputs, Model, Observation, RobotParams, Scenario, SimError, State, Workspace,
-    step,
+    ExternalForce, Inputs, Model, Observation, RobotParams, Scenario, SimError, State,
 };
 
 /// Default stiffness of the mouse-drag spring, N/m.
@@ -399,20 +399,15 @@ pub struct Driver {
     /// Shared with every [`crate::app::sim_thread::Published`] snapshot, so
     /// publishing a frame does not copy the model.
     model: std::sync::Arc<Model>,
-    state: State,
-    ws: Workspace,
+    /// The run's state, scratch memory and input-side effects (the model's
+    /// delay, lag, play and slack on the motor forces).
+    runner: Runner,
     controls: Controls,
     log: Vec<Event>,
     /// Scheduled events still to apply (a replay or a preset), in order.
     pending: std::collections::VecDeque<Event>,
     /// Guider positions at the current state, cached for the springs.
     positions: Option<Vec<[f64; 3]>>,
-    /// The model's input-side effects (delay, lag, play, slack) on the motor
-    /// forces; identity unless the scenario's `[effects]` switch them on.
-    shaper: crate::sim::InputShaper,
-    /// The motor forces the last step applied, after the input-side effects
-    /// and clamped at 0 (cables only pull), N: the pull at each motor.
-    applied: Vec<f64>,
 }
 
 impl Driver {
@@ -423,21 +418,16 @@ impl Driver {
         let model = scenario
             .model()
             .map_err(|e| DriverError::Params(e.to_string()))?;
-        let (shaper, first) = crate::sim::run::shaper_for(&model, scenario);
-        let state = model.initial_state(scenario.sim.initial, &first)?;
-        let ws = model.workspace();
+        let runner = Runner::for_scenario(&model, scenario)?;
         Ok(Driver {
             start: scenario.clone(),
             base: scenario.clone(),
             model: std::sync::Arc::new(model),
-            state,
-            ws,
+            runner,
             controls: Controls::default(),
             log: Vec::new(),
             pending: Default::default(),
             positions: None,
-            shaper,
-            applied: Vec::new(),
         })
     }
 
@@ -462,7 +452,7 @@ impl Driver {
         self.model.clone()
     }
     pub fn state(&self) -> &State {
-        &self.state
+        self.runner.state()
     }
     pub fn controls(&self) -> &Controls {
         &self.controls
@@ -472,9 +462,10 @@ impl Driver {
         &self.log
     }
     /// The motor forces the last step applied (after the input-side
-    /// effects, clamped at 0), N; 0 before the first step.
+    /// effects, clamped at 0), N; before the first step, those of the
+    /// robot's past (0 when it starts under gravity alone).
     pub fn applied_forces(&self) -> &[f64] {
-        &self.applied
+        self.runner.applied()
     }
     /// Scheduled events not applied yet.
     pub fn pending(&self) -> usize {
@@ -494,7 +485,7 @@ impl Driver {
         Session {
             version: SESSION_VERSION,
             scenario,
-            end_step: self.state.step,
+            end_step: self.state().step,
             events: self.log.clone(),
         }
     }
@@ -565,7 +556,7 @@ impl Driver {
                 let same_layout = model.nq() == self.model.nq();
                 self.model = std::sync::Arc::new(model);
                 self.base = sc;
-                self.ws = self.model.workspace();
+                self.runner.rebind(&self.model);
                 if !same_layout {
                     self.reset_state()?;
                     self.controls.loads.retain(|l| l.guider <= robot.guiders);
@@ -577,22 +568,21 @@ impl Driver {
             Command::Reset => self.reset_state()?,
         }
         self.log.push(Event {
-            step: self.state.step,
-            t: self.state.t,
+            step: self.state().step,
+            t: self.state().t,
             command,
         });
         Ok(())
     }
 
     fn reset_state(&mut self) -> Result<(), DriverError> {
-        let s = self
+        let mut s = self
             .model
             .initial_state(self.base.sim.initial, &self.inputs_without_springs())?;
         // Keep the step counter and clock running: the log stays in order.
-        let (t, k) = (self.state.t, self.state.step);
-        self.state = s;
-        self.state.t = t;
-        self.state.step = k;
+        s.t = self.state().t;
+        s.step = self.state().step;
+        self.runner.set_state(s);
         self.positions = None;
         Ok(())
     }
@@ -647,9 +637,7 @@ impl Driver {
     /// Guider centres at the current state, m, world.
     pub fn positions(&mut self) -> Result<Vec<[f64; 3]>, DriverError> {
         if self.positions.is_none() {
-            let o = self
-                .model
-                .observe(&self.state, &Inputs::default(), &mut self.ws)?;
+            let o = self.runner.observe(&self.model, &Inputs::default())?;
             self.positions = Some(
                 o.world_from_guider
                     .iter()
@@ -666,26 +654,21 @@ impl Driver {
         while self
             .pending
             .front()
-            .is_some_and(|e| e.step <= self.state.step)
+            .is_some_and(|e| e.step <= self.state().step)
         {
             if let Some(e) = self.pending.pop_front() {
                 self.apply(e.command)?;
             }
         }
-        let mut inputs = self.inputs()?;
-        let dt = self.model.integration().dt;
-        inputs.motor_forces =
-            self.shaper
-                .apply(self.state.t, dt, std::mem::take(&mut inputs.motor_forces));
-        self.applied = inputs.motor_forces.iter().map(|f| f.max(0.0)).collect();
-        step(&self.model, &mut self.state, &inputs, &mut self.ws)?;
+        let inputs = self.inputs()?;
+        self.runner.step(&self.model, inputs)?;
         self.positions = None;
         Ok(())
     }
 
     /// Runs until `state.step == target` (no-op when already there).
     pub fn run_to(&mut self, target: u64) -> Result<(), DriverError> {
-        while self.state.step < target {
+        while self.state().step < target {
             self.step()?;
         }
         Ok(())
@@ -694,7 +677,7 @@ impl Driver {
     /// What the UI shows of the current state.
     pub fn observe(&mut self) -> Result<(Observation, Inputs), DriverError> {
         let inputs = self.inputs()?;
-        let o = self.model.observe(&self.state, &inputs, &mut self.ws)?;
+        let o = self.runner.observe(&self.model, &inputs)?;
         Ok((o, inputs))
     }
 
@@ -719,6 +702,21 @@ impl Driver {
             d.apply(Command::Params { robot: Box::new(p) })?;
         }
         Ok(d)
+    }
+}
+
+/// The driver as a run that [`crate::sim::runner::Sampler`] samples (the
+/// app's comparison with a measured run).
+impl Stepper for Driver {
+    type Error = DriverError;
+    fn model(&self) -> &Model {
+        &self.model
+    }
+    fn runner(&self) -> &Runner {
+        &self.runner
+    }
+    fn advance(&mut self) -> Result<(), DriverError> {
+        self.step()
     }
 }
 

@@ -400,10 +400,7 @@ impl HwPanel {
             }
         }
         if let Some(log) = &self.telemetry
-            && let Some(row) = log
-                .len()
-                .checked_sub(1)
-                .and_then(|i| log.rows_from(i).pop())
+            && let Some(row) = log.last()
         {
             for (k, m) in row.motors.iter().enumerate() {
                 if let (Some(d), Some(smp)) = (self.displacement.get_mut(k), &m.sample) {

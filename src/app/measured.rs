@@ -1,548 +1,16 @@
-//! A measured run in the app: the CSV `srcbot discrepancy` reads
-//! ([`crate::discrepancy::Measured`]) played in step with the sim clock.
-//!
-//! - [`MeasuredRun`]: the file, its observed guiders, positions at any time.
-//! - [`Tracker`]: runs in the sim thread and wraps each step: at every
-//!   measured sample time it interpolates the simulated guiders between the
-//!   two steps around it (as the discrepancy workflow's prediction does) and
-//!   compares them with the measurement. Its running sums give the RMSE so
-//!   far; its points go to the UI through a bounded channel that drops.
-//! - [`MeasuredPanel`]: the UI side: open a file, show or hide the ghost,
-//!   the RMSE, and the residual plot.
-//!
-//! Times: a sample stamped τ by the measurement's clock lies at robot (sim)
-//! time τ − `clock_offset`; positions are compared in the measurement frame
-//! (`measurement_frame` of the model's `[effects]`) and drawn in the robot's
-//! world frame. Both are identity unless the model says otherwise.
+//! The measured-run panel: open a file, show or hide the ghost, the RMSE and
+//! the residual plot, fed by the sim thread's
+//! [`super::comparator::Comparator`].
 
 use std::collections::VecDeque;
 use std::path::Path;
 use std::sync::Arc;
-use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::mpsc::Receiver;
 
-use super::driver::{Driver, DriverError};
-use super::sim_thread::{Latest, Published};
-use crate::discrepancy::{Measured, MeasuredError};
-use crate::sim::Effects;
-
-/// One observed guider: the channels of its x, y and z.
-#[derive(Clone, Debug, PartialEq)]
-struct Track {
-    /// Guider, 1 = bottom .. n = top.
-    guider: usize,
-    /// Index into `Measured::channels` of x, y, z (None: axis not measured).
-    axes: [Option<usize>; 3],
-}
-
-/// A measured run loaded for the app.
-#[derive(Clone, Debug, PartialEq)]
-pub struct MeasuredRun {
-    /// Where it came from (file name, for messages).
-    pub name: String,
-    /// The samples.
-    pub data: Measured,
-    tracks: Vec<Track>,
-    cables: Vec<CableTrack>,
-}
-
-/// One measured cable: the channels of its length and tension.
-#[derive(Clone, Debug, PartialEq)]
-struct CableTrack {
-    /// Cable, 1-based.
-    cable: usize,
-    /// Index into `Measured::channels` of the length and the tension.
-    len: Option<usize>,
-    tension: Option<usize>,
-}
-
-impl MeasuredRun {
-    /// Reads `path` and checks it against a robot of `guiders` guiders.
-    pub fn load(path: &Path, guiders: usize) -> Result<MeasuredRun, MeasuredError> {
-        let data = Measured::load(path)?;
-        Self::new(data, &path.display().to_string(), guiders)
-    }
-
-    /// Wraps parsed data; `name` names it in errors.
-    pub fn new(data: Measured, name: &str, guiders: usize) -> Result<MeasuredRun, MeasuredError> {
-        data.check_guiders(guiders, name)?;
-        let mut tracks: Vec<Track> = Vec::new();
-        let mut cables: Vec<CableTrack> = Vec::new();
-        for (ci, c) in data.channels.iter().enumerate() {
-            if c.quantity.is_cable() {
-                let i = match cables.iter().position(|t| t.cable == c.guider) {
-                    Some(i) => i,
-                    None => {
-                        cables.push(CableTrack {
-                            cable: c.guider,
-                            len: None,
-                            tension: None,
-                        });
-                        cables.len() - 1
-                    }
-                };
-                if c.quantity == crate::discrepancy::Quantity::CableLen {
-                    cables[i].len = Some(ci);
-                } else {
-                    cables[i].tension = Some(ci);
-                }
-                continue;
-            }
-            if !c.quantity.is_position() {
-                continue;
-            }
-            let i = match tracks.iter().position(|t| t.guider == c.guider) {
-                Some(i) => i,
-                None => {
-                    tracks.push(Track {
-                        guider: c.guider,
-                        axes: [None; 3],
-                    });
-                    tracks.len() - 1
-                }
-            };
-            tracks[i].axes[c.quantity.index()] = Some(ci);
-        }
-        tracks.sort_by_key(|t| t.guider);
-        cables.sort_by_key(|t| t.cable);
-        Ok(MeasuredRun {
-            name: name.to_string(),
-            data,
-            tracks,
-            cables,
-        })
-    }
-
-    /// The guiders whose position was measured, 1-based, bottom first.
-    pub fn guiders(&self) -> Vec<usize> {
-        self.tracks.iter().map(|t| t.guider).collect()
-    }
-
-    /// First and last sample time, s (measurement clock).
-    pub fn span(&self) -> (f64, f64) {
-        (
-            self.data.times.first().copied().unwrap_or(0.0),
-            self.data.times.last().copied().unwrap_or(0.0),
-        )
-    }
-
-    /// Whether any cable channel was measured.
-    pub fn has_cables(&self) -> bool {
-        self.data.has_cables()
-    }
-
-    /// The measured value of channel `ci` at time `tau` (s, measurement
-    /// clock): linear between the two samples around it when both are
-    /// present, the nearer one when only that one is; None outside the run.
-    fn value_at(&self, ci: usize, tau: f64) -> Option<f64> {
-        let times = &self.data.times;
-        let values = &self.data.channels[ci].values;
-        let (first, last) = self.span();
-        if !(tau >= first && tau <= last) {
-            return None;
-        }
-        let k = times.partition_point(|&t| t <= tau);
-        if k == 0 {
-            return values[0];
-        }
-        let a = k - 1;
-        if a + 1 >= times.len() {
-            return values[a];
-        }
-        match (values[a], values[a + 1]) {
-            (Some(va), Some(vb)) => {
-                let s = (tau - times[a]) / (times[a + 1] - times[a]);
-                Some(va + s * (vb - va))
-            }
-            (Some(va), None) => Some(va),
-            (None, Some(vb)) => Some(vb),
-            (None, None) => None,
-        }
-    }
-
-    /// The measured guiders at measurement time `tau` (s), in the robot's
-    /// world frame (m): `(guider, position)` for each guider whose three
-    /// axes are known there. `effects` gives the measurement frame.
-    pub fn positions_at(&self, tau: f64, effects: &Effects) -> Vec<(usize, [f64; 3])> {
-        let inv = FrameInverse::new(effects);
-        self.tracks
-            .iter()
-            .filter_map(|t| {
-                let mut p = [0.0; 3];
-                for (k, ax) in t.axes.iter().enumerate() {
-                    p[k] = self.value_at((*ax)?, tau)?;
-                }
-                Some((t.guider, inv.apply(p)))
-            })
-            .collect()
-    }
-}
-
-/// The inverse of `measurement_frame`: p = Rᵀ (p_measured − t), with R's
-/// columns read off the forward map.
-struct FrameInverse {
-    r: [[f64; 3]; 3],
-    t: [f64; 3],
-    identity: bool,
-}
-
-impl FrameInverse {
-    fn new(e: &Effects) -> Self {
-        let t = e.to_measurement_frame([0.0; 3]);
-        let mut r = [[0.0; 3]; 3];
-        for (j, col) in r.iter_mut().enumerate() {
-            let mut u = [0.0; 3];
-            u[j] = 1.0;
-            let v = e.to_measurement_frame(u);
-            *col = [v[0] - t[0], v[1] - t[1], v[2] - t[2]];
-        }
-        FrameInverse {
-            r,
-            t,
-            identity: e.measurement_frame == [0.0; 6],
-        }
-    }
-    fn apply(&self, p: [f64; 3]) -> [f64; 3] {
-        if self.identity {
-            return p;
-        }
-        let d = [p[0] - self.t[0], p[1] - self.t[1], p[2] - self.t[2]];
-        // r[j] is column j of R, so (Rᵀ d)_j = r[j] · d.
-        self.r.map(|c| c[0] * d[0] + c[1] * d[1] + c[2] * d[2])
-    }
-}
-
-/// The residual at one measured sample.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ResidualPoint {
-    /// Which restart of the run it belongs to (see [`ResidualStatus::generation`]).
-    pub generation: u64,
-    /// Sample time, s (measurement clock).
-    pub t: f64,
-    /// Per measured guider (the order of [`MeasuredRun::guiders`]): the
-    /// distance between measured and simulated position over the measured
-    /// axes, m; None where that guider was not measured at this sample.
-    pub error: Vec<Option<f64>>,
-}
-
-/// The residual so far of one measured guider.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct GuiderResidual {
-    /// Guider, 1-based.
-    pub guider: usize,
-    /// Per axis x, y, z: sum of squared errors (m²) and sample count.
-    pub sum_sq: [f64; 3],
-    pub count: [usize; 3],
-    /// The last error, m.
-    pub last: Option<f64>,
-}
-
-impl GuiderResidual {
-    /// RMS position error so far, m: the root of the summed per-axis mean
-    /// squares of the measured axes (the discrepancy report's definition).
-    pub fn rmse(&self) -> Option<f64> {
-        let mut any = false;
-        let mut s = 0.0;
-        for k in 0..3 {
-            if self.count[k] > 0 {
-                any = true;
-                s += self.sum_sq[k] / self.count[k] as f64;
-            }
-        }
-        any.then(|| s.sqrt())
-    }
-}
-
-/// What the tracker has compared so far.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct ResidualStatus {
-    /// Counts restarts of the run (a seek, a reload, a model switch): points
-    /// of an older generation are stale.
-    pub generation: u64,
-    /// Measured samples compared.
-    pub samples: usize,
-    /// Measurement time of the last compared sample, s.
-    pub t: f64,
-    /// Per measured guider.
-    pub guiders: Vec<GuiderResidual>,
-    /// Per measured cable.
-    pub cables: Vec<CableResidual>,
-}
-
-/// The residual so far of one measured cable.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct CableResidual {
-    /// Cable, 1-based.
-    pub cable: usize,
-    /// Length residuals measured − simulated: sum (m), sum of squares (m²),
-    /// count.
-    pub len_sum: f64,
-    pub len_sum_sq: f64,
-    pub len_count: usize,
-    /// Tension residuals: sum of squares (N²), count.
-    pub tension_sum_sq: f64,
-    pub tension_count: usize,
-}
-
-impl CableResidual {
-    /// RMS length error so far up to a constant, m: an encoder counts from
-    /// wherever it started, so the mean residual is taken out (the report's
-    /// definition).
-    pub fn len_rmse(&self) -> Option<f64> {
-        (self.len_count > 0).then(|| {
-            let n = self.len_count as f64;
-            let mean = self.len_sum / n;
-            (self.len_sum_sq / n - mean * mean).max(0.0).sqrt()
-        })
-    }
-    /// RMS tension error so far, N.
-    pub fn tension_rmse(&self) -> Option<f64> {
-        (self.tension_count > 0).then(|| (self.tension_sum_sq / self.tension_count as f64).sqrt())
-    }
-}
-
-impl ResidualStatus {
-    /// RMS over the measured guiders of their RMSE so far, m (the report's
-    /// overall gap); None before the first sample.
-    pub fn rmse(&self) -> Option<f64> {
-        let v: Vec<f64> = self.guiders.iter().filter_map(|g| g.rmse()).collect();
-        (!v.is_empty()).then(|| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt())
-    }
-}
-
-/// Compares the running sim with a measured run, sample by sample. Lives in
-/// the sim thread; see the module docs.
-#[derive(Clone)]
-pub struct Tracker {
-    run: Arc<MeasuredRun>,
-    /// Next measured sample to compare.
-    next: usize,
-    /// The sim at the start of the coming step and its step index.
-    prev: Option<(u64, Snap)>,
-    status: ResidualStatus,
-    points: SyncSender<ResidualPoint>,
-    slot: Arc<Latest<ResidualStatus>>,
-}
-
-/// Points kept in the channel before new ones are dropped.
-const POINT_CAPACITY: usize = 1 << 16;
-
-impl Tracker {
-    /// A tracker of `run`, the receiver of its points and its status slot.
-    pub fn new(
-        run: Arc<MeasuredRun>,
-    ) -> (
-        Tracker,
-        Receiver<ResidualPoint>,
-        Arc<Latest<ResidualStatus>>,
-    ) {
-        let (tx, rx) = sync_channel(POINT_CAPACITY);
-        let slot = Arc::new(Latest::default());
-        let mut t = Tracker {
-            status: ResidualStatus::default(),
-            run,
-            next: 0,
-            prev: None,
-            points: tx,
-            slot: slot.clone(),
-        };
-        t.reset();
-        (t, rx, slot)
-    }
-
-    /// Starts over (the run restarted): a new generation, nothing compared.
-    pub fn reset(&mut self) {
-        self.next = 0;
-        self.prev = None;
-        self.status = ResidualStatus {
-            generation: self.status.generation + 1,
-            guiders: self
-                .run
-                .tracks
-                .iter()
-                .map(|t| GuiderResidual {
-                    guider: t.guider,
-                    ..GuiderResidual::default()
-                })
-                .collect(),
-            cables: self
-                .run
-                .cables
-                .iter()
-                .map(|c| CableResidual {
-                    cable: c.cable,
-                    ..CableResidual::default()
-                })
-                .collect(),
-            ..ResidualStatus::default()
-        };
-        self.slot.publish(self.status.clone());
-    }
-
-    /// Continues from `saved`, a copy of this tracker taken earlier in the
-    /// same run (a cached state): its comparisons so far, under a new
-    /// generation.
-    pub fn resume(&mut self, saved: &Tracker) {
-        let generation = self.status.generation + 1;
-        *self = saved.clone();
-        self.status.generation = generation;
-        self.slot.publish(self.status.clone());
-    }
-
-    /// What was compared so far.
-    pub fn status(&self) -> &ResidualStatus {
-        &self.status
-    }
-
-    /// What the comparison needs of the sim now: guider centres (m, world)
-    /// and, when cables were measured, cable lengths (m).
-    fn snap(&self, driver: &mut Driver) -> Result<Snap, DriverError> {
-        let len = if self.run.cables.is_empty() {
-            Vec::new()
-        } else {
-            driver.observe()?.0.cable_length
-        };
-        Ok(Snap {
-            pos: driver.positions()?,
-            len,
-        })
-    }
-
-    /// Takes one step of `driver`, comparing every measured sample whose
-    /// robot time falls in it (samples at or before the current time are
-    /// compared with the current state first). Cable tensions are compared
-    /// with the motor forces the step applied (after the input-side
-    /// effects), which is what the motors pull with; a sample at or before
-    /// the current state sees the previous step's forces (0 before the first).
-    pub fn step(&mut self, driver: &mut Driver) -> Result<(), DriverError> {
-        let effects = driver.model().effects().clone();
-        let run = self.run.clone();
-        let times = &run.data.times;
-        let robot = |k: usize| effects.robot_time(times[k]);
-        let n = times.len();
-        let t0 = driver.state().t;
-        let mut changed = false;
-        if self.next < n && robot(self.next) <= t0 {
-            let now = self.snap(driver)?;
-            let force = driver.applied_forces().to_vec();
-            while self.next < n && robot(self.next) <= t0 {
-                self.compare(self.next, &now, &force, &effects);
-                self.next += 1;
-                changed = true;
-            }
-        }
-        let dt = driver.model().integration().dt;
-        let needed = self.next < n && robot(self.next) < t0 + dt;
-        let step0 = driver.state().step;
-        if needed && self.prev.as_ref().is_none_or(|(s, _)| *s != step0) {
-            self.prev = Some((step0, self.snap(driver)?));
-        }
-        driver.step()?;
-        if needed {
-            let next = self.snap(driver)?;
-            let force = driver.applied_forces().to_vec();
-            let t1 = driver.state().t;
-            let prev = self
-                .prev
-                .take()
-                .map(|p| p.1)
-                .unwrap_or_else(|| next.clone());
-            while self.next < n && robot(self.next) < t1 {
-                let s = ((robot(self.next) - t0) / (t1 - t0)).clamp(0.0, 1.0);
-                let lerp = |a: f64, b: f64| a + s * (b - a);
-                let at = Snap {
-                    pos: prev
-                        .pos
-                        .iter()
-                        .zip(&next.pos)
-                        .map(|(a, b)| [0, 1, 2].map(|k| lerp(a[k], b[k])))
-                        .collect(),
-                    len: prev
-                        .len
-                        .iter()
-                        .zip(&next.len)
-                        .map(|(&a, &b)| lerp(a, b))
-                        .collect(),
-                };
-                self.compare(self.next, &at, &force, &effects);
-                self.next += 1;
-                changed = true;
-            }
-            self.prev = Some((driver.state().step, next));
-        }
-        if changed {
-            self.slot.publish(self.status.clone());
-        }
-        Ok(())
-    }
-
-    /// Compares sample `k` with the sim at that time: `sim` (guider centres
-    /// in m, world; cable lengths in m) and the motor forces `force` (N).
-    fn compare(&mut self, k: usize, sim: &Snap, force: &[f64], effects: &Effects) {
-        let data = &self.run.data;
-        let mut errors = Vec::with_capacity(self.run.tracks.len());
-        for (t, acc) in self.run.tracks.iter().zip(&mut self.status.guiders) {
-            let Some(p) = sim.pos.get(t.guider - 1) else {
-                errors.push(None);
-                continue;
-            };
-            let p = effects.to_measurement_frame(*p);
-            let mut ss = 0.0;
-            let mut any = false;
-            for (a, ci) in t.axes.iter().enumerate() {
-                if let Some(ci) = ci
-                    && let Some(v) = data.channels[*ci].values[k]
-                {
-                    let e = v - p[a];
-                    acc.sum_sq[a] += e * e;
-                    acc.count[a] += 1;
-                    ss += e * e;
-                    any = true;
-                }
-            }
-            let e = any.then(|| ss.sqrt());
-            if e.is_some() {
-                acc.last = e;
-            }
-            errors.push(e);
-        }
-        for (c, acc) in self.run.cables.iter().zip(&mut self.status.cables) {
-            let j = c.cable - 1;
-            if let Some(ci) = c.len
-                && let Some(v) = data.channels[ci].values[k]
-                && let Some(&l) = sim.len.get(j)
-            {
-                let e = v - l;
-                acc.len_sum += e;
-                acc.len_sum_sq += e * e;
-                acc.len_count += 1;
-            }
-            if let Some(ci) = c.tension
-                && let Some(v) = data.channels[ci].values[k]
-            {
-                let e = v - force.get(j).copied().unwrap_or(0.0);
-                acc.tension_sum_sq += e * e;
-                acc.tension_count += 1;
-            }
-        }
-        self.status.samples += 1;
-        self.status.t = data.times[k];
-        let _ = self.points.try_send(ResidualPoint {
-            generation: self.status.generation,
-            t: data.times[k],
-            error: errors,
-        });
-    }
-}
-
-/// The sim at one instant, as the comparison needs it.
-#[derive(Clone, Debug, PartialEq)]
-struct Snap {
-    /// Guider centres, m, world.
-    pos: Vec<[f64; 3]>,
-    /// Cable lengths from the base plate, m.
-    len: Vec<f64>,
-}
-
+use super::colors::series_color;
+use super::comparator::{Comparator, MeasuredRun, ResidualPoint, ResidualStatus};
+use super::sim_thread::Published;
+use crate::slot::Latest;
 /// What the measured-run panel asks the app to do.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MeasuredAction {
@@ -557,7 +25,7 @@ pub enum MeasuredAction {
 }
 
 /// The UI side of a measured run: the file, the ghost toggle, the residual
-/// series received from the sim thread's [`Tracker`].
+/// series received from the sim thread's [`Comparator`].
 pub struct MeasuredPanel {
     /// File name in the text box.
     pub path: String,
@@ -569,7 +37,7 @@ pub struct MeasuredPanel {
     pub show_ghost: bool,
     /// The last load error (file:line: what was expected).
     pub error: Option<String>,
-    /// What the tracker has compared so far.
+    /// What the comparator has compared so far.
     pub status: Option<ResidualStatus>,
     /// Residual series per measured guider: (t s, error mm).
     pub series: Vec<VecDeque<[f64; 2]>>,
@@ -579,6 +47,11 @@ pub struct MeasuredPanel {
     slot: Option<Arc<Latest<ResidualStatus>>>,
     /// A run was just attached: the app opens the panel once.
     reveal: bool,
+    /// From an open report: where the nominal model leaves the noise, s,
+    /// marked in the residual plot.
+    pub onset: Option<f64>,
+    /// From an open report: the windows it leaves unexplained, s, shaded.
+    pub unexplained: Vec<(f64, f64)>,
 }
 
 /// Most residual points kept per guider for the plot.
@@ -598,6 +71,8 @@ impl Default for MeasuredPanel {
             points: None,
             slot: None,
             reveal: false,
+            onset: None,
+            unexplained: Vec::new(),
         }
     }
 }
@@ -608,10 +83,10 @@ pub const GHOST_COLOR: [f32; 4] = [0.95, 0.45, 0.1, 0.45];
 pub const LINE_COLOR: [f32; 4] = [0.85, 0.1, 0.1, 1.0];
 
 impl MeasuredPanel {
-    /// Loads `path` for a robot of `guiders` guiders; on success the tracker
+    /// Loads `path` for a robot of `guiders` guiders; on success the comparator
     /// to send to the sim thread. On failure the panel keeps its old run and
     /// shows the error.
-    pub fn open(&mut self, path: &Path, guiders: usize) -> Result<Tracker, String> {
+    pub fn open(&mut self, path: &Path, guiders: usize) -> Result<Comparator, String> {
         match MeasuredRun::load(path, guiders) {
             Ok(run) => Ok(self.attach(Arc::new(run))),
             Err(e) => {
@@ -622,18 +97,22 @@ impl MeasuredPanel {
         }
     }
 
-    /// Shows `run` and returns the tracker for the sim thread.
-    pub fn attach(&mut self, run: Arc<MeasuredRun>) -> Tracker {
-        let (tracker, rx, slot) = Tracker::new(run.clone());
+    /// Shows `run` and returns the comparator for the sim thread.
+    pub fn attach(&mut self, run: Arc<MeasuredRun>) -> Comparator {
+        let (comparator, rx, slot) = Comparator::new(run.clone());
         self.path = run.name.clone();
-        self.series = vec![VecDeque::new(); run.tracks.len()];
+        self.series = vec![VecDeque::new(); run.guiders().len()];
         self.run = Some(run);
         self.error = None;
         self.status = None;
         self.points = Some(rx);
         self.slot = Some(slot);
         self.reveal = true;
-        tracker
+        // A plain measured run has no report's onset or windows; a report
+        // sets them after attaching its run.
+        self.onset = None;
+        self.unexplained.clear();
+        comparator
     }
 
     /// True once after a run was attached (to open the panel).
@@ -650,7 +129,7 @@ impl MeasuredPanel {
         self.slot = None;
     }
 
-    /// Pulls the tracker's status and new points.
+    /// Pulls the comparator's status and new points.
     pub fn poll(&mut self) {
         if let Some(s) = self.slot.as_ref().and_then(|s| s.get()) {
             self.status = Some((*s).clone());
@@ -821,7 +300,7 @@ impl MeasuredPanel {
             ui.horizontal(|ui| {
                 ui.label("residual (mm):");
                 for (k, g) in guiders.iter().enumerate() {
-                    ui.colored_label(super::plots::series_color(k), format!("g{g}"));
+                    ui.colored_label(series_color(k), format!("g{g}"));
                 }
             });
             egui_plot::Plot::new("residual")
@@ -830,13 +309,23 @@ impl MeasuredPanel {
                 .y_axis_label("error (mm)")
                 .include_y(0.0)
                 .show(ui, |pu| {
+                    for (a, b) in &self.unexplained {
+                        pu.span(
+                            egui_plot::Span::new("unexplained", *a..=*b)
+                                .fill(egui::Color32::from_rgba_unmultiplied(220, 60, 60, 40)),
+                        );
+                    }
+                    if let Some(t) = self.onset {
+                        pu.vline(
+                            egui_plot::VLine::new("onset", t)
+                                .color(egui::Color32::from_rgb(140, 0, 0))
+                                .width(2.0),
+                        );
+                    }
                     for (k, (g, s)) in guiders.iter().zip(&self.series).enumerate() {
                         let pts: Vec<[f64; 2]> =
                             s.iter().filter(|p| p[0] >= t_min).copied().collect();
-                        pu.line(
-                            egui_plot::Line::new(format!("g{g}"), pts)
-                                .color(super::plots::series_color(k)),
-                        );
+                        pu.line(egui_plot::Line::new(format!("g{g}"), pts).color(series_color(k)));
                     }
                 });
         });

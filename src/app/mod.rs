@@ -9,7 +9,7 @@
 //!   is [`crate::sim::inverse`]).
 //! - [`hw_panel`]: the hardware panel over [`crate::hw`].
 //! - [`measured`]: a measured run played with the sim, its ghost, the
-//!   residual tracker (sim thread) and panel.
+//!   comparator (sim thread, `comparator.rs`) and panel.
 //! - [`report_view`]: a discrepancy report opened in the app (nominal ↔
 //!   augmented model).
 //! - [`plots`]: the bottom panel's plots, legends outside the curves.
@@ -18,6 +18,8 @@
 //! - [`window`]: winit, wgpu surface, scene texture, screenshots.
 
 pub mod camera;
+pub mod colors;
+pub mod comparator;
 pub mod driver;
 pub mod hw_panel;
 pub mod measured;
@@ -212,7 +214,7 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
     // A broken measured file is found now, with its line, not in the window.
     let measured = match &opts.measured {
         Some(p) => Some(std::sync::Arc::new(
-            measured::MeasuredRun::load(p, scenario.robot.guiders)
+            comparator::MeasuredRun::load(p, scenario.robot.guiders)
                 .map_err(|e| AppError::Input(e.to_string()))?,
         )),
         None => None,
@@ -340,10 +342,10 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
     }
     if let Some(run) = measured {
         // Playing from t = 0: the sim has just started (or restarted on the
-        // report's scenario), so the tracker sees every step.
-        let tracker = ui.measured.attach(run);
+        // report's scenario), so the comparator sees every step.
+        let comparator = ui.measured.attach(run);
         ui.sim
-            .send(sim_thread::SimMessage::Measured(Some(Box::new(tracker))));
+            .send(sim_thread::SimMessage::Measured(Some(Box::new(comparator))));
         ui.sim.send(sim_thread::SimMessage::Seek(0.0));
     }
     ui.hardware.nominal = Some(scenario.clone());

@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use serde::Deserialize;
 
-use super::measured::MeasuredRun;
+use super::comparator::MeasuredRun;
 use crate::sim::Scenario;
 
 /// Which model the sim runs.
@@ -45,6 +45,49 @@ pub struct ReportSummary {
     pub gap_before_mm: f64,
     #[serde(default)]
     pub gap_after_mm: f64,
+    /// Where the nominal model first leaves the noise, s, and on which
+    /// channel (absent: it stays at the noise).
+    #[serde(default)]
+    pub onset_s: Option<f64>,
+    #[serde(default)]
+    pub onset_channel: Option<String>,
+    /// The blocks between input events, each explained or not.
+    #[serde(default)]
+    pub blocks: Vec<BlockSummary>,
+    /// A set that explains the run's start only, and its window.
+    #[serde(default)]
+    pub explains_until: Option<WindowSummary>,
+}
+
+/// A block of the report's table, as the panel shows it.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+pub struct BlockSummary {
+    /// Start and end, s.
+    pub t0: f64,
+    pub t1: f64,
+    /// Whether the model after the effects holds there.
+    pub explained: bool,
+}
+
+/// The window a partial set explains, as the panel shows it.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+pub struct WindowSummary {
+    /// The effects of the set.
+    pub effects: Vec<String>,
+    /// The window, s.
+    pub t0: f64,
+    pub t1: f64,
+}
+
+impl ReportSummary {
+    /// The blocks the model does not explain, s.
+    pub fn unexplained(&self) -> Vec<(f64, f64)> {
+        self.blocks
+            .iter()
+            .filter(|b| !b.explained)
+            .map(|b| (b.t0, b.t1))
+            .collect()
+    }
 }
 
 /// A report that cannot be opened: the file and what was expected.
@@ -169,6 +212,31 @@ impl ReportView {
             "report's judging-window gap: {:.2} mm nominal, {:.2} mm augmented",
             s.gap_before_mm, s.gap_after_mm
         ));
+        match (&s.onset_s, &s.onset_channel) {
+            (Some(t), Some(c)) => ui.label(format!(
+                "onset: the nominal model leaves the noise at {t:.3} s on {c}"
+            )),
+            _ => ui.label("onset: none, the nominal model stays at the noise"),
+        };
+        if let Some(w) = &s.explains_until {
+            ui.label(format!(
+                "{} explains {:.3}–{:.3} s; unexplained after",
+                w.effects.join(" + "),
+                w.t0,
+                w.t1
+            ));
+        }
+        let bad = s.unexplained();
+        if !bad.is_empty() {
+            let list: Vec<String> = bad
+                .iter()
+                .map(|(a, b)| format!("{a:.2}–{b:.2} s"))
+                .collect();
+            ui.label(format!(
+                "unexplained windows (red in the residual plot): {}",
+                list.join(", ")
+            ));
+        }
         let mut choice = self.model;
         ui.horizontal(|ui| {
             ui.label("model");

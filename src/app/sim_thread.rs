@@ -59,8 +59,8 @@ pub enum SimMessage {
     /// (default every 10 ms of sim time), never inside the integrator.
     Record(Option<Box<crate::rr::LoggerThread>>),
     /// Compare the run with a measured run from now on (None: stop). The
-    /// tracker restarts with every restart of the run.
-    Measured(Option<Box<super::measured::Tracker>>),
+    /// comparator restarts with every restart of the run.
+    Measured(Option<Box<super::comparator::Comparator>>),
     /// Jump to this sim time, s: the run's plan (every command so far and
     /// the schedule still to come) is re-simulated, as fast as possible and
     /// with plot samples and residuals, to the step nearest it: from the
@@ -278,7 +278,7 @@ struct SimLoop {
     /// Sim time not to step past (see [`SimMessage::HoldAt`]).
     hold: Option<f64>,
     /// The measured run the steps are compared with.
-    measured: Option<super::measured::Tracker>,
+    measured: Option<super::comparator::Comparator>,
     /// Cached states of the current plan, for [`SimMessage::Seek`].
     checkpoints: super::timeline::Checkpoints,
 }
@@ -473,9 +473,9 @@ impl SimLoop {
         } else {
             0
         };
-        if let Some((d, tracker)) = self.checkpoints.before(target).cloned() {
+        if let Some((d, comparator)) = self.checkpoints.before(target).cloned() {
             self.replace_driver(d);
-            if let (Some(m), Some(saved)) = (&mut self.measured, &tracker) {
+            if let (Some(m), Some(saved)) = (&mut self.measured, &comparator) {
                 m.resume(saved);
             }
         } else {

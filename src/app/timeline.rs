@@ -1,12 +1,12 @@
 //! Cached states for seeking: copies of the sim thread's [`Driver`] (and its
-//! measured-run [`Tracker`]) taken every so often while the run steps, so a
+//! measured-run [`Comparator`]) taken every so often while the run steps, so a
 //! jump re-simulates from the nearest copy instead of from the start. A
 //! copy steps on bit for bit as the original did, so a jump lands on the same
 //! state either way. Copies are valid only while the run's plan is unchanged:
 //! any new command, scenario or replay clears them.
 
+use super::comparator::Comparator;
 use super::driver::Driver;
-use super::measured::Tracker;
 
 /// The cached states of one plan.
 #[derive(Clone, Default)]
@@ -18,7 +18,7 @@ pub struct Checkpoints {
     pub context: u64,
     /// Most copies kept; beyond it every other one is dropped.
     pub max: usize,
-    list: Vec<(Driver, Option<Tracker>)>,
+    list: Vec<(Driver, Option<Comparator>)>,
 }
 
 impl Checkpoints {
@@ -49,7 +49,7 @@ impl Checkpoints {
 
     /// Offers the state after a step: kept when it lies on the grid and is
     /// later than the last copy.
-    pub fn offer(&mut self, driver: &Driver, tracker: Option<&Tracker>) {
+    pub fn offer(&mut self, driver: &Driver, comparator: Option<&Comparator>) {
         let step = driver.state().step;
         if self.every == 0 || step == 0 || !step.is_multiple_of(self.every) {
             return;
@@ -61,7 +61,7 @@ impl Checkpoints {
         {
             return;
         }
-        self.list.push((driver.clone(), tracker.cloned()));
+        self.list.push((driver.clone(), comparator.cloned()));
         if self.list.len() > self.max {
             let mut k = 0;
             self.list.retain(|_| {
@@ -72,7 +72,7 @@ impl Checkpoints {
     }
 
     /// The latest copy at or before `target - context` steps, if any.
-    pub fn before(&self, target: u64) -> Option<&(Driver, Option<Tracker>)> {
+    pub fn before(&self, target: u64) -> Option<&(Driver, Option<Comparator>)> {
         let limit = target.checked_sub(self.context)?;
         self.list
             .iter()

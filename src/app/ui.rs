@@ -144,8 +144,9 @@ impl AppUi {
     /// as it was and says why in the panel and the status line.
     pub fn open_measured(&mut self, path: &Path) -> Result<(), String> {
         match self.measured.open(path, self.guiders()) {
-            Ok(tracker) => {
-                self.sim.send(SimMessage::Measured(Some(Box::new(tracker))));
+            Ok(comparator) => {
+                self.sim
+                    .send(SimMessage::Measured(Some(Box::new(comparator))));
                 self.sim.send(SimMessage::Seek(0.0));
                 self.status = format!("playing {} with the sim", path.display());
                 Ok(())
@@ -160,10 +161,13 @@ impl AppUi {
     /// Opens a discrepancy report: its nominal scenario runs from the start
     /// with its measured run; the report panel switches the model.
     pub fn open_report(&mut self, report: ReportView) {
-        let tracker = self.measured.attach(report.run.clone());
+        let comparator = self.measured.attach(report.run.clone());
+        self.measured.onset = report.summary.onset_s;
+        self.measured.unexplained = report.summary.unexplained();
         self.motors.preset = report.nominal.name.clone();
         self.load_scenario(report.scenario(report.model).clone());
-        self.sim.send(SimMessage::Measured(Some(Box::new(tracker))));
+        self.sim
+            .send(SimMessage::Measured(Some(Box::new(comparator))));
         self.status = format!("report {}", report.dir.display());
         self.report = Some(report);
     }

@@ -22,7 +22,7 @@ pub struct FitResult {
     pub evals: usize,
 }
 
-/// The settings of [`levenberg_marquardt`]: forward differences of 1% of
+/// The settings of [`fit_bounded`]: forward differences of 1% of
 /// each parameter's scale, λ from 1e-3 (divided by 3 after an accepted
 /// step, down to 1e-9; times 4 after a rejected one; a fit gives up at
 /// 1e8), and it stops at a step that moves no parameter by more than 1e-6
@@ -63,7 +63,7 @@ pub fn fit_options(max_iter: usize) -> LmOptions {
 /// simulation diverged), which the search treats as a worse point; `None`
 /// when it cannot be evaluated at the start or at a Jacobian's difference
 /// step.
-pub fn levenberg_marquardt(
+pub fn fit_bounded(
     mut residual: impl FnMut(&[f64]) -> Option<Vec<f64>>,
     x0: &[f64],
     bounds: &[(f64, f64)],
@@ -117,7 +117,7 @@ pub fn confidence(jac: &DMatrix<f64>, sse: f64, n: usize) -> Vec<f64> {
 /// golden-section search to `tol` (same unit). Robust where the residual is
 /// not smooth in the parameter (friction's stick/slip, a dead zone's kink),
 /// which can stall a Gauss-Newton step. The interval is from the
-/// forward-difference slope at the optimum, as in [`levenberg_marquardt`].
+/// forward-difference slope at the optimum, as in [`fit_bounded`].
 pub fn minimize_1d(
     mut residual: impl FnMut(&[f64]) -> Option<Vec<f64>>,
     x0: f64,

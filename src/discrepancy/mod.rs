@@ -13,6 +13,8 @@
 //! - [`fit`]: Levenberg-Marquardt on a few parameters, with confidence intervals;
 //! - [`analysis`]: gaps, localisation (guiders, axes, phases), whiteness,
 //!   lagged correlations;
+//! - [`blocks`]: where and when on every channel: the blocks between input
+//!   events and the onset of the disagreement;
 //! - [`workflow`]: the whole workflow (fit every candidate, choose with
 //!   safeguards, a second round when the residual stays structured);
 //! - [`report`] and [`plot`]: Markdown, `summary.json`, PNG plots, the augmented
@@ -23,6 +25,7 @@
 //! The core computes and does not print; the progress bar is a callback.
 
 pub mod analysis;
+pub mod blocks;
 pub mod cli;
 pub mod fit;
 pub mod library;

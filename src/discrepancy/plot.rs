@@ -34,6 +34,11 @@ pub struct Panel {
     pub series: Vec<Series>,
     /// X intervals to shade (e.g. the judging windows).
     pub shade: Vec<(f64, f64)>,
+    /// X intervals to shade as a warning (the windows the model does not
+    /// explain), drawn over `shade`.
+    pub alerts: Vec<(f64, f64)>,
+    /// X positions marked by a vertical line (the onset of a disagreement).
+    pub marks: Vec<f64>,
 }
 
 pub const GREY: [u8; 3] = [150, 150, 150];
@@ -147,7 +152,26 @@ fn draw<DB: DrawingBackend>(
                 RGBColor(230, 230, 242).filled(),
             )
         }))?;
-        for s in &p.series {
+        chart.draw_series(p.alerts.iter().map(|&(a, b)| {
+            Rectangle::new(
+                [(a.max(xlo), ylo), (b.min(xhi), yhi)],
+                RGBColor(250, 222, 222).filled(),
+            )
+        }))?;
+        for &x in p.marks.iter().filter(|x| (xlo..=xhi).contains(*x)) {
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(x, ylo), (x, yhi)],
+                RGBColor(120, 0, 0).stroke_width(2),
+            )))?;
+        }
+        // Lines first, points on top: measured samples stay visible where a
+        // model's line runs through them.
+        let order = p
+            .series
+            .iter()
+            .filter(|s| s.style == Style::Line)
+            .chain(p.series.iter().filter(|s| s.style == Style::Points));
+        for s in order {
             let color = rgb(s.color);
             match s.style {
                 Style::Line => {
@@ -157,7 +181,7 @@ fn draw<DB: DrawingBackend>(
                 }
                 Style::Points => {
                     let pts = runs(&s.xs, &s.ys).into_iter().flatten();
-                    chart.draw_series(pts.map(|pt| Circle::new(pt, 1, color.filled())))?;
+                    chart.draw_series(pts.map(|pt| Circle::new(pt, 2, color.filled())))?;
                 }
             }
         }
@@ -216,6 +240,8 @@ mod tests {
             title: "guider 5 x".into(),
             ylabel: "mm".into(),
             shade: vec![(0.2, 0.4)],
+            alerts: vec![(0.6, 0.8)],
+            marks: vec![0.6],
             series: vec![
                 Series {
                     label: "measured".into(),

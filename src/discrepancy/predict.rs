@@ -8,8 +8,9 @@
 //! positions into the measurement's frame.
 
 use super::measured::Channel;
-use crate::sim::run::{shaper_for, step_count};
-use crate::sim::{Model, Observation, Scenario, SimError, State, Workspace, step};
+use crate::sim::run::step_count;
+use crate::sim::runner::{Interpolate, Sampler, ScenarioRun};
+use crate::sim::{Model, Observation, Scenario, SimError};
 
 /// A run sampled at the measured times.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -87,9 +88,30 @@ impl Prediction {
     }
 }
 
+/// The run at one instant, as the prediction keeps it.
+#[derive(Clone)]
 struct Sample {
     guiders: Vec<[f64; 4]>,
     lengths: Vec<f64>,
+}
+
+impl Interpolate for Sample {
+    fn lerp(&self, b: &Sample, s: f64) -> Sample {
+        Sample {
+            guiders: self
+                .guiders
+                .iter()
+                .zip(&b.guiders)
+                .map(|(a, b)| [0, 1, 2, 3].map(|k| a[k] + s * (b[k] - a[k])))
+                .collect(),
+            lengths: self
+                .lengths
+                .iter()
+                .zip(&b.lengths)
+                .map(|(a, b)| a + s * (b - a))
+                .collect(),
+        }
+    }
 }
 
 fn values(o: &Observation) -> Sample {
@@ -104,113 +126,39 @@ fn values(o: &Observation) -> Sample {
     }
 }
 
-fn observe(
-    model: &Model,
-    sc: &Scenario,
-    state: &State,
-    ws: &mut Workspace,
-) -> Result<Sample, SimError> {
-    Ok(values(&model.observe(state, &sc.inputs_at(state.t), ws)?))
+fn observe(run: &mut ScenarioRun) -> Result<Sample, SimError> {
+    let inputs = run.scheduled();
+    Ok(values(&run.runner.observe(run.model, &inputs)?))
 }
-
-fn lerp(a: &Sample, b: &Sample, s: f64) -> Sample {
-    Sample {
-        guiders: a
-            .guiders
-            .iter()
-            .zip(&b.guiders)
-            .map(|(a, b)| [0, 1, 2, 3].map(|k| a[k] + s * (b[k] - a[k])))
-            .collect(),
-        lengths: a
-            .lengths
-            .iter()
-            .zip(&b.lengths)
-            .map(|(a, b)| a + s * (b - a))
-            .collect(),
-    }
-}
-
-/// How close to a step's end (s) a sample time counts as that instant: far
-/// below any step, far above the rounding of a sum of steps.
-const ON_STEP: f64 = 1e-9;
 
 /// Simulate `model` under the inputs of `scenario` (its input-side effects
 /// included) from the scenario's initial condition up to the last of `times`
-/// (s, increasing, on the measurement's clock), and sample it there. Times
-/// before 0 read the initial state.
+/// (s, increasing, on the measurement's clock), and sample it there by the
+/// rule of [`Sampler`] (a sample on a step's end lies on the next step's
+/// start). Times before 0 read the initial state.
 pub fn predict(model: &Model, scenario: &Scenario, times: &[f64]) -> Result<Prediction, SimError> {
     let fx = model.effects();
     let robot_times: Vec<f64> = times.iter().map(|&t| fx.robot_time(t)).collect();
     let times = &robot_times[..];
-    let mut ws = model.workspace();
-    let (mut shaper, first) = shaper_for(model, scenario);
-    let mut state = model.initial_state(scenario.sim.initial, &first)?;
+    let mut run = ScenarioRun::new(model, scenario)?;
     let dt = model.integration().dt;
     let t_end = times.last().copied().unwrap_or(0.0).max(0.0);
     let steps = step_count(t_end, dt) + 1;
     let mut out: Vec<(Sample, Vec<f64>)> = Vec::with_capacity(times.len());
-    let mut idx = 0;
-    // Samples before the start see the forces of the robot's past; one at the
-    // start sees the first step's (a command at t = 0 acts from t = 0).
-    let past = shaper.past_output();
-    let at_start = {
-        let mut peek = shaper.clone();
-        let f = peek.apply(state.t, dt, scenario.inputs_at(state.t).motor_forces);
-        f.into_iter().map(|f| f.max(0.0)).collect::<Vec<_>>()
-    };
-    let mut prev = observe(model, scenario, &state, &mut ws)?;
-    while idx < times.len() && times[idx] <= state.t {
-        out.push((
-            Sample {
-                guiders: prev.guiders.clone(),
-                lengths: prev.lengths.clone(),
-            },
-            if times[idx] < state.t {
-                past.clone()
-            } else {
-                at_start.clone()
-            },
-        ));
-        idx += 1;
-    }
-    let mut prev_fresh = true;
-    let mut force = past;
-    let nc = model.cable_count();
+    let mut sampler = Sampler::new();
     for _ in 0..steps {
-        if idx >= times.len() {
+        if sampler.emitted() >= times.len() {
             break;
         }
-        let t0 = state.t;
-        let t1 = t0 + dt;
-        // A sample within `ON_STEP` of the step's end lies on the next
-        // step's start (the times are sums of steps, rounded): it sees that
-        // step's force, as the observation of a run at that time does.
-        let needed = times[idx] < t1 - ON_STEP;
-        if needed && !prev_fresh {
-            prev = observe(model, scenario, &state, &mut ws)?;
-        }
-        let mut inputs = scenario.inputs_at(state.t);
-        inputs.motor_forces = shaper.apply(state.t, dt, std::mem::take(&mut inputs.motor_forces));
-        force = inputs.motor_forces.iter().map(|f| f.max(0.0)).collect();
-        step(model, &mut state, &inputs, &mut ws)?;
-        if needed {
-            let next = observe(model, scenario, &state, &mut ws)?;
-            let t1 = state.t;
-            while idx < times.len() && times[idx] < t1 - ON_STEP {
-                let s = ((times[idx] - t0) / (t1 - t0)).clamp(0.0, 1.0);
-                out.push((lerp(&prev, &next, s), force.clone()));
-                idx += 1;
-            }
-            prev = next;
-            prev_fresh = true;
-        } else {
-            prev_fresh = false;
-        }
+        sampler.advance(&mut run, times, observe, |_, s, f| {
+            out.push((s.clone(), f.to_vec()))
+        })?;
     }
     // Anything left lies at the very end.
     while out.len() < times.len() {
-        out.push((observe(model, scenario, &state, &mut ws)?, force.clone()));
+        out.push((observe(&mut run)?, run.runner.applied().to_vec()));
     }
+    let nc = model.cable_count();
     let mut p = Prediction {
         guiders: Vec::with_capacity(out.len()),
         cables: Vec::with_capacity(out.len()),

@@ -118,6 +118,20 @@ pub struct Summary {
     /// How the judging samples were chosen, and their windows (s).
     pub validation: String,
     pub holdout_windows: Vec<(f64, f64)>,
+    /// The first time the nominal model's residual leaves the noise, s, and
+    /// the channel it leaves on (null: it stays at the noise); how many
+    /// noise σ that channel is off there; whether it is off from the start.
+    pub onset_s: Option<f64>,
+    pub onset_channel: Option<String>,
+    pub onset_sigma: Option<f64>,
+    pub onset_from_start: bool,
+    /// The blocks between input events (`t0`, `t1`, whitened RMS `before`
+    /// and `after`, `explained`, per channel kind).
+    pub blocks: Vec<super::blocks::Block>,
+    /// When no set explains the whole run: the set that explains its start
+    /// and the window it holds for (its values are fitted on that window
+    /// alone and are not in `parameters`).
+    pub explains_until: Option<super::workflow::PartialWindow>,
     pub simulations: usize,
     pub wall_s: f64,
 }
@@ -182,9 +196,104 @@ pub fn summary(m: &Measured, out: &Outcome) -> Summary {
             .collect(),
         validation: out.validation.scheme.clone(),
         holdout_windows: out.validation.windows.clone(),
+        onset_s: out.onset.as_ref().map(|o| o.t),
+        onset_channel: out.onset.as_ref().map(|o| o.channel.clone()),
+        onset_sigma: out.onset.as_ref().map(|o| o.sigma),
+        onset_from_start: out.onset.as_ref().is_some_and(|o| o.from_start),
+        blocks: out.blocks.clone(),
+        explains_until: out.explains_until.clone(),
         simulations: out.simulations,
         wall_s: out.wall_s,
     }
+}
+
+/// The onset in words: "the model agrees until 8.000 s; from 8.000 s
+/// cable1_len is off by 40 noise σ", or that it is off from the start, or
+/// that it stays at the noise.
+pub fn onset_words(o: Option<&super::blocks::Onset>, model: &str) -> String {
+    match o {
+        None => format!("the {model} model stays at the noise on every channel"),
+        Some(o) if o.from_start => format!(
+            "the {model} model is off from the start: at {:.3} s {} is off by {:.0} noise σ",
+            o.t, o.channel, o.sigma
+        ),
+        Some(o) => format!(
+            "the {model} model agrees until {:.3} s; from {:.3} s {} is off by {:.0} noise σ",
+            o.t, o.t, o.channel, o.sigma
+        ),
+    }
+}
+
+/// The "where and when" section: the onset, the window a partial set
+/// explains, and the block table.
+fn where_and_when(s: &mut String, out: &Outcome) {
+    let _ = writeln!(
+        s,
+        "## Where and when
+"
+    );
+    let _ = writeln!(
+        s,
+        "Onset: {}.\n",
+        onset_words(out.onset.as_ref(), "nominal")
+    );
+    if let Some(w) = &out.explains_until {
+        let _ = writeln!(
+            s,
+            "Partial explanation: {}. Its values are fitted on that window alone; nothing from the unexplained window is written as found.\n",
+            w.words()
+        );
+    }
+    if out.blocks.is_empty() {
+        return;
+    }
+    let mut kinds: Vec<super::blocks::ChannelKind> = out
+        .blocks
+        .iter()
+        .flat_map(|b| b.kinds.iter().map(|k| k.kind))
+        .collect();
+    kinds.sort();
+    kinds.dedup();
+    let after = match out.kind {
+        super::workflow::VerdictKind::Explained => "augmented",
+        _ if out.explains_until.is_some() => "partial set",
+        _ if out.partial.is_some() => "best partial candidate",
+        _ => "nominal",
+    };
+    let _ = write!(
+        s,
+        "Whitened RMS per block between input events (1 = noise), nominal → {after}:\n\n| block (s) |"
+    );
+    for k in &kinds {
+        let _ = write!(s, " {} |", k.words());
+    }
+    let _ = writeln!(s, " all | explained |");
+    let _ = write!(s, "|---|");
+    for _ in &kinds {
+        let _ = write!(s, "---|");
+    }
+    let _ = writeln!(s, "---|---|");
+    for b in &out.blocks {
+        let _ = write!(s, "| {:.3}–{:.3} |", b.t0, b.t1);
+        for k in &kinds {
+            match b.kinds.iter().find(|x| x.kind == *k) {
+                Some(x) => {
+                    let _ = write!(s, " {:.2} → {:.2} |", x.before, x.after);
+                }
+                None => {
+                    let _ = write!(s, " |");
+                }
+            }
+        }
+        let _ = writeln!(
+            s,
+            " {:.2} → {:.2} | {} |",
+            b.before,
+            b.after,
+            if b.explained { "yes" } else { "**no**" }
+        );
+    }
+    s.push('\n');
 }
 
 fn fmt_param(p: &FittedParam) -> String {
@@ -410,6 +519,7 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
         }
         s.push('\n');
     }
+    where_and_when(&mut s, out);
     let l = &out.localisation;
     let _ = writeln!(s, "## Where the nominal model disagrees (whole run)\n");
     class_table(&mut s, "phase", &l.phase);
@@ -530,6 +640,8 @@ fn tracks_figure(m: &Measured, out: &Outcome) -> Result<plot::Figure, plot::Plot
                 title: format!("guider {g} {}", q.suffix()),
                 ylabel: "mm".into(),
                 shade: out.validation.windows.clone(),
+                alerts: unexplained_windows(out),
+                marks: onset_marks(out),
                 series: vec![
                     Series {
                         label: "measured".into(),
@@ -567,12 +679,97 @@ fn error_norm(m: &Measured, p: &super::predict::Prediction, g: usize) -> Vec<f64
         .collect()
 }
 
+/// The blocks the model after the effects does not explain, s.
+fn unexplained_windows(out: &Outcome) -> Vec<(f64, f64)> {
+    out.blocks
+        .iter()
+        .filter(|b| !b.explained)
+        .map(|b| (b.t0, b.t1))
+        .collect()
+}
+
+/// The onset of the nominal model's disagreement and, when a set explains
+/// the run's start only, where that set stops holding, s.
+fn onset_marks(out: &Outcome) -> Vec<f64> {
+    out.onset
+        .iter()
+        .map(|o| o.t)
+        .chain(out.explains_until.iter().map(|w| w.t1))
+        .collect()
+}
+
+/// Per channel kind measured, the whitened residual (noise σ) of its
+/// channel with the largest nominal RMS, nominal and augmented.
+fn kind_panels(m: &Measured, out: &Outcome) -> Vec<Panel> {
+    use super::blocks::ChannelKind;
+    let z = |p: &super::predict::Prediction, ci: usize| -> Vec<f64> {
+        let s = out.noise.of(ci);
+        super::analysis::channel_residuals(m, p, ci)
+            .into_iter()
+            .map(|e| e.map_or(f64::NAN, |e| e / s))
+            .collect()
+    };
+    let mut panels = Vec::new();
+    for kind in ChannelKind::ALL {
+        let best = (0..m.channels.len())
+            .filter(|&ci| ChannelKind::of(m.channels[ci].quantity) == kind)
+            .map(|ci| {
+                let v: Vec<f64> = z(&out.nominal, ci)
+                    .into_iter()
+                    .filter(|x| x.is_finite())
+                    .collect();
+                let rms = (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
+                (ci, rms)
+            })
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        let Some((ci, _)) = best else { continue };
+        panels.push(Panel {
+            title: format!(
+                "{}: {} whitened residual",
+                kind.words(),
+                m.channels[ci].name()
+            ),
+            ylabel: "noise σ".into(),
+            shade: out.validation.windows.clone(),
+            alerts: unexplained_windows(out),
+            marks: onset_marks(out),
+            series: vec![
+                Series {
+                    label: "nominal".into(),
+                    color: plot::BLUE,
+                    style: Style::Line,
+                    xs: m.times.clone(),
+                    ys: z(&out.nominal, ci),
+                },
+                Series {
+                    label: "augmented".into(),
+                    color: plot::RED,
+                    style: Style::Line,
+                    xs: m.times.clone(),
+                    ys: z(&out.augmented, ci),
+                },
+            ],
+        });
+    }
+    panels
+}
+
 fn residuals_figure(m: &Measured, out: &Outcome) -> Result<plot::Figure, plot::PlotError> {
-    let g = *m.guiders().last().unwrap_or(&1);
-    let panel = Panel {
+    let mut panels = Vec::new();
+    if let Some(&g) = m.guiders().last() {
+        panels.push(position_error_panel(m, out, g));
+    }
+    panels.extend(kind_panels(m, out));
+    plot::figure(&panels, "t (s)", 1100, 260)
+}
+
+fn position_error_panel(m: &Measured, out: &Outcome, g: usize) -> Panel {
+    Panel {
         title: format!("guider {g}: position error"),
         ylabel: "mm".into(),
         shade: out.validation.windows.clone(),
+        alerts: unexplained_windows(out),
+        marks: onset_marks(out),
         series: vec![
             Series {
                 label: "nominal".into(),
@@ -589,8 +786,7 @@ fn residuals_figure(m: &Measured, out: &Outcome) -> Result<plot::Figure, plot::P
                 ys: error_norm(m, &out.augmented, g),
             },
         ],
-    };
-    plot::figure(&[panel], "t (s)", 1100, 300)
+    }
 }
 
 fn exposure_figure(
@@ -660,7 +856,6 @@ fn exposure_figure(
     let panel = Panel {
         title: format!("guider {g}: residual along {}", q.suffix()),
         ylabel: "mm".into(),
-        shade: Vec::new(),
         series: vec![
             Series {
                 label: "nominal".into(),
@@ -677,6 +872,7 @@ fn exposure_figure(
                 ys: resid(&out.augmented),
             },
         ],
+        ..Panel::default()
     };
     plot::figure(&[panel], &label, 800, 420)
 }

@@ -44,7 +44,9 @@ use super::codec::{
     DecodeError, Feedback, Frame, Protocol, Reply, Request, Status1, decode_reply, encode_request,
 };
 use super::config::{ConfigError, HardwareConfig};
-use super::telemetry::{MotorTelemetry, TelemetryLog, TelemetryRow, Unwrapper};
+use super::encoder::Unwrapper;
+pub use super::state::{BridgeState, WatchdogStage};
+use super::telemetry::{MotorTelemetry, TelemetryLog, TelemetryRow};
 use super::transport::Transport;
 
 /// Cycles during which 0x80 is repeated after a disarm (survives a lost frame).
@@ -53,28 +55,6 @@ pub const OFF_REPEAT_CYCLES: u32 = 3;
 pub const MAX_FRAMES_PER_CYCLE: usize = 256;
 /// Largest time step the slew limiter accepts after a late cycle (× period).
 const MAX_DT_CYCLES: u32 = 5;
-
-/// Connection / arming state.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum BridgeState {
-    /// Not every motor answers (yet), or the protocol does not match.
-    Disconnected,
-    /// Every motor answers; their state is read, no current is commanded.
-    Connected,
-    /// Currents are sent every cycle.
-    Armed,
-}
-
-/// Watchdog stage of the UI setpoints.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum WatchdogStage {
-    /// Setpoints are fresh (or the bridge is not armed).
-    Fresh,
-    /// Setpoints are stale: cables held at the pretension.
-    Pretension,
-    /// Setpoints stale for twice the period: motors turned off.
-    Tripped,
-}
 
 /// Latest known state of one motor, as the UI shows it.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -9,6 +9,8 @@
 //! * [`config`]: the hardware TOML file, parsed and validated.
 //! * [`bridge`]: the safety-critical bridge state machine and its thread.
 //! * [`cli`]: `probe`, `stop_all` and `open_transport` for the binary.
+//! * [`state`]: the bridge's connection and watchdog states (a leaf).
+//! * [`encoder`]: a motor's output angle across encoder wraps.
 //! * [`telemetry`]: per-cycle telemetry rows, the log the bridge thread fills.
 //! * [`tracker`]: a measured position stream (file or UDP), clock offset.
 //! * [`rig`]: a bridge and an emulator on one fake clock, for tests.
@@ -23,8 +25,10 @@ pub mod cli;
 pub mod codec;
 pub mod config;
 pub mod emulator;
+pub mod encoder;
 pub mod plant;
 pub mod rig;
+pub mod state;
 pub mod telemetry;
 pub mod tracker;
 pub mod transport;

@@ -21,48 +21,13 @@ use std::fmt::Write as _;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
-use super::bridge::{BridgeState, WatchdogStage};
+pub use super::state::state_code;
+use super::state::{BridgeState, WatchdogStage};
 
 /// Rows a [`TelemetryLog`] keeps: 30 min at the default 2 ms cycle (about
 /// 0.35 KB per row with three motors, 300 MB in all). Later rows are dropped
 /// and counted.
 pub const MAX_TELEMETRY_ROWS: usize = 900_000;
-
-/// Accumulates a motor's output angle across encoder wraps.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Unwrapper {
-    last: Option<f64>,
-    output_rad: f64,
-}
-
-impl Unwrapper {
-    /// Takes a reported angle, rad. `gear: Some(g)`: a single-turn encoder
-    /// angle in [0, 2π) on the rotor, `g` encoder turns per output turn (the
-    /// step between readings is taken as the shorter way round, so the rotor
-    /// must turn less than half a turn per reading); `None`: the output angle
-    /// itself, multi-turn.
-    pub fn update(&mut self, angle_rad: f64, gear: Option<f64>) {
-        if !angle_rad.is_finite() {
-            return;
-        }
-        if let Some(prev) = self.last {
-            let d = angle_rad - prev;
-            self.output_rad += match gear {
-                Some(g) => {
-                    let tau = std::f64::consts::TAU;
-                    ((d + tau / 2.0).rem_euclid(tau) - tau / 2.0) / g
-                }
-                None => d,
-            };
-        }
-        self.last = Some(angle_rad);
-    }
-
-    /// Output angle turned since the first reading, rad (None before it).
-    pub fn output_angle_rad(&self) -> Option<f64> {
-        self.last.map(|_| self.output_rad)
-    }
-}
 
 /// What one motor reported in one cycle.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -117,14 +82,10 @@ pub struct TelemetryRow {
     pub motors: Vec<MotorTelemetry>,
 }
 
-/// The state as a small integer for plots: 0 disconnected, 1 connected, 2 armed.
-pub fn state_code(s: BridgeState) -> u8 {
-    match s {
-        BridgeState::Disconnected => 0,
-        BridgeState::Connected => 1,
-        BridgeState::Armed => 2,
-    }
-}
+/// Most rows a reader copies under one hold of the log's lock (about
+/// 0.35 KB a row with three motors: 1.4 MB, a fraction of a millisecond, well
+/// inside the bridge's 2 ms cycle).
+pub const COPY_CHUNK_ROWS: usize = 4096;
 
 #[derive(Debug, Default)]
 struct Store {
@@ -174,10 +135,30 @@ impl TelemetryLog {
         self.lock().dropped
     }
 
-    /// Copies of the rows from index `from` on.
+    /// Copies of the rows from index `from` on, taken [`COPY_CHUNK_ROWS`]
+    /// at a time: the lock is released between chunks, so the bridge's push
+    /// waits at most for the copy of one chunk, however long the log. Rows
+    /// are only ever appended, so the chunks join into one contiguous run.
     pub fn rows_from(&self, from: usize) -> Vec<TelemetryRow> {
-        let s = self.lock();
-        s.rows.get(from..).map(<[_]>::to_vec).unwrap_or_default()
+        let mut out = Vec::new();
+        let mut i = from;
+        loop {
+            let s = self.lock();
+            let Some(rest) = s.rows.get(i..) else { break };
+            let take = rest.len().min(COPY_CHUNK_ROWS);
+            out.extend_from_slice(&rest[..take]);
+            drop(s);
+            if take < COPY_CHUNK_ROWS {
+                break;
+            }
+            i += take;
+        }
+        out
+    }
+
+    /// A copy of the newest row.
+    pub fn last(&self) -> Option<TelemetryRow> {
+        self.lock().rows.last().cloned()
     }
 
     /// Copies of every row.
@@ -248,25 +229,46 @@ pub fn telemetry_csv(rows: &[TelemetryRow], origin: Duration) -> String {
 mod tests {
     use super::*;
 
-    /// A V1.62 encoder on a 9:1 rotor: 2.5 output turns forward in steps of
-    /// 0.3 rad of rotor angle wrap many times; the unwrapped output angle is
-    /// the sum of the steps over 9 (reference: the exact sum; tolerance 1e-9
-    /// rad, rounding of 150 additions).
-    #[test]
-    fn unwraps_a_rotor_encoder() {
-        let mut u = Unwrapper::default();
-        let mut rotor = 0.0f64;
-        assert_eq!(u.output_angle_rad(), None);
-        for _ in 0..=471 {
-            u.update(rotor.rem_euclid(std::f64::consts::TAU), Some(9.0));
-            rotor += 0.3;
+    fn row(k: usize) -> TelemetryRow {
+        TelemetryRow {
+            t: Duration::from_micros(k as u64),
+            state: BridgeState::Connected,
+            watchdog: WatchdogStage::Fresh,
+            motors: Vec::new(),
         }
-        let want = 471.0 * 0.3 / 9.0;
-        let got = u.output_angle_rad().expect("read");
-        assert!((got - want).abs() < 1e-9, "{got} vs {want}");
-        let mut v = Unwrapper::default();
-        v.update(1.0, None);
-        v.update(-7.5, None);
-        assert_eq!(v.output_angle_rad(), Some(-8.5));
+    }
+
+    /// Reference: the rows pushed, in order. A copy taken in chunks while
+    /// the writer keeps pushing is a contiguous prefix of them, at least as
+    /// long as the log was when the copy began.
+    #[test]
+    fn a_chunked_copy_is_a_contiguous_prefix_while_the_bridge_pushes() {
+        let log = TelemetryLog::new();
+        let n0 = 3 * COPY_CHUNK_ROWS + 5;
+        for k in 0..n0 {
+            log.push(row(k));
+        }
+        let all = log.rows();
+        assert_eq!(all.len(), n0);
+        assert!(all.iter().enumerate().all(|(k, r)| r.t == row(k).t));
+        let writer = {
+            let log = log.clone();
+            std::thread::spawn(move || {
+                for k in n0..n0 + 4 * COPY_CHUNK_ROWS {
+                    log.push(row(k));
+                }
+            })
+        };
+        let copy = log.rows_from(1);
+        writer.join().expect("writer");
+        assert!(copy.len() >= n0 - 1);
+        assert!(
+            copy.iter().enumerate().all(|(k, r)| r.t == row(k + 1).t),
+            "contiguous from row 1"
+        );
+        assert_eq!(
+            log.last().map(|r| r.t),
+            Some(row(n0 + 4 * COPY_CHUNK_ROWS - 1).t)
+        );
     }
 }

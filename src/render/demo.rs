@@ -4,7 +4,8 @@
 use glam::{Quat, Vec3};
 
 use super::scene::{
-    CableVis, ChamberVis, Color, ForceArrow, Ghost, GuiderVis, Pose, Scene, default_hole_angles,
+    CableVis, ChamberVis, Color, ForceArrow, Ghost, GuiderVis, Scene, Transform,
+    default_hole_angles,
 };
 
 /// Geometry of a hand-built robot posture.
@@ -36,7 +37,7 @@ impl Default for ArcRobot {
 
 impl ArcRobot {
     /// `world_from_section` at arc length `s` (m) along the backbone.
-    pub fn frame_at(&self, s: f32) -> Pose {
+    pub fn frame_at(&self, s: f32) -> Transform {
         let (sp, cp) = self.bend_plane.sin_cos();
         let k = self.curvature;
         let (x, z) = if k.abs() < 1e-9 {
@@ -47,11 +48,11 @@ impl ArcRobot {
         let position = Vec3::new(x * cp, x * sp, z);
         // Bend about the axis perpendicular to the bend plane.
         let axis = Vec3::new(-sp, cp, 0.0);
-        Pose::new(position, Quat::from_axis_angle(axis, k * s))
+        Transform::new(position, Quat::from_axis_angle(axis, k * s))
     }
 
     /// The guider poses, base to tip.
-    pub fn guider_poses(&self) -> Vec<Pose> {
+    pub fn guider_poses(&self) -> Vec<Transform> {
         (1..=self.guiders)
             .map(|i| self.frame_at(i as f32 * self.segment_length))
             .collect()

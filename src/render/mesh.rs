@@ -10,8 +10,8 @@ use bytemuck::{Pod, Zeroable};
 use glam::{Quat, Vec3};
 
 use super::scene::{
-    CableVis, ChamberVis, Color, ForceArrow, GuiderVis, Pose, Scene, cable_color, guider_color,
-    rgb8,
+    CableVis, ChamberVis, Color, ForceArrow, GuiderVis, Scene, Transform, cable_color,
+    guider_color, rgb8,
 };
 
 /// One vertex as the shader sees it.
@@ -136,7 +136,7 @@ impl Mesh {
     /// A cylinder in a local frame: axis local z, from `z0` to `z1`, radius `r`, with caps.
     pub fn cylinder_in_frame(
         &mut self,
-        frame: &Pose,
+        frame: &Transform,
         r: f32,
         z0: f32,
         z1: f32,
@@ -168,7 +168,7 @@ impl Mesh {
         if len < 1e-9 {
             return;
         }
-        let frame = Pose::new(a, Quat::from_rotation_arc(Vec3::Z, d / len));
+        let frame = Transform::new(a, Quat::from_rotation_arc(Vec3::Z, d / len));
         self.cylinder_in_frame(&frame, r, 0.0, len, sides, m);
     }
 

@@ -17,5 +17,5 @@ pub use offscreen::{AdapterPreference, Offscreen, RenderError, render_to_image};
 pub use renderer::Renderer;
 pub use scene::{
     BasePlate, CableVis, ChamberVis, Color, Floor, ForceArrow, Ghost, GuiderVis, OrbitCamera,
-    Polyline, Pose, Scene, Style, TargetMarker, cable_color, guider_color,
+    Polyline, Scene, Style, TargetMarker, Transform, cable_color, guider_color,
 };

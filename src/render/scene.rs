@@ -20,16 +20,16 @@ pub type Color = [f32; 4];
 
 /// A rigid transform `world_from_local`: `p_world = rotation * p_local + position`.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Pose {
+pub struct Transform {
     /// Origin of the local frame, in world coordinates (m).
     pub position: Vec3,
     /// Rotation of the local frame relative to the world (unit quaternion).
     pub rotation: Quat,
 }
 
-impl Pose {
+impl Transform {
     /// The identity pose (local frame = world frame).
-    pub const IDENTITY: Pose = Pose {
+    pub const IDENTITY: Transform = Transform {
         position: Vec3::ZERO,
         rotation: Quat::IDENTITY,
     };
@@ -64,15 +64,15 @@ impl Pose {
 
     /// Linear interpolation of the position and spherical interpolation of the
     /// rotation; `t` in `0..=1`.
-    pub fn lerp(&self, other: &Pose, t: f32) -> Pose {
-        Pose {
+    pub fn lerp(&self, other: &Transform, t: f32) -> Transform {
+        Transform {
             position: self.position.lerp(other.position, t),
             rotation: self.rotation.slerp(other.rotation, t).normalize(),
         }
     }
 }
 
-impl Default for Pose {
+impl Default for Transform {
     fn default() -> Self {
         Self::IDENTITY
     }
@@ -84,7 +84,7 @@ impl Default for Pose {
 #[derive(Clone, Debug, PartialEq)]
 pub struct BasePlate {
     /// `world_from_base`, normally the identity.
-    pub world_from_base: Pose,
+    pub world_from_base: Transform,
     /// Plate radius (m).
     pub radius: f32,
     /// Plate thickness (m).
@@ -98,7 +98,7 @@ pub struct BasePlate {
 impl Default for BasePlate {
     fn default() -> Self {
         Self {
-            world_from_base: Pose::IDENTITY,
+            world_from_base: Transform::IDENTITY,
             radius: 0.040,
             thickness: 0.006,
             hole_circle_radius: 0.020,
@@ -117,7 +117,7 @@ pub fn default_hole_angles() -> [f32; 3] {
 #[derive(Clone, Debug, PartialEq)]
 pub struct GuiderVis {
     /// `world_from_guider`.
-    pub world_from_guider: Pose,
+    pub world_from_guider: Transform,
     /// Disc radius (m).
     pub radius: f32,
     /// Disc thickness (m).
@@ -143,7 +143,7 @@ pub struct GuiderVis {
 
 impl GuiderVis {
     /// A guider with the SRC-Bot's default dimensions at the given pose.
-    pub fn new(index: usize, world_from_guider: Pose) -> Self {
+    pub fn new(index: usize, world_from_guider: Transform) -> Self {
         Self {
             world_from_guider,
             radius: 0.025,
@@ -185,7 +185,7 @@ impl GuiderVis {
 #[derive(Clone, Debug, PartialEq)]
 pub struct ChamberVis {
     /// `world_from_section` samples from the lower guider to the upper one (at least 2).
-    pub frames: Vec<Pose>,
+    pub frames: Vec<Transform>,
     /// Outer (crest) radius of the corrugation (m).
     pub outer_radius: f32,
     /// Depth of the corrugation, crest to trough (m).
@@ -202,7 +202,7 @@ pub struct ChamberVis {
 
 impl ChamberVis {
     /// A chamber with the SRC-Bot's default tube dimensions along `frames`.
-    pub fn new(frames: Vec<Pose>) -> Self {
+    pub fn new(frames: Vec<Transform>) -> Self {
         Self {
             frames,
             outer_radius: 0.014,

@@ -245,21 +245,43 @@ impl Effects {
         t - self.clock_offset
     }
 
-    /// A guider position in the robot's base frame (m) as the measurement
-    /// sees it under `measurement_frame`: Rz Ry Rx p + t.
-    pub fn to_measurement_frame(&self, p: [f64; 3]) -> [f64; 3] {
+    /// The measurement frame as a rigid map from the robot's base frame:
+    /// p ↦ R p + t, R = Rz Ry Rx of `measurement_frame`'s angles (rad), t
+    /// its offset (m).
+    pub fn measurement_isometry(&self) -> nalgebra::IsometryMatrix3<f64> {
         let f = &self.measurement_frame;
-        if *f == [0.0; 6] {
-            return p;
-        }
         let (sx, cx) = f[3].sin_cos();
         let (sy, cy) = f[4].sin_cos();
         let (sz, cz) = f[5].sin_cos();
         let rx = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, cx, -sx, 0.0, sx, cx);
         let ry = nalgebra::Matrix3::new(cy, 0.0, sy, 0.0, 1.0, 0.0, -sy, 0.0, cy);
         let rz = nalgebra::Matrix3::new(cz, -sz, 0.0, sz, cz, 0.0, 0.0, 0.0, 1.0);
-        let v = rz * ry * rx * nalgebra::Vector3::from(p);
-        [v.x + f[0], v.y + f[1], v.z + f[2]]
+        nalgebra::IsometryMatrix3::from_parts(
+            nalgebra::Translation3::new(f[0], f[1], f[2]),
+            nalgebra::Rotation3::from_matrix_unchecked(rz * ry * rx),
+        )
+    }
+
+    /// A guider position in the robot's base frame (m) as the measurement
+    /// sees it under `measurement_frame`: Rz Ry Rx p + t.
+    pub fn to_measurement_frame(&self, p: [f64; 3]) -> [f64; 3] {
+        if self.measurement_frame == [0.0; 6] {
+            return p;
+        }
+        let v = self.measurement_isometry() * nalgebra::Point3::from(p);
+        [v.x, v.y, v.z]
+    }
+
+    /// A position the measurement reports (m, its frame) in the robot's base
+    /// frame: the inverse of [`Effects::to_measurement_frame`], Rᵀ (p − t).
+    pub fn from_measurement_frame(&self, p: [f64; 3]) -> [f64; 3] {
+        if self.measurement_frame == [0.0; 6] {
+            return p;
+        }
+        let v = self
+            .measurement_isometry()
+            .inverse_transform_point(&nalgebra::Point3::from(p));
+        [v.x, v.y, v.z]
     }
 
     /// Check the values for a robot with `guiders` guiders whose bending

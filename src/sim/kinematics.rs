@@ -207,7 +207,7 @@ pub fn jacobian_eq34(theta_v: f64, phi_v: f64, dc: f64) -> Matrix3<f64> {
 
 /// Errors of the inverse driven statics.
 #[derive(Debug, thiserror::Error, PartialEq)]
-pub enum InverseError {
+pub enum Eq35Error {
     /// J_d is singular (θ_v = 0: the straight pose): eq 35 has no inverse.
     #[error("J_d is singular at θ_v = {theta_v} rad (|det| = {det:e}): eq 35 has no inverse here")]
     Singular { theta_v: f64, det: f64 },
@@ -221,16 +221,16 @@ pub fn inverse_eq35(
     phi_v: f64,
     dc: f64,
     generalised: [f64; 3],
-) -> Result<[f64; 3], InverseError> {
+) -> Result<[f64; 3], Eq35Error> {
     let j = jacobian_eq34(theta_v, phi_v, dc);
     let det = j.determinant();
     let scale = (dc / 2.0).powi(2) * theta_v.abs().max(1e-300);
     if det.abs() <= 1e-12 * scale.max(1e-300) || theta_v.abs() < 1e-9 {
-        return Err(InverseError::Singular { theta_v, det });
+        return Err(Eq35Error::Singular { theta_v, det });
     }
     let inv = j
         .try_inverse()
-        .ok_or(InverseError::Singular { theta_v, det })?;
+        .ok_or(Eq35Error::Singular { theta_v, det })?;
     let f = -(inv * Vector3::from(generalised));
     Ok([f.x, f.y, f.z])
 }
@@ -361,7 +361,7 @@ mod tests {
         assert!(back.iter().all(|&v| v >= 0.5 - 1e-12));
         assert!(matches!(
             inverse_eq35(0.0, 0.0, dc, [0.1, 0.0, -1.0]),
-            Err(InverseError::Singular { .. })
+            Err(Eq35Error::Singular { .. })
         ));
     }
 }

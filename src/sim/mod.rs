@@ -28,6 +28,7 @@ pub mod paper;
 pub mod params;
 pub mod robot;
 pub mod run;
+pub mod runner;
 pub mod scenario;
 pub mod solve;
 pub mod state;
@@ -42,6 +43,7 @@ pub use model::{
     SegmentObs, SimError, State, Workspace,
 };
 pub use params::{Formulation, InitialCondition, IntegratorKind, RobotParams, SimSettings};
+pub use runner::{Runner, Sampler, ScenarioRun};
 pub use scenario::{Scenario, ScenarioError};
 pub use statics::StaticSolver;
 pub use step::step;

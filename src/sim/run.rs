@@ -1,10 +1,10 @@
-//! Running a scenario from start to end, and the trajectory CSV format.
+//! Running a scenario from start to end (on [`ScenarioRun`], the one run
+//! loop), and the trajectory CSV format.
 
-use super::effects::InputShaper;
-use super::model::{Inputs, Model, Observation, SimError, State};
+use super::model::{Model, Observation, SimError, State};
 use super::params::InitialCondition;
+use super::runner::ScenarioRun;
 use super::scenario::Scenario;
-use super::step::step;
 use std::io::Write;
 use std::time::{Duration, Instant};
 
@@ -101,22 +101,6 @@ pub fn run(model: &Model, scenario: &Scenario, sample_every: u64) -> Result<RunR
     run_with(model, scenario, sample_every, |_, _| {})
 }
 
-/// The input-side effects of `model` (see [`InputShaper`]) for a run of
-/// `scenario`, and the shaped first inputs its initial state is solved under.
-pub fn shaper_for(model: &Model, scenario: &Scenario) -> (InputShaper, Inputs) {
-    let first = scenario.inputs_at(0.0);
-    let past = match scenario.sim.initial {
-        InitialCondition::FirstInputs => first.motor_forces.clone(),
-        InitialCondition::Gravity | InitialCondition::Straight => vec![0.0; model.cable_count()],
-    };
-    let shaper = InputShaper::new(model.effects(), past);
-    let mut shaped = first;
-    if shaper.is_active() && scenario.sim.initial == InitialCondition::FirstInputs {
-        shaped.motor_forces = shaper.past_output();
-    }
-    (shaper, shaped)
-}
-
 /// [`run`], calling `on_sample(state, observation)` for each observation.
 /// The model's input-side effects (delay, lag, hysteresis, slack) act on the
 /// scenario's motor forces before each step.
@@ -155,31 +139,32 @@ pub fn run_streaming(
     let dt = model.integration().dt;
     let steps = checked_step_count(scenario.sim.duration, dt, "duration")
         .map_err(|e| SimError::Input(e.to_string()))?;
-    let mut ws = model.workspace();
-    let (mut shaper, first) = shaper_for(model, scenario);
-    let mut state = model.initial_state(scenario.sim.initial, &first)?;
+    let mut run = ScenarioRun::new(model, scenario)?;
+    // The initial state was solved under the forces of the robot's past.
+    let mut first = scenario.inputs_at(0.0);
+    if run.runner.shapes_inputs() && scenario.sim.initial == InitialCondition::FirstInputs {
+        first.motor_forces = run.runner.applied().to_vec();
+    }
     let every = sample_every.max(1);
-    let mut last = model.observe(&state, &first, &mut ws)?;
-    on_sample(&state, &last);
+    let mut last = run.runner.observe(model, &first)?;
+    on_sample(run.runner.state(), &last);
     let mut step_wall = Duration::ZERO;
-    let mut inputs: Inputs;
     for k in 1..=steps {
-        inputs = scenario.inputs_at(state.t);
-        inputs.motor_forces = shaper.apply(state.t, dt, std::mem::take(&mut inputs.motor_forces));
         let t0 = Instant::now();
-        step(model, &mut state, &inputs, &mut ws)?;
+        let inputs = run.step()?;
         step_wall += t0.elapsed();
         if k % every == 0 || k == steps {
             // Shaped forces have memory: report those of the step just taken.
-            let next = if shaper.is_active() {
-                inputs.clone()
+            let next = if run.runner.shapes_inputs() {
+                inputs
             } else {
-                scenario.inputs_at(state.t)
+                run.scheduled()
             };
-            last = model.observe(&state, &next, &mut ws)?;
-            on_sample(&state, &last);
+            last = run.runner.observe(model, &next)?;
+            on_sample(run.runner.state(), &last);
         }
     }
+    let state = run.runner.state().clone();
     Ok(RunSummary {
         last,
         final_state: state,

@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use glam::{Mat3, Quat, Vec3};
 
 use crate::render::{
-    self, CableVis, ChamberVis, Color, ForceArrow, Ghost, GuiderVis, OrbitCamera, Polyline, Pose,
-    Scene,
+    self, CableVis, ChamberVis, Color, ForceArrow, Ghost, GuiderVis, OrbitCamera, Polyline, Scene,
+    Transform,
 };
 use crate::sim::kinematics::{CABLE_ANGLES, segment_point};
 use crate::sim::{Inputs, Model, Observation, Scenario, SimError};
@@ -53,7 +53,7 @@ fn vec3(v: &nalgebra::Vector3<f64>) -> Vec3 {
     Vec3::new(v.x as f32, v.y as f32, v.z as f32)
 }
 
-fn pose(p: &crate::sim::Pose) -> Pose {
+fn pose(p: &crate::sim::Pose) -> Transform {
     let r = &p.rotation;
     // nalgebra is column-major like glam: build from columns.
     let m = Mat3::from_cols(
@@ -61,13 +61,13 @@ fn pose(p: &crate::sim::Pose) -> Pose {
         Vec3::new(r[(0, 1)] as f32, r[(1, 1)] as f32, r[(2, 1)] as f32),
         Vec3::new(r[(0, 2)] as f32, r[(1, 2)] as f32, r[(2, 2)] as f32),
     );
-    Pose::from_rotation_matrix(vec3(&p.translation), m)
+    Transform::from_rotation_matrix(vec3(&p.translation), m)
 }
 
 /// `world_from_guider` of guider `i` (0 = the base, 1..=n the guiders).
-fn guider_pose(obs: &Observation, i: usize) -> Pose {
+fn guider_pose(obs: &Observation, i: usize) -> Transform {
     if i == 0 {
-        Pose::IDENTITY
+        Transform::IDENTITY
     } else {
         pose(&obs.world_from_guider[i - 1])
     }
@@ -87,13 +87,13 @@ pub fn segment_frames(
     samples: usize,
     trim_start: f32,
     trim_end: f32,
-) -> Vec<Pose> {
+) -> Vec<Transform> {
     let seg = &obs.segments[i];
     let q = [seg.bend[0], seg.bend[1], seg.psi, seg.chord];
     let lower = guider_pose(obs, i);
     let upper = guider_pose(obs, i + 1);
     let (r1, p1) = segment_point(q, 1.0);
-    let end = lower.to_mat4() * Pose::from_rotation_matrix(vec3(&p1), mat3(&r1)).to_mat4();
+    let end = lower.to_mat4() * Transform::from_rotation_matrix(vec3(&p1), mat3(&r1)).to_mat4();
     let (_, end_rot, end_pos) = end.to_scale_rotation_translation();
     let pos_err = upper.position - end_pos;
     let rot_err = (upper.rotation * end_rot.inverse()).normalize();
@@ -105,10 +105,10 @@ pub fn segment_frames(
         .map(|k| {
             let sigma = s0 + (s1 - s0) * k as f32 / n as f32;
             let (r, p) = segment_point(q, sigma as f64);
-            let local = Pose::from_rotation_matrix(vec3(&p), mat3(&r));
+            let local = Transform::from_rotation_matrix(vec3(&p), mat3(&r));
             let world_pos = lower.transform_point(local.position) + pos_err * sigma;
             let world_rot = Quat::IDENTITY.slerp(rot_err, sigma) * lower.rotation * local.rotation;
-            Pose::new(world_pos, world_rot.normalize())
+            Transform::new(world_pos, world_rot.normalize())
         })
         .collect()
 }
@@ -284,7 +284,7 @@ pub fn measured_ghost(
         }
         let sim = guider_pose(obs, i);
         let at = Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32);
-        let mut g = GuiderVis::new(i - 1, Pose::new(at, sim.rotation));
+        let mut g = GuiderVis::new(i - 1, Transform::new(at, sim.rotation));
         g.radius = GUIDER_RADIUS;
         g.thickness = GUIDER_THICKNESS;
         guiders.push(g);

@@ -7,7 +7,7 @@ use srcbot::hw::emulator::Emulator;
 use srcbot::hw::transport::EmulatorTransport;
 use srcbot::hw::{Bridge, BridgeError};
 
-const SHIPPED: &str = include_str!("../assets/hardware.toml");
+const SHIPPED: &str = include_str!("../../assets/hardware.toml");
 
 const MINIMAL: &str = "\
 protocol = \"v3_5\"

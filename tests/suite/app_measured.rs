@@ -15,8 +15,8 @@ use std::time::{Duration, Instant};
 
 use egui_kittest::Harness;
 use egui_kittest::kittest::{By, NodeT, Queryable};
+use srcbot::app::comparator::{Comparator, MeasuredRun};
 use srcbot::app::driver::Driver;
-use srcbot::app::measured::{MeasuredRun, Tracker};
 use srcbot::app::report_view::ReportView;
 use srcbot::app::sim_thread::{SimHandle, SimOptions, Speed};
 use srcbot::app::ui::{AppUi, UiOptions};
@@ -53,7 +53,7 @@ fn temp_dir(tag: &str) -> PathBuf {
 /// The tracker's RMSE over the whole run, m.
 fn tracked_rmse(sc: &Scenario, m: &Measured) -> f64 {
     let run = Arc::new(MeasuredRun::new(m.clone(), "m.csv", sc.robot.guiders).expect("run"));
-    let (mut tracker, _rx, slot) = Tracker::new(run);
+    let (mut tracker, _rx, slot) = Comparator::new(run);
     let mut d = Driver::from_scenario(sc).expect("driver");
     let last = *m.times.last().expect("samples");
     while d.state().t <= last + 0.01 {
@@ -490,7 +490,7 @@ fn a_jump_from_a_cached_state_lands_where_a_jump_from_the_start_does() {
     let sc = case();
     let m = measured(&sc);
     let run = Arc::new(MeasuredRun::new(m, "m.csv", sc.robot.guiders).expect("run"));
-    let (mut tracker, _rx, _slot) = Tracker::new(run);
+    let (mut tracker, _rx, _slot) = Comparator::new(run);
     let mut d = Driver::from_scenario(&sc).expect("driver");
     let mut cache = Checkpoints::new(100, 300);
     while d.state().step < 1400 {
@@ -592,7 +592,7 @@ fn cable_channels_are_compared_as_the_workflow_compares_them() {
         run.guiders().is_empty(),
         "no guider positions in a cables file"
     );
-    let (mut tracker, _rx, _slot) = Tracker::new(run);
+    let (mut tracker, _rx, _slot) = Comparator::new(run);
     let mut d = Driver::from_scenario(&sc).expect("driver");
     while d.state().t <= m.times.last().copied().unwrap_or(0.0) + 0.01 {
         tracker.step(&mut d).expect("step");
@@ -626,4 +626,68 @@ fn cable_channels_are_compared_as_the_workflow_compares_them() {
         .filter_map(|c| c.tension_rmse())
         .fold(0.0, f64::max);
     assert!(worst > 0.1, "tension RMSE {worst} N");
+}
+
+#[test]
+fn a_sample_on_a_step_end_is_compared_in_the_app_as_in_the_report() {
+    // Reference: the workflow's gaps of the nominal model (`predict`). Both
+    // the app's comparator and `predict` put a sample that lies on a step's
+    // end onto the next step (the rule of `sim::runner::Sampler`), so the
+    // app's running RMSE equals the report's gap to rounding (1e-9 mm,
+    // 1e-9 N), also where the commanded forces jump: every sample here lies
+    // on a step's end, and the excite scenario's force steps (0.3 s, 0.8 s,
+    // ...) are sample times.
+    let sc = case();
+    let opts = SynthOptions {
+        seed: 5,
+        observe: Observe::parse("all+cables").expect("observe all and cables"),
+        ..SynthOptions::default()
+    };
+    let mut m = synth(&sc, &opts).expect("synth");
+    let dt = sc.sim.dt;
+    for (k, t) in m.times.iter_mut().enumerate() {
+        *t = (5 * k) as f64 * dt;
+    }
+    assert!(
+        m.times.iter().any(|&t| (t - 0.3).abs() < 1e-12),
+        "a force step falls on a sample"
+    );
+    let model = sc.model().expect("model");
+    let p = srcbot::discrepancy::predict::predict(&model, &sc, &m.times).expect("predict");
+    let want = gaps(&m, &p, &estimate_noise(&m), Window::All);
+    let run = Arc::new(MeasuredRun::new(m.clone(), "s.csv", sc.robot.guiders).expect("run"));
+    let (mut comparator, _rx, slot) = Comparator::new(run);
+    let mut d = Driver::from_scenario(&sc).expect("driver");
+    while d.state().t <= m.times.last().copied().unwrap_or(0.0) + 0.01 {
+        comparator.step(&mut d).expect("step");
+    }
+    let s = slot.get().expect("status published");
+    assert_eq!(s.samples, m.times.len(), "every sample compared once");
+    let got = s.rmse().expect("rmse") * 1e3;
+    assert!(
+        (got - want.overall_mm).abs() < 1e-9,
+        "positions: app {got} mm, report {} mm",
+        want.overall_mm
+    );
+    assert_eq!(s.cables.len(), 3, "the three cables compared");
+    for (g, w) in s.cables.iter().zip(&want.cables) {
+        let (gt, wt) = (
+            g.tension_rmse().expect("tension"),
+            w.tension_rmse_n.expect("tension"),
+        );
+        assert!(
+            (gt - wt).abs() < 1e-9,
+            "cable {}: tension app {gt} N, report {wt} N",
+            g.cable
+        );
+        let (gl, wl) = (
+            g.len_rmse().expect("len") * 1e3,
+            w.len_rmse_mm.expect("len"),
+        );
+        assert!(
+            (gl - wl).abs() < 1e-9,
+            "cable {}: length {gl} vs {wl} mm",
+            g.cable
+        );
+    }
 }

@@ -63,11 +63,16 @@ fn session(dir: &Path, plant: &str, camera: bool) -> Run {
 
 /// [`session`] on the motors of interface `iface`.
 fn session_on(dir: &Path, iface: &str, plant: &str, camera: bool) -> Run {
+    session_with(dir, iface, plant, camera, SCRIPT)
+}
+
+/// [`session_on`] driven by the app script `script` (TOML text).
+fn session_with(dir: &Path, iface: &str, plant: &str, camera: bool, script_text: &str) -> Run {
     std::fs::create_dir_all(dir).unwrap();
     let plant_file = dir.join("plant.toml");
     std::fs::write(&plant_file, plant).unwrap();
     let script = dir.join("script.toml");
-    std::fs::write(&script, SCRIPT).unwrap();
+    std::fs::write(&script, script_text).unwrap();
     let out = dir.join("run");
     let mut cmd = Command::new(bin());
     cmd.args([
@@ -101,6 +106,11 @@ fn session_on(dir: &Path, iface: &str, plant: &str, camera: bool) -> Run {
 }
 
 fn discrepancy(run: &Path) -> serde_json::Value {
+    discrepancy_only(run, ONLY)
+}
+
+/// [`discrepancy`] with the candidates `only`.
+fn discrepancy_only(run: &Path, only: &str) -> serde_json::Value {
     let rep = run.join("report");
     let o = Command::new(bin())
         .arg("discrepancy")
@@ -108,7 +118,7 @@ fn discrepancy(run: &Path) -> serde_json::Value {
         .arg(run.join("measured.csv"))
         .arg("--out")
         .arg(&rep)
-        .args(["--quiet", "--only", ONLY])
+        .args(["--quiet", "--only", only])
         .output()
         .unwrap();
     assert!(
@@ -373,4 +383,66 @@ fn a_hardware_session_is_recorded_cycle_by_cycle() {
             assert_eq!(got, want, "motor {k} {name}");
         }
     }
+}
+
+/// Steps on every cable and holds, for 10.5 s of robot time.
+const LONG_SCRIPT: &str = "[[action]]\nt = 0.3\nforces = [8.0, 0.0, 0.0]\n\
+[[action]]\nt = 1.3\nforces = [2.0, 6.0, 0.0]\n\
+[[action]]\nt = 2.3\nforces = [0.0, 0.0, 7.0]\n\
+[[action]]\nt = 3.5\nforces = [5.0, 5.0, 0.0]\n\
+[[action]]\nt = 5.0\nforces = [3.0, 0.0, 3.0]\n\
+[[action]]\nt = 6.5\nforces = [6.0, 2.0, 2.0]\n\
+[[action]]\nt = 10.5\nquit = true\n";
+
+#[test]
+fn a_push_the_scenario_does_not_know_is_told_apart_from_a_heavier_robot() {
+    // The "real robot" is 30% heavier than the model, and from 8 s
+    // something pushes its top guider (the plant's [[external]], which the
+    // exported scenario does not know). No library set explains the whole
+    // run; the workflow must say when the model stops holding (reference:
+    // the push's 8 s; tolerance 0.1 s, the onset accuracy the workflow
+    // promises), on which channels (only cables are measured), and that
+    // mass_scale explains the run before it (reference: the plant's 1.3;
+    // tolerance 10%).
+    let plant = "name = \"heavy robot, pushed\"\n[effects]\nmass_scale = 1.3\n\
+[[external]]\nt_start = 8.0\nt_end = 100.0\nguider = 5\nforce = [1.0, 0.5, 0.0]\n";
+    let run = session_with(&tmpdir("push"), "emulator:v3_5", plant, false, LONG_SCRIPT);
+    let s = discrepancy_only(
+        &run.dir,
+        "mass_scale,stiffness_scale,actuation_delay,viscous_damping,payload_mass",
+    );
+    assert_eq!(s["verdict_kind"], "unexplained", "{}", s["verdict"]);
+    assert!(
+        s["parameters"].as_object().is_some_and(|p| p.is_empty()),
+        "nothing written as found"
+    );
+    let w = &s["explains_until"];
+    assert_eq!(w["effects"], serde_json::json!(["mass_scale"]), "{w}");
+    let mass = w["params"]
+        .as_array()
+        .and_then(|ps| ps.iter().find(|p| p["name"] == "mass_scale"))
+        .and_then(|p| p["value"].as_f64())
+        .unwrap_or(f64::NAN);
+    assert!((mass - 1.3).abs() <= 0.13, "mass_scale {mass}");
+    let from = w["unexplained_from"]["t"].as_f64().unwrap_or(f64::NAN);
+    assert!((from - 8.0).abs() <= 0.1, "unexplained from {from} s: {w}");
+    let ch = w["unexplained_from"]["channel"].as_str().unwrap_or("");
+    assert!(ch.starts_with("cable"), "channel {ch}");
+    // The block table: every block before the push explained, every block
+    // after it not.
+    let blocks = s["blocks"].as_array().expect("blocks");
+    assert!(blocks.len() >= 4, "{blocks:?}");
+    for b in blocks {
+        let (t0, t1) = (b["t0"].as_f64().unwrap(), b["t1"].as_f64().unwrap());
+        if t1 <= from + 1e-9 {
+            assert_eq!(b["explained"], true, "block {t0}-{t1}: {b}");
+        } else if t0 >= from - 1e-9 {
+            assert_eq!(b["explained"], false, "block {t0}-{t1}: {b}");
+        }
+    }
+    let report = std::fs::read_to_string(run.dir.join("report/report.md")).unwrap();
+    assert!(
+        report.contains("mass_scale") && report.contains(" explains "),
+        "{report}"
+    );
 }

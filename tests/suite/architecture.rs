@@ -1,9 +1,11 @@
-//! The layering ARCHITECTURE.md promises, read from the source: the modules
-//! of `src/sim` import each other without a cycle, its leaves (plain data
-//! and numerical kernels) import none of the others, the model imports
-//! nothing of what runs on it, `src/sim` imports nothing of the renderer,
-//! the app, the hardware bridge or rerun, and `src/render` and `src/hw`
-//! import nothing of the rest of the crate.
+//! The layering ARCHITECTURE.md promises, read from the source: every top
+//! module imports only what the document's layering table allows (the
+//! table is read from ARCHITECTURE.md itself, so the document and the code
+//! cannot drift apart), the modules inside `src/sim`, `src/hw`, `src/app`
+//! and `src/discrepancy` import each other without a cycle, the leaves of
+//! `src/sim` (plain data and numerical kernels) import none of the others,
+//! the model imports nothing of what runs on it, and `src/sim` uses no UI,
+//! GPU or rerun crate.
 //!
 //! The check reads every path in the non-test code of a file (`use` lines
 //! and paths in expressions alike): `super::NAME` and `crate::sim::NAME`
@@ -242,7 +244,9 @@ fn sim_leaves_import_nothing_of_sim() {
 
 /// The modules that run on a compiled model: each imports `model`, and
 /// `model` (compilation, accessors, workspace) imports none of them.
-const ON_THE_MODEL: [&str; 6] = ["step", "statics", "observe", "inverse", "run", "scenario"];
+const ON_THE_MODEL: [&str; 7] = [
+    "step", "statics", "observe", "inverse", "run", "runner", "scenario",
+];
 
 #[test]
 fn the_model_imports_nothing_that_runs_on_it() {
@@ -262,20 +266,215 @@ fn the_model_imports_nothing_that_runs_on_it() {
 
 /// `crate::NAME` paths of every file under `src/<dir>`, as (file, NAME).
 fn crate_refs(dir: &str) -> Vec<(String, String)> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src").join(dir);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut out = Vec::new();
-    for e in std::fs::read_dir(&root).unwrap() {
-        let p = e.unwrap().path();
-        if p.extension().is_some_and(|x| x == "rs") {
-            let code = source(&p);
-            for path in paths_after(&code, "crate::") {
-                for h in heads(path) {
-                    out.push((p.display().to_string(), h));
-                }
+    let files = if root.join(dir).is_dir() {
+        rust_files(&root.join(dir))
+    } else {
+        vec![root.join(format!("{dir}.rs"))]
+    };
+    for p in files {
+        let code = source(&p);
+        for path in paths_after(&code, "crate::") {
+            for h in heads(path) {
+                out.push((p.display().to_string(), h));
             }
         }
     }
     out
+}
+
+/// Every `.rs` file under `dir`, recursively, sorted.
+fn rust_files(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap_or_else(|e| panic!("{}: {e}", d.display())) {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                todo.push(p);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// The layering table of ARCHITECTURE.md: each top module with the modules
+/// it may import (`None`: every module).
+fn layering_table() -> BTreeMap<String, Option<BTreeSet<String>>> {
+    let doc =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("ARCHITECTURE.md"))
+            .expect("ARCHITECTURE.md");
+    let start = doc
+        .find("| module | may import |")
+        .expect("ARCHITECTURE.md has the layering table (| module | may import |)");
+    let names = |cell: &str| -> BTreeSet<String> {
+        cell.split('`')
+            .skip(1)
+            .step_by(2)
+            .map(str::to_string)
+            .collect()
+    };
+    let mut out = BTreeMap::new();
+    for line in doc[start..].lines().skip(2) {
+        let line = line.trim();
+        if !line.starts_with('|') {
+            break;
+        }
+        let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
+        assert_eq!(cells.len(), 2, "a layering row has two cells: {line}");
+        let allowed = match cells[1] {
+            "every module" => None,
+            "nothing of the crate" => Some(BTreeSet::new()),
+            c => Some(names(c)),
+        };
+        for m in names(cells[0]) {
+            out.insert(m, allowed.clone());
+        }
+    }
+    out
+}
+
+/// The crate's top modules, from `src/lib.rs`.
+fn top_modules() -> BTreeSet<String> {
+    let lib = source(&Path::new(env!("CARGO_MANIFEST_DIR")).join("src/lib.rs"));
+    lib.lines()
+        .filter_map(|l| {
+            let l = l.trim();
+            let rest = l
+                .strip_prefix("pub mod ")
+                .or_else(|| l.strip_prefix("mod "))?;
+            Some(rest.trim_end_matches(';').trim().to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn every_module_imports_only_what_the_architecture_table_allows() {
+    let table = layering_table();
+    let modules = top_modules();
+    assert!(modules.len() >= 10, "read src/lib.rs: {modules:?}");
+    for m in &modules {
+        let allowed = table
+            .get(m)
+            .unwrap_or_else(|| panic!("src/{m} is not in ARCHITECTURE.md's layering table"));
+        for t in table.keys() {
+            assert!(
+                modules.contains(t),
+                "the layering table names `{t}`, which src/lib.rs does not have"
+            );
+        }
+        let Some(allowed) = allowed else { continue };
+        let bad: Vec<_> = crate_refs(m)
+            .into_iter()
+            .filter(|(_, h)| h != m && modules.contains(h) && !allowed.contains(h))
+            .collect();
+        assert!(
+            bad.is_empty(),
+            "src/{m} may import only {allowed:?} (ARCHITECTURE.md), but: {bad:?}"
+        );
+    }
+}
+
+#[test]
+fn the_table_reader_sees_a_forbidden_import() {
+    // The check above must be able to fail: `viz` may not import `app`,
+    // and a path to it is found in code, not in comments.
+    let table = layering_table();
+    let viz = table["viz"].as_ref().expect("viz has a list");
+    assert!(viz.contains("sim") && viz.contains("render") && !viz.contains("app"));
+    assert_eq!(table["text"].as_ref().map(|s| s.len()), Some(0));
+    assert_eq!(table["app"], None);
+    let code = "// crate::app in a comment\nlet x = crate::app::ui::AppUi::new();";
+    let found: Vec<String> = paths_after(&source_of(code), "crate::")
+        .into_iter()
+        .flat_map(heads)
+        .collect();
+    assert_eq!(found, ["app"]);
+}
+
+/// [`source`]'s treatment of a text (comments cut).
+fn source_of(text: &str) -> String {
+    text.lines()
+        .map(|l| match l.find("//") {
+            Some(i) => &l[..i],
+            None => l,
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The import graph of the modules inside `src/<dir>`: each file, and each
+/// subfolder as one node (its files together). A file's `super::X` and a
+/// subfolder file's `super::super::X`, and `crate::<dir>::X` anywhere, are
+/// edges; names that `mod.rs` re-exports count as their defining module.
+fn module_graph(dir: &str) -> BTreeMap<String, BTreeSet<String>> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src").join(dir);
+    let mut nodes: BTreeMap<String, Vec<(std::path::PathBuf, bool)>> = BTreeMap::new();
+    for e in std::fs::read_dir(&root).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            let name = p.file_name().unwrap().to_string_lossy().to_string();
+            for f in rust_files(&p) {
+                nodes.entry(name.clone()).or_default().push((f, true));
+            }
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            let stem = p.file_stem().unwrap().to_string_lossy().to_string();
+            if stem != "mod" {
+                nodes.entry(stem).or_default().push((p, false));
+            }
+        }
+    }
+    let exported = reexports(&source(&root.join("mod.rs")));
+    let resolve = |name: &str| -> Option<String> {
+        if nodes.contains_key(name) {
+            Some(name.to_string())
+        } else {
+            exported
+                .get(name)
+                .cloned()
+                .filter(|m| nodes.contains_key(m))
+        }
+    };
+    let inner = format!("crate::{dir}::");
+    let mut graph = BTreeMap::new();
+    for (node, files) in &nodes {
+        let mut deps = BTreeSet::new();
+        for (f, nested) in files {
+            let code = source(f);
+            let own = if *nested { "super::super::" } else { "super::" };
+            for prefix in [own, inner.as_str()] {
+                for p in paths_after(&code, prefix) {
+                    for h in heads(p) {
+                        if let Some(d) = resolve(&h)
+                            && &d != node
+                        {
+                            deps.insert(d);
+                        }
+                    }
+                }
+            }
+        }
+        graph.insert(node.clone(), deps);
+    }
+    graph
+}
+
+#[test]
+fn the_modules_of_hw_app_and_discrepancy_import_each_other_without_a_cycle() {
+    for dir in ["hw", "app", "discrepancy", "discrepancy/workflow"] {
+        let graph = module_graph(dir);
+        assert!(graph.len() >= 5, "read the modules of src/{dir}: {graph:?}");
+        if let Some(c) = find_cycle(&graph) {
+            panic!(
+                "src/{dir} has an import cycle: {}\nthe whole graph: {graph:#?}",
+                c.join(" -> ")
+            );
+        }
+    }
 }
 
 /// The leaf helpers at the bottom of the crate (number formatting, input
@@ -292,20 +491,6 @@ fn leaf_helpers_import_nothing_of_the_crate() {
             .flat_map(heads)
             .collect();
         assert!(refs.is_empty(), "src/{leaf}.rs imports {refs:?}");
-    }
-}
-
-#[test]
-fn render_and_hw_import_nothing_of_the_rest() {
-    for dir in ["render", "hw"] {
-        let foreign: Vec<_> = crate_refs(dir)
-            .into_iter()
-            .filter(|(_, h)| h != dir && !LEAVES.contains(&h.as_str()))
-            .collect();
-        assert!(
-            foreign.is_empty(),
-            "src/{dir} imports from the rest of the crate: {foreign:?}"
-        );
     }
 }
 

@@ -1,0 +1,703 @@
+//! The workflow: nominal gap, localisation, a screening of every library
+//! effect and of every pair and triple of them, joint fits of the most
+//! promising sets, a choice with safeguards against false discoveries, an
+//! identifiability check of every fitted parameter, and one of three verdicts
+//! (`docs/discrepancy.md` says it in words).
+//!
+//! 1. **Validation windows** ([`Validation`]): the run is cut at its input
+//!    events (cable-force changes, pushes, locks) into blocks; each block into
+//!    its transient (the first `settle` seconds, at most half the block) and
+//!    its static rest; each part in two halves. Alternate blocks hold out the
+//!    first half of their transient and the second half of their static part,
+//!    or the other way round. Every kind of event thus judges the fits with
+//!    transients and static poses that the fits did not see. `--validation
+//!    tail` holds out the end of the run instead.
+//! 2. **Screening**: one simulation per library parameter, at the nominal
+//!    value moved by a quarter of the parameter's typical size, gives the
+//!    sensitivity of
+//!    every residual to it. An effect whose typical-size sensitivity on the
+//!    training or on the held-out samples is below [`TESTABLE_CHI2`] cannot be
+//!    judged on this run ("not testable", with the reason). The linearised
+//!    least-squares problem is then solved for every single effect, pair and
+//!    triple of the testable ones, and ranked by its ΔBIC.
+//! 3. **Fits**: the best singles, pairs and triples of the screening (and the
+//!    subsets of each, so that every member can be tested) are fitted by
+//!    Levenberg-Marquardt from the linear solution and the library's start
+//!    values, jointly.
+//! 4. **Choice**: a set counts only if (a) ΔBIC < -`bic_threshold` against the
+//!    nominal model, (b) the held-out mean square error falls by at least
+//!    `holdout_gain`, (c) each member earns its place: removing it raises the
+//!    BIC by more than `bic_threshold` and the held-out error, and (d) each
+//!    member has a parameter whose 95% interval excludes "off". The valid set
+//!    with the lowest ΔBIC wins; ties break by the names, never by timing.
+//! 5. **Identifiability**: a fitted parameter whose 95% interval is wider than
+//!    its typical size (or than its distance from the nominal value, when
+//!    larger), or that ends on a bound of its range, is not informed by the
+//!    data: it stays at its nominal value, the set is refitted without it, and
+//!    the report says what excitation would identify it.
+//! 6. **Verdict**: "agrees" (no valid set, the residual at the noise level and
+//!    white), "explained" (a valid set, and after it the residual at the noise
+//!    level), or "unexplained" (the gap stays above the noise or structured).
+//!
+//! The stages live in their own files: [`options`] and [`outcome`] (the
+//! types the workflow takes and returns), [`validation`] (1), `screen` (2),
+//! `joint_fit` (3), `choice` (4, and when a set explains the run) and
+//! `search` (what they share: the search space, the simulated model, the
+//! parallel map). [`run_workflow`] runs them in order.
+
+mod choice;
+mod joint_fit;
+pub mod options;
+pub mod outcome;
+mod partial;
+mod screen;
+mod search;
+pub mod validation;
+
+pub use choice::AGREE_RMS;
+pub use options::{Options, ValidationScheme};
+pub use outcome::{
+    Candidate, Equivalent, FittedParam, NotTestable, Outcome, PartialWindow, Progress, VerdictKind,
+    WorkflowError, fmt_num,
+};
+pub use screen::{SCREEN_STEP, TESTABLE_CHI2};
+pub use search::COARSE_DT;
+pub use validation::Validation;
+
+use super::analysis::{
+    self, Localisation, Noise, Window, estimate_noise, gaps, is_structured, whitened,
+};
+use super::blocks;
+use super::library;
+use super::measured::Measured;
+use super::predict::{Prediction, predict};
+use crate::sim::{Effects, Model, Scenario};
+use choice::{idle_members, judge, white_enough};
+use joint_fit::fit_set;
+use screen::{Screen, combinations, linear_fit, screen_params, testability};
+use search::{Base, Ctx, coarse_model, par_map, search_space, sse};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// Fewest measured samples the workflow takes.
+pub const MIN_SAMPLES: usize = 10;
+
+/// A set to fit: its effects, the linear screening's step, its screening ΔBIC.
+type Todo = (Vec<usize>, Option<Vec<f64>>, f64);
+
+/// Run the workflow on `scenario`'s inputs (its `[effects]`, if any, are the
+/// nominal model's) against measurement `m`.
+pub fn run_workflow(
+    scenario: &Scenario,
+    m: &Measured,
+    opts: &Options,
+    progress: Progress,
+) -> Result<Outcome, WorkflowError> {
+    run_at(scenario, m, opts, progress, true)
+}
+
+/// [`run_workflow`]; with `windows`, a run that no set explains is tried
+/// again on the samples before the model stops holding (`partial.rs`).
+fn run_at(
+    scenario: &Scenario,
+    m: &Measured,
+    opts: &Options,
+    progress: Progress,
+    windows: bool,
+) -> Result<Outcome, WorkflowError> {
+    let start = Instant::now();
+    let (model, val) = check_inputs(scenario, m, opts)?;
+    let noise = estimate_noise(m);
+    let (effects, params, frame, frame_effect) = search_space(scenario, opts);
+    let sims = AtomicUsize::new(1);
+    let nominal = predict(&model, scenario, &m.times)?;
+    // The search runs on a coarse stand-in (ROS23 at 2 ms) when the
+    // scenario's own step is finer, corrected by the fine nominal run; the
+    // chosen set is refitted on the scenario's own model at the end.
+    let coarse = coarse_model(&model);
+    let correction = match &coarse {
+        Some(c) => {
+            sims.fetch_add(1, Ordering::Relaxed);
+            Some(nominal.minus(&predict(c, scenario, &m.times)?))
+        }
+        None => None,
+    };
+    let ctx = Ctx {
+        model: coarse.as_ref().unwrap_or(&model),
+        correction: correction.as_ref(),
+        sc: scenario,
+        m,
+        noise,
+        val,
+        sims: &sims,
+        base: scenario.effects.clone(),
+        effects,
+        params,
+        frame,
+    };
+    let localisation = localise_nominal(&model, scenario, m, &nominal, &ctx.noise, &sims);
+    let x_nom: Vec<f64> = ctx.params.iter().map(|p| p.spec.off).collect();
+
+    let (base_fx, base_pred, frame_params, x_base, base) =
+        register_base(&ctx, m, &nominal, &x_nom, opts);
+    let ctx = Ctx {
+        base: base_fx.clone(),
+        ..ctx
+    };
+
+    let (screen, cand_params) = screen_params(&ctx, m, &base_pred, &x_base, opts, progress);
+    let (testable, not_testable) = testability(&ctx, &screen, &cand_params, frame_effect);
+    let mut cands = search_sets(
+        &ctx, m, &screen, &testable, &x_base, &base_pred, &base, opts, progress,
+    );
+    cands.sort_by(|a, b| {
+        a.delta_bic
+            .total_cmp(&b.delta_bic)
+            .then_with(|| a.effects.cmp(&b.effects))
+    });
+    let mut chosen_set = cands.iter().position(|c| c.significant);
+    refit_on_own_model(
+        &ctx,
+        &model,
+        coarse.is_some(),
+        &mut cands,
+        &mut chosen_set,
+        &x_base,
+        &base,
+        frame_effect,
+        opts,
+        progress,
+    );
+
+    // The chosen set, as fitted: its uninformed parameters already at their
+    // nominal values (see `fit_set`).
+    let mut chosen: Vec<String> = Vec::new();
+    let mut final_params: Vec<FittedParam> = Vec::new();
+    let mut final_fx = base_fx.clone();
+    let mut equivalent = Vec::new();
+    if let Some(ci) = chosen_set {
+        let c = &cands[ci];
+        final_params = c.params.clone();
+        final_fx = c.fitted.clone();
+        // Effects with no informed parameter are not named.
+        for name in &c.effects {
+            let any = final_params.iter().any(|p| {
+                p.informed && (p.name == *name || p.name.starts_with(&format!("{name}[")))
+            });
+            if any {
+                chosen.push(name.clone());
+            }
+        }
+        // Order of discovery: by the strength of each member alone.
+        chosen.sort_by(|a, b| {
+            let single = |n: &String| {
+                cands
+                    .iter()
+                    .find(|o| o.effects.len() == 1 && o.effects[0] == *n)
+                    .map_or(f64::INFINITY, |o| o.delta_bic)
+            };
+            single(a).total_cmp(&single(b)).then_with(|| a.cmp(b))
+        });
+        // Sets as good as the chosen one.
+        for (j, o) in cands.iter().enumerate() {
+            if j != ci
+                && o.significant
+                && o.effects.len() == c.effects.len()
+                && (o.fit_term - c.fit_term).abs() <= opts.ambiguity
+            {
+                let hint = |names: &[String]| {
+                    names
+                        .iter()
+                        .map(|n| {
+                            let e = library::spec(n).expect("in the library");
+                            let p = library::params(e, &scenario.robot);
+                            format!(
+                                "{n}: {}",
+                                p.first().map_or("", |p| p.identified_by.as_str())
+                            )
+                        })
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                };
+                equivalent.push(Equivalent {
+                    effects: o.effects.clone(),
+                    delta_bic: o.delta_bic,
+                    separated_by: format!("{} / {}", hint(&chosen), hint(&o.effects)),
+                });
+            }
+        }
+    }
+    let augmented = if final_fx == base_fx {
+        base_pred.clone()
+    } else {
+        sims.fetch_add(1, Ordering::Relaxed);
+        model
+            .with_effects(final_fx.clone())
+            .ok()
+            .and_then(|mm| predict(&mm, scenario, &m.times).ok())
+            .unwrap_or_else(|| base_pred.clone())
+    };
+    let (_, r_b, lim_b) = is_structured(m, &base_pred, &ctx.noise, Window::All);
+    let (_, r_a, lim_a) = is_structured(m, &augmented, &ctx.noise, Window::All);
+    let rms_before = analysis::whitened_rms(m, &base_pred, &ctx.noise, Window::All);
+    let rms_after = analysis::whitened_rms(m, &augmented, &ctx.noise, Window::All);
+    let kind = if !chosen.is_empty() {
+        if rms_after <= AGREE_RMS && white_enough(r_a, lim_a) {
+            VerdictKind::Explained
+        } else {
+            VerdictKind::Unexplained
+        }
+    } else if rms_before <= AGREE_RMS && r_b <= lim_b {
+        VerdictKind::Agrees
+    } else {
+        VerdictKind::Unexplained
+    };
+    let partial = if kind == VerdictKind::Unexplained {
+        cands
+            .iter()
+            .position(|c| c.error.is_none() && c.holdout_ratio < 1.0)
+    } else {
+        None
+    };
+    if kind == VerdictKind::Unexplained {
+        // Nothing is written as found.
+        chosen.clear();
+        final_params.clear();
+        final_fx = base_fx.clone();
+        equivalent.clear();
+    }
+    let augmented = if kind == VerdictKind::Unexplained {
+        base_pred.clone()
+    } else {
+        augmented
+    };
+    let (_, r_a, lim_a) = is_structured(m, &augmented, &ctx.noise, Window::All);
+    // Where and when: the nominal model's onset, and the blocks before and
+    // after the chosen set, or the set that explains the run's start, or
+    // the best partial candidate.
+    let onset = blocks::onset(scenario, m, &nominal, &ctx.noise);
+    let partial_pred = match partial {
+        Some(i) if kind == VerdictKind::Unexplained => {
+            sims.fetch_add(1, Ordering::Relaxed);
+            model
+                .with_effects(cands[i].fitted.clone())
+                .ok()
+                .and_then(|mm| predict(&mm, scenario, &m.times).ok())
+        }
+        _ => None,
+    };
+    let mut explains_until = None;
+    let mut after = partial_pred.as_ref().unwrap_or(&augmented).clone();
+    if windows && kind == VerdictKind::Unexplained {
+        let rerun = |mm: &Measured| run_at(scenario, mm, opts, progress, false).ok();
+        let base_partial = partial_pred.as_ref().unwrap_or(&base_pred);
+        if let Some((w, full)) = partial::partial_window(
+            scenario,
+            m,
+            &model,
+            &ctx.noise,
+            &base_pred,
+            base_partial,
+            rerun,
+        ) {
+            after = full;
+            explains_until = Some(w);
+        }
+    }
+    let cut = match &explains_until {
+        Some(w) => Some(w.t1),
+        None => blocks::onset(scenario, m, &after, &ctx.noise).map(|o| o.t),
+    };
+    let blocks = blocks::blocks(scenario, m, &ctx.noise, &nominal, &after, cut, AGREE_RMS);
+    Ok(Outcome {
+        onset,
+        blocks,
+        explains_until,
+        nominal_train: gaps(m, &nominal, &ctx.noise, ctx.val.train()),
+        nominal_holdout: gaps(m, &nominal, &ctx.noise, ctx.val.judge()),
+        augmented_train: gaps(m, &augmented, &ctx.noise, ctx.val.train()),
+        augmented_holdout: gaps(m, &augmented, &ctx.noise, ctx.val.judge()),
+        noise: ctx.noise.clone(),
+        validation: ctx.val.clone(),
+        nominal,
+        augmented,
+        localisation,
+        candidates: cands,
+        chosen_set,
+        chosen,
+        params: final_params,
+        frame: frame_params,
+        equivalent,
+        not_testable,
+        effects: final_fx,
+        kind,
+        partial,
+        structure_before: (r_b, lim_b),
+        structure_after: (r_a, lim_a),
+        simulations: sims.load(Ordering::Relaxed),
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Stage 0, the request: the options and the measured run checked against
+/// the scenario (sample count, robot, time span), the model compiled, and
+/// the run cut into fitting and judging samples.
+fn check_inputs(
+    scenario: &Scenario,
+    m: &Measured,
+    opts: &Options,
+) -> Result<(Model, Validation), WorkflowError> {
+    if let ValidationScheme::Tail(f) = opts.validation
+        && !(f > 0.0 && f < 1.0)
+    {
+        return Err(WorkflowError::Data(format!(
+            "holdout = {f}: expected a fraction in (0, 1)"
+        )));
+    }
+    if !(1..=3).contains(&opts.max_effects) {
+        return Err(WorkflowError::Data(format!(
+            "max_effects = {}: expected 1, 2 or 3",
+            opts.max_effects
+        )));
+    }
+    if m.times.len() < MIN_SAMPLES {
+        return Err(WorkflowError::Data(format!(
+            "{} samples: expected at least {MIN_SAMPLES} to fit on some and judge on others",
+            m.times.len()
+        )));
+    }
+    let model = scenario.model()?;
+    m.check_guiders(model.guiders(), "measured data")
+        .and_then(|()| m.check_cables(model.cable_count(), "measured data"))
+        .map_err(|e| WorkflowError::Data(e.to_string()))?;
+    let (t0, t1) = (m.times[0], *m.times.last().unwrap_or(&m.times[0]));
+    let dur = scenario.sim.duration;
+    let slack = 0.05 * dur + 0.1;
+    if t0 < -slack || t1 > dur + slack || t1 <= 0.0 {
+        return Err(WorkflowError::Data(format!(
+            "the measured times span {} s to {} s, but the scenario runs from 0 to {} s: expected samples inside the scenario's run (times in s, on the commands' clock)",
+            crate::text::num(t0),
+            crate::text::num(t1),
+            crate::text::num(dur)
+        )));
+    }
+    let val = match opts.validation {
+        ValidationScheme::Events => Validation::events(scenario, &m.times, opts.settle),
+        ValidationScheme::Tail(f) => Validation::tail(&m.times, f),
+    };
+    let n_hold = val.holdout.iter().filter(|h| **h).count();
+    if n_hold < 2 || m.times.len() - n_hold < 2 {
+        return Err(WorkflowError::Data(format!(
+            "{} samples: too few to split into fitting and judging samples (expected at least 4)",
+            m.times.len()
+        )));
+    }
+    Ok((model, val))
+}
+
+/// Where and when the nominal model fails (guiders, axes, phases, the best
+/// time shift), from the nominal run and one run sampled at every shifted
+/// time at once.
+fn localise_nominal(
+    model: &Model,
+    scenario: &Scenario,
+    m: &Measured,
+    nominal: &Prediction,
+    noise: &Noise,
+    sims: &AtomicUsize,
+) -> Localisation {
+    // The nominal run at shifted times, for the localisation's best time
+    // shift: one simulation sampled at every shifted time at once.
+    let shifts = analysis::SHIFTS_MS.map(|ms| ms as f64 * 1e-3);
+    let mut all: Vec<(f64, usize, usize)> = Vec::new();
+    for (l, lag) in shifts.iter().enumerate() {
+        all.extend(m.times.iter().enumerate().map(|(k, t)| (t - lag, l, k)));
+    }
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let ts: Vec<f64> = all.iter().map(|a| a.0).collect();
+    sims.fetch_add(1, Ordering::Relaxed);
+    let merged = predict(model, scenario, &ts).ok();
+    let shifted = |lag: f64| {
+        let p = merged.as_ref()?;
+        let l = shifts.iter().position(|&s| s == lag)?;
+        let mut out = Prediction {
+            guiders: vec![Vec::new(); m.times.len()],
+            cables: vec![Vec::new(); m.times.len()],
+        };
+        for (j, a) in all.iter().enumerate() {
+            if a.1 == l {
+                out.guiders[a.2] = p.guiders[j].clone();
+                out.cables[a.2] = p.cables[j].clone();
+            }
+        }
+        Some(out)
+    };
+    let localisation = analysis::localise(m, nominal, scenario, noise, Window::All, shifted);
+    localisation
+}
+
+/// The base of the search: the nominal model, with the camera frame
+/// registered first when the options ask for it. Returns the base effects,
+/// its prediction, the frame's fitted parameters, every parameter's base
+/// value and the base's statistics.
+fn register_base(
+    ctx: &Ctx,
+    m: &Measured,
+    nominal: &Prediction,
+    x_nom: &[f64],
+    opts: &Options,
+) -> (Effects, Prediction, Vec<FittedParam>, Vec<f64>, Base) {
+    // The base: the nominal model, with the camera frame registered.
+    let mut base_fx = ctx.base.clone();
+    let mut base_pred = nominal.clone();
+    let mut frame_params = Vec::new();
+    let mut x_base = x_nom.to_vec();
+    if !ctx.frame.is_empty() {
+        let b = Base {
+            x: x_nom.to_vec(),
+            k: 0,
+            n: whitened(m, &nominal, &ctx.noise, ctx.val.train()).len(),
+            sse: sse(&ctx.train_residual(&nominal, &[], &[])),
+            holdout_mse: ctx.holdout_mse(&nominal),
+            holdout_gap: gaps(m, &nominal, &ctx.noise, ctx.val.judge()).overall_mm,
+        };
+        let c = fit_set(ctx, &[], None, 0.0, opts, &b);
+        if c.error.is_none() {
+            base_fx = c.fitted.clone();
+            for (j, &i) in ctx.frame.iter().enumerate() {
+                x_base[i] = c.params[j].value;
+            }
+            frame_params = c.params.clone();
+            if let Some(p) = ctx.predict(&base_fx) {
+                base_pred = p;
+            }
+        }
+    }
+    let base = Base {
+        x: x_base.clone(),
+        k: ctx.frame.len(),
+        n: whitened(m, &base_pred, &ctx.noise, ctx.val.train()).len(),
+        sse: sse(&whitened(m, &base_pred, &ctx.noise, ctx.val.train())),
+        holdout_mse: ctx.holdout_mse(&base_pred),
+        holdout_gap: gaps(m, &base_pred, &ctx.noise, ctx.val.judge()).overall_mm,
+    };
+    (base_fx, base_pred, frame_params, x_base, base)
+}
+
+/// Stages 2 to 4 size by size: the linear screening ranks every set of one,
+/// two or three testable effects, the best of each size (and their subsets)
+/// are fitted jointly and judged; larger sets are tried only while no valid
+/// set explains the run (or the nominal model is not already white).
+#[allow(clippy::too_many_arguments)]
+fn search_sets(
+    ctx: &Ctx,
+    m: &Measured,
+    screen: &Screen,
+    testable: &[usize],
+    x_base: &[f64],
+    base_pred: &Prediction,
+    base: &Base,
+    opts: &Options,
+    progress: Progress,
+) -> Vec<Candidate> {
+    // Linear screening of every set of up to max_effects testable effects,
+    // then joint fits size by size: singles, then pairs only when no single
+    // explains the data down to the noise, then triples likewise.
+    let ln_n = (screen.r_train.len() as f64).ln();
+    let sse0 = sse(&screen.r_train);
+    let linear = |set: &[usize]| -> (f64, Option<Vec<f64>>) {
+        let idx: Vec<usize> = ctx
+            .param_indices(set)
+            .into_iter()
+            .filter(|i| !ctx.frame.contains(i))
+            .collect();
+        match linear_fit(screen, ctx, &idx, x_base) {
+            Some((s, d)) => (
+                screen.r_train.len() as f64 * (s.max(1e-300) / sse0).ln() + idx.len() as f64 * ln_n,
+                Some(d),
+            ),
+            None => (f64::INFINITY, None),
+        }
+    };
+    let nominal_white = {
+        let (st, _, _) = is_structured(m, base_pred, &ctx.noise, Window::All);
+        !st && analysis::whitened_rms(m, base_pred, &ctx.noise, Window::All) <= AGREE_RMS
+    };
+    let mut cands: Vec<Candidate> = Vec::new();
+    let mut fitted_sets: Vec<Vec<usize>> = Vec::new();
+    for size in 1..=opts.max_effects.min(testable.len()) {
+        let mut ranked: Vec<(f64, Vec<usize>, Option<Vec<f64>>)> =
+            combinations(testable.len(), size)
+                .into_iter()
+                .map(|comb| {
+                    let set: Vec<usize> = comb.iter().map(|&c| testable[c]).collect();
+                    let (dbic, d) = linear(&set);
+                    (dbic, set, d)
+                })
+                .collect();
+        ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then_with(|| a.1.cmp(&b.1)));
+        // The shortlist and every subset of it not fitted yet.
+        let mut todo: Vec<Todo> = Vec::new();
+        let add = |set: Vec<usize>, d: Option<Vec<f64>>, dbic: f64, todo: &mut Vec<Todo>| {
+            if !fitted_sets.contains(&set) && !todo.iter().any(|t| t.0 == set) {
+                todo.push((set, d, dbic));
+            }
+        };
+        for (dbic, set, d) in ranked.into_iter().take(opts.shortlist[size - 1]) {
+            add(set, d, dbic, &mut todo);
+        }
+        let mut k = 0;
+        while k < todo.len() {
+            let set = todo[k].0.clone();
+            if set.len() > 1 {
+                for drop in 0..set.len() {
+                    let sub: Vec<usize> = set
+                        .iter()
+                        .enumerate()
+                        .filter(|(j, _)| *j != drop)
+                        .map(|(_, e)| *e)
+                        .collect();
+                    let (dbic, d) = linear(&sub);
+                    add(sub, d, dbic, &mut todo);
+                }
+            }
+            k += 1;
+        }
+        todo.sort_by(|a, b| a.0.len().cmp(&b.0.len()).then_with(|| a.0.cmp(&b.0)));
+        progress(0, todo.len(), size + 1);
+        let new: Vec<Candidate> = par_map(
+            &todo,
+            opts.threads,
+            |(set, d, dbic)| {
+                // The linear step covers the set's own parameters; the frame
+                // starts at its registered value.
+                let idx = ctx.param_indices(set);
+                let lin: Option<Vec<f64>> = d.as_ref().map(|d| {
+                    let mut it = d.iter();
+                    idx.iter()
+                        .map(|i| {
+                            if ctx.frame.contains(i) {
+                                0.0
+                            } else {
+                                *it.next().unwrap_or(&0.0)
+                            }
+                        })
+                        .collect()
+                });
+                fit_set(ctx, set, lin.as_deref(), *dbic, opts, base)
+            },
+            |d| progress(d, todo.len(), size + 1),
+        );
+        fitted_sets.extend(todo.into_iter().map(|t| t.0));
+        cands.extend(new);
+        let snapshot = cands.clone();
+        for c in cands.iter_mut() {
+            judge(c, &snapshot, opts, ctx);
+        }
+        let best = cands.iter().filter(|c| c.significant).min_by(|a, b| {
+            a.delta_bic
+                .total_cmp(&b.delta_bic)
+                .then_with(|| a.effects.cmp(&b.effects))
+        });
+        let done = match best {
+            Some(c) => c.explains,
+            None => nominal_white,
+        };
+        if done {
+            break;
+        }
+    }
+    cands
+}
+
+/// The chosen set refitted on the scenario's own model, when the search ran
+/// on a coarse stand-in (`coarse`).
+#[allow(clippy::too_many_arguments)]
+fn refit_on_own_model(
+    ctx: &Ctx,
+    model: &Model,
+    coarse: bool,
+    cands: &mut [Candidate],
+    chosen_set: &mut Option<usize>,
+    x_base: &[f64],
+    base: &Base,
+    frame_effect: Option<usize>,
+    opts: &Options,
+    progress: Progress,
+) {
+    // Refit the chosen set on the scenario's own model. The coarse search
+    // corrects its stand-in by the nominal run's discretisation error, which
+    // is off where a candidate moves the transients (a delay shifts them);
+    // another member can soak up that error there. A member the refit
+    // no longer needs (its interval includes "off") is dropped, and the set
+    // without it, when it was a significant candidate, is refitted and
+    // chosen instead.
+    if let (Some(_), true) = (*chosen_set, coarse) {
+        let fine = Ctx {
+            model,
+            correction: None,
+            sc: ctx.sc,
+            m: ctx.m,
+            noise: ctx.noise.clone(),
+            val: ctx.val.clone(),
+            sims: ctx.sims,
+            base: ctx.base.clone(),
+            effects: ctx.effects.clone(),
+            params: ctx.params.clone(),
+            frame: ctx.frame.clone(),
+        };
+        while let Some(ci) = *chosen_set {
+            let c = &cands[ci];
+            let set: Vec<usize> = c
+                .effects
+                .iter()
+                .filter_map(|n| ctx.effects.iter().position(|e| e.name == n))
+                .collect();
+            let idx = ctx.param_indices(&set);
+            let d: Vec<f64> = idx
+                .iter()
+                .zip(&c.params)
+                .map(|(&i, p)| p.value - x_base[i])
+                .collect();
+            progress(0, 1, opts.max_effects + 2);
+            let mut f = fit_set(&fine, &set, Some(&d), c.screening_delta_bic, opts, base);
+            progress(1, 1, opts.max_effects + 2);
+            if f.error.is_some() {
+                break;
+            }
+            f.significant = c.significant;
+            f.rejected_because = c.rejected_because.clone();
+            let frame_name = frame_effect.map(|e| ctx.effects[e].name);
+            let idle: Vec<String> = idle_members(&f, &fine)
+                .into_iter()
+                .filter(|n| Some(n.as_str()) != frame_name)
+                .collect();
+            let keep: Vec<String> = f
+                .effects
+                .iter()
+                .filter(|n| !idle.contains(n))
+                .cloned()
+                .collect();
+            let smaller = (!idle.is_empty() && !keep.is_empty())
+                .then(|| {
+                    cands
+                        .iter()
+                        .position(|o| o.error.is_none() && o.significant && o.effects == keep)
+                })
+                .flatten();
+            if let Some(j) = smaller {
+                f.significant = false;
+                for name in &idle {
+                    f.rejected_because.push(format!(
+                        "refitted on the scenario's own model, the 95% interval of {name} includes the value that switches it off"
+                    ));
+                }
+                cands[ci] = f;
+                *chosen_set = Some(j);
+                continue;
+            }
+            cands[ci] = f;
+            break;
+        }
+    }
+}

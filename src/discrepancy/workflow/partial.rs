@@ -1,0 +1,106 @@
+//! When no set explains the whole run: find where the model stops holding,
+//! and whether a library set explains the run up to there. The workflow is
+//! run again on the samples before that time only (nothing after it enters
+//! the fit); a set it names is reported with the window it holds for, never
+//! as found for the whole run.
+
+use super::super::analysis::Noise;
+use super::super::blocks::{Onset, onset, onset_relative};
+use super::super::measured::{Channel, Measured};
+use super::super::predict::{Prediction, predict};
+use super::outcome::{Outcome, PartialWindow, VerdictKind};
+use crate::sim::{Model, Scenario};
+
+/// Fewest samples before a cut that a run on them alone is tried with.
+pub(super) const MIN_PARTIAL_SAMPLES: usize = 40;
+
+/// The first `k` samples of `m`.
+pub(super) fn truncated(m: &Measured, k: usize) -> Measured {
+    Measured {
+        times: m.times[..k].to_vec(),
+        channels: m
+            .channels
+            .iter()
+            .map(|c| Channel {
+                values: c.values[..k].to_vec(),
+                ..c.clone()
+            })
+            .collect(),
+    }
+}
+
+/// The times to try cutting the run at, earliest-known first: where the
+/// best partial model leaves the noise, where it leaves its own early
+/// level, where the nominal model leaves its own early level. Cuts on the
+/// run's start are left out; at most two distinct cuts.
+fn cut_times(
+    sc: &Scenario,
+    m: &Measured,
+    noise: &Noise,
+    nominal: &Prediction,
+    partial: &Prediction,
+) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::new();
+    let candidates = [
+        onset(sc, m, partial, noise),
+        onset_relative(sc, m, partial, noise),
+        onset_relative(sc, m, nominal, noise),
+    ];
+    for o in candidates.into_iter().flatten() {
+        if !o.from_start && !out.iter().any(|t| (t - o.t).abs() < 0.05) {
+            out.push(o.t);
+        }
+        if out.len() == 2 {
+            break;
+        }
+    }
+    out
+}
+
+/// The set that explains `m` up to a time, when there is one (see the
+/// module docs). `rerun` runs the workflow on a shorter measurement.
+pub(super) fn partial_window(
+    sc: &Scenario,
+    m: &Measured,
+    model: &Model,
+    noise: &Noise,
+    nominal: &Prediction,
+    partial: &Prediction,
+    rerun: impl Fn(&Measured) -> Option<Outcome>,
+) -> Option<(PartialWindow, Prediction)> {
+    for cut in cut_times(sc, m, noise, nominal, partial) {
+        let k = m
+            .times
+            .iter()
+            .position(|&t| t >= cut)
+            .unwrap_or(m.times.len());
+        if k < MIN_PARTIAL_SAMPLES {
+            continue;
+        }
+        let Some(out) = rerun(&truncated(m, k)) else {
+            continue;
+        };
+        if out.kind != VerdictKind::Explained {
+            continue;
+        }
+        // The set over the whole run: where it leaves the noise.
+        let with = model.with_effects(out.effects.clone()).ok()?;
+        let full = predict(&with, sc, &m.times).ok()?;
+        let from: Option<Onset> = onset(sc, m, &full, noise);
+        if from.as_ref().is_some_and(|o| o.from_start) {
+            continue;
+        }
+        let t1 = from.as_ref().map_or(cut, |o| o.t);
+        return Some((
+            PartialWindow {
+                effects: out.chosen,
+                params: out.params,
+                t0: m.times[0],
+                t1,
+                unexplained_from: from,
+            },
+            full,
+        ));
+    }
+    None
+}
