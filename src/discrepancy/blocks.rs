@@ -208,7 +208,12 @@ fn start_window(sc: &Scenario, m: &Measured) -> f64 {
 /// that level. The reset itself would place a large change early whenever
 /// a random excursion came just before it.
 fn change_point(z: &[Option<f64>], from: usize, alarm: usize) -> usize {
-    let after: Vec<f64> = z[alarm..].iter().flatten().take(10).map(|v| v * v).collect();
+    let after: Vec<f64> = z[alarm..]
+        .iter()
+        .flatten()
+        .take(10)
+        .map(|v| v * v)
+        .collect();
     let level = after.iter().sum::<f64>() / after.len().max(1) as f64;
     let d = (0.5 * (1.0 + level)).max(1.0 + CUSUM_DRIFT);
     // Σ over j..=alarm of (z² − d), for each own sample j, from the alarm back.
@@ -313,7 +318,7 @@ pub fn onset_relative(sc: &Scenario, m: &Measured, p: &Prediction, noise: &Noise
 /// `sc` inside the run at least [`MIN_BLOCK_S`] after the previous cut, and
 /// the onset when one is given (an input the scenario may not know), then
 /// the end.
-fn cuts(sc: &Scenario, m: &Measured, onset: Option<f64>) -> Vec<f64> {
+pub fn cuts(sc: &Scenario, m: &Measured, onset: Option<f64>) -> Vec<f64> {
     let (t0, t1) = (m.times[0], *m.times.last().unwrap_or(&m.times[0]));
     let mut events: Vec<f64> = sc
         .event_times()

@@ -1,11 +1,16 @@
 //! When no set explains the whole run: find where the model stops holding,
 //! and whether a library set explains the run up to there. The workflow is
-//! run again on the samples before that time only (nothing after it enters
-//! the fit); a set it names is reported with the window it holds for, never
-//! as found for the whole run.
+//! run again on the samples before a cut only (nothing after it enters the
+//! fit): first at the times where the best partial model or the nominal one
+//! leaves the noise (or its own level at the start), then, when none of
+//! those gives an explained start, at the block boundaries between input
+//! events by bisection, for the longest start a library set explains. A set
+//! it names is reported with the window it holds for (up to where the model
+//! with that set leaves the noise on the whole run), never as found for the
+//! whole run.
 
 use super::super::analysis::Noise;
-use super::super::blocks::{Onset, onset, onset_relative};
+use super::super::blocks::{Onset, cuts, onset, onset_relative};
 use super::super::measured::{Channel, Measured};
 use super::super::predict::{Prediction, predict};
 use super::outcome::{Outcome, PartialWindow, VerdictKind};
@@ -68,30 +73,31 @@ pub(super) fn partial_window(
     partial: &Prediction,
     rerun: impl Fn(&Measured) -> Option<Outcome>,
 ) -> Option<(PartialWindow, Prediction)> {
-    for cut in cut_times(sc, m, noise, nominal, partial) {
+    // One try: the start before `cut`, explained or not.
+    let attempt = |cut: f64| -> Option<(PartialWindow, Prediction)> {
         let k = m
             .times
             .iter()
             .position(|&t| t >= cut)
             .unwrap_or(m.times.len());
-        if k < MIN_PARTIAL_SAMPLES {
-            continue;
+        if k < MIN_PARTIAL_SAMPLES || k >= m.times.len() {
+            return None;
         }
-        let Some(out) = rerun(&truncated(m, k)) else {
-            continue;
-        };
+        let out = rerun(&truncated(m, k))?;
         if out.kind != VerdictKind::Explained {
-            continue;
+            return None;
         }
         // The set over the whole run: where it leaves the noise.
         let with = model.with_effects(out.effects.clone()).ok()?;
         let full = predict(&with, sc, &m.times).ok()?;
         let from: Option<Onset> = onset(sc, m, &full, noise);
-        if from.as_ref().is_some_and(|o| o.from_start) {
-            continue;
+        if from.as_ref().is_some_and(|o| {
+            o.from_start || o.t <= m.times[MIN_PARTIAL_SAMPLES.min(m.times.len() - 1)]
+        }) {
+            return None;
         }
         let t1 = from.as_ref().map_or(cut, |o| o.t);
-        return Some((
+        Some((
             PartialWindow {
                 effects: out.chosen,
                 params: out.params,
@@ -100,7 +106,29 @@ pub(super) fn partial_window(
                 unexplained_from: from,
             },
             full,
-        ));
+        ))
+    };
+    for cut in cut_times(sc, m, noise, nominal, partial) {
+        if let Some(found) = attempt(cut) {
+            return Some(found);
+        }
     }
-    None
+    // Bisection over the block boundaries: the longest explained start.
+    let bounds: Vec<f64> = {
+        let c = cuts(sc, m, None);
+        c[1..c.len() - 1].to_vec()
+    };
+    let (mut lo, mut hi) = (0usize, bounds.len());
+    let mut best = None;
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        match attempt(bounds[mid]) {
+            Some(found) => {
+                best = Some(found);
+                lo = mid + 1;
+            }
+            None => hi = mid,
+        }
+    }
+    best
 }
