@@ -49,6 +49,7 @@ fn breakdown(sc: &srcbot::sim::scenario::Scenario) {
         moments: vec![],
         external,
         locks: vec![None; n],
+        creep: vec![],
     };
     let mut mb = MbWorkspace::new(n);
     let (mut tau, mut qdd) = (vec![0.0; 4 * n], vec![0.0; 4 * n]);

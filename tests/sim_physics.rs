@@ -835,6 +835,7 @@ fn long_chain_accelerations_satisfy_lagrange() {
         external: vec![nalgebra::Vector3::zeros(); n],
         moments: vec![],
         locks: vec![None; n],
+        creep: vec![],
     };
     let (mut tau, mut qdd) = (vec![0.0; nq], vec![0.0; nq]);
     ws.accel(&c, &q, &v, &loads, &mut tau, &mut qdd);

@@ -47,12 +47,28 @@ pub struct Noise {
     /// lie on (an encoder's count, a current sensor's least significant bit;
     /// see [`quantum`]). None for a channel of continuous values.
     pub quanta: Vec<Option<f64>>,
+    /// Per measured channel, the jitter before the counting σ (its unit)
+    /// where a quantised channel's counts dither between neighbouring
+    /// levels at rest ([`super::quantised::dither_noise`]); None elsewhere.
+    pub jitter: Vec<Option<f64>>,
+    /// Per measured channel, the relative standard error of its noise
+    /// estimate where it is known (the dither estimate's), else 0.
+    pub rel_se: Vec<f64>,
 }
 
 impl Noise {
     /// The noise of channel `i`.
     pub fn of(&self, i: usize) -> f64 {
         self.channels[i]
+    }
+
+    /// The factor on the whitened-RMS limits of the verdicts that allows
+    /// for the uncertainty of the noise estimates: a whitened RMS scales as
+    /// 1/noise, so an estimate e (1 ± ε) moves it by about ε; the factor is
+    /// 1 + 2 ε with ε the largest relative standard error of any channel's
+    /// estimate (two standard errors, conservative across channels).
+    pub fn rms_allowance(&self) -> f64 {
+        1.0 + 2.0 * self.rel_se.iter().copied().fold(0.0, f64::max)
     }
 
     /// Whether channel `i`'s error is mostly its quantisation: a quantiser's
@@ -130,11 +146,16 @@ fn noise_floor(q: Quantity) -> f64 {
 /// its values lie on: see [`quantum`]) whose deviation stays within
 /// one step has the quantiser's error, `q / √12` (uniform over one step):
 /// there the deviation is zero on the staircase's flats and half a step
-/// where it climbs, which says nothing of the noise. Over several steps the
-/// two add in quadrature. Floors: see [`noise_floor`].
+/// where it climbs, which says nothing of the noise. Where such a channel
+/// is at rest for long enough its counts show the jitter before the
+/// counting, σ, in how they dither between neighbouring levels, and its
+/// noise is √(σ² + q²/12) ([`super::quantised::dither_noise`]). Over
+/// several steps the two add in quadrature. Floors: see [`noise_floor`].
 pub fn estimate_noise(m: &Measured) -> Noise {
     let mut per = Vec::with_capacity(m.channels.len());
     let mut quanta = Vec::with_capacity(m.channels.len());
+    let mut jitter = Vec::with_capacity(m.channels.len());
+    let mut rel_se = Vec::with_capacity(m.channels.len());
     for c in &m.channels {
         // The channel's own samples: a channel sampled apart from the others
         // (a camera beside the encoders) has empty cells between its samples.
@@ -155,17 +176,24 @@ pub fn estimate_noise(m: &Measured) -> Noise {
         let sigma = if med.is_finite() { 1.4826 * med } else { 0.0 };
         let vals: Vec<f64> = own.iter().map(|(_, v)| *v).collect();
         let q = c.resolution.or_else(|| quantum(&vals));
+        let mut dither = None;
         let est = match q {
             // Noise within one step: the deviation measures the staircase
             // (half a step wherever the value moves), not the noise; the
-            // quantiser's error is what is left.
-            Some(q) if sigma <= q => q / 12f64.sqrt(),
+            // counts' dither at rest gives the jitter, and without holds to
+            // judge it from, the quantiser's error is what is left.
+            Some(q) if sigma <= q => {
+                dither = super::quantised::dither_noise(&vals, q);
+                dither.map_or(q / 12f64.sqrt(), |d| d.noise)
+            }
             // Noise over several steps: the quantiser's error adds to it.
             Some(q) => (sigma * sigma + q * q / 12.0).sqrt(),
             None => sigma,
         };
         per.push(est.max(noise_floor(c.quantity)));
         quanta.push(q);
+        jitter.push(dither.filter(|d| d.sigma > 0.0).map(|d| d.sigma));
+        rel_se.push(dither.map_or(0.0, |d| d.rel_se));
     }
     let pooled = |pick: fn(Quantity) -> bool| {
         let mut v: Vec<f64> = m
@@ -183,6 +211,8 @@ pub fn estimate_noise(m: &Measured) -> Noise {
         theta: pooled(|q| q == Quantity::Theta),
         channels: per,
         quanta,
+        jitter,
+        rel_se,
     }
 }
 

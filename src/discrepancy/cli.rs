@@ -219,7 +219,7 @@ pub fn synth_cmd(a: SynthArgs) -> Result<()> {
             .map_err(|m| anyhow::anyhow!("--effect {m}"))?;
     }
     effects
-        .validate(sc.robot.guiders, sc.robot.damping_bending)
+        .validate(&sc.robot)
         .map_err(|e| anyhow::anyhow!("--effect: {e}"))?;
     let observe = Observe::parse(&a.observe).map_err(|m| anyhow::anyhow!("--observe {m}"))?;
     let opts = SynthOptions {

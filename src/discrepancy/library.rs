@@ -4,6 +4,7 @@
 //! An effect's parameters depend on the robot (`segment_stiffness` has one
 //! factor per chamber), so they are built by [`params`].
 
+use crate::sim::effects::Viscoelastic;
 use crate::sim::{Effects, RobotParams};
 
 /// One fitted parameter of an effect.
@@ -139,6 +140,26 @@ pub const LIBRARY: &[EffectSpec] = &[
     e(
         "eq37_friction",
         "the paper's eq 36-37 hole friction η: tension falls along the robot whatever the sliding direction, so the top bends less than the bottom",
+        Exposure::Force,
+    ),
+    e(
+        "viscoelastic",
+        "TPU chambers that creep and relax (a standard linear solid): a held load keeps deflecting the robot for seconds after the fast response, and a released one springs back slowly",
+        Exposure::Displacement,
+    ),
+    e(
+        "natural_length",
+        "a chamber printed or assembled shorter or longer than the robot file says: its guiders sit lower or higher, whatever the load",
+        Exposure::Displacement,
+    ),
+    e(
+        "rest_bend",
+        "a chamber printed or set pre-curved: the robot leans even with no load, and every pose is offset by that bend",
+        Exposure::Displacement,
+    ),
+    e(
+        "hole_angle",
+        "a cable's holes drilled off their angle on the cable circle: pulling that cable bends the robot in a rotated direction",
         Exposure::Force,
     ),
     e(
@@ -371,6 +392,79 @@ pub fn params(e: &EffectSpec, robot: &RobotParams) -> Vec<ParamSpec> {
             (0.0, (0.99 - robot.friction).max(0.0)),
             "a bend observed at several guiders, or cable tensions next to the shape",
         )],
+        "viscoelastic" => vec![
+            p(
+                "viscoelastic.ratio",
+                "",
+                1.0,
+                0.05,
+                &[0.9, 0.7],
+                (0.2, 1.0),
+                "a cable force (or push) held for several seconds after a step: the slow creep after the fast response",
+            ),
+            p(
+                "viscoelastic.time_constant",
+                "s",
+                1.0,
+                0.5,
+                &[0.3, 1.0, 3.0],
+                (0.01, 50.0),
+                "holds longer than the creep time after steps (the creep's time course)",
+            ),
+        ],
+        "natural_length" => segment_lengths(robot)
+            .into_iter()
+            .enumerate()
+            .map(|(i, l0)| ParamSpec {
+                prior_sd: Some(0.01),
+                ..p(
+                    format!("natural_length[{i}]"),
+                    "m",
+                    l0,
+                    0.001,
+                    &[l0],
+                    (0.55 * l0, 1.45 * l0),
+                    format!(
+                        "guider {} and the one below it observed along the robot's axis (their distance)",
+                        i + 1
+                    ),
+                )
+            })
+            .collect(),
+        "rest_bend" => (0..robot.guiders)
+            .flat_map(|i| {
+                ["u_x", "u_y"].map(|axis| ParamSpec {
+                    prior_sd: Some(0.1),
+                    ..p(
+                        format!("rest_bend[{i}].{axis}"),
+                        "rad",
+                        0.0,
+                        0.01,
+                        &[0.0],
+                        (-0.7, 0.7),
+                        format!(
+                            "the unloaded pose: guider {} and its neighbours observed with the cables slack",
+                            i + 1
+                        ),
+                    )
+                })
+            })
+            .collect(),
+        "hole_angle" => (1..=robot.cable_count())
+            .map(|k| {
+                p(
+                    format!("hole_angle[{}]", k - 1),
+                    "rad",
+                    0.0,
+                    0.05,
+                    &[0.0],
+                    (-1.0, 1.0),
+                    format!(
+                        "cable {k} pulled on its own, the bend's direction observed (x and y of a guider)"
+                    ),
+                )
+            })
+            .collect(),
         "clock_offset" => vec![p(
             "clock_offset",
             "s",
@@ -429,9 +523,67 @@ pub fn set(fx: &mut Effects, name: &str, v: &[f64]) {
         "axial_stiffness_scale" => fx.axial_stiffness_scale = v[0],
         "mass_scale" => fx.mass_scale = v[0],
         "eq37_friction" => fx.eq37_friction = v[0],
+        "viscoelastic" => {
+            fx.viscoelastic = Viscoelastic {
+                ratio: v[0],
+                time_constant: v[1],
+            }
+        }
+        "natural_length" => fx.natural_length = v.to_vec(),
+        "rest_bend" => {
+            fx.rest_bend = if v.iter().all(|&u| u == 0.0) {
+                Vec::new()
+            } else {
+                v.chunks(2)
+                    .map(|c| [c[0], c.get(1).copied().unwrap_or(0.0)])
+                    .collect()
+            }
+        }
+        "hole_angle" => {
+            fx.hole_angle = if v.iter().all(|&a| a == 0.0) {
+                Vec::new()
+            } else {
+                v.to_vec()
+            }
+        }
         "clock_offset" => fx.clock_offset = v[0],
         "measurement_frame" => fx.measurement_frame.copy_from_slice(&v[..6]),
         _ => {}
+    }
+}
+
+/// `segment_length` of every segment of `robot`, m (its sections' where
+/// their guider counts add up to the robot's).
+fn segment_lengths(robot: &RobotParams) -> Vec<f64> {
+    let mut out = Vec::with_capacity(robot.guiders);
+    for s in &robot.sections {
+        for _ in 0..s.guiders {
+            out.push(s.segment_length.unwrap_or(robot.segment_length));
+        }
+    }
+    if out.len() != robot.guiders {
+        out = vec![robot.segment_length; robot.guiders];
+    }
+    out
+}
+
+/// The effect's parameters in `fx` for `robot`, one per entry of [`params`]
+/// (lists that are not given read as their off values: each chamber's L0,
+/// straight chambers, holes at their angles).
+pub fn get_for(fx: &Effects, name: &str, robot: &RobotParams) -> Vec<f64> {
+    match name {
+        "natural_length" => segment_lengths(robot)
+            .into_iter()
+            .enumerate()
+            .map(|(i, l0)| fx.rest_chord(i, l0))
+            .collect(),
+        "rest_bend" => (0..robot.guiders)
+            .flat_map(|i| fx.rest_bend_of(i))
+            .collect(),
+        "hole_angle" => (0..robot.cable_count())
+            .map(|k| fx.hole_angle_of(k))
+            .collect(),
+        _ => get_n(fx, name, robot.guiders),
     }
 }
 
@@ -463,6 +615,14 @@ pub fn get_n(fx: &Effects, name: &str, guiders: usize) -> Vec<f64> {
         "axial_stiffness_scale" => vec![fx.axial_stiffness_scale],
         "mass_scale" => vec![fx.mass_scale],
         "eq37_friction" => vec![fx.eq37_friction],
+        "viscoelastic" => vec![fx.viscoelastic.ratio, fx.viscoelastic.time_constant],
+        // Without the robot's segment lengths an absent list has no values
+        // ([`get_for`] gives them).
+        "natural_length" => fx.natural_length.clone(),
+        "rest_bend" => (0..guiders.max(fx.rest_bend.len()))
+            .flat_map(|i| fx.rest_bend_of(i))
+            .collect(),
+        "hole_angle" => fx.hole_angle.clone(),
         "clock_offset" => vec![fx.clock_offset],
         "measurement_frame" => fx.measurement_frame.to_vec(),
         _ => Vec::new(),

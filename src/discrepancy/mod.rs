@@ -29,6 +29,7 @@ pub mod library;
 pub mod measured;
 pub mod plot;
 pub mod predict;
+pub mod quantised;
 pub mod report;
 pub mod stiffness;
 pub mod synth;

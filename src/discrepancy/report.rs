@@ -277,14 +277,28 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
         .channels
         .iter()
         .zip(out.noise.channels.iter().zip(&out.noise.quanta))
-        .map(|(c, (n, q))| match q {
-            Some(q) => format!(
-                "{} (noise {} {u}, quantised in steps of {} {u})",
-                c.name(),
-                fmt_num(*n),
-                fmt_num(*q),
-                u = c.quantity.unit()
-            ),
+        .enumerate()
+        .map(|(i, (c, (n, q)))| match q {
+            Some(q) => {
+                // Counts that dither at rest: the jitter before the counting
+                // and the quantiser's error together.
+                let jitter = match out.noise.jitter.get(i).copied().flatten() {
+                    Some(j) => format!(
+                        ", counts jittering by {} {u} before the counting, so noise = √(jitter² + step²/12) ± {:.0}%",
+                        fmt_num(j),
+                        100.0 * out.noise.rel_se.get(i).copied().unwrap_or(0.0),
+                        u = c.quantity.unit()
+                    ),
+                    None => String::new(),
+                };
+                format!(
+                    "{} (noise {} {u}, quantised in steps of {} {u}{jitter})",
+                    c.name(),
+                    fmt_num(*n),
+                    fmt_num(*q),
+                    u = c.quantity.unit()
+                )
+            }
             None => format!("{} (noise {} {})", c.name(), fmt_num(*n), c.quantity.unit()),
         })
         .collect();

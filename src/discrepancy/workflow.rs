@@ -496,13 +496,12 @@ impl Ctx<'_> {
     /// The effects with parameters `idx` set to `x`; the others at the base.
     fn build(&self, idx: &[usize], x: &[f64]) -> Effects {
         let mut fx = self.base.clone();
-        let n = self.sc.robot.guiders;
         // Group by effect, in parameter order.
         let mut i = 0;
         while i < idx.len() {
             let e = self.params[idx[i]].effect;
             let name = self.effects[e].name;
-            let mut vals = library::get_n(&fx, name, n);
+            let mut vals = library::get_for(&fx, name, &self.sc.robot);
             let first = self.first_param(e);
             while i < idx.len() && self.params[idx[i]].effect == e {
                 vals[idx[i] - first] = x[i];
@@ -878,7 +877,8 @@ fn fit_set(
     cand.holdout_mse = ctx.holdout_mse(&pred);
     cand.whitened_rms = analysis::whitened_rms(ctx.m, &pred, &ctx.noise, Window::All);
     let (_, r1, lim) = is_structured(ctx.m, &pred, &ctx.noise, Window::All);
-    cand.explains = cand.whitened_rms <= AGREE_RMS && white_enough(r1, lim);
+    cand.explains =
+        cand.whitened_rms <= AGREE_RMS * ctx.noise.rms_allowance() && white_enough(r1, lim);
     cand.holdout_ratio = cand.holdout_mse / nominal.holdout_mse.max(1e-300);
     if k_free == 0 {
         cand.error = Some("the run informs none of its parameters".into());
@@ -1103,7 +1103,7 @@ pub fn run_workflow(
     });
     let mut params = Vec::new();
     for (i, e) in effects.iter().enumerate() {
-        let nominal = library::get_n(&scenario.effects, e.name, scenario.robot.guiders);
+        let nominal = library::get_for(&scenario.effects, e.name, &scenario.robot);
         for (j, mut s) in library::params(e, &scenario.robot).into_iter().enumerate() {
             // The scenario's own value is the nominal one.
             s.off = nominal.get(j).copied().unwrap_or(s.off);
@@ -1329,7 +1329,8 @@ pub fn run_workflow(
     };
     let nominal_white = {
         let (st, _, _) = is_structured(m, &base_pred, &ctx.noise, Window::All);
-        !st && analysis::whitened_rms(m, &base_pred, &ctx.noise, Window::All) <= AGREE_RMS
+        !st && analysis::whitened_rms(m, &base_pred, &ctx.noise, Window::All)
+            <= AGREE_RMS * ctx.noise.rms_allowance()
     };
     let mut cands: Vec<Candidate> = Vec::new();
     let mut fitted_sets: Vec<Vec<usize>> = Vec::new();
@@ -1570,12 +1571,12 @@ pub fn run_workflow(
     let rms_before = analysis::whitened_rms(m, &base_pred, &ctx.noise, Window::All);
     let rms_after = analysis::whitened_rms(m, &augmented, &ctx.noise, Window::All);
     let kind = if !chosen.is_empty() {
-        if rms_after <= AGREE_RMS && white_enough(r_a, lim_a) {
+        if rms_after <= AGREE_RMS * ctx.noise.rms_allowance() && white_enough(r_a, lim_a) {
             VerdictKind::Explained
         } else {
             VerdictKind::Unexplained
         }
-    } else if rms_before <= AGREE_RMS && r_b <= lim_b {
+    } else if rms_before <= AGREE_RMS * ctx.noise.rms_allowance() && r_b <= lim_b {
         VerdictKind::Agrees
     } else {
         VerdictKind::Unexplained

@@ -12,7 +12,8 @@
 //! - in the dynamics (`coulomb_friction`, `viscous_damping`, `stiffness_scale`,
 //!   `cubic_stiffness`, `payload_mass`, `base_tilt`, `cable_moment_arm`,
 //!   `segment_stiffness`, `axial_stiffness_scale`, `mass_scale`,
-//!   `eq37_friction`), compiled into the model by
+//!   `eq37_friction`, and the TPU chamber's own: `viscoelastic`,
+//!   `natural_length`, `rest_bend`, `hole_angle`), compiled into the model by
 //!   [`crate::sim::Model::with_effects`] (multibody formulation only);
 //! - on the observation, not the robot (`clock_offset`, `measurement_frame`):
 //!   they describe how the measurement relates to the robot's own clock and
@@ -21,6 +22,7 @@
 //!   own clock and frame and ignores them.
 
 use super::error::ParamError;
+use super::params::RobotParams;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -113,6 +115,38 @@ pub struct Effects {
     /// dimensionless (default 0); the sum stays in [0, 1).
     #[serde(skip_serializing_if = "zero")]
     pub eq37_friction: f64,
+    /// Creep and relaxation of the TPU chambers: a standard linear solid on
+    /// each of every chamber's four coordinates (bend about x, bend about y,
+    /// twist, axial). The chamber's spring rate k (EI/L0, GA/L0, K, with the
+    /// other effects' factors) is its instantaneous stiffness k0; a Maxwell
+    /// arm (spring (1 - r) k0 in series with a dashpot of relaxation time τ)
+    /// in parallel with the relaxed spring r k0 makes it relax to r k0 under
+    /// a held displacement and creep to F / (r k0) under a held load, with
+    /// the creep time constant τ / r. Off when `ratio` = 1 (the default).
+    /// See `docs/model.md` (viscoelastic chambers).
+    #[serde(skip_serializing_if = "Viscoelastic::is_off")]
+    pub viscoelastic: Viscoelastic,
+    /// Rest chord of each chamber, m, segment 1 (bottom) to n (top): the
+    /// chord at which its axial spring is relaxed, each within 0.5-1.5 times
+    /// the segment's `segment_length` L0; empty (the default) means L0 for
+    /// every chamber. A chamber printed or assembled shorter or longer than
+    /// the robot file says.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub natural_length: Vec<f64>,
+    /// Rest bending vector [u_x, u_y] of each chamber, rad, segment 1
+    /// (bottom) to n (top), each |u| ≤ 1 rad: the bend at which its bending
+    /// springs are relaxed (a chamber printed or set pre-curved). Empty (the
+    /// default) means straight chambers.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    #[serde(deserialize_with = "pairs")]
+    pub rest_bend: Vec<[f64; 2]>,
+    /// Angular position error δ_k of each cable's holes, rad, one per cable
+    /// in the robot's cable order, each within ±π/3: cable k's hole sits at
+    /// angle β_k + δ_k on its circle in every guider, the base plate
+    /// included (its routing's angles plus δ_k for a robot file's
+    /// `[[robot.cable]]`). Empty (the default) means no error.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub hole_angle: Vec<f64>,
     /// Offset of the measurement's clock, s (default 0): a sample stamped t
     /// was taken at robot time t - clock_offset (positive: the measured clock
     /// runs ahead). Shifts everything, external pushes included, unlike
@@ -147,10 +181,68 @@ impl Default for Effects {
             axial_stiffness_scale: 1.0,
             mass_scale: 1.0,
             eq37_friction: 0.0,
+            viscoelastic: Viscoelastic::default(),
+            natural_length: Vec::new(),
+            rest_bend: Vec::new(),
+            hole_angle: Vec::new(),
             clock_offset: 0.0,
             measurement_frame: [0.0; 6],
         }
     }
+}
+
+/// The standard linear solid of [`Effects::viscoelastic`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Viscoelastic {
+    /// Relaxed-to-instantaneous stiffness ratio r = k_r / k0, dimensionless,
+    /// in [0.05, 1] (default 1 = off).
+    pub ratio: f64,
+    /// Relaxation time τ of the Maxwell arm (dashpot over its spring), s, in
+    /// [0.001, 100] (default 1 s; no effect while `ratio` = 1, the value the
+    /// discrepancy workflow starts its search from).
+    pub time_constant: f64,
+}
+
+impl Default for Viscoelastic {
+    fn default() -> Self {
+        Self {
+            ratio: 1.0,
+            time_constant: 1.0,
+        }
+    }
+}
+
+impl Viscoelastic {
+    /// Whether the chambers are purely elastic (`ratio` = 1).
+    pub fn is_off(&self) -> bool {
+        self.ratio == 1.0
+    }
+
+    /// The Maxwell arm's share of the instantaneous stiffness, 1 - r.
+    pub fn arm(&self) -> f64 {
+        1.0 - self.ratio
+    }
+}
+
+/// A list of [u_x, u_y] pairs that refuses a pair of another length.
+fn pairs<'de, D>(d: D) -> Result<Vec<[f64; 2]>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    let v: Vec<Vec<f64>> = Vec::deserialize(d)?;
+    v.iter()
+        .enumerate()
+        .map(|(i, p)| {
+            <[f64; 2]>::try_from(p.as_slice()).map_err(|_| {
+                serde::de::Error::custom(format!(
+                    "chamber {}: {} numbers: expected exactly 2 ([u_x, u_y] in rad)",
+                    i + 1,
+                    p.len()
+                ))
+            })
+        })
+        .collect()
 }
 
 /// A fixed-length list of numbers that refuses a list of another length
@@ -226,9 +318,18 @@ impl Effects {
         d.hysteresis = 0.0;
         d.clock_offset = 0.0;
         d.measurement_frame = [0.0; 6];
-        // A list of ones is the same robot as no list.
+        // A list of ones is the same robot as no list, and so on.
         if d.segment_stiffness.iter().all(|&f| f == 1.0) {
             d.segment_stiffness.clear();
+        }
+        if d.viscoelastic.is_off() {
+            d.viscoelastic = Viscoelastic::default();
+        }
+        if d.rest_bend.iter().all(|u| *u == [0.0, 0.0]) {
+            d.rest_bend.clear();
+        }
+        if d.hole_angle.iter().all(|&a| a == 0.0) {
+            d.hole_angle.clear();
         }
         !d.is_off()
     }
@@ -237,6 +338,29 @@ impl Effects {
     /// `segment_stiffness` (1 where the list is empty).
     pub fn segment_factor(&self, i: usize) -> f64 {
         self.segment_stiffness.get(i).copied().unwrap_or(1.0)
+    }
+
+    /// Rest chord of segment `i` (0-based), m, where `l0` is its
+    /// `segment_length`: `natural_length[i]`, or `l0` without the list.
+    pub fn rest_chord(&self, i: usize, l0: f64) -> f64 {
+        self.natural_length.get(i).copied().unwrap_or(l0)
+    }
+
+    /// Rest bending vector of segment `i` (0-based), rad: `rest_bend[i]`,
+    /// or straight without the list.
+    pub fn rest_bend_of(&self, i: usize) -> [f64; 2] {
+        self.rest_bend.get(i).copied().unwrap_or([0.0, 0.0])
+    }
+
+    /// Hole-angle error of cable `k` (0-based), rad (0 without the list).
+    pub fn hole_angle_of(&self, k: usize) -> f64 {
+        self.hole_angle.get(k).copied().unwrap_or(0.0)
+    }
+
+    /// Whether any chamber's rest pose differs from straight at L0
+    /// (`natural_length` or `rest_bend` given).
+    pub fn moves_rest(&self) -> bool {
+        !self.natural_length.is_empty() || self.rest_bend.iter().any(|u| *u != [0.0, 0.0])
     }
 
     /// Where the robot time `t` (s) of a sample stamped `t` by the
@@ -262,9 +386,12 @@ impl Effects {
         [v.x + f[0], v.y + f[1], v.z + f[2]]
     }
 
-    /// Check the values for a robot with `guiders` guiders whose bending
-    /// damping is `damping_bending` (N·m·s/rad); the error names the file key.
-    pub fn validate(&self, guiders: usize, damping_bending: f64) -> Result<(), ParamError> {
+    /// Check the values for `robot` (its guider count, bending damping,
+    /// segment lengths and cable count); the error names the file key and
+    /// the offending value.
+    pub fn validate(&self, robot: &RobotParams) -> Result<(), ParamError> {
+        let guiders = robot.guiders;
+        let damping_bending = robot.damping_bending;
         check(
             "coulomb_friction",
             self.coulomb_friction,
@@ -377,6 +504,7 @@ impl Effects {
             (0.0..1.0).contains(&self.eq37_friction),
             "an extra eq 37 coefficient η in [0, 1) (with robot.friction below 1)",
         )?;
+        self.validate_tpu(robot)?;
         check(
             "clock_offset",
             self.clock_offset,
@@ -393,6 +521,81 @@ impl Effects {
                     "[x, y, z] in m within ±0.1, then [rx, ry, rz] in rad within ±0.3 (element {} is in {what})",
                     i + 1
                 ),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The checks of `viscoelastic`, `natural_length`, `rest_bend` and
+    /// `hole_angle` against `robot`.
+    fn validate_tpu(&self, robot: &RobotParams) -> Result<(), ParamError> {
+        let guiders = robot.guiders;
+        let ve = &self.viscoelastic;
+        check(
+            "viscoelastic.ratio",
+            ve.ratio,
+            (0.05..=1.0).contains(&ve.ratio),
+            "a relaxed-to-instantaneous stiffness ratio in [0.05, 1]",
+        )?;
+        check(
+            "viscoelastic.time_constant",
+            ve.time_constant,
+            (0.001..=100.0).contains(&ve.time_constant),
+            "a relaxation time in s, in [0.001, 100]",
+        )?;
+        let per_chamber = |key: &str, len: usize| -> Result<(), ParamError> {
+            if len != 0 && len != guiders {
+                return Err(bad(
+                    key,
+                    format!("{len} values"),
+                    &format!("one per chamber: {guiders} values (or none)"),
+                ));
+            }
+            Ok(())
+        };
+        per_chamber("natural_length", self.natural_length.len())?;
+        let l0 = segment_lengths(robot);
+        for (i, &c) in self.natural_length.iter().enumerate() {
+            let l = l0.get(i).copied().unwrap_or(robot.segment_length);
+            check(
+                "natural_length",
+                c,
+                c >= 0.5 * l && c <= 1.5 * l,
+                &format!(
+                    "a rest chord in m within 0.5-1.5 times the segment length (chamber {} has L0 = {} m)",
+                    i + 1,
+                    crate::text::num(l)
+                ),
+            )?;
+        }
+        per_chamber("rest_bend", self.rest_bend.len())?;
+        for (i, u) in self.rest_bend.iter().enumerate() {
+            let norm = (u[0] * u[0] + u[1] * u[1]).sqrt();
+            if !(u[0].is_finite() && u[1].is_finite() && norm <= 1.0) {
+                return Err(bad(
+                    "rest_bend",
+                    format!("[{}, {}]", crate::text::num(u[0]), crate::text::num(u[1])),
+                    &format!(
+                        "[u_x, u_y] in rad with |u| ≤ 1 for every chamber (chamber {} is not)",
+                        i + 1
+                    ),
+                ));
+            }
+        }
+        let cables = robot.cable_count();
+        if !self.hole_angle.is_empty() && self.hole_angle.len() != cables {
+            return Err(bad(
+                "hole_angle",
+                format!("{} values", self.hole_angle.len()),
+                &format!("one angle per cable: {cables} values (or none)"),
+            ));
+        }
+        for &a in &self.hole_angle {
+            check(
+                "hole_angle",
+                a,
+                a.abs() <= std::f64::consts::FRAC_PI_3,
+                "angles in rad, each within ±π/3",
             )?;
         }
         Ok(())
@@ -420,6 +623,21 @@ impl Effects {
         let v = r.transpose() * nalgebra::Vector3::from(g);
         [v.x, v.y, v.z]
     }
+}
+
+/// `segment_length` of every segment of `robot`, m (its sections', where it
+/// has sections whose guider counts add up; else the robot's own).
+fn segment_lengths(robot: &RobotParams) -> Vec<f64> {
+    let mut out = Vec::with_capacity(robot.guiders);
+    for s in &robot.sections {
+        for _ in 0..s.guiders {
+            out.push(s.segment_length.unwrap_or(robot.segment_length));
+        }
+    }
+    if out.len() != robot.guiders {
+        out = vec![robot.segment_length; robot.guiders];
+    }
+    out
 }
 
 /// The input-side effects as a filter with memory, stepped once per

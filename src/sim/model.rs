@@ -61,6 +61,9 @@ pub struct Workspace {
     pub(super) dopri: Option<Dopri5>,
     /// The loads of the current step (motor forces, external forces, locks).
     pub(super) loads: Loads,
+    /// The coordinates at the start of the step (viscoelastic models only,
+    /// for their Maxwell arms; empty otherwise).
+    pub(super) prev_q: Vec<f64>,
 }
 
 /// The scratch memory of one formulation, matching [`Dynamics`]: O(n) for
@@ -157,7 +160,7 @@ impl Model {
     ) -> Result<Self, ParamError> {
         validate_robot(&params)?;
         validate_settings(settings)?;
-        effects.validate(params.guiders, params.damping_bending)?;
+        effects.validate(&params)?;
         if formulation == Formulation::Paper && effects.changes_dynamics() {
             return Err(ParamError {
                 key: "effects".into(),
@@ -213,7 +216,17 @@ impl Model {
                 ]
             },
         )?;
-        let cables = robot::cable_table(p, &layout, &e.cable_moment_arm)?;
+        let cables = robot::cable_table(p, &layout, &e.cable_moment_arm, &e.hole_angle)?;
+        let rest = if e.moves_rest() {
+            (0..p.guiders)
+                .map(|i| {
+                    let u = e.rest_bend_of(i);
+                    [u[0], u[1], 0.0, e.rest_chord(i, layout.l0[i])]
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         let dynamics = match formulation {
             Formulation::Paper => Dynamics::Paper {
                 consts: PaperConsts::new(p),
@@ -255,6 +268,8 @@ impl Model {
                 extra_mass,
                 cubic: e.cubic_stiffness,
                 coulomb: e.coulomb_friction,
+                rest,
+                creep: (!e.viscoelastic.is_off()).then_some(e.viscoelastic),
                 segments,
                 cables,
             }),
@@ -397,24 +412,50 @@ impl Model {
                 external: vec![Vector3::zeros(); n],
                 moments: Vec::new(),
                 locks: vec![None; n],
+                creep: Vec::new(),
             },
+            prev_q: Vec::new(),
         }
     }
 
-    /// Straight, natural length, at rest, t = 0.
+    /// Straight, each chamber at its rest chord (`segment_length`, or
+    /// `effects.natural_length`), at rest, t = 0; a viscoelastic model's
+    /// Maxwell arms relaxed there.
     pub fn straight_state(&self) -> State {
         let n = self.guiders();
         let mut q = vec![0.0; self.nq()];
         let dof = self.dof_per_segment();
         for i in 0..n {
-            q[dof * i + dof - 1] = self.l0(i);
+            q[dof * i + dof - 1] = self.rest_chord(i);
         }
-        State {
+        let mut s = State {
             t: 0.0,
             step: 0,
             v: vec![0.0; q.len()],
             q,
             locks: vec![None; n],
+            creep: Vec::new(),
+        };
+        self.relax_creep(&mut s);
+        s
+    }
+
+    /// Rest chord of segment i (0-based), m: its natural length L0, or
+    /// `effects.natural_length`'s value.
+    pub fn rest_chord(&self, i: usize) -> f64 {
+        self.effects.rest_chord(i, self.l0(i))
+    }
+
+    /// Set a viscoelastic model's Maxwell arms relaxed at the state's pose
+    /// (their dashpots at the displacement from rest, so they carry no
+    /// force): what a pose held for long leaves. Empty creep state for a
+    /// model without `effects.viscoelastic`.
+    pub fn relax_creep(&self, state: &mut State) {
+        state.creep.clear();
+        if let Dynamics::Multibody(c) = &self.dynamics
+            && c.creep.is_some()
+        {
+            state.creep.extend(c.displacement(&state.q));
         }
     }
 
@@ -496,6 +537,28 @@ impl Model {
             }
             loads.external[e.guider - 1] += Vector3::from(e.force);
         }
+        loads.creep.clear();
+        if let Dynamics::Multibody(c) = &self.dynamics
+            && let Some(ve) = c.creep
+        {
+            if state.creep.len() != state.q.len() {
+                return Err(SimError::Input(format!(
+                    "the state carries {} Maxwell-arm values but the viscoelastic model needs {} (one per coordinate; states from Model::straight_state or Model::equilibrium have them)",
+                    state.creep.len(),
+                    state.q.len()
+                )));
+            }
+            // The Maxwell arm's pull (1 - r) k z, held over the step.
+            let arm = ve.arm();
+            for i in 0..n {
+                let k = c.joint_k(i);
+                for (j, kj) in k.iter().enumerate() {
+                    loads
+                        .creep
+                        .push(arm * kj * state.creep[DOF_PER_SEGMENT * i + j]);
+                }
+            }
+        }
         let dof = self.dof_per_segment();
         for (i, l) in loads.locks.iter_mut().enumerate() {
             *l = state.locks.get(i).cloned().flatten().map(|v| {
@@ -526,7 +589,7 @@ impl Model {
                 state.locks[i] = None;
             } else if state.locks[i].is_none()
                 && self.layout.lockable[i]
-                && self.chord(&state.q, i) <= self.l0(i) - self.params.lock_gap
+                && self.chord(&state.q, i) <= self.rest_chord(i) - self.params.lock_gap
             {
                 state.locks[i] = Some(state.q[dof * i..dof * i + dof].to_vec());
             }

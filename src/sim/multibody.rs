@@ -60,6 +60,14 @@ pub struct MbConsts {
     /// Direction-dependent capstan coefficient μ (`effects.coulomb_friction`;
     /// 0 = off).
     pub coulomb: f64,
+    /// Rest coordinates [u_x, u_y, ψ, C] of each segment (index 0 = segment
+    /// 1; `effects.natural_length` and `effects.rest_bend`); empty when
+    /// every segment rests at its joint's `q0`.
+    pub rest: Vec<[f64; 4]>,
+    /// The chambers' standard linear solid (`effects.viscoelastic`), `None`
+    /// when they are purely elastic. Its Maxwell arms' pull is a load of the
+    /// step ([`Loads::creep`]); the static equilibrium has them relaxed.
+    pub creep: Option<crate::sim::effects::Viscoelastic>,
     /// Per-segment springs, dampers, masses and inertias (index 0 = segment
     /// 1); empty when every segment has the values above (one section).
     pub segments: Vec<SegmentConsts>,
@@ -145,6 +153,10 @@ pub struct Loads {
     pub moments: Vec<Vector3<f64>>,
     /// For each segment, the pose it is locked to, if locked.
     pub locks: Vec<Option<[f64; 4]>>,
+    /// Viscoelastic chambers: the Maxwell arms' generalised force
+    /// (1 - r) k z per coordinate (N·m or N), held over the step; empty
+    /// without `effects.viscoelastic`.
+    pub creep: Vec<f64>,
 }
 
 /// Scratch space of one body (not part of the state). Spatial quantities are
@@ -471,6 +483,42 @@ impl MbConsts {
         inertia_world(j, self.mass_of(i), r, o)
     }
 
+    /// Rest coordinates of segment i (0-based): the effects' rest pose, or
+    /// the joint's `q0`.
+    #[inline]
+    pub fn rest_of(&self, i: usize) -> [f64; 4] {
+        match self.rest.get(i) {
+            Some(r) => *r,
+            None => self.joint_of(i).q0,
+        }
+    }
+
+    /// Every coordinate's displacement from its segment's rest pose
+    /// (rad, rad, rad, m).
+    pub fn displacement<'a>(&'a self, q: &'a [f64]) -> impl Iterator<Item = f64> + 'a {
+        q.iter()
+            .enumerate()
+            .map(|(idx, x)| x - self.rest_of(idx / D)[idx % D])
+    }
+
+    /// The Maxwell arms after a step from `q0` to `q1` of `h` seconds: each
+    /// dashpot obeys τ ż = x − z (x the displacement from rest), solved
+    /// exactly for x linear in time over the step:
+    /// z1 = x1 − sτ + (z0 − x0 + sτ) e^(−h/τ), s = (x1 − x0)/h.
+    pub fn advance_creep(&self, q0: &[f64], q1: &[f64], h: f64, z: &mut [f64]) {
+        let Some(ve) = self.creep else {
+            return;
+        };
+        let tau = ve.time_constant;
+        let a = (-h / tau).exp();
+        for (idx, zi) in z.iter_mut().enumerate() {
+            let r = self.rest_of(idx / D)[idx % D];
+            let (x0, x1) = (q0[idx] - r, q1[idx] - r);
+            let st = (x1 - x0) / h * tau;
+            *zi = x1 - st + (*zi - x0 + st) * a;
+        }
+    }
+
     /// Spring rates of segment i (0-based): the joint's, with its
     /// `segment_bend` factor on the two bending rates.
     #[inline]
@@ -764,11 +812,12 @@ impl MbWorkspace {
     ) {
         for i in 0..q.len() / D {
             let j = c.joint_of(i);
+            let rest = c.rest_of(i);
             let lock = locks.get(i).copied().flatten();
             let jk = c.joint_k(i);
             for k in 0..D {
                 let idx = D * i + k;
-                tau[idx] -= jk[k] * (q[idx] - j.q0[k]) + j.d[k] * v[idx];
+                tau[idx] -= jk[k] * (q[idx] - rest[k]) + j.d[k] * v[idx];
                 if let Some(l) = lock {
                     tau[idx] -= c.lock_factor * (jk[k] * (q[idx] - l[k]) + j.d[k] * v[idx]);
                 }
@@ -776,12 +825,12 @@ impl MbWorkspace {
             if c.segments.get(i).is_some_and(|s| s.axial_on_arc) {
                 // Replace the chord spring by one on the arc length.
                 let (ux, uy, ch) = (q[D * i], q[D * i + 1], q[D * i + 3]);
-                tau[D * i + 3] += jk[3] * (ch - j.q0[3]);
+                tau[D * i + 3] += jk[3] * (ch - rest[3]);
                 if let Some(l) = lock {
                     tau[D * i + 3] += c.lock_factor * jk[3] * (ch - l[3]);
                 }
                 let (arc, g) = arc_and_gradient(ux, uy, ch);
-                let f = jk[3] * (arc - j.q0[3]);
+                let f = jk[3] * (arc - rest[3]);
                 tau[D * i] -= f * g[0];
                 tau[D * i + 1] -= f * g[1];
                 tau[D * i + 3] -= f * g[2];
@@ -810,6 +859,9 @@ impl MbWorkspace {
         self.kinematics(q, v);
         tau.iter_mut().for_each(|x| *x = 0.0);
         Self::joint_forces(c, q, v, &loads.locks, tau);
+        for (t, f) in tau.iter_mut().zip(&loads.creep) {
+            *t += f;
+        }
         self.cable_forces(c, q, v, &loads.motor, tau);
         for (i, b) in self.bodies.iter_mut().enumerate() {
             let mut f = c.gravity * c.mass_of(i);
@@ -1016,10 +1068,19 @@ impl MbWorkspace {
         }
     }
 
-    /// Joint, cable and lock forces (no inertia) at (q, v=0), added into `tau`.
+    /// Joint, cable and lock forces (no inertia) at (q, v=0), added into
+    /// `tau`. Viscoelastic chambers are relaxed (a pose held for long): their
+    /// Maxwell arms carry no force, so each spring acts at its relaxed rate
+    /// r k.
     pub fn internal_static(&mut self, c: &MbConsts, q: &[f64], loads: &Loads, tau: &mut [f64]) {
         let zero = vec![0.0; q.len()];
         Self::joint_forces(c, q, &zero, &loads.locks, tau);
+        if let Some(ve) = c.creep {
+            let arm = ve.arm();
+            for (idx, x) in c.displacement(q).enumerate() {
+                tau[idx] += arm * c.joint_k(idx / D)[idx % D] * x;
+            }
+        }
         self.cable_forces(c, q, &zero, &loads.motor, tau);
     }
 }
@@ -1047,6 +1108,8 @@ mod tests {
             extra_mass: vec![],
             cubic: 0.0,
             coulomb: 0.0,
+            rest: vec![],
+            creep: None,
             segments: vec![],
             cables: CableTable::srcbot(n, 0.02, &[1.0; 3]),
         }
@@ -1096,6 +1159,7 @@ mod tests {
                 .map(|i| Vector3::new(0.1 * i as f64, -0.2, 0.05))
                 .collect(),
             locks: vec![None; n],
+            creep: vec![],
         };
         let mut ws = MbWorkspace::new(n);
         let (mut tau, mut a, mut f) = (vec![0.0; 4 * n], vec![0.0; 4 * n], vec![0.0; 4 * n]);

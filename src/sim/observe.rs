@@ -86,16 +86,23 @@ impl Model {
             Dynamics::Multibody(c) => {
                 for i in 0..self.guiders() {
                     let q = &state.q[dof * i..dof * i + dof];
-                    let j = c.joint_of(i);
+                    let rest = c.rest_of(i);
                     let jk = c.joint_k(i);
                     let on_arc = c.segments.get(i).is_some_and(|s| s.axial_on_arc);
                     for k in 0..4 {
                         let (x, x0) = if on_arc && k == 3 {
-                            (arc_and_gradient(q[0], q[1], q[3]).0, j.q0[3])
+                            (arc_and_gradient(q[0], q[1], q[3]).0, rest[3])
                         } else {
-                            (q[k], j.q0[k])
+                            (q[k], rest[k])
                         };
                         e += 0.5 * jk[k] * (x - x0).powi(2);
+                        // Viscoelastic: the relaxed spring r k and the
+                        // Maxwell arm's spring (1 - r) k stretched by x - z
+                        // hold ½ k x² - (1 - r) k x z + ½ (1 - r) k z².
+                        if let (Some(ve), Some(z)) = (c.creep, state.creep.get(dof * i + k)) {
+                            let xd = q[k] - rest[k];
+                            e += ve.arm() * jk[k] * (0.5 * z * z - xd * z);
+                        }
                         if let Some(l) = &state.locks[i] {
                             let xl = if on_arc && k == 3 {
                                 arc_and_gradient(l[0], l[1], l[3]).0

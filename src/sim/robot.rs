@@ -353,15 +353,28 @@ fn routing(
 /// each table's routing, checked: 1..=12 cables, ends within the robot,
 /// holes inside their guider, no span turning by 90° or more. Two cables
 /// may share a hole (one guided above the other, as in a two-section robot
-/// whose sections use the same hole pattern).
+/// whose sections use the same hole pattern). `hole_angle` (rad, one per
+/// cable, or empty) turns every hole of cable j by `hole_angle[j]` about
+/// its guider's axis (`effects.hole_angle`).
 pub fn cable_table(
     p: &RobotParams,
     layout: &Layout,
     scale: &[f64; 3],
+    hole_angle: &[f64],
 ) -> Result<CableTable, ParamError> {
     let n = p.guiders;
+    let turn = |j: usize| hole_angle.get(j).copied().unwrap_or(0.0);
     if p.cables.is_empty() {
-        return Ok(CableTable::srcbot(n, p.cable_circle_diameter / 2.0, scale));
+        let mut t = CableTable::srcbot(n, p.cable_circle_diameter / 2.0, scale);
+        if hole_angle.iter().any(|&a| a != 0.0) {
+            for (idx, h) in t.holes.iter_mut().enumerate() {
+                let j = idx % t.count;
+                let r = p.cable_circle_diameter / 2.0 * scale[j];
+                let a = super::kinematics::CABLE_ANGLES[j] + turn(j);
+                *h = Vector3::new(r * a.cos(), r * a.sin(), 0.0);
+            }
+        }
+        return Ok(t);
     }
     if p.cables.len() > MAX_CABLES {
         return Err(bad(
@@ -384,6 +397,7 @@ pub fn cable_table(
         }
         let f = scale.get(ci).copied().unwrap_or(1.0);
         for (g, (r, a)) in routing(p, layout, ci, c, end)?.into_iter().enumerate() {
+            let a = if turn(ci) != 0.0 { a + turn(ci) } else { a };
             holes[g * count + ci] = Vector3::new(a.cos(), a.sin(), 0.0) * (r * f);
         }
         ends.push(end);

@@ -227,6 +227,8 @@ fn split_key(full: &str) -> (String, usize, String) {
         return (head.to_string(), index, key.to_string());
     }
     let (sec, key) = full.split_once('.').unwrap_or(("", full));
+    // A sub-key (`effects.viscoelastic.ratio`) sits on its table key's line.
+    let key = key.split('.').next().unwrap_or(key);
     (sec.to_string(), 0, key.to_string())
 }
 
@@ -372,9 +374,7 @@ impl Scenario {
         };
         validate_robot(&self.robot).map_err(param)?;
         validate_settings(&self.sim).map_err(param)?;
-        self.effects
-            .validate(self.robot.guiders, self.robot.damping_bending)
-            .map_err(param)?;
+        self.effects.validate(&self.robot).map_err(param)?;
         if self.model.formulation == Formulation::Paper && self.effects.changes_dynamics() {
             return Err(Invalid {
                 section: "effects".into(),

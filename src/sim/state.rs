@@ -61,6 +61,12 @@ pub struct State {
     pub v: Vec<f64>,
     /// For each segment, the coordinates it is locked to, if its lock is engaged.
     pub locks: Vec<Option<Vec<f64>>>,
+    /// Viscoelastic chambers only (`effects.viscoelastic`; empty otherwise):
+    /// per coordinate, the displacement of its Maxwell arm's dashpot from the
+    /// rest pose (rad, rad, rad, m), so the arm's spring is stretched by the
+    /// coordinate's displacement from rest minus this.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub creep: Vec<f64>,
 }
 
 /// A rigid transform: `world_from_guider` maps guider coordinates to world.

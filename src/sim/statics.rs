@@ -78,6 +78,7 @@ impl Model {
         let mut ws = self.workspace();
         let mut state = start.clone();
         state.v.iter_mut().for_each(|x| *x = 0.0);
+        self.relax_creep(&mut state);
         let mut loads = ws.loads.clone();
         self.resolve(&state, inputs, &mut loads)?;
         let scale = self.static_scale();
@@ -114,7 +115,11 @@ impl Model {
             },
         )?;
         match outcome {
-            NewtonOutcome::Converged(_) => self.physical_equilibrium(state),
+            NewtonOutcome::Converged(_) => {
+                // Held at rest for long: the Maxwell arms are relaxed.
+                self.relax_creep(&mut state);
+                self.physical_equilibrium(state)
+            }
             NewtonOutcome::NotConverged {
                 iterations,
                 residual,

@@ -112,6 +112,12 @@ pub fn step(
         return Err(e);
     }
     let h = model.integration.dt;
+    // Viscoelastic chambers: the pose before the step, for the Maxwell arms.
+    let creeping = !state.creep.is_empty();
+    if creeping {
+        ws.prev_q.clear();
+        ws.prev_q.extend_from_slice(&state.q);
+    }
     let (q, v) = (&mut state.q, &mut state.v);
     let n = model.guiders();
     let result = match &model.dynamics {
@@ -152,6 +158,9 @@ pub fn step(
     };
     ws.loads = loads;
     result?;
+    if creeping && let Dynamics::Multibody(c) = &model.dynamics {
+        c.advance_creep(&ws.prev_q, &state.q, h, &mut state.creep);
+    }
     state.step += 1;
     state.t += h;
     check_state(model, state)

@@ -119,7 +119,7 @@ pub fn validate_robot(p: &RobotParams) -> Result<(), ParamError> {
         nonneg,
     )?;
     let (layout, _) = robot::layout(p, 1.0, |k| k, |d| d)?;
-    robot::cable_table(p, &layout, &[1.0; 3])?;
+    robot::cable_table(p, &layout, &[1.0; 3], &[])?;
     Ok(())
 }
 
