@@ -1,7 +1,8 @@
 //! Encoders whose counts jitter: a run measured only by the cable-length
 //! encoders (0.1 mm counts at 200 Hz, 30 µm of jitter before the counting),
-//! on a robot 20% softer in bending, with cable steps in every direction
-//! (the `excite` protocol). The channel noise is the jitter and the
+//! on a robot 20% softer in bending, with spatial cable steps (the
+//! `spatial_a` protocol, the paper's Fig 9(c): cables 1, 2, 3 act in turn,
+//! each step held for 3 s). The channel noise is the jitter and the
 //! quantiser's error together, √(σ² + q²/12) ≈ 41.7 µm, not the quantiser's
 //! q/√12 = 28.9 µm alone; estimated so, the fitted stiffness explains the
 //! run.
@@ -19,7 +20,7 @@ const SIGMA: f64 = 3e-5;
 
 #[test]
 fn jittering_encoders_name_a_softer_robot() {
-    let mut sc = builtin("excite").expect("excite is built in");
+    let mut sc = builtin("spatial_a").expect("spatial_a is built in");
     sc.sim.dt = 0.002;
     sc.sim.integrator = srcbot::sim::IntegratorKind::Ros2;
     let opts = SynthOptions {

@@ -42,6 +42,27 @@ fn outcome(fx: Effects, observe: Observe, seed: u64) -> (srcbot::sim::Scenario, 
         out.simulations,
         out.wall_s
     );
+    for c in &out.candidates {
+        println!(
+            "  candidate {:?}: ΔBIC {:.1}, rms {:.2}, significant {}, explains {}, rejected {:?}, params {:?}",
+            c.effects,
+            c.delta_bic,
+            c.whitened_rms,
+            c.significant,
+            c.explains,
+            c.rejected_because,
+            c.params
+                .iter()
+                .map(|p| format!(
+                    "{}={:.4}±{:.4}{}",
+                    p.name,
+                    p.value,
+                    p.ci95,
+                    if p.informed { "" } else { " (not informed)" }
+                ))
+                .collect::<Vec<_>>()
+        );
+    }
     (sc, out)
 }
 

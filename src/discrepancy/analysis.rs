@@ -177,18 +177,22 @@ pub fn estimate_noise(m: &Measured) -> Noise {
         let vals: Vec<f64> = own.iter().map(|(_, v)| *v).collect();
         let q = c.resolution.or_else(|| quantum(&vals));
         let mut dither = None;
-        let est = match q {
-            // Noise within one step: the deviation measures the staircase
-            // (half a step wherever the value moves), not the noise; the
-            // counts' dither at rest gives the jitter, and without holds to
-            // judge it from, the quantiser's error is what is left.
-            Some(q) if sigma <= q => {
-                dither = super::quantised::dither_noise(&vals, q);
-                dither.map_or(q / 12f64.sqrt(), |d| d.noise)
-            }
+        if let Some(q) = q {
+            dither = super::quantised::dither_noise(&vals, q);
+        }
+        let est = match (q, dither) {
+            // A quantised channel with holds: the counts' dither at rest
+            // gives the jitter before the counting, whatever the motion in
+            // between (which, sampled fast, inflates the deviation).
+            (Some(_), Some(d)) => d.noise,
+            // Noise within one step and no holds to judge it from: the
+            // deviation measures the staircase (half a step wherever the
+            // value moves), not the noise; the quantiser's error is what is
+            // left.
+            (Some(q), None) if sigma <= q => q / 12f64.sqrt(),
             // Noise over several steps: the quantiser's error adds to it.
-            Some(q) => (sigma * sigma + q * q / 12.0).sqrt(),
-            None => sigma,
+            (Some(q), None) => (sigma * sigma + q * q / 12.0).sqrt(),
+            (None, _) => sigma,
         };
         per.push(est.max(noise_floor(c.quantity)));
         quanta.push(q);
@@ -822,16 +826,32 @@ mod tests {
 
     #[test]
     fn a_quantised_channel_has_the_quantisers_noise() {
-        // Noise well within one step: the quantiser's error, uniform over a
-        // step, is what is left. Reference: q/√12, exact by construction.
+        // Noise well within one step (σ = 0.14 q): the counts dither near
+        // the swing's turning points, where it is slow enough to count as at
+        // rest, and the jitter adds to the quantiser's error. Reference:
+        // √(σ² + q²/12); tolerance 10% (the few slow stretches of a swing).
         let n = estimate_noise(&cable_run(5e-5, Some(Q), 3));
         assert!(n.quanta[0].is_some(), "{:?}", n);
+        let want = (5e-5f64.powi(2) + Q * Q / 12.0).sqrt();
+        assert!((n.channels[0] / want - 1.0).abs() < 0.10, "{:?}", n);
+        assert!(n.jitter[0].is_some(), "{:?}", n);
+        assert!(n.quantisation_dominated(0));
+        // Counts without any jitter: the quantiser's error alone, q/√12
+        // (exact: no count ever flips at rest).
+        let mut csv = format!("# resolution: cable1_len={Q}\nt,cable1_len\n");
+        for k in 0..3000 {
+            let t = k as f64 * 0.002;
+            let v = 0.28 + 0.02 * ((t / 0.1).floor() * 0.7).sin();
+            csv.push_str(&format!("{t},{}\n", (v / Q).round() * Q));
+        }
+        let n = estimate_noise(&Measured::from_csv(&csv, "steps.csv").unwrap());
+        assert_eq!(n.quanta[0], Some(Q));
         assert!(
             (n.channels[0] - Q / 12f64.sqrt()).abs() <= 1e-9 * Q,
             "{:?}",
             n
         );
-        assert!(n.quantisation_dominated(0));
+        assert_eq!(n.jitter[0], None);
         // Noise over several steps: the two in quadrature. Reference:
         // √(σ² + q²/12); tolerance 10%, the spread of a median absolute
         // deviation over 3000 samples (about 2.5%) and the swing's curvature.

@@ -24,6 +24,12 @@ pub const BLOCK: usize = 16;
 /// Least number of at-rest blocks from which the jitter is estimated.
 pub const MIN_REST_BLOCKS: usize = 8;
 
+/// Largest ratio of a block's scatter about its line to half its mean
+/// squared consecutive difference for the block to count as at rest: about
+/// 1 for independent scatter (with a spread of about 25% over 16 samples),
+/// far above for a smooth swing (1/(1 − cos ω dt) for a mode of ω).
+pub const RINGING_RATIO: f64 = 2.5;
+
 /// The jitter of a quantised channel, estimated from its counts at rest.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Dither {
@@ -115,7 +121,12 @@ pub fn invert_mean_variance(v: f64) -> f64 {
 /// from its blocks of [`BLOCK`] consecutive samples at rest: a block is at
 /// rest when the least-squares line through its counts travels by at most
 /// three of its own standard errors (which, for counts that never change,
-/// is no travel at all). `None` with fewer than [`MIN_REST_BLOCKS`] such
+/// is no travel at all) and its scatter about that line is no more than its
+/// consecutive differences show ([`RINGING_RATIO`]: a swing within the
+/// block is motion), and no change between consecutive counts exceeds
+/// 1.5 steps plus five standard deviations of the others (a jump at an
+/// input step, which the two tests above miss at a block's edge). `None`
+/// with fewer than [`MIN_REST_BLOCKS`] such
 /// blocks (a channel always in motion: its counts then sweep every
 /// position within a step and the three-point deviation sees the noise).
 pub fn dither_noise(values: &[f64], q: f64) -> Option<Dither> {
@@ -140,7 +151,23 @@ pub fn dither_noise(values: &[f64], q: f64) -> Option<Dither> {
             / sxx;
         let travel = (slope * (b as f64 - 1.0)).abs();
         let sd_travel = (v_hat / sxx).sqrt() * (b as f64 - 1.0);
-        if travel <= 3.0 * sd_travel {
+        // Scatter about the line: for counts that scatter independently it
+        // is about v_hat (von Neumann: consecutive differences carry twice
+        // the variance); a smooth swing (a mode ringing within the block)
+        // has far more scatter than its consecutive differences show.
+        let resid = (0..b)
+            .map(|k| (c[k] - cbar - slope * (k as f64 - kbar)).powi(2))
+            .sum::<f64>()
+            / (b as f64 - 2.0);
+        // A jump (a step of the input) is no jitter: the largest change must
+        // be within reach of the others' scatter.
+        let dmax = c
+            .windows(2)
+            .map(|w| (w[1] - w[0]).abs())
+            .fold(0.0, f64::max);
+        let v_others = (d2 - dmax * dmax) / (2.0 * (b as f64 - 2.0));
+        let no_jump = dmax <= 1.5 + 5.0 * (2.0 * v_others).sqrt();
+        if no_jump && travel <= 3.0 * sd_travel && resid <= RINGING_RATIO * v_hat {
             rest.push((v_hat, prev_rest_block == Some(bi.wrapping_sub(1))));
             prev_rest_block = Some(bi);
         }
@@ -272,13 +299,24 @@ mod tests {
         }
     }
 
-    /// Always in motion (a steady ramp of a quarter step per sample): no
-    /// block is at rest, and no estimate is made.
+    /// Always in motion, a steady ramp of a quarter step per sample or a
+    /// mode ringing at 14 Hz with 5 steps of amplitude (200 Hz, 0.3 steps of
+    /// jitter): no block is at rest, and no estimate is made.
     #[test]
     fn a_moving_channel_has_no_rest_blocks() {
         let q = 1e-4;
         let vals: Vec<f64> = (0..2000)
             .map(|k| ((k as f64 * 0.25 * q) / q).round() * q)
+            .collect();
+        assert_eq!(dither_noise(&vals, q), None);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let vals: Vec<f64> = (0..2000)
+            .map(|k| {
+                let t = k as f64 / 200.0;
+                let x = 5.0 * q * (2.0 * std::f64::consts::PI * 14.0 * t).sin();
+                let n: f64 = rng.sample(StandardNormal);
+                ((x + 0.3 * q * n) / q).round() * q
+            })
             .collect();
         assert_eq!(dither_noise(&vals, q), None);
     }
