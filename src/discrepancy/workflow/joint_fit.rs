@@ -219,7 +219,8 @@ pub(super) fn fit_set(
     cand.holdout_mse = ctx.holdout_mse(&pred);
     cand.whitened_rms = analysis::whitened_rms(ctx.m, &pred, &ctx.noise, Window::All);
     let (_, r1, lim) = is_structured(ctx.m, &pred, &ctx.noise, Window::All);
-    cand.explains = cand.whitened_rms <= AGREE_RMS && white_enough(r1, lim);
+    cand.explains =
+        cand.whitened_rms <= AGREE_RMS * ctx.noise.rms_allowance() && white_enough(r1, lim);
     cand.holdout_ratio = cand.holdout_mse / nominal.holdout_mse.max(1e-300);
     if k_free == 0 {
         cand.error = Some("the run informs none of its parameters".into());

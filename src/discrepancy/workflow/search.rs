@@ -140,13 +140,12 @@ impl Ctx<'_> {
     /// The effects with parameters `idx` set to `x`; the others at the base.
     pub(super) fn build(&self, idx: &[usize], x: &[f64]) -> Effects {
         let mut fx = self.base.clone();
-        let n = self.sc.robot.guiders;
         // Group by effect, in parameter order.
         let mut i = 0;
         while i < idx.len() {
             let e = self.params[idx[i]].effect;
             let name = self.effects[e].name;
-            let mut vals = library::get_n(&fx, name, n);
+            let mut vals = library::get_for(&fx, name, &self.sc.robot);
             let first = self.first_param(e);
             while i < idx.len() && self.params[idx[i]].effect == e {
                 vals[idx[i] - first] = x[i];
@@ -243,7 +242,7 @@ pub(super) fn search_space(
     });
     let mut params = Vec::new();
     for (i, e) in effects.iter().enumerate() {
-        let nominal = library::get_n(&scenario.effects, e.name, scenario.robot.guiders);
+        let nominal = library::get_for(&scenario.effects, e.name, &scenario.robot);
         for (j, mut s) in library::params(e, &scenario.robot).into_iter().enumerate() {
             // The scenario's own value is the nominal one.
             s.off = nominal.get(j).copied().unwrap_or(s.off);
