@@ -1,6 +1,6 @@
 //! `cargo bench --bench fuzz_parsers [-- SECONDS [TARGET..]]`: the fuzz
 //! targets of `fuzz/targets.rs` (scenario TOML, measured CSV, session TOML,
-//! `.rrd`) run for a fixed time each (default 60 s) on inputs mutated from
+//! `.rrd`, script TOML, tracker CSV, hardware config) run for a fixed time each (default 60 s) on inputs mutated from
 //! the seeds in `fuzz/corpus/<target>/` by a seeded generator, without
 //! coverage feedback (the libFuzzer build in `fuzz/` has it). Not run in CI.
 //!

@@ -77,13 +77,75 @@ pub fn rrd(data: &[u8]) -> bool {
     true
 }
 
+/// `srcbot::app::script::Script::from_toml`, then its checks against a
+/// five-guider, three-cable robot and its screenshot paths.
+pub fn script_toml(data: &[u8]) -> bool {
+    let src = text(data);
+    let Ok(s) = srcbot::app::script::Script::from_toml(&src, "fuzz.toml") else {
+        return false;
+    };
+    let _ = s.check_guiders(5);
+    let _ = s.check_cables(3);
+    let _ = s.screenshots();
+    true
+}
+
+/// `srcbot::hw::tracker::TrackerParser` fed the bytes in two pieces (a
+/// line may be split between reads), for a robot of five guiders; every
+/// sample it keeps must be within the reader's documented ranges.
+pub fn tracker_csv(data: &[u8]) -> bool {
+    let mut p = srcbot::hw::tracker::TrackerParser::for_robot("fuzz.csv", 5);
+    let mid = data.len() / 2;
+    p.feed(&data[..mid]);
+    p.feed(&data[mid..]);
+    p.finish();
+    for s in p.samples() {
+        assert!(
+            s.t.abs() <= srcbot::hw::tracker::MAX_TIME_S,
+            "a kept sample at t = {}",
+            s.t
+        );
+        for (g, xyz) in &s.guiders {
+            assert!((1..=5).contains(g), "a kept sample of guider {g}");
+            assert!(
+                xyz.iter()
+                    .all(|v| v.abs() <= srcbot::hw::tracker::MAX_POSITION_M),
+                "a kept position {xyz:?}"
+            );
+        }
+    }
+    !p.samples().is_empty()
+}
+
+/// `srcbot::hw::config::HardwareConfig::from_toml_str`; an accepted config
+/// must validate again and give finite conversions.
+pub fn hardware_config(data: &[u8]) -> bool {
+    let src = text(data);
+    let Ok(c) = srcbot::hw::config::HardwareConfig::from_toml_str(&src, "fuzz.toml") else {
+        return false;
+    };
+    if let Err(e) = c.validate() {
+        panic!("a loaded config does not validate again: {e}");
+    }
+    let r = c.sensor_resolution();
+    assert!(
+        r.cable_len_m.is_finite() && r.tension_n.is_finite(),
+        "{r:?}"
+    );
+    assert!(c.current_for_force(c.force_limit_n).is_finite());
+    true
+}
+
 /// A target: arbitrary bytes in, whether the parser accepted them out.
 pub type Target = fn(&[u8]) -> bool;
 
 /// Every target, by name.
-pub const TARGETS: [(&str, Target); 4] = [
+pub const TARGETS: [(&str, Target); 7] = [
     ("scenario_toml", scenario_toml),
     ("measured_csv", measured_csv),
     ("session_toml", session_toml),
     ("rrd", rrd),
+    ("script_toml", script_toml),
+    ("tracker_csv", tracker_csv),
+    ("hardware_config", hardware_config),
 ];

@@ -63,6 +63,117 @@ pub fn check_not_input(out: &Path, inputs: &[&Path]) -> Result<(), OutputError> 
     }
 }
 
+/// `p` as an absolute path that names the same place by any spelling: the
+/// canonical path of an existing file, else its existing folder's
+/// canonical path and its name, else `p` made absolute with `.` and `..`
+/// resolved by hand.
+pub fn identity(p: &Path) -> PathBuf {
+    if let Ok(c) = p.canonicalize() {
+        return c;
+    }
+    let abs = if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        std::env::current_dir().unwrap_or_default().join(p)
+    };
+    if let (Some(dir), Some(name)) = (abs.parent(), abs.file_name())
+        && let Ok(d) = dir.canonicalize()
+    {
+        return d.join(name);
+    }
+    let mut out = PathBuf::new();
+    for c in abs.components() {
+        match c {
+            std::path::Component::CurDir => {}
+            std::path::Component::ParentDir => {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    out
+}
+
+/// Why a command's outputs were refused before anything was written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputClash {
+    /// An output names one of the command's inputs.
+    #[error("{out_flag} {}: this is the input of {in_flag}; refusing to write over it (choose another path)", out.display())]
+    Input {
+        /// The output's flag, e.g. `--session-out`.
+        out_flag: String,
+        /// The output path as given.
+        out: PathBuf,
+        /// The input's flag, e.g. `--replay`.
+        in_flag: String,
+    },
+    /// Two outputs name the same path.
+    #[error("{a_flag} and {b_flag} both write {}: give each its own path", path.display())]
+    Twice {
+        /// The first output's flag.
+        a_flag: String,
+        /// The second output's flag.
+        b_flag: String,
+        /// The path as given to the first.
+        path: PathBuf,
+    },
+    /// An output folder holds one of the inputs.
+    #[error("{out_flag} {}: the folder holds the input {} ({in_flag}); refusing to write into it (choose another folder)", dir.display(), input.display())]
+    FolderHoldsInput {
+        /// The folder's flag.
+        out_flag: String,
+        /// The folder as given.
+        dir: PathBuf,
+        /// The input's flag.
+        in_flag: String,
+        /// The input as given.
+        input: PathBuf,
+    },
+}
+
+/// Checks a command's outputs before anything runs: no output file is one
+/// of the inputs (by any spelling or link), no two outputs share a path,
+/// and no output folder holds an input. Each entry is `(flag, path)`; the
+/// files a folder output writes are listed among `files` too, so that
+/// another output of one of those names clashes.
+pub fn check_outputs(
+    files: &[(&str, &Path)],
+    folders: &[(&str, &Path)],
+    inputs: &[(&str, &Path)],
+) -> Result<(), OutputClash> {
+    let same = |a: &Path, b: &Path| same_file(a, b) || identity(a) == identity(b);
+    for (i, (fa, a)) in files.iter().enumerate() {
+        if let Some((fi, _)) = inputs.iter().find(|(_, p)| same(a, p)) {
+            return Err(OutputClash::Input {
+                out_flag: fa.to_string(),
+                out: a.to_path_buf(),
+                in_flag: fi.to_string(),
+            });
+        }
+        for (fb, b) in files.iter().skip(i + 1).chain(folders.iter()) {
+            if same(a, b) {
+                return Err(OutputClash::Twice {
+                    a_flag: fa.to_string(),
+                    b_flag: fb.to_string(),
+                    path: a.to_path_buf(),
+                });
+            }
+        }
+    }
+    for (fd, d) in folders {
+        let dir = identity(d);
+        if let Some((fi, p)) = inputs.iter().find(|(_, p)| identity(p).starts_with(&dir)) {
+            return Err(OutputClash::FolderHoldsInput {
+                out_flag: fd.to_string(),
+                dir: d.to_path_buf(),
+                in_flag: fi.to_string(),
+                input: p.to_path_buf(),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// An output file being written: bytes go to a temporary file beside
 /// `path`; [`AtomicFile::commit`] renames it to `path`. Dropped without a
 /// commit (an error, a panic), the temporary file is removed. An existing
@@ -219,6 +330,23 @@ pub fn read_input(path: &Path) -> Result<String, String> {
     })
 }
 
+/// [`read_input`] for a file that must be a regular file: a FIFO, a device
+/// (`/dev/zero`) or a socket is refused from its metadata, before it is
+/// opened, so the read never waits for a writer and never runs without end.
+/// For readers that must not wait (the emergency stop's config).
+pub fn read_regular_input(path: &Path) -> Result<String, String> {
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read the file: {e}"))?;
+    if !meta.is_file() {
+        let what = if meta.is_dir() {
+            "a folder"
+        } else {
+            "not a regular file (a FIFO, device or socket)"
+        };
+        return Err(format!("{what}: expected a text file"));
+    }
+    read_input(path)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -261,6 +389,25 @@ mod tests {
         assert!(matches!(e, OutputError::OverwritesInput { .. }), "{e}");
         assert!(e.to_string().contains("refusing to write over"), "{e}");
         assert_eq!(std::fs::read_to_string(&input).unwrap(), "keep");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+    #[test]
+    fn a_fifo_or_device_is_refused_without_waiting() {
+        let d = dir("fifo");
+        let fifo = d.join("cfg.fifo");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        assert!(made.is_ok_and(|s| s.success()), "mkfifo works here");
+        let start = std::time::Instant::now();
+        let e = read_regular_input(&fifo).unwrap_err();
+        assert!(e.contains("not a regular file"), "{e}");
+        let e = read_regular_input(Path::new("/dev/zero")).unwrap_err();
+        assert!(e.contains("not a regular file"), "{e}");
+        let e = read_regular_input(&d).unwrap_err();
+        assert!(e.contains("a folder"), "{e}");
+        // Both answers come from metadata alone: far below a second.
+        assert!(start.elapsed().as_secs_f64() < 1.0, "{:?}", start.elapsed());
+        std::fs::write(d.join("ok.toml"), "a = 1").unwrap();
+        assert_eq!(read_regular_input(&d.join("ok.toml")).unwrap(), "a = 1");
         let _ = std::fs::remove_dir_all(&d);
     }
 }

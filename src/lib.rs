@@ -27,3 +27,12 @@ pub mod sim;
 pub mod slot;
 pub mod text;
 pub mod viz;
+
+/// `println!` that returns a [`text::StdoutError`] instead of panicking
+/// when stdout is closed: `srcbot::outln!("{x}")?`.
+#[macro_export]
+macro_rules! outln {
+    ($($arg:tt)*) => {
+        $crate::text::print_line(format_args!($($arg)*))
+    };
+}

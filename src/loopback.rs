@@ -331,6 +331,9 @@ pub enum ExportError {
     /// The nominal model does not build or start.
     #[error("the nominal model: {0}")]
     Model(String),
+    /// The tracker's samples do not fit the session.
+    #[error("tracker: {0}")]
+    Tracker(String),
     /// Writing failed.
     #[error("{}: {err}", path.display())]
     Io {
@@ -340,6 +343,10 @@ pub enum ExportError {
         err: std::io::Error,
     },
 }
+
+/// Largest coordinate of a tracked position in an export, m (as the
+/// tracker reader's [`crate::hw::tracker::MAX_POSITION_M`]).
+pub const MAX_TRACKED_M: f64 = crate::hw::tracker::MAX_POSITION_M;
 
 /// A hardware session as files `srcbot discrepancy` reads.
 #[derive(Clone, Debug)]
@@ -544,6 +551,13 @@ pub fn measured_run(
         g.dedup();
         g
     };
+    if let Some(&g) = guiders.iter().find(|&&g| g == 0 || g > model.guiders()) {
+        return Err(ExportError::Tracker(format!(
+            "positions of guider {g}, but the robot has guiders 1 to {}: expected the tracker's \
+             header to name the robot's guiders",
+            model.guiders()
+        )));
+    }
     let width = 2 * motors + 3 * guiders.len();
     let mut table: BTreeMap<Duration, Vec<Option<f64>>> = BTreeMap::new();
     // A motor's reply carries the current from before the frame of its own
@@ -567,15 +581,30 @@ pub fn measured_run(
         }
     }
     let end = last.t;
+    let mut inside = 0usize;
     for p in positions {
         let tb = p.t - tracker_offset_s;
         if !(tb.is_finite() && tb >= 0.0) {
             continue;
         }
-        let t = Duration::from_secs_f64(tb);
+        if p.guiders
+            .iter()
+            .any(|(_, xyz)| xyz.iter().any(|v| v.abs() > MAX_TRACKED_M))
+        {
+            return Err(ExportError::Tracker(format!(
+                "a position beyond {MAX_TRACKED_M} m at t = {} s: expected coordinates in m",
+                crate::text::num(p.t)
+            )));
+        }
+        // A time past the session (2e19 s does not fit a Duration) is
+        // outside it like any other late sample.
+        let Ok(t) = Duration::try_from_secs_f64(tb) else {
+            continue;
+        };
         if t < origin || t > end {
             continue;
         }
+        inside += 1;
         let row = table.entry(t).or_insert_with(|| vec![None; width]);
         for (g, xyz) in &p.guiders {
             if let Some(j) = guiders.iter().position(|x| x == g) {
@@ -584,6 +613,26 @@ pub fn measured_run(
                 }
             }
         }
+    }
+    // A tracker whose clock counts in ms (or whose samples mostly miss the
+    // session) would leave a run of a few samples that looks valid.
+    if positions.len() >= 10 && 2 * inside < positions.len() {
+        let (t0, t1) = (positions[0].t, positions[positions.len() - 1].t);
+        let span = secs(end, origin);
+        let hint = if (t1 - t0) > 100.0 * span.max(1e-3) {
+            " (they span over 100 times the session: are they in ms?)"
+        } else {
+            ""
+        };
+        return Err(ExportError::Tracker(format!(
+            "only {inside} of {} samples fall within the session's {} s (tracker times {} .. {} s){hint}: \
+             expected times in s, on a clock within {} s of the bridge's",
+            positions.len(),
+            crate::text::num(span),
+            crate::text::num(t0),
+            crate::text::num(t1),
+            crate::hw::tracker::MAX_OFFSET_S
+        )));
     }
     let mut csv = String::from("# measured run exported from a hardware session\n");
     if let Some(r) = resolution {
@@ -650,9 +699,15 @@ impl MeasuredRun {
             ("measured.csv", self.measured_csv.clone()),
             ("telemetry.csv", self.telemetry_csv.clone()),
         ] {
+            // Each file through a temporary file renamed into place: a
+            // failed export leaves no half-written file.
             let path = dir.join(name);
-            let mut f = std::fs::File::create(&path).map_err(io(path.clone()))?;
-            f.write_all(text.as_bytes()).map_err(io(path.clone()))?;
+            crate::files::write_atomic(&path, &[], |w| w.write_all(text.as_bytes())).map_err(
+                |e| match e {
+                    crate::files::OutputError::Io { err, .. } => io(path.clone())(err),
+                    other => io(path.clone())(std::io::Error::other(other.to_string())),
+                },
+            )?;
         }
         Ok(())
     }

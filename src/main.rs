@@ -3,6 +3,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use srcbot::sim::{self, Formulation, IntegratorKind, Scenario};
+use std::io::Write;
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -199,8 +200,8 @@ enum HwCommand {
         #[arg(long, requires = "emulator")]
         plant: Option<PathBuf>,
     },
-    /// Send motor off (0x80) to every motor: the command-line emergency stop.
-    /// Without --can or --emulator it uses can0.
+    /// Send motor off (0x80) to every ID 1..=32 at once: the command-line
+    /// emergency stop. Without --can or --emulator it uses can0.
     Stop {
         /// SocketCAN interface (default can0).
         #[arg(long, conflicts_with = "emulator")]
@@ -208,8 +209,8 @@ enum HwCommand {
         /// Stop the in-process emulator's motors instead.
         #[arg(long)]
         emulator: bool,
-        /// Hardware config file whose motor IDs to stop (default: IDs 1..=32;
-        /// a config that does not load also gives IDs 1..=32).
+        /// Hardware config file whose motors to name in the report. Read only
+        /// after the stop was sent, which always goes to IDs 1..=32.
         #[arg(long)]
         config: Option<PathBuf>,
     },
@@ -359,25 +360,23 @@ fn statics(
             moment: m,
         });
     }
-    let state = model
-        .equilibrium(&inputs)
-        .with_context(|| format!("{file}: static equilibrium"))?;
+    let state = model.equilibrium(&inputs).with_context(|| file.clone())?;
     let mut ws = model.workspace();
     let obs = model.observe(&state, &inputs, &mut ws)?;
     let tip = obs.tip_in_world() * 1e3;
-    println!("tip: {:.3} {:.3} {:.3} mm", tip.x, tip.y, tip.z);
+    srcbot::outln!("tip: {:.3} {:.3} {:.3} mm", tip.x, tip.y, tip.z)?;
     if let Some(top) = obs.world_from_guider.last() {
         let r = top.rotation;
         let z = r.column(2);
-        println!("tip axis: {:.6} {:.6} {:.6}", z.x, z.y, z.z);
+        srcbot::outln!("tip axis: {:.6} {:.6} {:.6}", z.x, z.y, z.z)?;
         let rv = nalgebra::Rotation3::from_matrix_unchecked(r).scaled_axis();
-        println!(
+        srcbot::outln!(
             "tip rotation vector: {:.6} {:.6} {:.6} rad ({:.3}°)",
             rv.x,
             rv.y,
             rv.z,
             rv.norm().to_degrees()
-        );
+        )?;
     }
     if let Some(p) = out {
         let inputs_paths: Vec<&std::path::Path> = if sim::scenario::builtin(&file).is_none() {
@@ -390,7 +389,7 @@ fn statics(
             .with_context(|| format!("writing {}", p.display()))?;
         f.commit()
             .with_context(|| format!("writing {}", p.display()))?;
-        println!("wrote {}", p.display());
+        srcbot::outln!("wrote {}", p.display())?;
     }
     Ok(())
 }
@@ -398,7 +397,8 @@ fn statics(
 fn main() {
     let cli = Cli::parse();
     if let Err(e) = run(cli) {
-        eprintln!("error: {e:#}");
+        // A closed stderr must not turn the error into a panic either.
+        let _ = writeln!(std::io::stderr(), "error: {e:#}");
         std::process::exit(1);
     }
 }
@@ -442,7 +442,7 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Scenarios) => {
             for name in sim::scenario::builtin_names() {
                 let s = sim::scenario::builtin(name).context("built-in scenario")?;
-                println!("{name:<18} {:>5.1} s  {}", s.sim.duration, s.description);
+                srcbot::outln!("{name:<18} {:>5.1} s  {}", s.sim.duration, s.description)?;
             }
             Ok(())
         }
@@ -461,7 +461,7 @@ fn run(cli: Cli) -> Result<()> {
                     srcbot::text::num(end)
                 );
             }
-            println!(
+            srcbot::outln!(
                 "{}: t = {} s, {}x{} px, wrote {} (adapter: {})",
                 r.scenario,
                 r.time,
@@ -469,7 +469,7 @@ fn run(cli: Cli) -> Result<()> {
                 r.size.1,
                 r.out.display(),
                 r.adapter
-            );
+            )?;
             Ok(())
         }
         Some(Command::Hw { command }) => match command {
@@ -490,7 +490,7 @@ fn run(cli: Cli) -> Result<()> {
                 let motors = srcbot::hw::cli::probe(t.as_mut(), None)
                     .with_context(|| format!("probing {spec}"))?;
                 if motors.is_empty() {
-                    println!("{spec}: no motor answered");
+                    srcbot::outln!("{spec}: no motor answered")?;
                 }
                 for m in motors {
                     let temp = m
@@ -498,10 +498,12 @@ fn run(cli: Cli) -> Result<()> {
                         .as_ref()
                         .map(|f| format!(", {} °C", f.temperature_c))
                         .unwrap_or_default();
-                    println!(
+                    srcbot::outln!(
                         "motor {:>2}: protocol {}, reply ID 0x{:03X}{temp}",
-                        m.id, m.protocol, m.reply_id
-                    );
+                        m.id,
+                        m.protocol,
+                        m.reply_id
+                    )?;
                 }
                 Ok(())
             }
@@ -516,13 +518,6 @@ fn run(cli: Cli) -> Result<()> {
                 } else {
                     transport_spec(can, emulator)?
                 };
-                let plan = srcbot::hw::cli::stop_plan(config.as_deref());
-                if let Some(e) = &plan.config_error {
-                    eprintln!(
-                        "warning: {e}\nwarning: the hardware config cannot be used, so motor off goes to {}",
-                        plan.describe()
-                    );
-                }
                 let mut t = srcbot::hw::cli::open_transport(&spec).with_context(|| {
                     if default_iface {
                         format!("opening {spec} (the default; name another with --can, or use --emulator)")
@@ -530,9 +525,28 @@ fn run(cli: Cli) -> Result<()> {
                         format!("opening {spec}")
                     }
                 })?;
-                srcbot::hw::cli::stop_all(t.as_mut(), &plan.ids)
+                // The frames go out before anything is read or printed: a
+                // config that blocks or a closed stdout cannot delay them,
+                // and once they are sent only a failed send changes the
+                // exit status.
+                let done = srcbot::hw::cli::emergency_stop(t.as_mut(), config.as_deref());
+                let plan = &done.plan;
+                done.sent
                     .with_context(|| format!("stopping motors on {spec}"))?;
-                println!("{spec}: sent motor off (0x80) to {}", plan.describe());
+                let mut err = std::io::stderr().lock();
+                if let Some(e) = &plan.config_error {
+                    let _ = writeln!(
+                        err,
+                        "warning: {e}\nwarning: the hardware config cannot be used, which changes nothing: motor off went to {}",
+                        plan.describe()
+                    );
+                }
+                let mut out = std::io::stdout().lock();
+                let _ = writeln!(out, "{spec}: sent motor off (0x80) to {}", plan.describe());
+                if let (Some(ids), Some(c)) = (&plan.config_ids, &config) {
+                    let _ = writeln!(out, "{}: its motors {ids:?} are among them", c.display());
+                }
+                let _ = out.flush();
                 Ok(())
             }
         },
@@ -545,51 +559,104 @@ fn run(cli: Cli) -> Result<()> {
             // With --print the summary lines are TOML comments, so that
             // `check --print > f.toml` writes a loadable scenario.
             let c = if print { "# " } else { "" };
-            println!("{c}{file}: ok");
-            println!(
-                "{c}  robot: {} guiders, L0 = {} m, D_c = {} m, m = {} kg, friction η = {}",
+            srcbot::outln!("{c}{file}: ok")?;
+            srcbot::outln!(
+                "{c}  robot: {} guiders, {}, D_c = {} m, m = {} kg, friction η = {}",
                 s.robot.guiders,
-                srcbot::text::num(s.robot.segment_length),
+                segment_lengths(&model),
                 srcbot::text::num(s.robot.cable_circle_diameter),
                 srcbot::text::num(s.robot.guider_mass),
                 srcbot::text::num(s.robot.friction)
-            );
-            println!(
-                "{c}  model: {}, integrator {} at dt = {} s, {} s, start: {:?}",
+            )?;
+            srcbot::outln!(
+                "{c}  model: {}, integrator {} at dt = {} s, {} s, start: {}",
                 model.formulation().name(),
                 s.sim.integrator.name(),
                 srcbot::text::num(s.sim.dt),
                 srcbot::text::num(s.sim.duration),
-                s.sim.initial
-            );
+                initial_name(s.sim.initial)
+            )?;
             if s.effects.is_off() {
-                println!("{c}  effects: none");
+                srcbot::outln!("{c}  effects: none")?;
             } else {
                 let t = toml::to_string(&s.effects).unwrap_or_default();
                 let list: Vec<&str> = t.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
-                println!("{c}  effects: {}", list.join(", "));
+                srcbot::outln!("{c}  effects: {}", list.join(", "))?;
             }
             for a in &s.actuation {
-                println!("{c}  t = {:>7.3} s  motor forces {:?} N", a.t, a.forces);
+                srcbot::outln!("{c}  t = {:>7.3} s  motor forces {:?} N", a.t, a.forces)?;
             }
             for e in &s.external {
-                println!(
+                srcbot::outln!(
                     "{c}  t = {:>7.3} .. {:.3} s  force {:?} N on guider {}",
-                    e.t_start, e.t_end, e.force, e.guider
-                );
+                    e.t_start,
+                    e.t_end,
+                    e.force,
+                    e.guider
+                )?;
             }
             for l in &s.lock {
-                println!(
+                srcbot::outln!(
                     "{c}  t = {:>7.3} s  {}",
                     l.t,
                     if l.locked { "lock" } else { "unlock" }
-                );
+                )?;
             }
             if print {
-                println!("{}", s.to_toml()?);
+                srcbot::outln!("{}", s.to_toml()?)?;
             }
             Ok(())
         }
+    }
+}
+
+/// The segment lengths in words: `L0 = 0.057 m` when every segment has one
+/// length, else per section, e.g. `sections: 10 × L0 = 0.02 m, 10 × L0 =
+/// 0.02 m` (a section whose segments differ gives their range).
+fn segment_lengths(model: &sim::Model) -> String {
+    let layout = model.layout();
+    let l0: Vec<f64> = (0..model.guiders()).map(|i| model.l0(i)).collect();
+    if layout.sections() <= 1 {
+        let (lo, hi) = l0
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+        return if lo == hi {
+            format!("L0 = {} m", srcbot::text::num(lo))
+        } else {
+            format!(
+                "L0 = {} to {} m",
+                srcbot::text::num(lo),
+                srcbot::text::num(hi)
+            )
+        };
+    }
+    let mut parts = Vec::new();
+    for k in 0..layout.sections() {
+        let seg: Vec<f64> = l0
+            .iter()
+            .zip(&layout.section)
+            .filter(|(_, s)| **s == k)
+            .map(|(l, _)| *l)
+            .collect();
+        let (lo, hi) = seg
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+        let len = if lo == hi {
+            srcbot::text::num(lo)
+        } else {
+            format!("{} to {}", srcbot::text::num(lo), srcbot::text::num(hi))
+        };
+        parts.push(format!("{} × L0 = {len} m", seg.len()));
+    }
+    format!("{} sections: {}", layout.sections(), parts.join(", "))
+}
+
+/// The `sim.initial` value as a scenario file spells it.
+fn initial_name(i: sim::params::InitialCondition) -> &'static str {
+    match i {
+        sim::params::InitialCondition::Gravity => "gravity",
+        sim::params::InitialCondition::FirstInputs => "first_inputs",
+        sim::params::InitialCondition::Straight => "straight",
     }
 }
 
@@ -622,6 +689,29 @@ fn simulate(
     }
     if every == 0 {
         bail!("--every 0: expected a whole number ≥ 1");
+    }
+    // A step count too large for the options is the options' fault: name
+    // them, not the file's keys.
+    if (duration.is_some() || dt.is_some())
+        && sc.sim.dt > 0.0
+        && sc.sim.duration / sc.sim.dt > sim::run::MAX_STEPS as f64
+    {
+        let flag = match (duration, dt) {
+            (Some(d), None) => format!("--duration {}", srcbot::text::num(d)),
+            (None, Some(s)) => format!("--dt {}", srcbot::text::num(s)),
+            (d, s) => format!(
+                "--duration {} with --dt {}",
+                srcbot::text::num(d.unwrap_or(sc.sim.duration)),
+                srcbot::text::num(s.unwrap_or(sc.sim.dt))
+            ),
+        };
+        bail!(
+            "{flag}: at dt = {} s for {} s, dt and duration give {} steps: expected at most {} (a larger --dt or a shorter --duration)",
+            srcbot::text::num(sc.sim.dt),
+            srcbot::text::num(sc.sim.duration),
+            srcbot::text::num(sc.sim.duration / sc.sim.dt),
+            srcbot::text::num(sim::run::MAX_STEPS as f64)
+        );
     }
     let model = sc.model().with_context(|| name.clone())?;
     // The input file (when the scenario is one) is never an output.
@@ -678,20 +768,23 @@ fn simulate(
         }
     })
     .with_context(|| format!("simulating {name}"))?;
+    // A failed CSV fails the run before the recording is finished: the
+    // unfinished recording is removed and an older file of its name kept.
+    if let (Some(e), Some(p)) = (write_err, &out) {
+        drop(logger);
+        return Err(anyhow::anyhow!("cannot write {}: {e}", p.display()));
+    }
     if let Some(lg) = logger {
         lg.finish().context("logging to rerun")?;
     }
     if let (Some(f), Some(p)) = (csv, &out) {
-        if let Some(e) = write_err {
-            return Err(anyhow::anyhow!("cannot write {}: {e}", p.display()));
-        }
         f.into_inner()
             .with_context(|| format!("writing {}", p.display()))?
             .commit()?;
     }
     let tip = res.last.tip_in_world();
     let wall = res.wall.as_secs_f64();
-    println!(
+    srcbot::outln!(
         "{name}: {} formulation, {} at dt = {} s, {:.3} s simulated in {} steps; tip at ({:.2}, {:.2}, {:.2}) mm; {}wall time {:.3} s, real-time factor {:.1}",
         model.formulation().name(),
         model.integration().integrator.name(),
@@ -706,6 +799,6 @@ fn simulate(
             .unwrap_or_default(),
         wall,
         res.final_state.t / wall.max(1e-12),
-    );
+    )?;
     Ok(())
 }

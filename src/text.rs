@@ -26,6 +26,58 @@ pub fn num32(v: f32) -> String {
     }
 }
 
+/// A parser's message in the words of a file's reader: the Rust type names
+/// serde puts into its messages (`expected usize`, `as i128`) become what
+/// the value should be.
+pub fn plain_words(message: &str) -> String {
+    const WORDS: [(&str, &str); 14] = [
+        ("expected usize", "expected a whole number ≥ 0"),
+        ("expected u64", "expected a whole number ≥ 0"),
+        ("expected u32", "expected a whole number ≥ 0"),
+        ("expected u16", "expected a whole number ≥ 0"),
+        ("expected u8", "expected a whole number from 0 to 255"),
+        ("expected i64", "expected a whole number"),
+        ("expected i32", "expected a whole number"),
+        ("expected f64", "expected a number"),
+        ("expected f32", "expected a number"),
+        ("expected a boolean", "expected true or false"),
+        (" as i128", ""),
+        (" as u128", ""),
+        ("expected struct ", "expected a table "),
+        ("expected a sequence", "expected an array"),
+    ];
+    let mut out = message.to_owned();
+    for (from, to) in WORDS {
+        out = out.replace(from, to);
+    }
+    out
+}
+
+/// A line that could not be written to stdout: its reader has gone (a
+/// `head` that has read enough closes the pipe) or the device failed.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write <stdout>: {0}")]
+pub struct StdoutError(pub std::io::Error);
+
+// By hand rather than `#[from]`, which would also make the io error the
+// source and print its text twice in an error chain.
+impl From<std::io::Error> for StdoutError {
+    fn from(e: std::io::Error) -> Self {
+        StdoutError(e)
+    }
+}
+
+/// Writes `args` and a newline to stdout and flushes it. A closed pipe is
+/// an error returned to the caller, never a panic (as `println!` would).
+pub fn print_line(args: std::fmt::Arguments<'_>) -> Result<(), StdoutError> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_fmt(args)?;
+    out.write_all(b"\n")?;
+    out.flush()?;
+    Ok(())
+}
+
 /// Text of an input file as the parsers expect it: without a leading UTF-8
 /// byte-order mark (which editors on Windows add and which is invisible in
 /// messages), and with old Mac line ends (a bare CR) turned into LF, so line
@@ -217,5 +269,20 @@ mod tests {
         assert_eq!(source_text("a = 1\rb = 2\r"), "a = 1\nb = 2\n");
         assert_eq!(source_text("a = 1\r\nb = 2\r\n"), "a = 1\r\nb = 2\r\n");
         assert!(matches!(source_text("plain\n"), Cow::Borrowed(_)));
+    }
+
+    #[test]
+    fn parser_messages_name_no_rust_types() {
+        assert_eq!(
+            plain_words("invalid value: integer `-1`, expected usize"),
+            "invalid value: integer `-1`, expected a whole number ≥ 0"
+        );
+        assert_eq!(
+            plain_words("integer `99999999999999999999` as i128 is out of range"),
+            "integer `99999999999999999999` is out of range"
+        );
+        assert_eq!(plain_words("expected f64"), "expected a number");
+        // Text without type names is left as it is.
+        assert_eq!(plain_words("unknown field `x`"), "unknown field `x`");
     }
 }

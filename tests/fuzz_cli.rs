@@ -11,7 +11,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const BIN: &str = env!("CARGO_BIN_EXE_srcbot");
+/// The binary under test: `SRCBOT_BIN` when set (a build of it copied out
+/// of a target folder that others build into too), else cargo's.
+fn bin() -> String {
+    std::env::var("SRCBOT_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_srcbot").to_owned())
+}
 
 /// What one run of the binary did.
 #[derive(Debug)]
@@ -39,7 +43,7 @@ fn scratch(name: &str) -> PathBuf {
 /// Runs `srcbot args…` in `dir`, killed after `limit`.
 fn srcbot(dir: &Path, args: &[&str], limit: Duration) -> Run {
     let start = Instant::now();
-    let mut child = Command::new(BIN)
+    let mut child = Command::new(bin())
         .args(args)
         .current_dir(dir)
         .env("RUST_BACKTRACE", "0")
@@ -582,9 +586,7 @@ fn inputs_are_checked_and_never_overwritten() {
 #[test]
 fn sessions_are_validated_like_scenario_files() {
     let dir = scratch("sessions");
-    let mut s =
-        srcbot::app::driver::Session::from_scenario(&srcbot::sim::scenario::fig6b()).unwrap();
-    s.end_step = 100;
+    let s = srcbot::app::driver::Session::from_scenario(&srcbot::sim::scenario::fig6b()).unwrap();
     let good = s.to_toml().unwrap();
     std::fs::write(dir.join("good.toml"), &good).unwrap();
     let cases = [
@@ -1069,5 +1071,728 @@ fn generated_measured_runs_keep_the_invariants() {
         let _ = std::fs::remove_file(dir.join("s.csv"));
     }
     println!("60 generated measured-run cases in {:?}", start.elapsed());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+// ---------------------------------------------------------------------------
+// The stop sends before it reads; closed pipes.
+
+/// `hw stop --config` with a FIFO that no one writes and with `/dev/zero`:
+/// the frames go out at once, the config is refused as not a regular file
+/// (never waited on, never read without end), and the stop exits 0.
+#[test]
+fn hw_stop_never_waits_on_its_config() {
+    let dir = scratch("hw_stop_fifo");
+    let made = Command::new("mkfifo").arg(dir.join("cfg.fifo")).status();
+    assert!(made.is_ok_and(|s| s.success()), "mkfifo works here");
+    for cfg in ["cfg.fifo", "/dev/zero"] {
+        let start = Instant::now();
+        let r = Case::new(cfg, &["hw", "stop", "--emulator", "--config", cfg])
+            .limit(10)
+            .code(0)
+            .expect("emulator: sent motor off (0x80) to every ID 1..=32")
+            .expect("not a regular file")
+            .run(&dir);
+        assert!(r.stderr.contains("warning"), "{}", r.stderr);
+        // Opening the emulator and sending 32 frames takes milliseconds; 5 s
+        // leaves room for a loaded machine.
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "{cfg}: {:?}",
+            start.elapsed()
+        );
+    }
+    // A config that loads names the rig's motors after the stop.
+    let root = std::env::current_dir().unwrap();
+    let r = srcbot(
+        &root,
+        &[
+            "hw",
+            "stop",
+            "--emulator",
+            "--config",
+            "assets/hardware.toml",
+        ],
+        Duration::from_secs(10),
+    );
+    check_invariants(
+        "hw stop with the example config",
+        &r,
+        Duration::from_secs(10),
+        false,
+    );
+    assert_eq!(r.code, Some(0), "{}", r.text());
+    assert!(
+        r.stdout
+            .contains("sent motor off (0x80) to every ID 1..=32")
+            && r.stdout
+                .contains("assets/hardware.toml: its motors [1, 2, 3] are among them"),
+        "{}",
+        r.text()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Runs `srcbot args…` in `dir` with stdout a pipe whose reading end is
+/// closed before the command writes: every write to stdout fails with a
+/// broken pipe. Returns the exit status (None: killed at `limit`) and stderr.
+fn srcbot_into_closed_pipe(dir: &Path, args: &[&str], limit: Duration) -> (Option<i32>, String) {
+    let start = Instant::now();
+    let mut child = Command::new(bin())
+        .args(args)
+        .current_dir(dir)
+        .env("RUST_BACKTRACE", "0")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the srcbot binary runs");
+    drop(child.stdout.take());
+    let mut stderr = child.stderr.take().unwrap();
+    let se = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut stderr, &mut s);
+        s
+    });
+    let code = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st.code();
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    (code, se.join().unwrap_or_default())
+}
+
+/// `srcbot args… | head -1` through bash: the exit status of srcbot (not of
+/// head) and srcbot's stderr.
+fn srcbot_into_head(dir: &Path, args: &[&str], limit: Duration) -> (Option<i32>, String) {
+    let bin = bin();
+    let mut cmd = vec![
+        "-c",
+        "\"$0\" \"$@\" | head -1 > /dev/null; exit ${PIPESTATUS[0]}",
+        bin.as_str(),
+    ];
+    cmd.extend_from_slice(args);
+    let start = Instant::now();
+    let mut child = Command::new("bash")
+        .args(&cmd)
+        .current_dir(dir)
+        .env("RUST_BACKTRACE", "0")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("bash runs");
+    let mut stderr = child.stderr.take().unwrap();
+    let se = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut stderr, &mut s);
+        s
+    });
+    let code = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st.code();
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    (code, se.join().unwrap_or_default())
+}
+
+/// Every command that prints, with its output piped into a reader that has
+/// gone (`head -1` that has read its line, or a pipe closed before the
+/// first write): no panic, exit 0 or 1 (1 with `cannot write <stdout>` when
+/// a line was lost), and `hw stop` exits 0 because its frames were sent.
+#[test]
+fn every_printing_command_survives_a_closed_stdout() {
+    let dir = scratch("pipes");
+    std::fs::write(
+        dir.join("s.csv"),
+        "kind,load,displacement\nbending,0.0176,0.01\nbending,0.0353,0.02\n",
+    )
+    .unwrap();
+    let setup = srcbot(
+        &dir,
+        &["simulate", "fig6b", "--duration", "0.05", "--rrd", "r.rrd"],
+        Duration::from_secs(60),
+    );
+    assert_eq!(setup.code, Some(0), "{}", setup.text());
+    let cases: Vec<Vec<&str>> = vec![
+        vec!["--help"],
+        vec!["--version"],
+        vec!["scenarios"],
+        vec!["check", "fig6b"],
+        vec!["check", "fig6b", "--print"],
+        vec!["simulate", "fig6b", "--duration", "0.05"],
+        vec![
+            "simulate",
+            "fig6b",
+            "--duration",
+            "0.05",
+            "--out",
+            "/dev/stdout",
+        ],
+        vec!["statics", "fig6b"],
+        vec!["statics", "fig6b", "--out", "pose.csv"],
+        vec!["hw", "probe", "--emulator"],
+        vec!["hw", "stop", "--emulator"],
+        vec!["hw", "stop", "--emulator", "--config", "missing.toml"],
+        vec!["rrd", "info", "r.rrd"],
+        vec!["rrd", "tip", "r.rrd", "--out", "tip.csv"],
+        vec!["synth", "fig6b", "--out", "m.csv"],
+        vec!["identify-stiffness", "s.csv"],
+        vec!["snapshot", "fig6b", "--size", "64x48", "--out", "a.png"],
+    ];
+    let limit = Duration::from_secs(60);
+    for args in &cases {
+        let what = format!("srcbot {}", args.join(" "));
+        for (how, (code, stderr)) in [
+            (
+                "into a closed pipe",
+                srcbot_into_closed_pipe(&dir, args, limit),
+            ),
+            ("| head -1", srcbot_into_head(&dir, args, limit)),
+        ] {
+            assert!(
+                code.is_some(),
+                "{what} {how}: still running after {limit:?}"
+            );
+            assert!(
+                !stderr.contains("panicked") && !stderr.contains("Broken pipe\n\nStack"),
+                "{what} {how}: panics\n{stderr}"
+            );
+            let code = code.unwrap();
+            if args.starts_with(&["hw", "stop"]) {
+                assert_eq!(code, 0, "{what} {how}: the frames were sent\n{stderr}");
+            } else {
+                assert!(
+                    matches!(code, 0 | 1),
+                    "{what} {how}: exit status {code}\n{stderr}"
+                );
+            }
+            // Each of the others prints to stdout, so with no reader at all
+            // it says which write failed (clap's help ignores the error; a
+            // snapshot may fail earlier on a machine without a renderer).
+            let prints_its_loss = !(args[0].starts_with("--")
+                || args[0] == "snapshot"
+                || args.starts_with(&["hw", "stop"]));
+            if how == "into a closed pipe" && prints_its_loss {
+                assert_eq!(
+                    code, 1,
+                    "{what} {how}: the lost output is an error\n{stderr}"
+                );
+                assert!(
+                    stderr.starts_with("error: cannot write") && stderr.contains("Broken pipe"),
+                    "{what} {how}: an error in words\n{stderr}"
+                );
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+// ---------------------------------------------------------------------------
+// Limits up front, outputs that never replace inputs, values checked where
+// they are read.
+
+/// Robots the renderer or the paper formulation cannot handle are refused
+/// before any simulation, with the limit in the message.
+#[test]
+fn robots_too_large_for_a_formulation_or_the_renderer_are_refused_up_front() {
+    let dir = scratch("large");
+    std::fs::write(dir.join("g4000.toml"), "[robot]\nguiders = 4000\n").unwrap();
+    std::fs::write(
+        dir.join("paper500.toml"),
+        "[robot]\nguiders = 500\n[model]\nformulation = \"paper\"\n",
+    )
+    .unwrap();
+    std::fs::write(dir.join("g10000.toml"), "[robot]\nguiders = 10000\n").unwrap();
+    for (name, args, expect) in [
+        (
+            "snapshot of 4000 guiders",
+            vec!["snapshot", "g4000.toml", "--out", "x.png"],
+            "a robot of 4000 guiders: the renderer draws at most 1000 guiders",
+        ),
+        (
+            "paper formulation, 500 guiders",
+            vec!["check", "paper500.toml"],
+            "at most 200 guiders with model.formulation = \"paper\"",
+        ),
+        (
+            "--formulation paper, 10000 guiders",
+            vec!["simulate", "g10000.toml", "--formulation", "paper"],
+            "`robot.guiders` = 10000",
+        ),
+    ] {
+        let start = Instant::now();
+        Case::new(name, &args).expect(expect).limit(20).run(&dir);
+        // Refused, not attempted: well under the seconds a step would take.
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "{name}: {:?}",
+            start.elapsed()
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every app output against every input: refused before the run, nothing
+/// written, inputs unchanged (the Case checks the folder).
+#[test]
+fn app_outputs_never_replace_an_input_or_each_other() {
+    let dir = scratch("app_outputs");
+    let w = |name: &str, text: &str| std::fs::write(dir.join(name), text).unwrap();
+    w("s.toml", "[[action]]\nt = 0.01\nquit = true\n");
+    w(
+        "shot.toml",
+        "[[action]]\nt = 0.01\nscreenshot = \"s.toml\"\n",
+    );
+    w("sc.toml", "[sim]\nduration = 1.0\n");
+    let session =
+        srcbot::app::driver::Session::from_scenario(&srcbot::sim::scenario::fig6b()).unwrap();
+    w("r.toml", &session.to_toml().unwrap());
+    std::fs::create_dir_all(dir.join("exp")).unwrap();
+    std::fs::copy(
+        "assets/tdcr_two_section.toml",
+        dir.join("exp/scenario.toml"),
+    )
+    .unwrap();
+    let app = |extra: &[&str]| -> Vec<String> {
+        ["app", "--headless", "--exit-after", "0.02"]
+            .iter()
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect()
+    };
+    for (name, args, expect) in [
+        (
+            "--trajectory-out over --script",
+            app(&["--script", "s.toml", "--trajectory-out", "s.toml"]),
+            "--trajectory-out s.toml: this is the input of --script",
+        ),
+        (
+            "--session-out over --replay",
+            app(&["--replay", "r.toml", "--session-out", "./r.toml"]),
+            "this is the input of --replay",
+        ),
+        (
+            "--session-out over the scenario",
+            app(&["sc.toml", "--session-out", "sc.toml"]),
+            "this is the input of the scenario",
+        ),
+        (
+            "a screenshot over the script",
+            app(&["--script", "shot.toml"]),
+            "the script's screenshot s.toml",
+        ),
+        (
+            "two outputs on one path",
+            app(&["--trajectory-out", "a.csv", "--session-out", "a.csv"]),
+            "--trajectory-out and --session-out both write a.csv",
+        ),
+        (
+            "--export-measured into the plant's folder",
+            app(&[
+                "--hardware",
+                "emulator",
+                "--plant",
+                "exp/scenario.toml",
+                "--export-measured",
+                "exp",
+            ]),
+            "--export-measured exp: the folder holds the input exp/scenario.toml (--plant)",
+        ),
+    ] {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        Case::new(name, &args).expect(expect).run(&dir);
+    }
+    // `shot.toml` names `s.toml` only as an output: with another script the
+    // same screenshot path is fine to refuse only when it is an input.
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Options out of range are refused with the flag and the range, never
+/// clamped or replaced by a default.
+#[test]
+fn options_out_of_range_are_refused_not_clamped() {
+    let dir = scratch("options");
+    let app = |extra: &[&str]| -> Vec<String> {
+        ["app", "--headless", "--exit-after", "0.02"]
+            .iter()
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect()
+    };
+    for (name, args, expect, echoes) in [
+        (
+            "--speed 0.001",
+            app(&["--speed", "0.001"]),
+            "--speed 0.001: expected sim s per wall s, 0.1 to 10",
+            false,
+        ),
+        (
+            "--speed 20",
+            app(&["--speed", "20"]),
+            "--speed 20: expected",
+            false,
+        ),
+        (
+            "--max-force nan",
+            app(&["--max-force", "nan"]),
+            "--max-force NaN: expected",
+            true,
+        ),
+        (
+            "--max-force -5",
+            app(&["--max-force=-5"]),
+            "--max-force -5: expected",
+            false,
+        ),
+        (
+            "--max-force 0",
+            app(&["--max-force", "0"]),
+            "--max-force 0: expected",
+            false,
+        ),
+        (
+            "--tracker without --hardware",
+            app(&["--tracker", "t.csv"]),
+            "--tracker t.csv: needs --hardware",
+            false,
+        ),
+        (
+            "--threads 0",
+            [
+                "discrepancy",
+                "fig6b",
+                "m.csv",
+                "--threads",
+                "0",
+                "--out",
+                "rep",
+            ]
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+            "--threads 0: expected 1 to 1024",
+            false,
+        ),
+    ] {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let mut c = Case::new(name, &args).expect(expect);
+        if echoes {
+            c = c.echoes();
+        }
+        c.run(&dir);
+    }
+    assert!(
+        !dir.join("rep").exists(),
+        "a refused report leaves no folder"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Session events, schedules and physical parameters are checked where they
+/// are read, with the file, the key and the value in short form.
+#[test]
+fn values_are_range_checked_where_they_are_read() {
+    let dir = scratch("ranges");
+    let s = srcbot::app::driver::Session::from_scenario(&srcbot::sim::scenario::fig6b()).unwrap();
+    let good = s.to_toml().unwrap();
+    let first_forces = "forces = [7.0, 0.0, 0.0]";
+    assert!(
+        good.contains(first_forces),
+        "fig6b's session starts with {first_forces}"
+    );
+    let end = format!("end_step = {}", s.end_step);
+    assert!(good.contains(&end));
+    for (k, (name, from, to, expect)) in [
+        (
+            "4 forces for 3 cables",
+            first_forces,
+            "forces = [7.0, 0.0, 0.0, 1.0]",
+            "4 forces for a robot of 3 cables",
+        ),
+        (
+            "a step at the largest integer",
+            "\nstep = 0\n",
+            "\nstep = 9223372036854775807\n",
+            "is after the session's end_step",
+        ),
+        (
+            "a NaN time",
+            "\nt = 0.0\n",
+            "\nt = nan\n",
+            "t = NaN: expected a sim time ≥ 0 in s",
+        ),
+        (
+            "end_step beyond the limit",
+            end.as_str(),
+            "end_step = 9000000000000000000",
+            "expected at most 1000000000 steps",
+        ),
+    ]
+    .iter()
+    .enumerate()
+    {
+        assert!(good.contains(from), "{name}: the session has `{from}`");
+        let f = format!("s{k}.toml");
+        std::fs::write(dir.join(&f), good.replacen(from, to, 1)).unwrap();
+        Case::new(
+            name,
+            &["app", "--headless", "--replay", &f, "--exit-after", "0.05"],
+        )
+        .expect(&format!("s{k}.toml"))
+        .expect(expect)
+        .echoes()
+        .run(&dir);
+    }
+    let w = |name: &str, text: &str| std::fs::write(dir.join(name), text).unwrap();
+    w(
+        "late.toml",
+        "[sim]\nduration = 1.0\n[[actuation]]\nt = 2.0\nforces = [1.0, 0.0, 0.0]\n",
+    );
+    w("lock0.toml", "[robot]\nlock_stiffness_factor = 0\n");
+    w("mass.toml", "[robot]\nguider_mass = 5e-324\n");
+    w("dc.toml", "[robot]\ncable_circle_diameter = 1e9\n");
+    w("l0.toml", "[robot]\nsegment_length = 1e300\n");
+    w("visc.toml", "[effects]\nviscous_damping = 1e300\n");
+    w(
+        "arm6.toml",
+        &format!(
+            "{}\n[effects]\ncable_moment_arm = [1.2, 1.0, 1.0]\n",
+            std::fs::read_to_string("assets/tdcr_two_section.toml").unwrap()
+        ),
+    );
+    w(
+        "cap.csv",
+        "t,g5_x,g5_y,g5_z\n# Resolution: g5_x=abc\n0,0,0,0.3\n0.1,0,0,0.3\n",
+    );
+    for (name, args, expect) in [
+        (
+            "an actuation entry after the end",
+            vec!["check", "late.toml"],
+            "is after the run's end (sim.duration = 1 s)",
+        ),
+        (
+            "lock_stiffness_factor = 0",
+            vec!["check", "lock0.toml"],
+            "`robot.lock_stiffness_factor` = 0: expected a factor > 1",
+        ),
+        (
+            "guider_mass = 5e-324",
+            vec!["check", "mass.toml"],
+            "`robot.guider_mass` = 5e-324",
+        ),
+        (
+            "cable_circle_diameter = 1e9",
+            vec!["check", "dc.toml"],
+            "`robot.cable_circle_diameter` = 1e9",
+        ),
+        (
+            "segment_length = 1e300",
+            vec!["check", "l0.toml"],
+            "`robot.segment_length` = 1e300",
+        ),
+        (
+            "viscous_damping = 1e300",
+            vec!["check", "visc.toml"],
+            "viscous_damping",
+        ),
+        (
+            "cable_moment_arm on 6 cables",
+            vec!["check", "arm6.toml"],
+            "the robot has 6 cables",
+        ),
+        (
+            "# Resolution: read in any case",
+            vec!["discrepancy", "fig6b", "cap.csv", "--out", "rep"],
+            "resolution of `g5_x` = `abc`",
+        ),
+    ] {
+        Case::new(name, &args).expect(expect).run(&dir);
+    }
+    // `check` names each section's segment length.
+    let r = srcbot(
+        &std::env::current_dir().unwrap(),
+        &["check", "assets/tdcr_two_section.toml"],
+        Duration::from_secs(20),
+    );
+    assert_eq!(r.code, Some(0), "{}", r.text());
+    assert!(
+        r.stdout
+            .contains("2 sections: 10 × L0 = 0.02 m, 10 × L0 = 0.02 m"),
+        "{}",
+        r.stdout
+    );
+    assert!(!r.stdout.contains("0.057"), "{}", r.stdout);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A hardware session's export against tracker files a user may have: a
+/// clock in ms (refused with the hint), a header of guiders the robot does
+/// not have (skipped with a warning, the export goes on without them), and
+/// a byte-order mark (read as if it were not there).
+#[test]
+fn tracker_files_are_checked_before_an_export() {
+    let dir = scratch("tracker_export");
+    let rows = |scale: f64| -> String {
+        (0..=50)
+            .map(|k| {
+                let t = k as f64 * 0.01 * scale;
+                // A robot at rest: no motion, so no clock offset is fitted.
+                format!("{t},0.001,0.002,0.26\n")
+            })
+            .collect()
+    };
+    std::fs::write(
+        dir.join("ms.csv"),
+        format!("t,g5_x,g5_y,g5_z\n{}", rows(1000.0)),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("g9.csv"),
+        format!("t,g9_x,g9_y,g9_z\n{}", rows(1.0)),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("bom.csv"),
+        format!("\u{feff}t,g5_x,g5_y,g5_z\n{}", rows(1.0)),
+    )
+    .unwrap();
+    let session = |tracker: &str, out: &str| -> Vec<String> {
+        [
+            "app",
+            "--headless",
+            "--speed",
+            "0",
+            "--hardware",
+            "emulator",
+            "--exit-after",
+            "0.4",
+            "--tracker",
+            tracker,
+            "--export-measured",
+            out,
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let args = session("ms.csv", "ms");
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    Case::new("tracker times in ms", &args)
+        .expect("are they in ms?")
+        .limit(60)
+        .run(&dir);
+    assert!(!dir.join("ms").exists(), "a refused export writes nothing");
+    for (name, tracker, out, stderr_has, header) in [
+        (
+            "a tracker of guider 9",
+            "g9.csv",
+            "g9",
+            "header names guider 9, the robot has guiders 1 to 5",
+            None,
+        ),
+        (
+            "a tracker file with a BOM",
+            "bom.csv",
+            "bom",
+            "",
+            Some("g5_x"),
+        ),
+    ] {
+        let args = session(tracker, out);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let r = srcbot(&dir, &args, Duration::from_secs(60));
+        check_invariants(name, &r, Duration::from_secs(60), false);
+        assert_eq!(r.code, Some(0), "{name}\n{}", r.text());
+        assert!(r.stderr.contains(stderr_has), "{name}\n{}", r.stderr);
+        let csv = std::fs::read_to_string(dir.join(out).join("measured.csv")).unwrap();
+        let head = csv
+            .lines()
+            .find(|l| l.starts_with("t,"))
+            .unwrap_or_default();
+        match header {
+            Some(col) => assert!(head.contains(col), "{name}: {head}"),
+            None => assert!(!head.contains("g9"), "{name}: {head}"),
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Half-written outputs: a run that fails after its recording started
+/// leaves an older recording of that name as it was and no temporary file;
+/// a report that would replace one of its own inputs is refused before any
+/// work, and its folder is left exactly as it was.
+#[test]
+fn failed_runs_leave_older_outputs_as_they_were() {
+    let dir = scratch("half_written");
+    let setup = srcbot(
+        &dir,
+        &["simulate", "default", "--duration", "0.1", "--rrd", "r.rrd"],
+        Duration::from_secs(60),
+    );
+    assert_eq!(setup.code, Some(0), "{}", setup.text());
+    Case::new(
+        "simulate --rrd with a CSV that cannot be written",
+        &[
+            "simulate",
+            "default",
+            "--duration",
+            "0.3",
+            "--rrd",
+            "r.rrd",
+            "--out",
+            "/dev/full",
+        ],
+    )
+    .expect("cannot write /dev/full")
+    .limit(60)
+    .run(&dir);
+    // A report folder whose augmented.toml is the scenario of the next run.
+    let rep = dir.join("rep");
+    std::fs::create_dir_all(&rep).unwrap();
+    let aug = srcbot::sim::scenario::builtin("default")
+        .unwrap()
+        .to_toml()
+        .unwrap();
+    std::fs::write(rep.join("augmented.toml"), &aug).unwrap();
+    std::fs::write(rep.join("report.md"), "the old report\n").unwrap();
+    std::fs::write(rep.join("summary.json"), "{\"verdict\": \"old\"}\n").unwrap();
+    std::fs::write(
+        dir.join("m.csv"),
+        "t,g5_x,g5_y,g5_z\n0,0,0,0.28\n0.5,0,0,0.28\n1,0,0,0.28\n1.5,0,0,0.28\n",
+    )
+    .unwrap();
+    let before = listing(&rep);
+    Case::new(
+        "discrepancy --out over its own scenario",
+        &[
+            "discrepancy",
+            "rep/augmented.toml",
+            "m.csv",
+            "--out",
+            "rep",
+            "--quiet",
+        ],
+    )
+    .expect("rep/augmented.toml: this is the input")
+    .limit(20)
+    .run(&dir);
+    assert_eq!(listing(&rep), before, "the report folder is left as it was");
     let _ = std::fs::remove_dir_all(&dir);
 }

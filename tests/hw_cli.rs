@@ -176,9 +176,61 @@ fn stop_with_a_broken_config_stops_every_id() {
     let plan = srcbot::hw::cli::stop_plan(Some(&dir.join("missing.toml")));
     assert!(plan.config_error.is_some());
     assert_eq!(plan.ids.len(), 32);
-    // A valid config stops its own three motors.
+    // A valid config names its own three motors; the stop still goes to
+    // every ID.
     let plan = srcbot::hw::cli::stop_plan(Some(std::path::Path::new("assets/hardware.toml")));
     assert_eq!(plan.config_error, None);
-    assert_eq!(plan.ids, [1, 2, 3]);
+    assert_eq!(plan.config_ids.as_deref(), Some(&[1u8, 2, 3][..]));
+    assert_eq!(plan.ids, (1..=32).collect::<Vec<u8>>());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A transport that records the motor IDs of the frames sent, and on the
+/// first send writes the hardware config the stop is given: when the stop
+/// read its config before sending, it finds no file; when it sends first,
+/// the file is there by the time it reads.
+struct WritesConfigOnFirstSend {
+    config: std::path::PathBuf,
+    text: String,
+    sent: Vec<(u16, u8)>,
+}
+
+impl Transport for WritesConfigOnFirstSend {
+    fn send(&mut self, frame: &srcbot::hw::codec::Frame) -> Result<(), TransportError> {
+        if self.sent.is_empty() {
+            std::fs::write(&self.config, &self.text).unwrap();
+        }
+        self.sent.push((frame.id, frame.command()));
+        Ok(())
+    }
+    fn recv_timeout(
+        &mut self,
+        _timeout: Duration,
+    ) -> Result<Option<srcbot::hw::codec::Frame>, TransportError> {
+        Ok(None)
+    }
+}
+
+#[test]
+fn emergency_stop_sends_to_every_id_before_it_reads_the_config() {
+    let dir = std::env::temp_dir().join(format!("srcbot_hw_stop_first_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("hardware.toml");
+    let mut t = WritesConfigOnFirstSend {
+        config: config.clone(),
+        text: std::fs::read_to_string("assets/hardware.toml").unwrap(),
+        sent: Vec::new(),
+    };
+    let done = srcbot::hw::cli::emergency_stop(&mut t, Some(&config));
+    done.sent.unwrap();
+    // One 0x80 per ID 1..=32, request IDs 0x141..=0x160, in ID order.
+    let expected: Vec<(u16, u8)> = (1..=32u16).map(|id| (0x140 + id, 0x80)).collect();
+    assert_eq!(t.sent, expected);
+    assert_eq!(
+        done.plan.config_error, None,
+        "the config was read after the frames went out"
+    );
+    assert_eq!(done.plan.config_ids.as_deref(), Some(&[1u8, 2, 3][..]));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -214,3 +214,73 @@ fn invalid_config_builds_no_bridge() {
     assert_eq!(e.file, "<config>");
     assert_eq!(emu.lock().unwrap().received().count(), 0);
 }
+
+/// Rates and factors that would make a bridge that panics (a poll period
+/// too long for a timer) or a rig where nothing moves (a force-to-current
+/// factor that rounds every command to 0 A) are refused with the key, the
+/// documented bound and the value in short form.
+#[test]
+fn rates_and_motor_constants_have_documented_bounds() {
+    let cases = [
+        (
+            "status_poll_hz = 1e-20\n",
+            "status_poll_hz",
+            "expected at least 0.1 Hz",
+            "1e-20",
+        ),
+        (
+            "slew_limit_n_per_s = 1e-9\n",
+            "slew_limit_n_per_s",
+            "expected at least 0.1 N/s",
+            "1e-9",
+        ),
+    ];
+    for (extra, key, expected, value) in cases {
+        let text = format!("{MINIMAL}{extra}");
+        let e = HardwareConfig::from_toml_str(&text, "hw.toml").unwrap_err();
+        let msg = e.to_string();
+        assert_eq!(e.key.as_deref(), Some(key), "{msg}");
+        assert_eq!(e.line, Some(8), "{msg}");
+        assert!(msg.contains(expected) && msg.ends_with(value), "{msg}");
+    }
+    for (from, to, key, expected) in [
+        (
+            "spool_radius_m = 0.015",
+            "spool_radius_m = 1e-300",
+            "spool_radius_m",
+            "got 1e-300",
+        ),
+        (
+            "torque_constant_nm_per_a = 2.6",
+            "torque_constant_nm_per_a = 1e300",
+            "torque_constant_nm_per_a",
+            "expected at most 100 N·m/A (RMD-X8 V2: about 2.09), got 1e300",
+        ),
+    ] {
+        let e = HardwareConfig::from_toml_str(&MINIMAL.replace(from, to), "hw.toml").unwrap_err();
+        assert_eq!(e.key.as_deref(), Some(key), "{e}");
+        assert!(e.to_string().contains(expected), "{e}");
+    }
+    // The bounds themselves are accepted.
+    let edge = MINIMAL.replace("spool_radius_m = 0.015", "spool_radius_m = 0.001")
+        + "status_poll_hz = 0.1\nslew_limit_n_per_s = 0.1\n";
+    let edge = edge.replace("force_limit_n = 80.0", "force_limit_n = 5.0");
+    let cfg = HardwareConfig::from_toml_str(&edge, "hw.toml").unwrap();
+    assert_eq!(cfg.status_poll_hz, 0.1);
+    // A FIFO as the config is refused at once.
+    let dir = std::env::temp_dir().join(format!("srcbot-hw-config-fifo-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let fifo = dir.join("hw.toml");
+    assert!(
+        std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let e = HardwareConfig::load(&fifo).unwrap_err();
+    assert_eq!(e.kind, ConfigErrorKind::Io);
+    assert!(e.to_string().contains("not a regular file"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

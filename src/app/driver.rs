@@ -321,13 +321,55 @@ impl Session {
                 .span()
                 .map(|sp| line_col(text, sp.start))
                 .unwrap_or((0, 0));
-            DriverError::Session(format!("{file}:{line}:{col}: {}", e.message().trim_end()))
+            DriverError::Session(format!(
+                "{file}:{line}:{col}: {}",
+                crate::text::plain_words(e.message().trim_end())
+            ))
         })?;
         if s.version != SESSION_VERSION {
             return Err(DriverError::Session(format!(
                 "{file}: session version {} is not supported (expected {SESSION_VERSION})",
                 s.version
             )));
+        }
+        if s.end_step > crate::sim::params::MAX_STEPS {
+            let line = crate::sim::scenario::find_key_line(text, "", 0, "end_step");
+            return Err(DriverError::Session(format!(
+                "{file}{}: end_step = {}: expected at most {} steps",
+                crate::sim::scenario::location(line, None),
+                s.end_step,
+                crate::sim::params::MAX_STEPS
+            )));
+        }
+        for (i, ev) in s.events.iter().enumerate() {
+            let at = |key: &str, msg: String| {
+                let line = crate::sim::scenario::find_key_line(text, "events", i, key);
+                DriverError::Session(format!(
+                    "{file}{}: event {} ({} at step {}): {msg}",
+                    crate::sim::scenario::location(line, None),
+                    i + 1,
+                    ev.command.kind(),
+                    ev.step
+                ))
+            };
+            if ev.step > s.end_step {
+                return Err(at(
+                    "step",
+                    format!(
+                        "step {} is after the session's end_step = {}: expected 0..={}",
+                        ev.step, s.end_step, s.end_step
+                    ),
+                ));
+            }
+            if !(ev.t.is_finite() && ev.t >= 0.0) {
+                return Err(at(
+                    "t",
+                    format!(
+                        "t = {}: expected a sim time ≥ 0 in s",
+                        crate::text::num(ev.t)
+                    ),
+                ));
+            }
         }
         if let Some(i) = s.events.windows(2).position(|w| w[1].step < w[0].step) {
             let line = crate::sim::scenario::find_key_line(text, "events", i + 1, "step");
@@ -346,7 +388,29 @@ impl Session {
             return Err(DriverError::Session(format!("{file}: [scenario]: {e}")));
         }
         let mut n = s.scenario.robot.guiders;
+        let mut cables = s.scenario.robot.cable_count();
         for (i, ev) in s.events.iter().enumerate() {
+            let at = |key: &str, msg: String| {
+                let line = crate::sim::scenario::find_key_line(text, "events", i, key);
+                DriverError::Session(format!(
+                    "{file}{}: event {} ({} at step {}): {msg}",
+                    crate::sim::scenario::location(line, None),
+                    i + 1,
+                    ev.command.kind(),
+                    ev.step
+                ))
+            };
+            if let Command::Forces { forces } = &ev.command
+                && forces.len() > cables
+            {
+                return Err(at(
+                    "forces",
+                    format!(
+                        "{} forces for a robot of {cables} cables: expected at most {cables}, in cable order",
+                        forces.len()
+                    ),
+                ));
+            }
             if let Err((key, msg)) = check_command(&ev.command, n, true) {
                 let line = crate::sim::scenario::find_key_line(text, "events", i, key);
                 return Err(DriverError::Session(format!(
@@ -359,6 +423,7 @@ impl Session {
             }
             if let Command::Params { robot } = &ev.command {
                 n = robot.guiders;
+                cables = robot.cable_count();
             }
         }
         Ok(s)

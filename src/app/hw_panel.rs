@@ -178,7 +178,11 @@ impl HwPanel {
     /// Starts reading a position stream (a file path or `udp://HOST:PORT`).
     pub fn start_tracker(&mut self, source: &str) -> Result<(), String> {
         let src: TrackerSource = source.trim().parse()?;
-        let r = TrackerReader::start(src).map_err(|e| format!("tracker {source}: {e}"))?;
+        let r = match self.nominal.as_ref() {
+            Some(sc) => TrackerReader::start_for_robot(src, sc.robot.guiders),
+            None => TrackerReader::start(src),
+        }
+        .map_err(|e| format!("tracker {source}: {e}"))?;
         self.tracker = Some(r);
         Ok(())
     }

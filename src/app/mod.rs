@@ -21,6 +21,7 @@ pub mod camera;
 pub mod driver;
 pub mod hw_panel;
 pub mod measured;
+pub mod outputs;
 pub mod panels;
 pub mod plots;
 pub mod report_view;
@@ -209,6 +210,9 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         Some(r) => r.nominal.clone(),
         None => Scenario::resolve(&opts.scenario).map_err(|e| AppError::Input(e.to_string()))?,
     };
+    // A robot the 3D view cannot draw is refused now, not at the first frame.
+    crate::render::renderer::check_drawable(scenario.robot.guiders)
+        .map_err(|e| AppError::Input(format!("{}: {e}", opts.scenario)))?;
     // A broken measured file is found now, with its line, not in the window.
     let measured = match &opts.measured {
         Some(p) => Some(std::sync::Arc::new(
@@ -241,6 +245,18 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         }
         (None, None) => None,
     };
+    // Outputs that would replace an input (or each other) are refused
+    // before anything runs.
+    let plant = match hardware.as_deref().map(crate::hw::cli::parse_spec) {
+        Some(Ok(crate::hw::cli::InterfaceSpec::Emulator { plant, .. })) => plant,
+        _ => None,
+    };
+    outputs::check(opts, &script.screenshots(), plant.as_deref()).map_err(AppError::Input)?;
+    if let (Some(t), None) = (&opts.tracker, &hardware) {
+        return Err(AppError::Input(format!(
+            "--tracker {t}: needs --hardware (the tracker's positions belong to a hardware session)"
+        )));
+    }
     if opts.export_measured.is_some() && hardware.is_none() {
         return Err(AppError::Input(
             "--export-measured: needs --hardware (a hardware session to export)".into(),
@@ -254,7 +270,7 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         crate::loopback::SimPlant::load(&p).map_err(|e| AppError::Input(e.to_string()))?;
     }
     if let Some(f) = opts.speed
-        && !(f.is_finite() && f >= 0.0)
+        && !(f == 0.0 || (f.is_finite() && (0.1..=10.0).contains(&f)))
     {
         return Err(AppError::Input(format!(
             "--speed {}: expected sim s per wall s, 0.1 to 10 (0 = as fast as possible)",
@@ -269,10 +285,16 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
             crate::text::num(e)
         )));
     }
+    if !(opts.max_force.is_finite() && opts.max_force > 0.0) {
+        return Err(AppError::Input(format!(
+            "--max-force {}: expected the sliders' upper end, a force > 0 in N",
+            crate::text::num(opts.max_force)
+        )));
+    }
     let speed = match opts.speed {
         None => Speed::default(),
-        Some(f) if f <= 0.0 => Speed::AsFastAsPossible,
-        Some(f) => Speed::Factor(f.clamp(0.1, 10.0)),
+        Some(f) if f == 0.0 => Speed::AsFastAsPossible,
+        Some(f) => Speed::Factor(f),
     };
     let sim = SimHandle::spawn(
         &scenario,
@@ -318,11 +340,7 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
     let mut ui = AppUi::new(
         sim,
         UiOptions {
-            max_force: if opts.max_force > 0.0 {
-                opts.max_force
-            } else {
-                30.0
-            },
+            max_force: opts.max_force,
             hardware_config: opts.hardware_config.clone(),
         },
         &scenario.name,
@@ -390,7 +408,8 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
                 p.display()
             ))
         })?;
-        std::fs::write(p, text).map_err(|e| AppError::Input(format!("{}: {e}", p.display())))?;
+        crate::files::write_atomic(p, &[], |w| w.write_all(text.as_bytes()))
+            .map_err(|e| AppError::Input(format!("--session-out: {e}")))?;
     }
     ui.hardware.update(&ui.motors.forces);
     ui.hardware.disconnect();
@@ -414,6 +433,7 @@ fn run_headless(
 ) -> Result<AppUi, AppError> {
     let ctx = egui::Context::default();
     let start = Instant::now();
+    let mut last_ui: Option<Instant> = None;
     loop {
         let frame_start = Instant::now();
         ui.poll();
@@ -440,7 +460,12 @@ fn run_headless(
             time: Some(start.elapsed().as_secs_f64()),
             ..Default::default()
         };
-        let _ = ctx.run_ui(raw, |eui| ui.show(eui, None));
+        // The UI itself at most at ~60 Hz: scripted actions act on the
+        // state directly and need no frame of their own.
+        if last_ui.is_none_or(|l: Instant| l.elapsed() >= Duration::from_millis(16)) {
+            let _ = ctx.run_ui(raw, |eui| ui.show(eui, None));
+            last_ui = Some(Instant::now());
+        }
         if !ui.sim.is_running() {
             return Err(AppError::Input("the sim thread stopped".into()));
         }
@@ -458,16 +483,26 @@ fn run_headless(
             );
             break;
         }
+        // At ~60 Hz, as a window would; as fast as possible, only a short
+        // pause for the sim thread's next state, so that scripted actions
+        // cost no wall time beyond the sim's own work.
+        let frame = if matches!(ui.top_bar.speed, Speed::AsFastAsPossible) {
+            Duration::from_micros(200)
+        } else {
+            Duration::from_millis(16)
+        };
         let el = frame_start.elapsed();
-        if el < Duration::from_millis(16) {
-            std::thread::sleep(Duration::from_millis(16) - el);
+        if el < frame {
+            std::thread::sleep(frame - el);
         }
     }
     Ok(ui)
 }
 
+/// Writes the plotted samples through a temporary file renamed into place,
+/// so a failed write leaves no half-written CSV.
 fn write_trajectory(ui: &AppUi, path: &std::path::Path) -> std::io::Result<()> {
-    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let file = crate::files::AtomicFile::create(path, &[]).map_err(std::io::Error::other)?;
     let mut w = crate::csvio::Writer::new(file);
     w.names(&[
         "t",
@@ -487,6 +522,6 @@ fn write_trajectory(ui: &AppUi, path: &std::path::Path) -> std::io::Result<()> {
             .chain([s.energy]);
         w.values(row.map(Some))?;
     }
-    let mut file = w.into_inner()?;
-    std::io::Write::flush(&mut file)
+    let file = w.into_inner()?;
+    file.commit().map_err(std::io::Error::other)
 }

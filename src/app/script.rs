@@ -95,7 +95,10 @@ impl Script {
             let (line, col) = e
                 .span()
                 .map_or((0, 0), |sp| crate::sim::scenario::line_col(text, sp.start));
-            format!("{file}:{line}:{col}: {}", e.message().trim_end())
+            format!(
+                "{file}:{line}:{col}: {}",
+                crate::text::plain_words(e.message().trim_end())
+            )
         })?;
         crate::sim::scenario::shape_error(text, file, &s, &[]).map_err(|e| e.to_string())?;
         let at = |i: usize, key: &str| location(find_key_line(text, "action", i, key), None);
@@ -232,6 +235,14 @@ impl Script {
             ui.sim.send(super::sim_thread::SimMessage::HoldAt(hold));
             self.sent_hold = Some(hold);
         }
+    }
+
+    /// The paths of the script's screenshots, in action order.
+    pub fn screenshots(&self) -> Vec<std::path::PathBuf> {
+        self.action
+            .iter()
+            .filter_map(|a| a.screenshot.as_ref().map(std::path::PathBuf::from))
+            .collect()
     }
 
     /// Loads a script file.

@@ -46,6 +46,9 @@ struct WindowApp {
     error: Option<AppError>,
     next_frame: Instant,
     size: [u32; 2],
+    /// Screenshots that could not be saved (filled by egui's callbacks):
+    /// the run then ends in an error.
+    screenshot_errors: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
 }
 
 /// Opens the window and runs until it closes (or the script / exit time ends it).
@@ -65,12 +68,22 @@ pub fn run_window(
         error: None,
         next_frame: Instant::now(),
         size,
+        screenshot_errors: Default::default(),
     };
     event_loop
         .run_app(&mut app)
         .map_err(|e| AppError::Display(e.to_string()))?;
     if let Some(e) = app.error.take() {
         return Err(e);
+    }
+    let failed = std::mem::take(
+        &mut *app
+            .screenshot_errors
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner),
+    );
+    if !failed.is_empty() {
+        return Err(AppError::Input(failed.join("\n")));
     }
     if let Some(mut g) = app.gfx.take() {
         g.painter.destroy();
@@ -181,14 +194,18 @@ impl WindowApp {
                 });
                 renderer.resize(&rs.device, want[0], want[1]);
             }
-            if let Some(t) = &g.target {
-                renderer.render(
+            if let Some(t) = &g.target
+                && let Err(e) = renderer.render(
                     &rs.device,
                     &rs.queue,
                     &t.view,
                     &scene,
                     &self.ui.viewport.camera,
-                );
+                )
+            {
+                self.error = Some(AppError::Input(e.to_string()));
+                el.exit();
+                return;
             }
         }
 
@@ -207,6 +224,7 @@ impl WindowApp {
         let ui = &mut self.ui;
         if let Some(path) = ui.screenshot_request.take() {
             let adapter = g.adapter.clone();
+            let errors = self.screenshot_errors.clone();
             self.ctx
                 .request_screenshot(move |img| match save_color_image(&img, &path) {
                     Ok(()) => eprintln!(
@@ -215,7 +233,10 @@ impl WindowApp {
                         img.size[0],
                         img.size[1]
                     ),
-                    Err(e) => eprintln!("srcbot: cannot save screenshot {}: {e}", path.display()),
+                    Err(e) => errors
+                        .lock()
+                        .unwrap_or_else(std::sync::PoisonError::into_inner)
+                        .push(format!("cannot save screenshot {}: {e}", path.display())),
                 });
         }
         let mut out = self.ctx.run_ui(raw, |eui| ui.show(eui, tex));
@@ -251,7 +272,15 @@ pub fn save_color_image(img: &egui::ColorImage, path: &std::path::Path) -> Resul
     }
     let im = image::RgbaImage::from_raw(w as u32, h as u32, buf)
         .ok_or_else(|| "screenshot has the wrong size".to_string())?;
-    im.save(path).map_err(|e| e.to_string())
+    let format = image::ImageFormat::from_path(path)
+        .map_err(|_| "expected a file name ending in .png".to_string())?;
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    im.write_to(&mut bytes, format).map_err(|e| e.to_string())?;
+    // Through a temporary file renamed into place: no half-written image.
+    crate::files::write_atomic(path, &[], |w| w.write_all(bytes.get_ref())).map_err(|e| match e {
+        crate::files::OutputError::Io { err, .. } => err.to_string(),
+        other => other.to_string(),
+    })
 }
 
 impl ApplicationHandler for WindowApp {

@@ -143,6 +143,10 @@ impl StageBars {
     }
 }
 
+/// Most worker threads `--threads` takes (more than any machine's cores is
+/// a typo).
+pub const MAX_THREADS: usize = 1024;
+
 /// Run `srcbot discrepancy`.
 pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
     if a.out.exists() && !a.out.is_dir() {
@@ -151,6 +155,17 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
             a.out.display()
         );
     }
+    if !(1..=MAX_THREADS).contains(&a.threads) {
+        bail!(
+            "--threads {}: expected 1 to {MAX_THREADS} worker threads",
+            a.threads
+        );
+    }
+    // A report that would replace an input is refused before the work.
+    super::report::check_report_dir(
+        &a.out,
+        &[std::path::Path::new(&a.scenario), a.measured.as_path()],
+    )?;
     let sc = Scenario::resolve(&a.scenario)?;
     let m = Measured::load(&a.measured)?;
     m.check_guiders(sc.robot.guiders, &a.measured.display().to_string())?;
@@ -191,7 +206,7 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
     let inputs = [std::path::Path::new(&a.scenario), a.measured.as_path()];
     let files = super::report::write_report(&a.out, &sc, &m, &out, &inputs)
         .with_context(|| format!("writing the report to {}", a.out.display()))?;
-    println!(
+    crate::outln!(
         "{}: judging-window gap {:.2} {u} -> {:.2} {u} ({} simulations, {:.1} s); wrote {}",
         out.verdict(),
         out.nominal_holdout.overall_mm,
@@ -200,7 +215,7 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
         out.wall_s,
         files.join(", "),
         u = out.nominal_holdout.overall_unit
-    );
+    )?;
     Ok(())
 }
 
@@ -236,19 +251,23 @@ pub fn synth_cmd(a: SynthArgs) -> Result<()> {
     crate::files::check_not_input(&a.out, &[input])?;
     let m = synth(&sc, &opts).with_context(|| format!("synthesising {}", a.scenario))?;
     crate::files::write_atomic(&a.out, &[input], |w| w.write_all(m.to_csv().as_bytes()))?;
-    println!(
+    crate::outln!(
         "{}: {} samples of {} columns, wrote {}",
         a.scenario,
         m.times.len(),
         m.channels.len(),
         a.out.display()
-    );
+    )?;
     Ok(())
 }
 
 /// Run `srcbot identify-stiffness`.
 pub fn identify_stiffness(a: StiffnessArgs) -> Result<()> {
     let text = super::stiffness::identify_file(&a.data, a.segment_length)?;
-    print!("{text}");
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(crate::text::StdoutError)?;
     Ok(())
 }

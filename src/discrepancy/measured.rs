@@ -269,7 +269,14 @@ impl Measured {
             let Some(rest) = line.trim_start().strip_prefix('#') else {
                 continue;
             };
-            let Some(list) = rest.trim_start().strip_prefix("resolution:") else {
+            // The keyword in any case (`# Resolution:` too).
+            let rest = rest.trim_start();
+            let keyword = "resolution:";
+            let Some(list) = rest
+                .get(..keyword.len())
+                .filter(|k| k.eq_ignore_ascii_case(keyword))
+                .map(|_| &rest[keyword.len()..])
+            else {
                 continue;
             };
             for item in list.split_whitespace() {

@@ -730,8 +730,37 @@ pub fn write_rrd(path: &Path, sc: &Scenario, m: &Measured, out: &Outcome) -> Res
     rec.close().map_err(|e| err(&e))
 }
 
+/// The files of a report folder, besides `scenario.toml` and
+/// `measured.csv` (which are skipped where an input already is that file).
+pub const REPORT_FILES: [&str; 10] = [
+    "report.md",
+    "summary.json",
+    "augmented.toml",
+    "tracks.png",
+    "tracks.svg",
+    "residuals.png",
+    "residuals.svg",
+    "exposure.png",
+    "exposure.svg",
+    "runs.rrd",
+];
+
+/// Checks, before any work, that a report into `dir` would replace none of
+/// `inputs` (its own files other than `scenario.toml` and `measured.csv`,
+/// which are left as they are where they are inputs).
+pub fn check_report_dir(dir: &Path, inputs: &[&Path]) -> Result<(), crate::files::OutputError> {
+    for name in REPORT_FILES {
+        crate::files::check_not_input(&dir.join(name), inputs)?;
+    }
+    Ok(())
+}
+
 /// Write the whole report into `dir` (created if needed); returns the file
-/// names written.
+/// names written. The report is made in a temporary folder beside `dir`
+/// and moved into place only when every file is complete: a missing `dir`
+/// is that folder renamed in one step; an existing one is swapped with it,
+/// its other files (inputs among them) moved into the new folder. Any
+/// failure before that leaves `dir` exactly as it was.
 pub fn write_report(
     dir: &Path,
     sc: &Scenario,
@@ -739,15 +768,74 @@ pub fn write_report(
     out: &Outcome,
     inputs: &[&Path],
 ) -> std::io::Result<Vec<String>> {
-    std::fs::create_dir_all(dir)?;
+    check_report_dir(dir, inputs).map_err(std::io::Error::other)?;
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "report".into());
+    let parent = match dir.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) => d.to_path_buf(),
+        None => std::path::PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent)?;
+    let staging = parent.join(format!(".{name}.{}.partial", std::process::id()));
+    let _ = std::fs::remove_dir_all(&staging);
+    std::fs::create_dir(&staging)?;
+    let written = match write_report_files(&staging, sc, m, out, dir, inputs) {
+        Ok(names) => names,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            return Err(e);
+        }
+    };
+    if let Err(e) = move_into_place(&staging, dir, &parent, &name) {
+        let _ = std::fs::remove_dir_all(&staging);
+        return Err(e);
+    }
+    Ok(written
+        .iter()
+        .map(|n| dir.join(n).display().to_string())
+        .collect())
+}
+
+/// Puts the complete report folder `staging` at `dir`.
+fn move_into_place(staging: &Path, dir: &Path, parent: &Path, name: &str) -> std::io::Result<()> {
+    if !dir.exists() {
+        return std::fs::rename(staging, dir);
+    }
+    // Swap: the old folder aside, the new one in, then whatever of the old
+    // one the new report does not replace (an input, the user's notes) back.
+    let old = parent.join(format!(".{name}.{}.old", std::process::id()));
+    let _ = std::fs::remove_dir_all(&old);
+    std::fs::rename(dir, &old)?;
+    if let Err(e) = std::fs::rename(staging, dir) {
+        std::fs::rename(&old, dir)?;
+        return Err(e);
+    }
+    for e in std::fs::read_dir(&old)?.flatten() {
+        let target = dir.join(e.file_name());
+        if !target.exists() {
+            std::fs::rename(e.path(), &target)?;
+        }
+    }
+    std::fs::remove_dir_all(&old)
+}
+
+/// Writes every report file into `staging`; `dir` is the report's final
+/// folder, where an input may already be `scenario.toml` or `measured.csv`.
+/// Returns the names written.
+fn write_report_files(
+    staging: &Path,
+    sc: &Scenario,
+    m: &Measured,
+    out: &Outcome,
+    dir: &Path,
+    inputs: &[&Path],
+) -> std::io::Result<Vec<String>> {
     let mut files = Vec::new();
-    // Each file through a temporary one renamed into place, never over one
-    // of the run's inputs.
     let mut write = |name: &str, bytes: &[u8]| -> std::io::Result<()> {
-        let path = dir.join(name);
-        crate::files::write_atomic(&path, inputs, |w| w.write_all(bytes))
-            .map_err(std::io::Error::other)?;
-        files.push(path.display().to_string());
+        std::fs::write(staging.join(name), bytes)?;
+        files.push(name.to_owned());
         Ok(())
     };
     write("report.md", markdown(sc, m, out).as_bytes())?;
@@ -788,14 +876,7 @@ pub fn write_report(
         write(&format!("{name}.png"), png.get_ref())?;
         write(&format!("{name}.svg"), fig.svg.as_bytes())?;
     }
-    let rrd = dir.join("runs.rrd");
-    crate::files::check_not_input(&rrd, inputs).map_err(std::io::Error::other)?;
-    let partial = dir.join("runs.rrd.partial");
-    if let Err(e) = write_rrd(&partial, sc, m, out) {
-        let _ = std::fs::remove_file(&partial);
-        return Err(std::io::Error::other(e));
-    }
-    std::fs::rename(&partial, &rrd)?;
-    files.push(rrd.display().to_string());
+    write_rrd(&staging.join("runs.rrd"), sc, m, out).map_err(std::io::Error::other)?;
+    files.push("runs.rrd".to_owned());
     Ok(files)
 }

@@ -1096,6 +1096,8 @@ pub fn run_workflow(
     let mut effects: Vec<&'static EffectSpec> = LIBRARY
         .iter()
         .filter(|e| !e.nuisance && opts.candidates.contains(&e.name))
+        // Its three factors are those of a three-cable robot's cables.
+        .filter(|e| e.name != "cable_moment_arm" || scenario.robot.cable_count() <= 3)
         .collect();
     let frame_effect = opts.register.then(|| {
         effects.push(library::spec("measurement_frame").expect("in the library"));

@@ -592,7 +592,10 @@ impl<T: Transport> Bridge<T> {
         // 6. Status 1: round-robin at status_poll_hz per motor; a motor whose
         //    status is unknown is asked every cycle.
         let n = self.motors.len();
-        let interval = Duration::from_secs_f64(1.0 / (self.cfg.status_poll_hz * n as f64));
+        // A validated config keeps this at most 1/MIN_STATUS_POLL_HZ (10 s).
+        let interval = Duration::try_from_secs_f64(1.0 / (self.cfg.status_poll_hz * n as f64))
+            .unwrap_or(Duration::from_secs(10))
+            .min(Duration::from_secs(10));
         let mut polled = vec![false; n];
         if now >= self.next_poll_at {
             let i = self.poll_index;

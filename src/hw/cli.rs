@@ -130,20 +130,29 @@ pub fn stop_all(transport: &mut dyn Transport, ids: &[u8]) -> Result<(), Transpo
 /// `--emulator`: a stop must not fail for want of a flag.
 pub const DEFAULT_STOP_INTERFACE: &str = "can0";
 
-/// The motors `srcbot hw stop` turns off, and why those.
+/// Every motor ID a bus can hold, 1..=32: `srcbot hw stop` sends 0x80 to
+/// each of them, whatever a config says, so a motor at an ID the config does
+/// not name (or a config that cannot be read) never keeps it running.
+pub fn every_motor_id() -> Vec<u8> {
+    (MIN_MOTOR_ID..=MAX_MOTOR_ID).collect()
+}
+
+/// What the config of `srcbot hw stop` says about the motors just stopped.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StopPlan {
-    /// Motor IDs to send 0x80 to.
+    /// Motor IDs the stop sent 0x80 to: always every ID 1..=32.
     pub ids: Vec<u8>,
+    /// The config's own motor IDs, when a config was given and loaded.
+    pub config_ids: Option<Vec<u8>>,
     /// Why the config could not be used, when one was given and did not
-    /// load: the plan is then every ID 1..=32.
+    /// load (that changes nothing about the stop).
     pub config_error: Option<ConfigError>,
 }
 
 impl StopPlan {
     /// The IDs in words: `motors [1, 2, 3]` or `every ID 1..=32`.
     pub fn describe(&self) -> String {
-        if self.ids == (MIN_MOTOR_ID..=MAX_MOTOR_ID).collect::<Vec<_>>() {
+        if self.ids == every_motor_id() {
             format!("every ID {MIN_MOTOR_ID}..={MAX_MOTOR_ID}")
         } else {
             format!("motors {:?}", self.ids)
@@ -151,25 +160,41 @@ impl StopPlan {
     }
 }
 
-/// The motors to stop for an optional hardware config file: the config's
-/// motor IDs when it loads and validates; every ID 1..=32 without a config
-/// or when it cannot be read or is invalid (a broken config must never
-/// prevent a stop: motor off to an ID no motor has is harmless).
+/// The report of a stop for an optional hardware config file: the stop
+/// itself always went to every ID 1..=32; the config, when it loads and
+/// validates, names which of them are this rig's motors. The config is read
+/// as a regular file of bounded size only ([`HardwareConfig::load`]): a FIFO
+/// or a device is refused at once, never waited on.
 pub fn stop_plan(config: Option<&Path>) -> StopPlan {
-    let every = || (MIN_MOTOR_ID..=MAX_MOTOR_ID).collect();
-    match config.map(HardwareConfig::load) {
-        None => StopPlan {
-            ids: every(),
-            config_error: None,
-        },
-        Some(Ok(cfg)) => StopPlan {
-            ids: cfg.motor_ids.to_vec(),
-            config_error: None,
-        },
-        Some(Err(e)) => StopPlan {
-            ids: every(),
-            config_error: Some(e),
-        },
+    let (config_ids, config_error) = match config.map(HardwareConfig::load) {
+        None => (None, None),
+        Some(Ok(cfg)) => (Some(cfg.motor_ids.to_vec()), None),
+        Some(Err(e)) => (None, Some(e)),
+    };
+    StopPlan {
+        ids: every_motor_id(),
+        config_ids,
+        config_error,
+    }
+}
+
+/// What [`emergency_stop`] did.
+#[derive(Debug)]
+pub struct StopOutcome {
+    /// The first send that failed (every ID was still tried).
+    pub sent: Result<(), TransportError>,
+    /// What the config says about the motors stopped.
+    pub plan: StopPlan,
+}
+
+/// The emergency stop: sends 0x80 (motor off) to every ID 1..=32 first, and
+/// only then reads the optional config, to report which of them are the
+/// rig's motors. Nothing it reads can delay the frames.
+pub fn emergency_stop(transport: &mut dyn Transport, config: Option<&Path>) -> StopOutcome {
+    let sent = stop_all(transport, &every_motor_id());
+    StopOutcome {
+        sent,
+        plan: stop_plan(config),
     }
 }
 

@@ -33,6 +33,20 @@ pub const DEFAULT_CYCLE_MS: u32 = 2;
 pub const DEFAULT_WATCHDOG_MS: u32 = 50;
 /// Default [`HardwareConfig::status_poll_hz`], Hz.
 pub const DEFAULT_STATUS_POLL_HZ: f64 = 10.0;
+/// Smallest [`HardwareConfig::status_poll_hz`], Hz: each motor's error bits
+/// are read at least every 10 s (a lower rate would leave a fault unseen for
+/// longer, and its period would not fit a timer).
+pub const MIN_STATUS_POLL_HZ: f64 = 0.1;
+/// Smallest [`HardwareConfig::slew_limit_n_per_s`], N/s: below it a force
+/// change of a few newtons would take minutes.
+pub const MIN_SLEW_LIMIT_N_PER_S: f64 = 0.1;
+/// Smallest [`HardwareConfig::spool_radius_m`], m: a thinner spool cannot
+/// wind a cable, and the force-to-current factor `r/(Kt·η)` would round
+/// every command to no current.
+pub const MIN_SPOOL_RADIUS_M: f64 = 1e-3;
+/// Largest [`HardwareConfig::torque_constant_nm_per_a`], N·m/A: ten times
+/// the largest RMD-X actuators' (X15 ≈ 10 N·m/A at the output).
+pub const MAX_TORQUE_CONSTANT_NM_PER_A: f64 = 100.0;
 /// Default [`HardwareConfig::max_temperature_c`], °C.
 pub const DEFAULT_MAX_TEMPERATURE_C: f64 = 70.0;
 /// Default [`HardwareConfig::max_missed_replies`].
@@ -281,15 +295,17 @@ impl HardwareConfig {
         }
     }
 
-    /// Reads, parses and validates a config file.
+    /// Reads, parses and validates a config file: a regular file of at most
+    /// [`crate::files::MAX_INPUT_BYTES`] (a FIFO or a device is refused
+    /// without being opened, so loading never waits).
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+        let text = crate::files::read_regular_input(path).map_err(|e| ConfigError {
             file: file.clone(),
             line: None,
             key: None,
             kind: ConfigErrorKind::Io,
-            message: format!("cannot read the hardware config: {e}"),
+            message: e,
         })?;
         Self::from_toml_str(&text, &file)
     }
@@ -301,7 +317,7 @@ impl HardwareConfig {
             line: e.span().map(|s| line_of(text, s.start)),
             key: None,
             kind: ConfigErrorKind::Syntax,
-            message: e.message().trim().to_owned(),
+            message: crate::text::plain_words(e.message().trim()),
         })?;
         let mut spans = Spans::new();
         let empty = Spans::new();
@@ -523,7 +539,16 @@ impl HardwareConfig {
                 "spool_radius_m",
                 format!(
                     "expected at most 0.5 m (is it in mm?), got {}",
-                    self.spool_radius_m
+                    crate::text::num(self.spool_radius_m)
+                ),
+            ));
+        }
+        if self.spool_radius_m < MIN_SPOOL_RADIUS_M {
+            return Err(ctx.err(
+                "spool_radius_m",
+                format!(
+                    "expected at least {MIN_SPOOL_RADIUS_M} m (a 1 mm spool), got {}",
+                    crate::text::num(self.spool_radius_m)
                 ),
             ));
         }
@@ -532,6 +557,15 @@ impl HardwareConfig {
             self.torque_constant_nm_per_a,
             "N·m/A",
         )?;
+        if self.torque_constant_nm_per_a > MAX_TORQUE_CONSTANT_NM_PER_A {
+            return Err(ctx.err(
+                "torque_constant_nm_per_a",
+                format!(
+                    "expected at most {MAX_TORQUE_CONSTANT_NM_PER_A} N·m/A (RMD-X8 V2: about 2.09), got {}",
+                    crate::text::num(self.torque_constant_nm_per_a)
+                ),
+            ));
+        }
         if !(self.efficiency.is_finite() && self.efficiency > 0.0 && self.efficiency <= 1.0) {
             return Err(ctx.err(
                 "efficiency",
@@ -548,7 +582,7 @@ impl HardwareConfig {
                 "current_limit_a",
                 format!(
                     "expected at most {max_a} A (the motor's peak current), got {}",
-                    self.current_limit_a
+                    crate::text::num(self.current_limit_a)
                 ),
             ));
         }
@@ -568,6 +602,15 @@ impl HardwareConfig {
             ));
         }
         positive("slew_limit_n_per_s", self.slew_limit_n_per_s, "N/s")?;
+        if self.slew_limit_n_per_s < MIN_SLEW_LIMIT_N_PER_S {
+            return Err(ctx.err(
+                "slew_limit_n_per_s",
+                format!(
+                    "expected at least {MIN_SLEW_LIMIT_N_PER_S} N/s, got {}",
+                    crate::text::num(self.slew_limit_n_per_s)
+                ),
+            ));
+        }
         if !(self.pretension_n.is_finite()
             && self.pretension_n >= 0.0
             && self.pretension_n < self.force_limit_n)
@@ -598,6 +641,15 @@ impl HardwareConfig {
             ));
         }
         positive("status_poll_hz", self.status_poll_hz, "Hz")?;
+        if self.status_poll_hz < MIN_STATUS_POLL_HZ {
+            return Err(ctx.err(
+                "status_poll_hz",
+                format!(
+                    "expected at least {MIN_STATUS_POLL_HZ} Hz (error bits read every 10 s), got {}",
+                    crate::text::num(self.status_poll_hz)
+                ),
+            ));
+        }
         let motors = self.motor_ids.len();
         let max_hz = 1000.0 / f64::from(self.cycle_ms) / motors as f64;
         if self.status_poll_hz > max_hz {
@@ -605,7 +657,7 @@ impl HardwareConfig {
                 "status_poll_hz",
                 format!(
                     "expected at most {max_hz:.1} Hz (one status poll per cycle for {motors} motors), got {}",
-                    self.status_poll_hz
+                    crate::text::num(self.status_poll_hz)
                 ),
             ));
         }

@@ -42,14 +42,30 @@ pub struct BadLines {
     pub non_numeric: u64,
     /// Fewer or more fields than the header names.
     pub truncated: u64,
-    /// A sample before any header, or a header that cannot be read.
+    /// A sample before any header, or a header that cannot be read or
+    /// names a guider the robot does not have.
     pub no_header: u64,
+    /// A coordinate farther than [`MAX_POSITION_M`] from the origin, or a
+    /// time beyond [`MAX_TIME_S`].
+    pub out_of_range: u64,
 }
+
+/// Largest coordinate a sample may have, m: a tracker's working volume is
+/// metres, so anything farther is a unit mistake or garbage.
+pub const MAX_POSITION_M: f64 = 100.0;
+/// Largest magnitude of a sample's time, s: about 317 years, so that a
+/// Unix clock in s (1.7·10⁹) passes and one in ms or ns does not.
+pub const MAX_TIME_S: f64 = 1e10;
 
 impl BadLines {
     /// All skipped lines.
     pub fn total(&self) -> u64 {
-        self.out_of_order + self.duplicated + self.non_numeric + self.truncated + self.no_header
+        self.out_of_order
+            + self.duplicated
+            + self.non_numeric
+            + self.truncated
+            + self.no_header
+            + self.out_of_range
     }
 }
 
@@ -65,6 +81,9 @@ pub struct TrackerParser {
     warned: bool,
     source: String,
     samples: Vec<PositionSample>,
+    /// The robot's guider count: a header naming a guider above it is
+    /// refused (None: any guider).
+    max_guider: Option<usize>,
 }
 
 /// Per header column after `t`: (guider, axis 0..3); and the guiders.
@@ -110,6 +129,30 @@ impl TrackerParser {
         }
     }
 
+    /// A parser for a robot of `guiders` guiders: a header that names a
+    /// guider above that is skipped, and so are the samples under it.
+    pub fn for_robot(source: &str, guiders: usize) -> Self {
+        Self {
+            max_guider: Some(guiders),
+            ..Self::new(source)
+        }
+    }
+
+    /// The stream starts again from its beginning (a file truncated and
+    /// rewritten): the samples read so far belong to the old stream and are
+    /// dropped, with the header and the partial line.
+    pub fn restart(&mut self) {
+        self.columns = None;
+        self.guiders.clear();
+        self.partial.clear();
+        self.last_t = None;
+        self.samples.clear();
+        eprintln!(
+            "srcbot: tracker {}: the file got shorter (rewritten): reading it again from its start",
+            self.source
+        );
+    }
+
     /// Bytes as they arrived; complete lines are parsed, a trailing partial
     /// line waits for the rest.
     pub fn feed(&mut self, bytes: &[u8]) {
@@ -149,12 +192,28 @@ impl TrackerParser {
     }
 
     fn line(&mut self, line: &str) {
-        let l = line.trim();
+        // A byte-order mark (an editor's, at the file's start) is not text.
+        let l = line.trim().trim_start_matches('\u{feff}').trim_start();
         if l.is_empty() || l.starts_with('#') {
             return;
         }
         if l.starts_with('t') {
             match parse_header(l) {
+                Some((_, g))
+                    if self
+                        .max_guider
+                        .is_some_and(|n| g.last().is_some_and(|&top| top > n)) =>
+                {
+                    // Its samples are skipped as samples without a header.
+                    self.columns = None;
+                    let n = self.max_guider.unwrap_or(0);
+                    let top = g.last().copied().unwrap_or(0);
+                    self.skip(
+                        &format!("header names guider {top}, the robot has guiders 1 to {n}"),
+                        l,
+                        |b| &mut b.no_header,
+                    );
+                }
                 Some((c, g)) => {
                     self.columns = Some(c);
                     self.guiders = g;
@@ -185,6 +244,14 @@ impl TrackerParser {
             }
         }
         let t = vals[0];
+        if t.abs() > MAX_TIME_S || vals[1..].iter().any(|v| v.abs() > MAX_POSITION_M) {
+            self.skip(
+                "a time beyond 1e10 s or a coordinate beyond 100 m (expected s and m)",
+                l,
+                |b| &mut b.out_of_range,
+            );
+            return;
+        }
         if let Some(last) = self.last_t {
             if t == last {
                 self.skip("duplicate time", l, |b| &mut b.duplicated);
@@ -262,11 +329,24 @@ impl TrackerReader {
     /// does not exist yet is waited for; a UDP address that cannot be bound
     /// is an error.
     pub fn start(source: TrackerSource) -> std::io::Result<Self> {
+        Self::start_with(source, None)
+    }
+
+    /// [`TrackerReader::start`] for a robot of `guiders` guiders (see
+    /// [`TrackerParser::for_robot`]).
+    pub fn start_for_robot(source: TrackerSource, guiders: usize) -> std::io::Result<Self> {
+        Self::start_with(source, Some(guiders))
+    }
+
+    fn start_with(source: TrackerSource, guiders: Option<usize>) -> std::io::Result<Self> {
         let name = match &source {
             TrackerSource::File(p) => p.display().to_string(),
             TrackerSource::Udp(a) => format!("udp://{a}"),
         };
-        let parser = Arc::new(Mutex::new(TrackerParser::new(&name)));
+        let parser = Arc::new(Mutex::new(match guiders {
+            Some(n) => TrackerParser::for_robot(&name, n),
+            None => TrackerParser::new(&name),
+        }));
         let stop = Arc::new(AtomicBool::new(false));
         let (p, s) = (parser.clone(), stop.clone());
         let thread = match source {
@@ -296,6 +376,12 @@ impl TrackerReader {
                             file = std::fs::File::open(&path).ok();
                         }
                         if let Some(f) = file.as_mut() {
+                            // Shorter than what was read: rewritten from its
+                            // start, so read it again from there.
+                            if f.metadata().is_ok_and(|m| m.len() < pos) {
+                                pos = 0;
+                                lock(&p).restart();
+                            }
                             // Read everything there is now.
                             while f.seek(SeekFrom::Start(pos)).is_ok() {
                                 match f.read(&mut buf) {

@@ -59,6 +59,31 @@ pub enum RenderError {
     /// Reading the rendered image back failed.
     #[error("reading the rendered image back failed: {0}")]
     Readback(String),
+    /// More guiders than the renderer draws.
+    #[error(
+        "a robot of {guiders} guiders: the renderer draws at most {max} guiders \
+         (its meshes would not fit the GPU's buffers)"
+    )]
+    TooManyGuiders {
+        /// Guiders in the scene.
+        guiders: usize,
+        /// The most it draws.
+        max: usize,
+    },
+    /// The scene tessellates into a buffer larger than the device allows.
+    #[error(
+        "the scene of {guiders} guiders needs a {} MiB mesh buffer, above the device's {} MiB",
+        bytes.div_ceil(1 << 20),
+        max_bytes >> 20
+    )]
+    SceneTooLarge {
+        /// Guiders in the scene.
+        guiders: usize,
+        /// Bytes of the largest buffer the scene needs.
+        bytes: u64,
+        /// The device's largest buffer, bytes.
+        max_bytes: u64,
+    },
 }
 
 /// Description of an adapter, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu, driver llvmpipe)`.
@@ -278,7 +303,7 @@ impl Offscreen {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("srcbot offscreen frame"),
             });
-        renderer.encode(&self.device, &self.queue, &mut encoder, view, scene, camera);
+        renderer.encode(&self.device, &self.queue, &mut encoder, view, scene, camera)?;
         encoder.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
                 texture,

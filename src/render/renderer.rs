@@ -11,6 +11,7 @@ use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
 
 use super::mesh::{Mesh, SceneMeshes, Vertex, to_linear};
+use super::offscreen::RenderError;
 use super::scene::{OrbitCamera, Scene};
 
 /// Depth buffer format.
@@ -27,6 +28,50 @@ struct Globals {
 }
 
 /// A GPU vertex + index buffer pair that grows as needed.
+/// Largest vertex or index buffer the renderer uploads, bytes: wgpu's
+/// downlevel default `max_buffer_size` (256 MiB), which is what
+/// [`crate::render::Offscreen`] asks its device for.
+pub const MAX_BUFFER_BYTES: u64 = 256 << 20;
+
+/// Most guiders a scene may have for the renderer to draw it within
+/// [`MAX_BUFFER_BYTES`], with the largest cable count and every part shown
+/// (a unit test builds that scene and checks that its buffers fit).
+pub const MAX_DRAWN_GUIDERS: usize = 1000;
+
+/// Bytes of the largest vertex or index buffer `meshes` needs.
+fn largest_buffer(meshes: &SceneMeshes) -> u64 {
+    [&meshes.opaque, &meshes.translucent, &meshes.lines]
+        .iter()
+        .flat_map(|m| {
+            [
+                (m.vertices.len() * std::mem::size_of::<Vertex>()) as u64,
+                (m.indices.len() * std::mem::size_of::<u32>()) as u64,
+            ]
+        })
+        .max()
+        .unwrap_or(0)
+}
+
+/// Bytes of the largest vertex or index buffer the renderer needs for
+/// `scene` (it tessellates the scene on the CPU to count them).
+pub fn largest_buffer_bytes(scene: &Scene) -> u64 {
+    let mut meshes = SceneMeshes::default();
+    meshes.build(scene);
+    largest_buffer(&meshes)
+}
+
+/// Refuses a scene the renderer cannot draw before anything is built: more
+/// than [`MAX_DRAWN_GUIDERS`] guiders.
+pub fn check_drawable(guiders: usize) -> Result<(), RenderError> {
+    if guiders > MAX_DRAWN_GUIDERS {
+        return Err(RenderError::TooManyGuiders {
+            guiders,
+            max: MAX_DRAWN_GUIDERS,
+        });
+    }
+    Ok(())
+}
+
 struct GpuMesh {
     label: &'static str,
     vertex: wgpu::Buffer,
@@ -61,12 +106,15 @@ impl GpuMesh {
     fn upload(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, mesh: &Mesh) {
         let vbytes: &[u8] = bytemuck::cast_slice(&mesh.vertices);
         let ibytes: &[u8] = bytemuck::cast_slice(&mesh.indices);
+        // Grown to a power of two, but never past the device's largest
+        // buffer (the caller has checked that the bytes fit).
+        let max = device.limits().max_buffer_size;
         if vbytes.len() as u64 > self.vertex.size() {
-            let size = (vbytes.len() as u64).next_power_of_two();
+            let size = (vbytes.len() as u64).next_power_of_two().min(max);
             self.vertex = Self::buffer(device, self.label, wgpu::BufferUsages::VERTEX, size);
         }
         if ibytes.len() as u64 > self.index.size() {
-            let size = (ibytes.len() as u64).next_power_of_two();
+            let size = (ibytes.len() as u64).next_power_of_two().min(max);
             self.index = Self::buffer(device, self.label, wgpu::BufferUsages::INDEX, size);
         }
         if !vbytes.is_empty() {
@@ -324,6 +372,8 @@ impl Renderer {
 
     /// Draws `scene` from `camera` into `view` (which must have this
     /// renderer's colour format and size) and submits the work to `queue`.
+    /// A scene whose meshes exceed the device's largest buffer is refused
+    /// ([`RenderError::SceneTooLarge`]) and nothing is drawn.
     pub fn render(
         &mut self,
         device: &wgpu::Device,
@@ -331,12 +381,13 @@ impl Renderer {
         view: &wgpu::TextureView,
         scene: &Scene,
         camera: &OrbitCamera,
-    ) {
+    ) -> Result<(), RenderError> {
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("srcbot frame"),
         });
-        self.encode(device, queue, &mut encoder, view, scene, camera);
+        self.encode(device, queue, &mut encoder, view, scene, camera)?;
         queue.submit(Some(encoder.finish()));
+        Ok(())
     }
 
     /// Like [`Renderer::render`] but records into the caller's `encoder`
@@ -349,8 +400,18 @@ impl Renderer {
         view: &wgpu::TextureView,
         scene: &Scene,
         camera: &OrbitCamera,
-    ) {
+    ) -> Result<(), RenderError> {
+        check_drawable(scene.guiders.len())?;
         self.meshes.build(scene);
+        let max_bytes = device.limits().max_buffer_size;
+        let bytes = largest_buffer(&self.meshes);
+        if bytes > max_bytes {
+            return Err(RenderError::SceneTooLarge {
+                guiders: scene.guiders.len(),
+                bytes,
+                max_bytes,
+            });
+        }
         self.gpu_opaque.upload(device, queue, &self.meshes.opaque);
         self.gpu_translucent
             .upload(device, queue, &self.meshes.translucent);
@@ -430,5 +491,6 @@ impl Renderer {
         self.gpu_opaque.draw(&mut pass);
         pass.set_pipeline(&self.translucent_pipeline);
         self.gpu_translucent.draw(&mut pass);
+        Ok(())
     }
 }

@@ -206,6 +206,37 @@ pub struct Recorder {
     frames: u64,
     /// Chamber tube topology (shared by every chamber).
     tube_indices: Vec<[u32; 3]>,
+    /// `.rrd` files being written, as (temporary file, final path): each is
+    /// renamed into place when the recorder closes cleanly and removed
+    /// otherwise, so a failed run never leaves a truncated recording.
+    pending: Vec<(PathBuf, PathBuf)>,
+}
+
+/// The temporary file beside `path` that a recording is written to.
+fn partial_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "recording.rrd".into());
+    let tmp = format!(".{name}.{}.partial", std::process::id());
+    match path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) => d.join(tmp),
+        None => PathBuf::from(tmp),
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        // Not closed (an error or a panic on the way): the streams go
+        // first, then the incomplete files.
+        for rec in &self.streams {
+            rec.disconnect();
+        }
+        self.streams.clear();
+        for (tmp, _) in self.pending.drain(..) {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
 }
 
 impl std::fmt::Debug for Recorder {
@@ -244,6 +275,7 @@ impl Recorder {
         let app_id = rerun::ApplicationId::try_new(options.application_id.clone())
             .map_err(|e| RrError::BadAppId(e.to_string()))?;
         let mut streams = Vec::new();
+        let mut pending = Vec::new();
         for target in targets {
             let mut builder = RecordingStreamBuilder::new(app_id.clone()).enabled(true);
             if let Some(id) = &options.recording_id {
@@ -251,10 +283,22 @@ impl Recorder {
             }
             match target {
                 Target::File(path) => {
-                    let rec = builder.save(path).map_err(|e| RrError::Create {
+                    // A device or FIFO is written directly; a file through
+                    // a temporary file renamed at close.
+                    let special =
+                        std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir());
+                    let write_to = if special {
+                        path.clone()
+                    } else {
+                        partial_path(path)
+                    };
+                    let rec = builder.save(&write_to).map_err(|e| RrError::Create {
                         path: path.clone(),
                         reason: e.to_string(),
                     })?;
+                    if !special {
+                        pending.push((write_to, path.clone()));
+                    }
                     streams.push(rec);
                 }
                 Target::Viewer(url) => {
@@ -286,6 +330,7 @@ impl Recorder {
             last_forces: None,
             frames: 0,
             tube_indices,
+            pending,
         })
     }
 
@@ -640,7 +685,7 @@ impl Recorder {
 
     /// Flushes and closes every stream (an `.rrd` file is complete when this
     /// returns).
-    pub fn close(self) -> Result<(), RrError> {
+    pub fn close(mut self) -> Result<(), RrError> {
         let res = self.flush();
         // Disconnecting drops each stream's sink now: a file gets its
         // footer, a viewer connection is flushed and closed (the sink waits
@@ -648,8 +693,19 @@ impl Recorder {
         for rec in &self.streams {
             rec.disconnect();
         }
-        drop(self.streams);
-        res
+        self.streams.clear();
+        res?;
+        // Complete: each file into place (dropping `self` removes any left).
+        while let Some((tmp, path)) = self.pending.pop() {
+            if let Err(e) = std::fs::rename(&tmp, &path) {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(RrError::Create {
+                    path,
+                    reason: e.to_string(),
+                });
+            }
+        }
+        Ok(())
     }
 }
 

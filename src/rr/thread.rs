@@ -36,6 +36,18 @@ impl std::fmt::Debug for LoggerThread {
     }
 }
 
+impl Drop for LoggerThread {
+    /// Dropped without [`LoggerThread::finish`] (an error on the way): the
+    /// thread ends and its recorder is dropped before this returns, so an
+    /// unfinished recording is removed before the process may exit.
+    fn drop(&mut self) {
+        drop(self.tx.take());
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
 impl LoggerThread {
     /// Moves `recorder` to a new thread that logs frames of `model`.
     pub fn spawn(recorder: Recorder, model: Model) -> Result<Self, RrError> {

@@ -274,8 +274,8 @@ impl Effects {
         check(
             "viscous_damping",
             self.viscous_damping,
-            self.viscous_damping >= -damping_bending,
-            "extra bending damping in N·m·s/rad, ≥ -robot.damping_bending",
+            self.viscous_damping >= -damping_bending && self.viscous_damping <= 1e12,
+            "extra bending damping in N·m·s/rad, from -robot.damping_bending to 1e12",
         )?;
         for s in self.stiffness_scale {
             check(
@@ -439,6 +439,10 @@ pub struct InputShaper {
     before: Vec<f64>,
     lag_state: Vec<f64>,
     play_state: Vec<f64>,
+    /// The step of the latest [`InputShaper::apply`], s: the past's command
+    /// is taken to hold until one step before the first one, and the delayed
+    /// command is linear in between.
+    dt: f64,
 }
 
 /// `v` padded with zeros to `len` entries.
@@ -467,6 +471,7 @@ impl InputShaper {
             lag_state: past.clone(),
             before: past,
             play_state,
+            dt: 0.0,
         }
     }
 
@@ -493,6 +498,16 @@ impl InputShaper {
             return padded(&self.before, len);
         };
         if td < first.0 {
+            // Between the past (held until one step before the first
+            // command) and the first command, linear like the steps after
+            // it: a delay of a fraction of a step moves the command by that
+            // fraction, and one of 1e-300 s changes nothing.
+            let start = first.0 - self.dt;
+            if self.dt > 0.0 && td > start {
+                let s = (td - start) / self.dt;
+                let (a, b) = (padded(&self.before, len), padded(&first.1, len));
+                return (0..len).map(|k| a[k] + s * (b[k] - a[k])).collect();
+            }
             return padded(&self.before, len);
         }
         // Piecewise linear between the step commands: continuous in the delay.
@@ -529,6 +544,7 @@ impl InputShaper {
             .map(|f| f.max(0.0))
             .collect::<Vec<_>>();
         let mut u = command.clone();
+        self.dt = dt;
         if self.delay > 0.0 {
             self.history.push_back((t, command));
             // Keep one entry at or before t - delay.
@@ -557,5 +573,37 @@ impl InputShaper {
             u.copy_from_slice(&self.play_state[..len]);
         }
         u.into_iter().map(|f| (f - self.slack).max(0.0)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A command that steps from the past's 0 N to 10 N at t = 0, seen
+    /// through a delay `d`: the shaped command is piecewise linear between
+    /// step commands (the past held until t = -dt), so at t = 0 it reads
+    /// 10·(1 - d/dt) N. Exact in floating point for these fractions.
+    #[test]
+    fn a_delay_of_a_fraction_of_a_step_is_interpolated() {
+        let dt = 0.001;
+        let first = |d: f64| {
+            let e = Effects {
+                actuation_delay: d,
+                ..Effects::default()
+            };
+            let mut s = InputShaper::new(&e, vec![0.0]);
+            let u0 = s.apply(0.0, dt, vec![10.0])[0];
+            let u1 = s.apply(dt, dt, vec![10.0])[0];
+            (u0, u1)
+        };
+        // 1e-300 s is no delay at all.
+        assert_eq!(first(1e-300), (10.0, 10.0));
+        // A whole step: the past for one step, then the command.
+        assert_eq!(first(dt), (0.0, 10.0));
+        // A quarter step: a quarter of the way back towards the past.
+        let (u0, u1) = first(dt / 4.0);
+        assert!((u0 - 7.5).abs() < 1e-9, "{u0}");
+        assert_eq!(u1, 10.0);
     }
 }

@@ -20,6 +20,13 @@ pub use super::state::{
     first_three,
 };
 pub use super::validate::{MAX_GUIDERS, validate_robot, validate_settings};
+
+/// Most guiders the paper formulation accepts. It works with dense
+/// (3n)×(3n) matrices (mass, stiffness, damping, Jacobian), factorised
+/// every step: at 200 guiders 2.9 MB each and about 7·10⁷ flops per
+/// factorisation; at 10,000 one would need 7.2 GB, and 500 guiders already
+/// take seconds per step.
+pub const MAX_PAPER_GUIDERS: usize = 200;
 use nalgebra::{Matrix3, Vector3};
 
 /// The compiled, validated, immutable model.
@@ -185,6 +192,17 @@ impl Model {
                 ),
             });
         }
+        if formulation == Formulation::Paper && p.guiders > MAX_PAPER_GUIDERS {
+            return Err(ParamError {
+                key: "robot.guiders".into(),
+                value: p.guiders.to_string(),
+                expected: format!(
+                    "at most {MAX_PAPER_GUIDERS} guiders with model.formulation = \"paper\" \
+                     (its dense matrices grow with the square of the guiders and their \
+                     factorisation with the cube), or \"multibody\" for up to {MAX_GUIDERS}"
+                ),
+            });
+        }
         if formulation == Formulation::Paper && (!p.sections.is_empty() || !p.cables.is_empty()) {
             return Err(ParamError {
                 key: "model.formulation".into(),
@@ -213,6 +231,19 @@ impl Model {
                 ]
             },
         )?;
+        // The effect has one factor per cable of a three-cable robot; on a
+        // robot with more cables the others would silently keep 1.
+        if p.cable_count() > e.cable_moment_arm.len() && e.cable_moment_arm != [1.0; 3] {
+            return Err(ParamError {
+                key: "effects.cable_moment_arm".into(),
+                value: format!("{} factors", e.cable_moment_arm.len()),
+                expected: format!(
+                    "one factor per cable, but the robot has {} cables and the effect is \
+                     defined for robots of at most 3: leave it out for this robot",
+                    p.cable_count()
+                ),
+            });
+        }
         let cables = robot::cable_table(p, &layout, &e.cable_moment_arm)?;
         let dynamics = match formulation {
             Formulation::Paper => Dynamics::Paper {

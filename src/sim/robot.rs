@@ -274,7 +274,11 @@ fn routing(
         if !(h.start_deg.is_finite() && h.pitch_deg_per_m.is_finite()) {
             return Err(bad(
                 key("helix"),
-                format!("{h:?}"),
+                format!(
+                    "{{ start_deg = {}, pitch_deg_per_m = {} }}",
+                    crate::text::num(h.start_deg),
+                    crate::text::num(h.pitch_deg_per_m)
+                ),
                 "finite start_deg and pitch_deg_per_m",
             ));
         }

@@ -261,7 +261,7 @@ impl Scenario {
                 file: file.into(),
                 line,
                 column,
-                message: e.message().trim().to_string(),
+                message: crate::text::plain_words(e.message().trim()),
             }
         })?;
         shape_error(src, file, &sc, &[])?;
@@ -402,7 +402,7 @@ impl Scenario {
                     format!(
                         "actuation entry {}: t = {}: expected a time ≥ 0 in s",
                         i + 1,
-                        a.t
+                        crate::text::num(a.t)
                     ),
                 );
             }
@@ -414,8 +414,8 @@ impl Scenario {
                     format!(
                         "actuation entry {}: t = {} is before the previous entry's {}: expected times in increasing order",
                         i + 1,
-                        a.t,
-                        last
+                        crate::text::num(a.t),
+                        crate::text::num(last)
                     ),
                 );
             }
@@ -428,6 +428,19 @@ impl Scenario {
                         "actuation entry {}: t = {} is the previous entry's time too: expected one entry per time (the later one would hide the earlier)",
                         i + 1,
                         a.t
+                    ),
+                );
+            }
+            if a.t > self.sim.duration {
+                return err(
+                    "actuation",
+                    i,
+                    "t",
+                    format!(
+                        "actuation entry {}: t = {} s is after the run's end (sim.duration = {} s): expected entries within the run",
+                        i + 1,
+                        crate::text::num(a.t),
+                        crate::text::num(self.sim.duration)
                     ),
                 );
             }
@@ -451,8 +464,9 @@ impl Scenario {
                     i,
                     "forces",
                     format!(
-                        "actuation entry {}: force {f}: expected forces ≥ 0 N (cables only pull)",
-                        i + 1
+                        "actuation entry {}: force {}: expected forces ≥ 0 N (cables only pull)",
+                        i + 1,
+                        crate::text::num(*f)
                     ),
                 );
             }
@@ -480,6 +494,19 @@ impl Scenario {
                         i + 1,
                         e.t_end,
                         e.t_start
+                    ),
+                );
+            }
+            if e.t_start > self.sim.duration {
+                return err(
+                    "external",
+                    i,
+                    "t_start",
+                    format!(
+                        "external entry {}: t_start = {} s is after the run's end (sim.duration = {} s): expected entries within the run",
+                        i + 1,
+                        crate::text::num(e.t_start),
+                        crate::text::num(self.sim.duration)
                     ),
                 );
             }
@@ -523,6 +550,19 @@ impl Scenario {
                         "lock entry {}: t = {}: expected a time ≥ 0 s, in increasing order",
                         i + 1,
                         l.t
+                    ),
+                );
+            }
+            if l.t > self.sim.duration {
+                return err(
+                    "lock",
+                    i,
+                    "t",
+                    format!(
+                        "lock entry {}: t = {} s is after the run's end (sim.duration = {} s): expected entries within the run",
+                        i + 1,
+                        crate::text::num(l.t),
+                        crate::text::num(self.sim.duration)
                     ),
                 );
             }

@@ -115,13 +115,115 @@ pub fn validate_robot(p: &RobotParams) -> Result<(), ParamError> {
     check(
         "robot.lock_stiffness_factor",
         p.lock_stiffness_factor,
-        p.lock_stiffness_factor >= 0.0,
-        nonneg,
+        p.lock_stiffness_factor > 1.0,
+        "a factor > 1 (a locked segment is that many times stiffer; 1 or less would not lock)",
     )?;
+    // Magnitudes that pass the signs above but cannot make a finite model
+    // (a 5e-324 kg guider, a 1e9 m cable circle): the rates k/m and d/m of
+    // the dynamics overflow or the kinematics loses every digit.
+    for (key, v, lo, hi, unit) in [
+        (
+            "robot.segment_length",
+            p.segment_length,
+            1e-6,
+            MAX_LENGTH_M,
+            "m",
+        ),
+        (
+            "robot.cable_circle_diameter",
+            p.cable_circle_diameter,
+            1e-6,
+            MAX_LENGTH_M,
+            "m",
+        ),
+        ("robot.guider_mass", p.guider_mass, MIN_MASS_KG, 1e6, "kg"),
+        (
+            "robot.inertia_bending",
+            p.inertia_bending,
+            1e-24,
+            1e6,
+            "kg·m²",
+        ),
+        (
+            "robot.inertia_rotation",
+            p.inertia_rotation,
+            1e-24,
+            1e6,
+            "kg·m²",
+        ),
+        (
+            "robot.bending_stiffness",
+            p.bending_stiffness,
+            0.0,
+            MAX_RATE,
+            "N·m²",
+        ),
+        (
+            "robot.torsional_stiffness",
+            p.torsional_stiffness,
+            0.0,
+            MAX_RATE,
+            "N·m²",
+        ),
+        (
+            "robot.linear_stiffness",
+            p.linear_stiffness,
+            0.0,
+            MAX_RATE,
+            "N/m",
+        ),
+        (
+            "robot.damping_bending",
+            p.damping_bending,
+            0.0,
+            MAX_RATE,
+            "N·m·s/rad",
+        ),
+        (
+            "robot.damping_rotation",
+            p.damping_rotation,
+            0.0,
+            MAX_RATE,
+            "N·m·s/rad",
+        ),
+        (
+            "robot.damping_linear",
+            p.damping_linear,
+            0.0,
+            MAX_RATE,
+            "N·s/m",
+        ),
+        (
+            "robot.lock_stiffness_factor",
+            p.lock_stiffness_factor,
+            1.0,
+            1e6,
+            "",
+        ),
+    ] {
+        check(
+            key,
+            v,
+            v >= lo && v <= hi,
+            &format!(
+                "a value from {} to {} {unit} (outside, the model's rates are not finite)",
+                crate::text::num(lo),
+                crate::text::num(hi)
+            ),
+        )?;
+    }
     let (layout, _) = robot::layout(p, 1.0, |k| k, |d| d)?;
     robot::cable_table(p, &layout, &[1.0; 3])?;
     Ok(())
 }
+
+/// Longest segment or widest cable circle accepted, m.
+pub const MAX_LENGTH_M: f64 = 10.0;
+/// Lightest guider accepted, kg (a microgram).
+pub const MIN_MASS_KG: f64 = 1e-9;
+/// Largest stiffness or damping accepted, in its key's unit: far above any
+/// real robot, low enough that the rates the dynamics divide stay finite.
+pub const MAX_RATE: f64 = 1e12;
 
 /// Validate integration settings; the error names the file key.
 pub fn validate_settings(s: &SimSettings) -> Result<(), ParamError> {

@@ -580,6 +580,9 @@ pub fn snapshot(
     if crate::sim::scenario::builtin(scenario).is_none() {
         crate::files::check_not_input(out, &[input])?;
     }
+    // Before the simulation: a robot the renderer cannot draw is refused
+    // at once, not after minutes of simulating.
+    render::renderer::check_drawable(sc.robot.guiders)?;
     let (model, obs, inputs, observations) = simulate_to(&sc, time)?;
     let scene = snapshot_scene(&model, &obs, &inputs, &observations);
     let cam = camera_for(&scene, camera);
@@ -610,4 +613,46 @@ pub fn snapshot(
         size: (w, h),
         adapter: off.adapter_description().to_string(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The largest robot the renderer promises to draw, with the most
+    /// cables a robot may have, tessellates into buffers that fit the
+    /// renderer's buffer limit; the count is from building the scene, not
+    /// from a formula.
+    #[test]
+    fn the_largest_drawable_robot_fits_the_renderer() {
+        let n = render::renderer::MAX_DRAWN_GUIDERS;
+        let cables: String = (0..crate::sim::params::MAX_CABLES)
+            .map(|k| format!("[[robot.cable]]\nradius = 0.01\nangle_deg = {}\n", 30 * k))
+            .collect();
+        let text = format!("[robot]\nguiders = {n}\n{cables}");
+        let sc = Scenario::from_toml(&text, "big.toml").unwrap();
+        let model = sc.model().unwrap();
+        assert_eq!(model.cable_count(), crate::sim::params::MAX_CABLES);
+        let inputs = Inputs::default();
+        let obs = model
+            .observe(&model.straight_state(), &inputs, &mut model.workspace())
+            .unwrap();
+        let scene = snapshot_scene(&model, &obs, &inputs, &[obs.clone(), obs.clone()]);
+        assert_eq!(scene.guiders.len(), n);
+        let bytes = render::renderer::largest_buffer_bytes(&scene);
+        assert!(
+            bytes <= render::renderer::MAX_BUFFER_BYTES,
+            "{n} guiders, {} cables: {} MiB",
+            model.cable_count(),
+            bytes >> 20
+        );
+        assert!(render::renderer::check_drawable(n).is_ok());
+        let e = render::renderer::check_drawable(4000)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("a robot of 4000 guiders: the renderer draws at most 1000 guiders"),
+            "{e}"
+        );
+    }
 }
