@@ -339,7 +339,10 @@ fn statics(
             );
         }
         if let Some(x) = t.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
-            bail!("--tensions: {x}: expected tensions ≥ 0 N (cables only pull)");
+            bail!(
+                "--tensions: {}: expected tensions ≥ 0 N (cables only pull)",
+                srcbot::text::num(*x)
+            );
         }
         inputs.motor_forces = t;
     }
@@ -683,7 +686,10 @@ fn simulate(
     }
     if let Some(d) = duration {
         if !(d.is_finite() && d >= 0.0) {
-            bail!("--duration {d}: expected a duration ≥ 0 in s");
+            bail!(
+                "--duration {}: expected a duration ≥ 0 in s",
+                srcbot::text::num(d)
+            );
         }
         sc.sim.duration = d;
     }

@@ -1133,52 +1133,30 @@ fn hw_stop_never_waits_on_its_config() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Runs `srcbot args…` in `dir` with stdout a pipe whose reading end is
-/// closed before the command writes: every write to stdout fails with a
-/// broken pipe. Returns the exit status (None: killed at `limit`) and stderr.
+/// Runs `srcbot args…` in `dir` with stdout a pipe whose reader has exited
+/// before the command starts (`{ sleep 0.3; srcbot …; } | true` in bash, so
+/// that no process of the test holds the pipe): every write to stdout fails
+/// with a broken pipe. Returns srcbot's exit status (None: killed at
+/// `limit`) and its stderr.
 fn srcbot_into_closed_pipe(dir: &Path, args: &[&str], limit: Duration) -> (Option<i32>, String) {
-    let start = Instant::now();
-    let mut child = Command::new(bin())
-        .args(args)
-        .current_dir(dir)
-        .env("RUST_BACKTRACE", "0")
-        .env_remove("DISPLAY")
-        .env_remove("WAYLAND_DISPLAY")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("the srcbot binary runs");
-    drop(child.stdout.take());
-    let mut stderr = child.stderr.take().unwrap();
-    let se = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = std::io::Read::read_to_string(&mut stderr, &mut s);
-        s
-    });
-    let code = loop {
-        if let Some(st) = child.try_wait().unwrap() {
-            break st.code();
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    };
-    (code, se.join().unwrap_or_default())
+    srcbot_in_bash(
+        dir,
+        "{ sleep 0.3; exec \"$0\" \"$@\"; } | true; exit ${PIPESTATUS[0]}",
+        args,
+        limit,
+    )
 }
 
-/// `srcbot args… | head -1` through bash: the exit status of srcbot (not of
-/// head) and srcbot's stderr.
-fn srcbot_into_head(dir: &Path, args: &[&str], limit: Duration) -> (Option<i32>, String) {
+/// Runs bash `script` with srcbot as `$0` and `args` as `$@`; its exit
+/// status and stderr.
+fn srcbot_in_bash(
+    dir: &Path,
+    script: &str,
+    args: &[&str],
+    limit: Duration,
+) -> (Option<i32>, String) {
     let bin = bin();
-    let mut cmd = vec![
-        "-c",
-        "\"$0\" \"$@\" | head -1 > /dev/null; exit ${PIPESTATUS[0]}",
-        bin.as_str(),
-    ];
+    let mut cmd = vec!["-c", script, bin.as_str()];
     cmd.extend_from_slice(args);
     let start = Instant::now();
     let mut child = Command::new("bash")
@@ -1210,6 +1188,17 @@ fn srcbot_into_head(dir: &Path, args: &[&str], limit: Duration) -> (Option<i32>,
         std::thread::sleep(Duration::from_millis(5));
     };
     (code, se.join().unwrap_or_default())
+}
+
+/// `srcbot args… | head -1` through bash: the exit status of srcbot (not of
+/// head) and srcbot's stderr.
+fn srcbot_into_head(dir: &Path, args: &[&str], limit: Duration) -> (Option<i32>, String) {
+    srcbot_in_bash(
+        dir,
+        "\"$0\" \"$@\" | head -1 > /dev/null; exit ${PIPESTATUS[0]}",
+        args,
+        limit,
+    )
 }
 
 /// Every command that prints, with its output piped into a reader that has
@@ -1358,7 +1347,7 @@ fn app_outputs_never_replace_an_input_or_each_other() {
     w("s.toml", "[[action]]\nt = 0.01\nquit = true\n");
     w(
         "shot.toml",
-        "[[action]]\nt = 0.01\nscreenshot = \"s.toml\"\n",
+        "[[action]]\nt = 0.01\nscreenshot = \"shot.toml\"\n",
     );
     w("sc.toml", "[sim]\nduration = 1.0\n");
     let session =
@@ -1370,6 +1359,7 @@ fn app_outputs_never_replace_an_input_or_each_other() {
         dir.join("exp/scenario.toml"),
     )
     .unwrap();
+    std::fs::copy("assets/tdcr_two_section.toml", dir.join("exp/robot.toml")).unwrap();
     let app = |extra: &[&str]| -> Vec<String> {
         ["app", "--headless", "--exit-after", "0.02"]
             .iter()
@@ -1396,7 +1386,7 @@ fn app_outputs_never_replace_an_input_or_each_other() {
         (
             "a screenshot over the script",
             app(&["--script", "shot.toml"]),
-            "the script's screenshot s.toml",
+            "the script's screenshot shot.toml: this is the input of --script",
         ),
         (
             "two outputs on one path",
@@ -1404,7 +1394,7 @@ fn app_outputs_never_replace_an_input_or_each_other() {
             "--trajectory-out and --session-out both write a.csv",
         ),
         (
-            "--export-measured into the plant's folder",
+            "--export-measured over the plant file",
             app(&[
                 "--hardware",
                 "emulator",
@@ -1413,14 +1403,24 @@ fn app_outputs_never_replace_an_input_or_each_other() {
                 "--export-measured",
                 "exp",
             ]),
-            "--export-measured exp: the folder holds the input exp/scenario.toml (--plant)",
+            "--export-measured exp/scenario.toml: this is the input of --plant",
+        ),
+        (
+            "--export-measured into the plant's folder",
+            app(&[
+                "--hardware",
+                "emulator",
+                "--plant",
+                "exp/robot.toml",
+                "--export-measured",
+                "exp",
+            ]),
+            "--export-measured exp: the folder holds the input exp/robot.toml (--plant)",
         ),
     ] {
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         Case::new(name, &args).expect(expect).run(&dir);
     }
-    // `shot.toml` names `s.toml` only as an output: with another script the
-    // same screenshot path is fine to refuse only when it is an input.
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -1561,10 +1561,7 @@ fn values_are_range_checked_where_they_are_read() {
         .run(&dir);
     }
     let w = |name: &str, text: &str| std::fs::write(dir.join(name), text).unwrap();
-    w(
-        "late.toml",
-        "[sim]\nduration = 1.0\n[[actuation]]\nt = 2.0\nforces = [1.0, 0.0, 0.0]\n",
-    );
+
     w("lock0.toml", "[robot]\nlock_stiffness_factor = 0\n");
     w("mass.toml", "[robot]\nguider_mass = 5e-324\n");
     w("dc.toml", "[robot]\ncable_circle_diameter = 1e9\n");
@@ -1582,11 +1579,6 @@ fn values_are_range_checked_where_they_are_read() {
         "t,g5_x,g5_y,g5_z\n# Resolution: g5_x=abc\n0,0,0,0.3\n0.1,0,0,0.3\n",
     );
     for (name, args, expect) in [
-        (
-            "an actuation entry after the end",
-            vec!["check", "late.toml"],
-            "is after the run's end (sim.duration = 1 s)",
-        ),
         (
             "lock_stiffness_factor = 0",
             vec!["check", "lock0.toml"],
@@ -1795,4 +1787,71 @@ fn failed_runs_leave_older_outputs_as_they_were() {
     .run(&dir);
     assert_eq!(listing(&rep), before, "the report folder is left as it was");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+// ---------------------------------------------------------------------------
+// The fuzz targets of `cargo bench --bench fuzz_parsers`, in CI.
+
+#[path = "../fuzz/targets.rs"]
+#[allow(dead_code)]
+mod targets;
+
+/// Every fuzz target (scenario, measured CSV, session, recording, script,
+/// tracker CSV, hardware config) accepts each of its corpus seeds and keeps
+/// its checks on 300 seeded mutations of them (bit flips, cut and repeated
+/// pieces, tokens that bad files use): a panic in a target is a failure.
+#[test]
+fn fuzz_targets_hold_on_their_seeds_and_mutations() {
+    const TOKENS: [&str; 12] = [
+        "nan",
+        "inf",
+        "-1",
+        "0",
+        "1e300",
+        "1e-300",
+        "18446744073709551615",
+        "\u{feff}",
+        "\"",
+        "[",
+        "=",
+        "\n",
+    ];
+    let mut rng = ChaCha8Rng::seed_from_u64(25);
+    for (name, target) in targets::TARGETS {
+        let dir = Path::new("fuzz/corpus").join(name);
+        let seeds: Vec<Vec<u8>> = std::fs::read_dir(&dir)
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+            .map(|e| std::fs::read(e.unwrap().path()).unwrap())
+            .collect();
+        assert!(!seeds.is_empty(), "{name}: no seeds in {}", dir.display());
+        for (k, s) in seeds.iter().enumerate() {
+            assert!(target(s), "{name}: seed {k} is not accepted");
+        }
+        for _ in 0..300 {
+            let mut d = seeds[(rng.next_u32() as usize) % seeds.len()].clone();
+            for _ in 0..1 + rng.next_u32() % 3 {
+                let len = d.len().max(1);
+                let i = (rng.next_u32() as usize) % len;
+                match rng.next_u32() % 4 {
+                    0 if !d.is_empty() => d[i] ^= 1 << (rng.next_u32() % 8),
+                    1 => {
+                        let t = TOKENS.choose(&mut rng).unwrap().as_bytes();
+                        let at = i.min(d.len());
+                        d.splice(at..at, t.iter().copied());
+                    }
+                    2 if !d.is_empty() => {
+                        let k = 1 + (rng.next_u32() as usize) % (d.len() - i).min(64);
+                        d.drain(i..i + k);
+                    }
+                    _ if !d.is_empty() => {
+                        let k = 1 + (rng.next_u32() as usize) % (d.len() - i).min(128);
+                        let piece = d[i..i + k].to_vec();
+                        d.splice(i..i, piece);
+                    }
+                    _ => {}
+                }
+            }
+            let _ = target(&d);
+        }
+    }
 }

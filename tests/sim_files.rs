@@ -21,10 +21,9 @@ fn unknown_key_names_line() {
 fn wrong_type_names_line() {
     let e = err("[robot]\n\nsegment_length = \"long\"\n");
     assert_eq!(e.line, Some(3), "{e}");
-    assert!(
-        e.message.contains("f64") || e.message.contains("float"),
-        "{e}"
-    );
+    // In words, not the Rust type.
+    assert!(e.message.contains("expected a number"), "{e}");
+    assert!(!e.message.contains("f64"), "{e}");
 }
 
 #[test]

@@ -427,20 +427,7 @@ impl Scenario {
                     format!(
                         "actuation entry {}: t = {} is the previous entry's time too: expected one entry per time (the later one would hide the earlier)",
                         i + 1,
-                        a.t
-                    ),
-                );
-            }
-            if a.t > self.sim.duration {
-                return err(
-                    "actuation",
-                    i,
-                    "t",
-                    format!(
-                        "actuation entry {}: t = {} s is after the run's end (sim.duration = {} s): expected entries within the run",
-                        i + 1,
-                        crate::text::num(a.t),
-                        crate::text::num(self.sim.duration)
+                        crate::text::num(a.t)
                     ),
                 );
             }
@@ -480,7 +467,7 @@ impl Scenario {
                     format!(
                         "external entry {}: t_start = {}: expected a time ≥ 0 in s",
                         i + 1,
-                        e.t_start
+                        crate::text::num(e.t_start)
                     ),
                 );
             }
@@ -492,21 +479,8 @@ impl Scenario {
                     format!(
                         "external entry {}: t_end = {}: expected a time after t_start = {}",
                         i + 1,
-                        e.t_end,
-                        e.t_start
-                    ),
-                );
-            }
-            if e.t_start > self.sim.duration {
-                return err(
-                    "external",
-                    i,
-                    "t_start",
-                    format!(
-                        "external entry {}: t_start = {} s is after the run's end (sim.duration = {} s): expected entries within the run",
-                        i + 1,
-                        crate::text::num(e.t_start),
-                        crate::text::num(self.sim.duration)
+                        crate::text::num(e.t_end),
+                        crate::text::num(e.t_start)
                     ),
                 );
             }
@@ -549,20 +523,7 @@ impl Scenario {
                     format!(
                         "lock entry {}: t = {}: expected a time ≥ 0 s, in increasing order",
                         i + 1,
-                        l.t
-                    ),
-                );
-            }
-            if l.t > self.sim.duration {
-                return err(
-                    "lock",
-                    i,
-                    "t",
-                    format!(
-                        "lock entry {}: t = {} s is after the run's end (sim.duration = {} s): expected entries within the run",
-                        i + 1,
-                        crate::text::num(l.t),
-                        crate::text::num(self.sim.duration)
+                        crate::text::num(l.t)
                     ),
                 );
             }

@@ -508,7 +508,8 @@ pub fn simulate_to(
 ) -> Result<(Model, Observation, Inputs, Vec<Observation>), SnapshotError> {
     if !(time.is_finite() && time >= 0.0) {
         return Err(SnapshotError::Argument(format!(
-            "time {time} s: must be ≥ 0"
+            "time {} s: must be ≥ 0",
+            crate::text::num(time)
         )));
     }
     let model = scenario.model()?;
