@@ -15,15 +15,19 @@
 //! let tip = model.observe(&state, &pull, &mut ws).unwrap().tip_in_world();
 //! assert!(tip.x > 0.01, "cable 1 bends the robot toward +x");
 //! ```
+#[cfg(feature = "app")]
 pub mod app;
 pub mod csvio;
 pub mod discrepancy;
 pub mod files;
 pub mod hw;
 pub mod loopback;
+#[cfg(feature = "render")]
 pub mod render;
+#[cfg(feature = "rerun")]
 pub mod rr;
 pub mod sim;
 pub mod slot;
 pub mod text;
+#[cfg(feature = "render")]
 pub mod viz;

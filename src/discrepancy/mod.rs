@@ -18,6 +18,8 @@
 //! - [`report`] and [`plot`]: Markdown, `summary.json`, PNG plots, the augmented
 //!   scenario file, and the runs as plain data ([`report::ReportRuns`]);
 //! - [`stiffness`]: the paper's §6.2 identification (eq 38);
+//! - [`matrix`]: the hidden-effect matrix (cases, scoring, tallies) that
+//!   `cargo bench --bench discrepancy` and the Python package run;
 //! - [`cli`]: the `discrepancy`, `synth` and `identify-stiffness` subcommands.
 //!
 //! The core computes and does not print; the progress bar is a callback.
@@ -26,6 +28,7 @@ pub mod analysis;
 pub mod cli;
 pub mod fit;
 pub mod library;
+pub mod matrix;
 pub mod measured;
 pub mod plot;
 pub mod predict;

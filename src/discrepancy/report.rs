@@ -685,7 +685,8 @@ fn exposure_figure(
 /// model's robot under `world/nominal`, the augmented one under
 /// `world/augmented` (both re-simulated on the run's inputs, logged every
 /// 10 ms of sim time), and the measured guider positions under
-/// `world/measured`.
+/// `world/measured`. Only with the `rerun` feature.
+#[cfg(feature = "rerun")]
 pub fn write_rrd(path: &Path, sc: &Scenario, m: &Measured, out: &Outcome) -> Result<(), String> {
     use crate::rr::{Recorder, RecorderOptions};
     let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
@@ -788,14 +789,18 @@ pub fn write_report(
         write(&format!("{name}.png"), png.get_ref())?;
         write(&format!("{name}.svg"), fig.svg.as_bytes())?;
     }
-    let rrd = dir.join("runs.rrd");
-    crate::files::check_not_input(&rrd, inputs).map_err(std::io::Error::other)?;
-    let partial = dir.join("runs.rrd.partial");
-    if let Err(e) = write_rrd(&partial, sc, m, out) {
-        let _ = std::fs::remove_file(&partial);
-        return Err(std::io::Error::other(e));
+    // The recording needs rerun (the `rerun` feature, on by default).
+    #[cfg(feature = "rerun")]
+    {
+        let rrd = dir.join("runs.rrd");
+        crate::files::check_not_input(&rrd, inputs).map_err(std::io::Error::other)?;
+        let partial = dir.join("runs.rrd.partial");
+        if let Err(e) = write_rrd(&partial, sc, m, out) {
+            let _ = std::fs::remove_file(&partial);
+            return Err(std::io::Error::other(e));
+        }
+        std::fs::rename(&partial, &rrd)?;
+        files.push(rrd.display().to_string());
     }
-    std::fs::rename(&partial, &rrd)?;
-    files.push(rrd.display().to_string());
     Ok(files)
 }

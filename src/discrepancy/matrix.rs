@@ -1,0 +1,778 @@
+//! The hidden-effect matrix of the discrepancy workflow: its cases, how each
+//! is run and scored, and the tallies. `cargo bench --bench discrepancy` runs
+//! it in one process; the Python package (`python -m srcbot.matrix`) fans the
+//! same cases out over processes or a Ray cluster, one case per task.
+//!
+//! Three steps, each a pure function of its inputs so that they can run on
+//! different machines:
+//! 1. [`calibrate`] (per scenario): each library effect's value that moves
+//!    the top guider by about 3 mm and 1 mm RMS over the run (a secant on one
+//!    simulation at the effect's typical size), or none when that needs a
+//!    value outside the parameter's range;
+//! 2. [`cases`] (from every calibration, in scenario order): for each noise
+//!    level and seed, the single effects at both magnitudes, pairs and
+//!    triples drawn at random (ChaCha8, seed 42, in this order) from the
+//!    effects that leave a trace, a null run and the out-of-library robots
+//!    of [`OUT_OF_LIBRARY`];
+//! 3. [`run_case`]: one synthetic measurement (top guider, 100 Hz, jitter,
+//!    2% dropouts) of the truth, the workflow on it, and the score.
+//!
+//! Scoring: a single or combined case is right when the named set is the
+//! hidden one and each hidden parameter is within 10% of its deviation from
+//! nominal (or 10% of its typical size, when larger). An effect too weak to
+//! leave a trace is right when the verdict is "agrees" or the effect is
+//! reported not testable. A null run is right when it "agrees"; an
+//! out-of-library run when it is "unexplained" (or, when the robot change is
+//! invisible in the run, when it is not "explained", counted apart).
+
+use super::library::{self, LIBRARY};
+use super::predict::{Prediction, predict};
+use super::synth::{SynthOptions, synth};
+use super::workflow::{Options, Outcome, VerdictKind, run_workflow};
+use crate::sim::scenario::builtin;
+use crate::sim::{Effects, IntegratorKind, Scenario};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// The scenarios of the matrix by default: every built-in paper scenario and
+/// `excite`.
+pub const SCENARIOS: &[&str] = &[
+    "fig6b",
+    "inplane_a",
+    "inplane_b",
+    "spatial_a",
+    "spatial_b",
+    "load_0deg_top",
+    "load_30deg_top",
+    "load_60deg_top",
+    "load_0deg_mid",
+    "load_30deg_mid",
+    "load_60deg_mid",
+    "load_30deg_top_y",
+    "load_60deg_top_y",
+    "excite",
+];
+
+/// Robots that differ from the nominal one in ways no library effect models.
+pub const OUT_OF_LIBRARY: &[&str] = &[
+    "segment_length=0.054",
+    "segment_length=0.060",
+    "length_dependent_stiffness",
+    "torsional_stiffness=0.05",
+];
+
+/// The matrix's settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct MatrixOptions {
+    /// Built-in scenario names (default [`SCENARIOS`]).
+    pub scenarios: Vec<String>,
+    /// Seeds 1..=seeds per noise level (default 5).
+    pub seeds: u64,
+    /// Position noise levels, m (default 0.0003 and 0.001).
+    pub noise: Vec<f64>,
+    /// Random pairs per scenario, noise level and seed (default 6).
+    pub pairs: usize,
+    /// Random triples per scenario, noise level and seed (default 3).
+    pub triples: usize,
+    /// Only these kinds of case: `single`, `pair`, `triple`, `null`, `out`
+    /// (and `speed`, which the bench alone runs); empty: all.
+    pub only: Vec<String>,
+    /// A step for truth and fits alike, s (with ROS2); default: the
+    /// scenario's own step and integrator.
+    pub dt: Option<f64>,
+    /// Worker threads of each workflow run (the result does not depend on it).
+    pub threads: usize,
+}
+
+impl Default for MatrixOptions {
+    fn default() -> Self {
+        Self {
+            scenarios: SCENARIOS.iter().map(|s| s.to_string()).collect(),
+            seeds: 5,
+            noise: vec![3e-4, 1e-3],
+            pairs: 6,
+            triples: 3,
+            only: Vec::new(),
+            dt: None,
+            threads: 2,
+        }
+    }
+}
+
+impl MatrixOptions {
+    /// `--scenarios a,b`, `--seeds N`, `--noise a,b` (m), `--pairs N`,
+    /// `--triples N`, `--only kinds`, `--dt S`, `--threads N`; anything else
+    /// is skipped (the bench harness passes flags of its own). A value that
+    /// does not parse keeps the default.
+    pub fn from_args(v: &[String]) -> Self {
+        let mut a = Self::default();
+        let mut i = 0;
+        while i < v.len() {
+            let val = v.get(i + 1).cloned().unwrap_or_default();
+            match v[i].as_str() {
+                "--scenarios" => a.scenarios = val.split(',').map(String::from).collect(),
+                "--seeds" => a.seeds = val.parse().unwrap_or(5),
+                "--noise" => a.noise = val.split(',').filter_map(|x| x.parse().ok()).collect(),
+                "--pairs" => a.pairs = val.parse().unwrap_or(6),
+                "--triples" => a.triples = val.parse().unwrap_or(3),
+                "--only" => a.only = val.split(',').map(String::from).collect(),
+                "--dt" => a.dt = val.parse().ok(),
+                "--threads" => a.threads = val.parse().unwrap_or(2),
+                _ => {
+                    i += 1;
+                    continue;
+                }
+            }
+            i += 2;
+        }
+        a
+    }
+
+    /// Whether cases of kind `k` are run.
+    pub fn wants(&self, k: &str) -> bool {
+        self.only.is_empty() || self.only.iter().any(|o| o == k)
+    }
+
+    /// The built-in scenario `name` as the matrix runs it (with the `dt`
+    /// override), or None when there is no such built-in.
+    pub fn scenario(&self, name: &str) -> Option<Scenario> {
+        let mut sc = builtin(name)?;
+        if let Some(dt) = self.dt {
+            // Identification, not integrator accuracy, is under test: truth
+            // and fits share the coarser step and ROS2.
+            sc.sim.dt = dt;
+            sc.sim.integrator = IntegratorKind::Ros2;
+        }
+        Some(sc)
+    }
+
+    fn workflow(&self) -> Options {
+        Options {
+            threads: self.threads,
+            ..Options::default()
+        }
+    }
+}
+
+/// The deviation pattern of an effect at magnitude `a` (a multiple of its
+/// typical size): which parameters move, and how.
+fn pattern(name: &str, n: usize, a: f64, sc: &Scenario) -> Vec<f64> {
+    let Some(spec) = library::spec(name) else {
+        return Vec::new();
+    };
+    let ps = library::params(spec, &sc.robot);
+    let s = |i: usize| ps[i].scale * a;
+    match name {
+        "stiffness_scale" => vec![1.0 + s(0), 1.0],
+        "base_tilt" => vec![s(0), -0.5 * s(1)],
+        "cable_moment_arm" => vec![1.0 - s(0), 1.0 - s(1), 1.0 - s(2)],
+        "segment_stiffness" => (0..n)
+            .map(|i| if i == 1 { 1.0 - s(i) } else { 1.0 })
+            .collect(),
+        _ => ps.iter().map(|p| p.off + p.scale * a).collect(),
+    }
+}
+
+/// RMS distance of the top guider between two predictions, m.
+fn tip_rms(a: &Prediction, b: &Prediction) -> f64 {
+    let n = a.len();
+    let g = a[0].len();
+    let mut ss = 0.0;
+    for k in 0..n {
+        for q in 0..3 {
+            ss += (a[k][g - 1][q] - b[k][g - 1][q]).powi(2);
+        }
+    }
+    (ss / n as f64).sqrt()
+}
+
+/// The effect's value that moves the tip by about `target` m RMS, or None
+/// when it would need a value outside the parameter's range.
+fn calibrate_effect(sc: &Scenario, name: &str, target: f64) -> Option<Vec<f64>> {
+    let times: Vec<f64> = (0..=(sc.sim.duration * 100.0) as usize)
+        .map(|k| k as f64 * 0.01)
+        .collect();
+    let model = sc.model().ok()?;
+    let nominal = predict(&model, sc, &times).ok()?;
+    let n = sc.robot.guiders;
+    let mut a = 1.0;
+    let ps = library::params(library::spec(name)?, &sc.robot);
+    let in_range = |v: &[f64]| {
+        !v.iter()
+            .zip(&ps)
+            .any(|(x, p)| *x < p.bounds.0 || *x > p.bounds.1)
+    };
+    for _ in 0..3 {
+        let v = pattern(name, n, a, sc);
+        if !in_range(&v) {
+            return None;
+        }
+        let mut fx = Effects::default();
+        library::set(&mut fx, name, &v);
+        let m = model.with_effects(fx).ok()?;
+        let p = predict(&m, sc, &times).ok()?;
+        let d = tip_rms(&p, &nominal);
+        if d < 1e-7 {
+            return None;
+        }
+        let next = a * target / d;
+        if (next / a - 1.0).abs() < 0.1 {
+            a = next;
+            break;
+        }
+        a = next;
+    }
+    let v = pattern(name, n, a, sc);
+    in_range(&v).then_some(v)
+}
+
+/// One effect's calibrated value at one target.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Calibrated {
+    /// The library effect.
+    pub effect: String,
+    /// RMS tip displacement aimed at, m.
+    pub target: f64,
+    /// The effect's parameters, or None when it leaves no trace within range.
+    pub value: Option<Vec<f64>>,
+}
+
+/// A scenario's calibrated effects, in library order, 3 mm then 1 mm each.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Calibration {
+    /// The built-in scenario.
+    pub scenario: String,
+    /// Every non-nuisance library effect at both targets.
+    pub effects: Vec<Calibrated>,
+}
+
+/// Calibrate every non-nuisance library effect on the built-in `name`
+/// (simulations only, no workflow; none when `opts` wants no single, pair or
+/// triple case); None when there is no such built-in.
+pub fn calibrate(name: &str, opts: &MatrixOptions) -> Option<Calibration> {
+    let sc = opts.scenario(name)?;
+    let mut effects = Vec::new();
+    // Only the single, pair and triple cases hide calibrated effects.
+    let needed = ["single", "pair", "triple"].iter().any(|k| opts.wants(k));
+    for e in LIBRARY.iter().filter(|e| !e.nuisance && needed) {
+        for target in [3e-3, 1e-3] {
+            effects.push(Calibrated {
+                effect: e.name.to_string(),
+                target,
+                value: calibrate_effect(&sc, e.name, target),
+            });
+        }
+    }
+    Some(Calibration {
+        scenario: name.to_string(),
+        effects,
+    })
+}
+
+/// What a case hides in the truth model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Hidden {
+    /// One library effect at a calibrated value (None: it leaves no trace
+    /// within range, and is hidden at its typical size).
+    Single {
+        effect: String,
+        target: f64,
+        value: Option<Vec<f64>>,
+    },
+    /// Two or three library effects at their 3 mm values.
+    Combined(Vec<(String, Vec<f64>)>),
+    /// Nothing.
+    Null,
+    /// A robot change no effect models (one of [`OUT_OF_LIBRARY`]).
+    OutOfLibrary(String),
+}
+
+/// One run of the matrix.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Case {
+    /// The built-in scenario (nominal model and inputs).
+    pub scenario: String,
+    /// Position noise of the measurement, m.
+    pub noise: f64,
+    /// Seed of the measurement's draws.
+    pub seed: u64,
+    /// What the truth hides.
+    pub hidden: Hidden,
+}
+
+/// Every case of the matrix from the scenarios' calibrations, in the order
+/// the bench runs them (the pair and triple draws depend on that order).
+pub fn cases(calibrations: &[Calibration], opts: &MatrixOptions) -> Vec<Case> {
+    let mut draw = ChaCha8Rng::seed_from_u64(42);
+    let mut out = Vec::new();
+    for cal in calibrations {
+        let case = |noise: f64, seed: u64, hidden: Hidden| Case {
+            scenario: cal.scenario.clone(),
+            noise,
+            seed,
+            hidden,
+        };
+        for &noise in &opts.noise {
+            for seed in 1..=opts.seeds {
+                if opts.wants("single") {
+                    for c in &cal.effects {
+                        out.push(case(
+                            noise,
+                            seed,
+                            Hidden::Single {
+                                effect: c.effect.clone(),
+                                target: c.target,
+                                value: c.value.clone(),
+                            },
+                        ));
+                    }
+                }
+                let traced: Vec<(&str, &Vec<f64>)> = cal
+                    .effects
+                    .iter()
+                    .filter(|c| c.target == 3e-3)
+                    .filter_map(|c| Some((c.effect.as_str(), c.value.as_ref()?)))
+                    .collect();
+                for (size, count) in [(2, opts.pairs), (3, opts.triples)] {
+                    if !opts.wants(if size == 2 { "pair" } else { "triple" }) || traced.len() < size
+                    {
+                        continue;
+                    }
+                    for _ in 0..count {
+                        let mut pick: Vec<usize> = Vec::new();
+                        while pick.len() < size {
+                            let i = draw.random_range(0..traced.len());
+                            if !pick.contains(&i) {
+                                pick.push(i);
+                            }
+                        }
+                        let hidden = pick
+                            .iter()
+                            .map(|&i| (traced[i].0.to_string(), traced[i].1.clone()))
+                            .collect();
+                        out.push(case(noise, seed, Hidden::Combined(hidden)));
+                    }
+                }
+                if opts.wants("null") {
+                    out.push(case(noise, seed, Hidden::Null));
+                }
+                if opts.wants("out") {
+                    for c in OUT_OF_LIBRARY {
+                        out.push(case(noise, seed, Hidden::OutOfLibrary(c.to_string())));
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The tally a case counts in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Category {
+    Single,
+    Pair,
+    Triple,
+    Null,
+    OutOfLibrary,
+    /// An effect or robot change that leaves no trace in the run.
+    NoTrace,
+}
+
+/// A scored case.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CaseResult {
+    /// The case's scenario.
+    pub scenario: String,
+    /// Where it counts.
+    pub category: Category,
+    /// Whether the workflow got it right.
+    pub ok: bool,
+    /// The single effect hidden and what the workflow named, for the
+    /// confusion table (single effects only).
+    pub confusion: Option<(String, String)>,
+    /// The bench's `CASE ...` line.
+    pub line: String,
+}
+
+/// Each hidden parameter within 10% of its deviation from nominal (or of its
+/// typical size); a parameter the report calls not informed by the run (a
+/// cable the run never pulls) is right to stay at its nominal value.
+fn params_ok(sc: &Scenario, out: &Outcome, hidden: &[(String, Vec<f64>)]) -> bool {
+    hidden.iter().all(|(name, truth)| {
+        let Some(spec) = library::spec(name) else {
+            return false;
+        };
+        let ps = library::params(spec, &sc.robot);
+        let got = library::get_n(&out.effects, name, sc.robot.guiders);
+        truth.iter().zip(&got).zip(&ps).all(|((t, g), p)| {
+            let uninformed = out.params.iter().any(|f| f.name == p.name && !f.informed);
+            let tol = (0.1 * (t - p.off).abs()).max(0.1 * p.scale);
+            uninformed || (t - g).abs() <= tol
+        })
+    })
+}
+
+/// The robot of an out-of-library case.
+fn out_of_library(sc: &Scenario, case: &str) -> Scenario {
+    let mut t = sc.clone();
+    match case {
+        "segment_length=0.054" => t.robot.segment_length = 0.054,
+        "segment_length=0.060" => t.robot.segment_length = 0.060,
+        "torsional_stiffness=0.05" => t.robot.torsional_stiffness = 0.05,
+        // Chambers that stiffen as they shorten: EI grows with the axial
+        // preload, approximated by a stiffer bending and a softer axial spring
+        // at once is in the library, so instead the bending damping and the
+        // inertias change together with a shorter chamber.
+        _ => {
+            t.robot.segment_length = 0.0555;
+            t.robot.bending_stiffness *= 1.04;
+            t.robot.inertia_bending *= 2.0;
+        }
+    }
+    t
+}
+
+/// Run and score one case: a synthetic measurement of the truth, the
+/// workflow on the nominal scenario. None when the case's scenario is not a
+/// built-in or the synthesis or the workflow fails (the bench skips it).
+pub fn run_case(case: &Case, opts: &MatrixOptions) -> Option<CaseResult> {
+    let sc = opts.scenario(&case.scenario)?;
+    let wopts = opts.workflow();
+    let (name, noise, seed) = (&case.scenario, case.noise, case.seed);
+    let run = |truth: &Scenario, fx: Effects| {
+        let m = synth(
+            truth,
+            &SynthOptions {
+                effects: fx,
+                noise,
+                seed,
+                ..SynthOptions::default()
+            },
+        )
+        .ok()?;
+        run_workflow(&sc, &m, &wopts, &|_, _, _| {}).ok()
+    };
+    let result = |category, ok, confusion, line| CaseResult {
+        scenario: name.clone(),
+        category,
+        ok,
+        confusion,
+        line,
+    };
+    match &case.hidden {
+        Hidden::Single {
+            effect: e,
+            target,
+            value,
+        } => {
+            let mut fx = Effects::default();
+            let (category, ok, named);
+            match value {
+                Some(v) => {
+                    library::set(&mut fx, e, v);
+                    let out = run(&sc, fx)?;
+                    named = if out.chosen.is_empty() {
+                        out.kind.as_str().to_string()
+                    } else if out.equivalent.is_empty() {
+                        out.chosen.join("+")
+                    } else {
+                        format!(
+                            "{} (equivalent: {})",
+                            out.chosen.join("+"),
+                            out.equivalent
+                                .iter()
+                                .map(|q| q.effects.join("+"))
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        )
+                    };
+                    // Named, or named as equivalent to the chosen one on
+                    // this run (which the data cannot tell apart).
+                    let equivalent = out.equivalent.iter().any(|q| q.effects == vec![e.clone()]);
+                    ok = out.kind == VerdictKind::Explained
+                        && (out.chosen == vec![e.clone()]
+                            && params_ok(&sc, &out, &[(e.clone(), v.clone())])
+                            || equivalent);
+                    category = Category::Single;
+                }
+                None => {
+                    // No trace at this magnitude within range: hide the
+                    // effect at its typical size.
+                    let v = pattern(e, sc.robot.guiders, 1.0, &sc);
+                    library::set(&mut fx, e, &v);
+                    let out = run(&sc, fx)?;
+                    named = format!("{} (no trace)", out.kind.as_str());
+                    ok = out.kind == VerdictKind::Agrees
+                        || out.not_testable.iter().any(|t| t.effect == *e)
+                        || out.chosen == vec![e.clone()];
+                    category = Category::NoTrace;
+                }
+            }
+            let line = format!(
+                "CASE {name} noise={noise} seed={seed} truth={e}@{:.0}mm value={:?} named={named} ok={ok}",
+                target * 1e3,
+                value.as_ref().map(|v| v
+                    .iter()
+                    .map(|x| (x * 1e5).round() / 1e5)
+                    .collect::<Vec<_>>())
+            );
+            Some(result(category, ok, Some((e.clone(), named)), line))
+        }
+        Hidden::Combined(hidden) => {
+            let mut fx = Effects::default();
+            for (e, v) in hidden {
+                library::set(&mut fx, e, v);
+            }
+            let out = run(&sc, fx)?;
+            let mut want_names: Vec<String> = hidden.iter().map(|h| h.0.clone()).collect();
+            want_names.sort();
+            let mut got = out.chosen.clone();
+            got.sort();
+            let ok = out.kind == VerdictKind::Explained
+                && got == want_names
+                && params_ok(&sc, &out, hidden);
+            let line = format!(
+                "CASE {name} noise={noise} seed={seed} truth={} named={} ok={ok}",
+                want_names.join("+"),
+                if got.is_empty() {
+                    out.kind.as_str().to_string()
+                } else {
+                    got.join("+")
+                }
+            );
+            let category = if hidden.len() == 2 {
+                Category::Pair
+            } else {
+                Category::Triple
+            };
+            Some(result(category, ok, None, line))
+        }
+        Hidden::Null => {
+            let out = run(&sc, Effects::default())?;
+            let ok = out.kind == VerdictKind::Agrees;
+            let line = format!(
+                "CASE {name} noise={noise} seed={seed} truth=none named={} ok={ok}",
+                out.verdict()
+            );
+            Some(result(Category::Null, ok, None, line))
+        }
+        Hidden::OutOfLibrary(c) => {
+            let truth = out_of_library(&sc, c);
+            let out = run(&truth, Effects::default())?;
+            // A robot change the run cannot see (a torsional stiffness on a
+            // run that never twists) is right to "agree": counted apart.
+            let visible = out.nominal_holdout.whitened_rms > 1.5;
+            let ok = if visible {
+                out.kind == VerdictKind::Unexplained
+            } else {
+                out.kind != VerdictKind::Explained
+            };
+            let category = if visible {
+                Category::OutOfLibrary
+            } else {
+                Category::NoTrace
+            };
+            let line = format!(
+                "CASE {name} noise={noise} seed={seed} truth=out:{c} named={} ok={ok}",
+                out.verdict()
+            );
+            Some(result(category, ok, None, line))
+        }
+    }
+}
+
+/// Right out of total.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Tally {
+    pub right: usize,
+    pub total: usize,
+}
+
+impl Tally {
+    fn add(&mut self, ok: bool) {
+        self.total += 1;
+        self.right += ok as usize;
+    }
+
+    /// `right/total = P%`, or `–` when empty.
+    pub fn rate(&self) -> String {
+        if self.total == 0 {
+            "–".into()
+        } else {
+            format!(
+                "{}/{} = {:.0}%",
+                self.right,
+                self.total,
+                100.0 * self.right as f64 / self.total as f64
+            )
+        }
+    }
+}
+
+/// The matrix's scores: one tally per category, single effects per scenario,
+/// and the confusion counts (hidden single effect -> what was named).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Scores {
+    pub single: Tally,
+    pub pairs: Tally,
+    pub triples: Tally,
+    pub nulls: Tally,
+    pub out_of_library: Tally,
+    pub no_trace: Tally,
+    pub per_scenario: BTreeMap<String, Tally>,
+    pub confusion: BTreeMap<String, BTreeMap<String, usize>>,
+}
+
+/// Tally scored cases (in any order: the scores do not depend on it).
+pub fn score(results: &[CaseResult]) -> Scores {
+    let mut s = Scores::default();
+    for r in results {
+        match r.category {
+            Category::Single => {
+                s.single.add(r.ok);
+                s.per_scenario
+                    .entry(r.scenario.clone())
+                    .or_default()
+                    .add(r.ok);
+            }
+            Category::Pair => s.pairs.add(r.ok),
+            Category::Triple => s.triples.add(r.ok),
+            Category::Null => s.nulls.add(r.ok),
+            Category::OutOfLibrary => s.out_of_library.add(r.ok),
+            Category::NoTrace => s.no_trace.add(r.ok),
+        }
+        if let Some((truth, named)) = &r.confusion {
+            *s.confusion
+                .entry(truth.clone())
+                .or_default()
+                .entry(named.clone())
+                .or_default() += 1;
+        }
+    }
+    s
+}
+
+/// The closing block of the matrix's output (rates against their targets,
+/// per scenario, the confusion lines), after `elapsed_s` s of wall time.
+pub fn summary_text(scores: &Scores, elapsed_s: f64) -> String {
+    let mut t = String::new();
+    let mut line = |s: String| {
+        t.push_str(&s);
+        t.push('\n');
+    };
+    line(format!("\n== hidden-effect matrix ({elapsed_s:.0} s) =="));
+    line(format!(
+        "single effects right: {} (target ≥ 90%)",
+        scores.single.rate()
+    ));
+    line(format!(
+        "pairs right: {} (target ≥ 75%)",
+        scores.pairs.rate()
+    ));
+    line(format!("triples right: {}", scores.triples.rate()));
+    line(format!(
+        "nulls \"agrees\": {} (target ≥ 95%)",
+        scores.nulls.rate()
+    ));
+    line(format!(
+        "out of library \"unexplained\": {} (target ≥ 90%)",
+        scores.out_of_library.rate()
+    ));
+    line(format!(
+        "effects that leave no trace, \"agrees\" or \"not testable\": {}",
+        scores.no_trace.rate()
+    ));
+    line("\nper scenario (single effects):".to_string());
+    for (s, tally) in &scores.per_scenario {
+        line(format!("  {s}: {}", tally.rate()));
+    }
+    line("\nconfusion (truth -> named: count):".to_string());
+    for (truth, named) in &scores.confusion {
+        for (n, c) in named {
+            line(format!("  {truth} -> {n}: {c}"));
+        }
+    }
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cal(scenario: &str, traced: usize) -> Calibration {
+        let effects = LIBRARY
+            .iter()
+            .filter(|e| !e.nuisance)
+            .enumerate()
+            .flat_map(|(i, e)| {
+                [3e-3, 1e-3].map(|target| Calibrated {
+                    effect: e.name.to_string(),
+                    target,
+                    value: (i < traced).then(|| vec![i as f64]),
+                })
+            })
+            .collect();
+        Calibration {
+            scenario: scenario.into(),
+            effects,
+        }
+    }
+
+    #[test]
+    fn cases_count_and_draw_distinct_traced_effects() {
+        let opts = MatrixOptions {
+            seeds: 2,
+            noise: vec![1e-3],
+            ..MatrixOptions::default()
+        };
+        let effects = LIBRARY.iter().filter(|e| !e.nuisance).count();
+        let cs = cases(&[cal("fig6b", 4), cal("excite", 1)], &opts);
+        // Per seed: 2 singles per effect, 6 pairs and 3 triples (only where
+        // at least 2 and 3 effects leave a trace), a null, 4 out of library.
+        let per_seed = |pairs: bool| 2 * effects + if pairs { 9 } else { 0 } + 1 + 4;
+        assert_eq!(cs.len(), 2 * per_seed(true) + 2 * per_seed(false));
+        for c in &cs {
+            if let Hidden::Combined(h) = &c.hidden {
+                let mut names: Vec<&str> = h.iter().map(|x| x.0.as_str()).collect();
+                names.sort();
+                names.dedup();
+                assert_eq!(names.len(), h.len(), "distinct effects in {c:?}");
+                assert!(h.iter().all(|(_, v)| v[0] < 4.0), "only traced ones");
+                assert_eq!(c.scenario, "fig6b");
+            }
+        }
+        // The draws are a function of the order alone.
+        assert_eq!(cs, cases(&[cal("fig6b", 4), cal("excite", 1)], &opts));
+    }
+
+    #[test]
+    fn scores_are_independent_of_order() {
+        let r = |cat, ok, conf: Option<(&str, &str)>| CaseResult {
+            scenario: "fig6b".into(),
+            category: cat,
+            ok,
+            confusion: conf.map(|(a, b)| (a.into(), b.into())),
+            line: String::new(),
+        };
+        let mut rs = vec![
+            r(Category::Single, true, Some(("a", "a"))),
+            r(Category::Single, false, Some(("a", "b"))),
+            r(Category::Null, true, None),
+            r(Category::NoTrace, true, Some(("c", "agrees (no trace)"))),
+        ];
+        let s = score(&rs);
+        assert_eq!(s.single, Tally { right: 1, total: 2 });
+        assert_eq!(s.nulls.rate(), "1/1 = 100%");
+        assert_eq!(s.pairs.rate(), "–");
+        assert_eq!(s.confusion["a"]["b"], 1);
+        rs.reverse();
+        assert_eq!(score(&rs), s);
+        let text = summary_text(&s, 3.0);
+        assert!(text.contains("single effects right: 1/2 = 50% (target ≥ 90%)"));
+        assert!(text.contains("  a -> b: 1\n"));
+    }
+}
