@@ -10,7 +10,6 @@ target="${CARGO_TARGET_DIR:-$PWD/target}"
 export CARGO_TARGET_DIR="$target"
 # The CLI the tests compare with (`cargo test` builds it).
 cargo build --release --bin srcbot
-export SRCBOT_BIN="$target/release/srcbot"
 
 # A venv of its own (a system Python may be externally managed, PEP 668).
 venv="${SRCBOT_PY_VENV:-$target/python-venv}"
@@ -24,8 +23,16 @@ if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c 'import sys' 2>/dev/nu
   python3 -m venv "$venv"
 fi
 py="$venv/bin/python"
+# The build backend runs the venv's `maturin` by name.
+export PATH="$venv/bin:$PATH"
+# A copy of the CLI for this suite alone: another build into a shared
+# target dir cannot swap it underneath the comparisons.
+cp "$target/release/srcbot" "$venv/srcbot-cli"
+export SRCBOT_BIN="$venv/srcbot-cli"
+installs=$(date +%s)
 "$py" -m pip install --upgrade --quiet pip
-"$py" -m pip install --quiet maturin numpy pytest pandas ray
+"$py" -m pip install --quiet maturin numpy pytest pandas ray matplotlib
+echo "python test requirements installed in $(( $(date +%s) - installs )) s"
 
 # Build and install the package (the extension links srcbot without its
 # default features; the shared target dir keeps the dependencies' builds).

@@ -55,6 +55,8 @@ __all__ = [
 
 PathLike = Union[str, "os.PathLike[str]"]
 
+__version__ = "0.1.0"
+
 
 class _Section:
     """Attribute access to one table of a scenario (``robot``, ``model``,
@@ -114,8 +116,12 @@ class Scenario:
 
     __slots__ = ("_inner",)
 
-    def __init__(self, inner: "_srcbot.Scenario"):
-        self._inner = inner
+    def __init__(self, source: Union["_srcbot.Scenario", PathLike] = "default"):
+        """A built-in scenario by name or a TOML file (as :meth:`load`)."""
+        if isinstance(source, _srcbot.Scenario):
+            self._inner = source
+        else:
+            self._inner = _srcbot.Scenario.load(os.fspath(source))
 
     @classmethod
     def load(cls, path_or_builtin: PathLike) -> "Scenario":

@@ -23,6 +23,7 @@ def test_load_a_file(tmp_path):
     p = tmp_path / "mine.toml"
     p.write_text(srcbot.Scenario.load("fig6b").to_toml())
     assert srcbot.Scenario.load(p) == srcbot.Scenario.load("fig6b")
+    assert srcbot.Scenario(p) == srcbot.Scenario("fig6b") != srcbot.Scenario()
     assert srcbot.Scenario.load(str(p)).name == "fig6b"
 
 

@@ -2,6 +2,7 @@
 bit; the GIL released; Ctrl-C."""
 
 import _thread
+import signal
 import threading
 import time
 
@@ -244,7 +245,10 @@ def test_a_second_thread_runs_during_a_long_call(call):
 @pytest.mark.parametrize("call", ["simulate", "simulate_many", "step"])
 def test_ctrl_c_interrupts_a_long_run(call):
     sc = srcbot.Scenario.load("fig6b")
-    sc.duration = 3000.0  # minutes of wall time
+    sc.duration = 1000.0  # 10^6 steps: 10 s or more of wall time
+    # Python's own SIGINT handler, whatever this process inherited (a
+    # background job of a non-interactive shell starts with SIGINT ignored).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.3, _thread.interrupt_main)
     t0 = time.perf_counter()
     timer.start()
@@ -255,7 +259,11 @@ def test_ctrl_c_interrupts_a_long_run(call):
             elif call == "simulate_many":
                 srcbot.simulate_many([sc, sc, sc], threads=2, every=1000)
             else:
-                srcbot.Sim(sc).step([1.0, 0.0, 0.0], n=3_000_000)
+                srcbot.Sim(sc).step([1.0, 0.0, 0.0], n=1_000_000)
+        wall = time.perf_counter() - t0
     finally:
         timer.cancel()
-    assert time.perf_counter() - t0 < 20.0
+        signal.signal(signal.SIGINT, previous)
+    # Checked every 2048 steps (about 30 ms): it stops within a second of
+    # the interrupt, far before the run's end.
+    assert wall < 3.0, f"stopped after {wall:.2f} s"
