@@ -895,7 +895,8 @@ fn exposure_figure(
 /// model's robot under `world/nominal`, the augmented one under
 /// `world/augmented` (both re-simulated on the run's inputs, logged every
 /// 10 ms of sim time), and the measured guider positions under
-/// `world/measured`.
+/// `world/measured`. Only with the `rerun` feature.
+#[cfg(feature = "rerun")]
 pub fn write_rrd(path: &Path, sc: &Scenario, m: &Measured, out: &Outcome) -> Result<(), String> {
     use crate::rr::{Recorder, RecorderOptions};
     let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
@@ -1086,7 +1087,11 @@ fn write_report_files(
         write(&format!("{name}.png"), png.get_ref())?;
         write(&format!("{name}.svg"), fig.svg.as_bytes())?;
     }
-    write_rrd(&staging.join("runs.rrd"), sc, m, out).map_err(std::io::Error::other)?;
-    files.push("runs.rrd".to_owned());
+    // The recording needs rerun (the `rerun` feature, on by default).
+    #[cfg(feature = "rerun")]
+    {
+        write_rrd(&staging.join("runs.rrd"), sc, m, out).map_err(std::io::Error::other)?;
+        files.push("runs.rrd".to_owned());
+    }
     Ok(files)
 }
