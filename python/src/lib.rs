@@ -17,10 +17,10 @@ use srcbot::discrepancy::measured::Measured;
 use srcbot::discrepancy::synth::{Observe, SynthOptions};
 use srcbot::discrepancy::workflow::{Options, ValidationScheme, run_workflow};
 use srcbot::discrepancy::{library, matrix, report};
-use srcbot::sim::effects::InputShaper;
-use srcbot::sim::run::{checked_step_count, shaper_for};
+use srcbot::sim::run::checked_step_count;
+use srcbot::sim::Runner;
 use srcbot::sim::state::{ExternalForce, ExternalMoment};
-use srcbot::sim::{self, Inputs, Model, Observation, Scenario as RsScenario, State, Workspace};
+use srcbot::sim::{self, Inputs, Model, Observation, Scenario as RsScenario, State};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 create_exception!(
@@ -590,13 +590,12 @@ fn with_overrides(
 
 // ---------------------------------------------------------------- stepping
 
-/// The run loop's state: the model, its scratch memory, the state and the
-/// input-side effects, as `sim::run::run_streaming` sets them up.
+/// A run: the model and the crate's one run loop (`sim::Runner`: the state,
+/// the scratch memory, the input-side effects), as `sim::run::run_streaming`
+/// sets them up.
 struct Engine {
     model: Model,
-    ws: Workspace,
-    state: State,
-    shaper: InputShaper,
+    runner: Runner,
     /// The inputs of the last step (shaped), or the first inputs before one.
     last: Inputs,
 }
@@ -606,34 +605,32 @@ impl Engine {
         let model = sc
             .model()
             .map_err(|e| ScenarioError::new_err(format!("{}: {e}", sc.name)))?;
-        let (shaper, first) = shaper_for(&model, sc);
-        let state = model
-            .initial_state(sc.sim.initial, &first)
-            .map_err(sim_err)?;
-        let ws = model.workspace();
+        let runner = Runner::for_scenario(&model, sc).map_err(sim_err)?;
+        // The initial state was solved under the forces of the robot's past.
+        let mut first = sc.inputs_at(0.0);
+        if runner.shapes_inputs() && sc.sim.initial == sim::InitialCondition::FirstInputs {
+            first.motor_forces = runner.applied().to_vec();
+        }
         Ok(Self {
             model,
-            ws,
-            state,
-            shaper,
+            runner,
             last: first,
         })
     }
 
     /// One step under `inputs` (their motor forces through the input-side
     /// effects first).
-    fn step(&mut self, mut inputs: Inputs) -> Result<(), sim::SimError> {
-        let dt = self.model.integration().dt;
-        inputs.motor_forces =
-            self.shaper
-                .apply(self.state.t, dt, std::mem::take(&mut inputs.motor_forces));
-        sim::step(&self.model, &mut self.state, &inputs, &mut self.ws)?;
-        self.last = inputs;
+    fn step(&mut self, inputs: Inputs) -> Result<(), sim::SimError> {
+        self.last = self.runner.step(&self.model, inputs)?;
         Ok(())
     }
 
     fn observe(&mut self, inputs: &Inputs) -> Result<Observation, sim::SimError> {
-        self.model.observe(&self.state, inputs, &mut self.ws)
+        self.runner.observe(&self.model, inputs)
+    }
+
+    fn state(&self) -> &State {
+        self.runner.state()
     }
 }
 
@@ -782,13 +779,13 @@ fn run_scenario(sc: &RsScenario, every: u64, cancel: &AtomicBool) -> Result<Trac
     trace.push(&e.observe(&first)?);
     let every = every.max(1);
     for k in 1..=steps {
-        e.step(sc.inputs_at(e.state.t))?;
+        e.step(sc.inputs_at(e.state().t))?;
         if k % every == 0 || k == steps {
             // Shaped forces have memory: report those of the step just taken.
-            let next = if e.shaper.is_active() {
+            let next = if e.runner.shapes_inputs() {
                 e.last.clone()
             } else {
-                sc.inputs_at(e.state.t)
+                sc.inputs_at(e.state().t)
             };
             trace.push(&e.observe(&next)?);
         }
@@ -1028,13 +1025,13 @@ impl Sim {
     /// Simulated time, s.
     #[getter]
     fn time(&self) -> f64 {
-        self.engine.state.t
+        self.engine.state().t
     }
 
     /// Steps taken since the start.
     #[getter]
     fn steps(&self) -> u64 {
-        self.engine.state.step
+        self.engine.state().step
     }
 
     /// The step, s.
@@ -1069,7 +1066,7 @@ impl Sim {
     /// free). Assigning a dict of the same form sets it.
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let s = &self.engine.state;
+        let s = self.engine.state();
         let d = PyDict::new(py);
         d.set_item("t", s.t)?;
         d.set_item("step", s.step)?;
@@ -1088,7 +1085,7 @@ impl Sim {
 
     #[setter]
     fn set_state(&mut self, py: Python<'_>, d: &Bound<'_, PyDict>) -> PyResult<()> {
-        let mut s = self.engine.state.clone();
+        let mut s = self.engine.state().clone();
         let get = |k: &str| {
             d.get_item(k)?.ok_or_else(|| {
                 input_err(format!(
@@ -1133,7 +1130,7 @@ impl Sim {
         if !s.t.is_finite() {
             return Err(input_err("state t: expected a finite time in s"));
         }
-        self.engine.state = s;
+        self.engine.runner.set_state(s);
         Ok(())
     }
 }
