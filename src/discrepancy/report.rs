@@ -386,14 +386,28 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
         .channels
         .iter()
         .zip(out.noise.channels.iter().zip(&out.noise.quanta))
-        .map(|(c, (n, q))| match q {
-            Some(q) => format!(
-                "{} (noise {} {u}, quantised in steps of {} {u})",
-                c.name(),
-                fmt_num(*n),
-                fmt_num(*q),
-                u = c.quantity.unit()
-            ),
+        .enumerate()
+        .map(|(i, (c, (n, q)))| match q {
+            Some(q) => {
+                // Counts that dither at rest: the jitter before the counting
+                // and the quantiser's error together.
+                let jitter = match out.noise.jitter.get(i).copied().flatten() {
+                    Some(j) => format!(
+                        ", counts jittering by {} {u} before the counting, so noise = √(jitter² + step²/12) ± {:.0}%",
+                        fmt_num(j),
+                        100.0 * out.noise.rel_se.get(i).copied().unwrap_or(0.0),
+                        u = c.quantity.unit()
+                    ),
+                    None => String::new(),
+                };
+                format!(
+                    "{} (noise {} {u}, quantised in steps of {} {u}{jitter})",
+                    c.name(),
+                    fmt_num(*n),
+                    fmt_num(*q),
+                    u = c.quantity.unit()
+                )
+            }
             None => format!("{} (noise {} {})", c.name(), fmt_num(*n), c.quantity.unit()),
         })
         .collect();
@@ -881,7 +895,8 @@ fn exposure_figure(
 /// model's robot under `world/nominal`, the augmented one under
 /// `world/augmented` (both re-simulated on the run's inputs, logged every
 /// 10 ms of sim time), and the measured guider positions under
-/// `world/measured`.
+/// `world/measured`. Only with the `rerun` feature.
+#[cfg(feature = "rerun")]
 pub fn write_rrd(path: &Path, sc: &Scenario, m: &Measured, out: &Outcome) -> Result<(), String> {
     use crate::rr::{Recorder, RecorderOptions};
     let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
@@ -926,8 +941,37 @@ pub fn write_rrd(path: &Path, sc: &Scenario, m: &Measured, out: &Outcome) -> Res
     rec.close().map_err(|e| err(&e))
 }
 
+/// The files of a report folder, besides `scenario.toml` and
+/// `measured.csv` (which are skipped where an input already is that file).
+pub const REPORT_FILES: [&str; 10] = [
+    "report.md",
+    "summary.json",
+    "augmented.toml",
+    "tracks.png",
+    "tracks.svg",
+    "residuals.png",
+    "residuals.svg",
+    "exposure.png",
+    "exposure.svg",
+    "runs.rrd",
+];
+
+/// Checks, before any work, that a report into `dir` would replace none of
+/// `inputs` (its own files other than `scenario.toml` and `measured.csv`,
+/// which are left as they are where they are inputs).
+pub fn check_report_dir(dir: &Path, inputs: &[&Path]) -> Result<(), crate::files::OutputError> {
+    for name in REPORT_FILES {
+        crate::files::check_not_input(&dir.join(name), inputs)?;
+    }
+    Ok(())
+}
+
 /// Write the whole report into `dir` (created if needed); returns the file
-/// names written.
+/// names written. The report is made in a temporary folder beside `dir`
+/// and moved into place only when every file is complete: a missing `dir`
+/// is that folder renamed in one step; an existing one is swapped with it,
+/// its other files (inputs among them) moved into the new folder. Any
+/// failure before that leaves `dir` exactly as it was.
 pub fn write_report(
     dir: &Path,
     sc: &Scenario,
@@ -935,15 +979,74 @@ pub fn write_report(
     out: &Outcome,
     inputs: &[&Path],
 ) -> std::io::Result<Vec<String>> {
-    std::fs::create_dir_all(dir)?;
+    check_report_dir(dir, inputs).map_err(std::io::Error::other)?;
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "report".into());
+    let parent = match dir.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) => d.to_path_buf(),
+        None => std::path::PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent)?;
+    let staging = parent.join(format!(".{name}.{}.partial", std::process::id()));
+    let _ = std::fs::remove_dir_all(&staging);
+    std::fs::create_dir(&staging)?;
+    let written = match write_report_files(&staging, sc, m, out, dir, inputs) {
+        Ok(names) => names,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            return Err(e);
+        }
+    };
+    if let Err(e) = move_into_place(&staging, dir, &parent, &name) {
+        let _ = std::fs::remove_dir_all(&staging);
+        return Err(e);
+    }
+    Ok(written
+        .iter()
+        .map(|n| dir.join(n).display().to_string())
+        .collect())
+}
+
+/// Puts the complete report folder `staging` at `dir`.
+fn move_into_place(staging: &Path, dir: &Path, parent: &Path, name: &str) -> std::io::Result<()> {
+    if !dir.exists() {
+        return std::fs::rename(staging, dir);
+    }
+    // Swap: the old folder aside, the new one in, then whatever of the old
+    // one the new report does not replace (an input, the user's notes) back.
+    let old = parent.join(format!(".{name}.{}.old", std::process::id()));
+    let _ = std::fs::remove_dir_all(&old);
+    std::fs::rename(dir, &old)?;
+    if let Err(e) = std::fs::rename(staging, dir) {
+        std::fs::rename(&old, dir)?;
+        return Err(e);
+    }
+    for e in std::fs::read_dir(&old)?.flatten() {
+        let target = dir.join(e.file_name());
+        if !target.exists() {
+            std::fs::rename(e.path(), &target)?;
+        }
+    }
+    std::fs::remove_dir_all(&old)
+}
+
+/// Writes every report file into `staging`; `dir` is the report's final
+/// folder, where an input may already be `scenario.toml` or `measured.csv`.
+/// Returns the names written.
+fn write_report_files(
+    staging: &Path,
+    sc: &Scenario,
+    m: &Measured,
+    out: &Outcome,
+    dir: &Path,
+    inputs: &[&Path],
+) -> std::io::Result<Vec<String>> {
     let mut files = Vec::new();
-    // Each file through a temporary one renamed into place, never over one
-    // of the run's inputs.
     let mut write = |name: &str, bytes: &[u8]| -> std::io::Result<()> {
-        let path = dir.join(name);
-        crate::files::write_atomic(&path, inputs, |w| w.write_all(bytes))
-            .map_err(std::io::Error::other)?;
-        files.push(path.display().to_string());
+        std::fs::write(staging.join(name), bytes)?;
+        files.push(name.to_owned());
         Ok(())
     };
     write("report.md", markdown(sc, m, out).as_bytes())?;
@@ -984,14 +1087,11 @@ pub fn write_report(
         write(&format!("{name}.png"), png.get_ref())?;
         write(&format!("{name}.svg"), fig.svg.as_bytes())?;
     }
-    let rrd = dir.join("runs.rrd");
-    crate::files::check_not_input(&rrd, inputs).map_err(std::io::Error::other)?;
-    let partial = dir.join("runs.rrd.partial");
-    if let Err(e) = write_rrd(&partial, sc, m, out) {
-        let _ = std::fs::remove_file(&partial);
-        return Err(std::io::Error::other(e));
+    // The recording needs rerun (the `rerun` feature, on by default).
+    #[cfg(feature = "rerun")]
+    {
+        write_rrd(&staging.join("runs.rrd"), sc, m, out).map_err(std::io::Error::other)?;
+        files.push("runs.rrd".to_owned());
     }
-    std::fs::rename(&partial, &rrd)?;
-    files.push(rrd.display().to_string());
     Ok(files)
 }

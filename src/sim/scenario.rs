@@ -227,6 +227,8 @@ fn split_key(full: &str) -> (String, usize, String) {
         return (head.to_string(), index, key.to_string());
     }
     let (sec, key) = full.split_once('.').unwrap_or(("", full));
+    // A sub-key (`effects.viscoelastic.ratio`) sits on its table key's line.
+    let key = key.split('.').next().unwrap_or(key);
     (sec.to_string(), 0, key.to_string())
 }
 
@@ -261,7 +263,7 @@ impl Scenario {
                 file: file.into(),
                 line,
                 column,
-                message: e.message().trim().to_string(),
+                message: crate::text::plain_words(e.message().trim()),
             }
         })?;
         shape_error(src, file, &sc, &[])?;
@@ -372,9 +374,7 @@ impl Scenario {
         };
         validate_robot(&self.robot).map_err(param)?;
         validate_settings(&self.sim).map_err(param)?;
-        self.effects
-            .validate(self.robot.guiders, self.robot.damping_bending)
-            .map_err(param)?;
+        self.effects.validate(&self.robot).map_err(param)?;
         if self.model.formulation == Formulation::Paper && self.effects.changes_dynamics() {
             return Err(Invalid {
                 section: "effects".into(),
@@ -402,7 +402,7 @@ impl Scenario {
                     format!(
                         "actuation entry {}: t = {}: expected a time ≥ 0 in s",
                         i + 1,
-                        a.t
+                        crate::text::num(a.t)
                     ),
                 );
             }
@@ -414,8 +414,8 @@ impl Scenario {
                     format!(
                         "actuation entry {}: t = {} is before the previous entry's {}: expected times in increasing order",
                         i + 1,
-                        a.t,
-                        last
+                        crate::text::num(a.t),
+                        crate::text::num(last)
                     ),
                 );
             }
@@ -427,7 +427,7 @@ impl Scenario {
                     format!(
                         "actuation entry {}: t = {} is the previous entry's time too: expected one entry per time (the later one would hide the earlier)",
                         i + 1,
-                        a.t
+                        crate::text::num(a.t)
                     ),
                 );
             }
@@ -451,8 +451,9 @@ impl Scenario {
                     i,
                     "forces",
                     format!(
-                        "actuation entry {}: force {f}: expected forces ≥ 0 N (cables only pull)",
-                        i + 1
+                        "actuation entry {}: force {}: expected forces ≥ 0 N (cables only pull)",
+                        i + 1,
+                        crate::text::num(*f)
                     ),
                 );
             }
@@ -466,7 +467,7 @@ impl Scenario {
                     format!(
                         "external entry {}: t_start = {}: expected a time ≥ 0 in s",
                         i + 1,
-                        e.t_start
+                        crate::text::num(e.t_start)
                     ),
                 );
             }
@@ -478,8 +479,8 @@ impl Scenario {
                     format!(
                         "external entry {}: t_end = {}: expected a time after t_start = {}",
                         i + 1,
-                        e.t_end,
-                        e.t_start
+                        crate::text::num(e.t_end),
+                        crate::text::num(e.t_start)
                     ),
                 );
             }
@@ -522,7 +523,7 @@ impl Scenario {
                     format!(
                         "lock entry {}: t = {}: expected a time ≥ 0 s, in increasing order",
                         i + 1,
-                        l.t
+                        crate::text::num(l.t)
                     ),
                 );
             }

@@ -242,12 +242,12 @@ fn run_at(
     let rms_before = analysis::whitened_rms(m, &base_pred, &ctx.noise, Window::All);
     let rms_after = analysis::whitened_rms(m, &augmented, &ctx.noise, Window::All);
     let kind = if !chosen.is_empty() {
-        if rms_after <= AGREE_RMS && white_enough(r_a, lim_a) {
+        if rms_after <= AGREE_RMS * ctx.noise.rms_allowance() && white_enough(r_a, lim_a) {
             VerdictKind::Explained
         } else {
             VerdictKind::Unexplained
         }
-    } else if rms_before <= AGREE_RMS && r_b <= lim_b {
+    } else if rms_before <= AGREE_RMS * ctx.noise.rms_allowance() && r_b <= lim_b {
         VerdictKind::Agrees
     } else {
         VerdictKind::Unexplained
@@ -308,7 +308,15 @@ fn run_at(
         Some(w) => Some(w.t1),
         None => blocks::onset(scenario, m, &after, &ctx.noise).map(|o| o.t),
     };
-    let blocks = blocks::blocks(scenario, m, &ctx.noise, &nominal, &after, cut, AGREE_RMS);
+    let blocks = blocks::blocks(
+        scenario,
+        m,
+        &ctx.noise,
+        &nominal,
+        &after,
+        cut,
+        AGREE_RMS * ctx.noise.rms_allowance(),
+    );
     Ok(Outcome {
         onset,
         blocks,
@@ -521,7 +529,8 @@ fn search_sets(
     };
     let nominal_white = {
         let (st, _, _) = is_structured(m, base_pred, &ctx.noise, Window::All);
-        !st && analysis::whitened_rms(m, base_pred, &ctx.noise, Window::All) <= AGREE_RMS
+        !st && analysis::whitened_rms(m, base_pred, &ctx.noise, Window::All)
+            <= AGREE_RMS * ctx.noise.rms_allowance()
     };
     let mut cands: Vec<Candidate> = Vec::new();
     let mut fitted_sets: Vec<Vec<usize>> = Vec::new();

@@ -140,13 +140,12 @@ impl Ctx<'_> {
     /// The effects with parameters `idx` set to `x`; the others at the base.
     pub(super) fn build(&self, idx: &[usize], x: &[f64]) -> Effects {
         let mut fx = self.base.clone();
-        let n = self.sc.robot.guiders;
         // Group by effect, in parameter order.
         let mut i = 0;
         while i < idx.len() {
             let e = self.params[idx[i]].effect;
             let name = self.effects[e].name;
-            let mut vals = library::get_n(&fx, name, n);
+            let mut vals = library::get_for(&fx, name, &self.sc.robot);
             let first = self.first_param(e);
             while i < idx.len() && self.params[idx[i]].effect == e {
                 vals[idx[i] - first] = x[i];
@@ -236,6 +235,8 @@ pub(super) fn search_space(
     let mut effects: Vec<&'static EffectSpec> = LIBRARY
         .iter()
         .filter(|e| !e.nuisance && opts.candidates.contains(&e.name))
+        // Its three factors are those of a three-cable robot's cables.
+        .filter(|e| e.name != "cable_moment_arm" || scenario.robot.cable_count() <= 3)
         .collect();
     let frame_effect = opts.register.then(|| {
         effects.push(library::spec("measurement_frame").expect("in the library"));
@@ -243,7 +244,7 @@ pub(super) fn search_space(
     });
     let mut params = Vec::new();
     for (i, e) in effects.iter().enumerate() {
-        let nominal = library::get_n(&scenario.effects, e.name, scenario.robot.guiders);
+        let nominal = library::get_for(&scenario.effects, e.name, &scenario.robot);
         for (j, mut s) in library::params(e, &scenario.robot).into_iter().enumerate() {
             // The scenario's own value is the nominal one.
             s.off = nominal.get(j).copied().unwrap_or(s.off);
