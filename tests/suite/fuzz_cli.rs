@@ -1792,7 +1792,7 @@ fn failed_runs_leave_older_outputs_as_they_were() {
 // ---------------------------------------------------------------------------
 // The fuzz targets of `cargo bench --bench fuzz_parsers`, in CI.
 
-#[path = "../fuzz/targets.rs"]
+#[path = "../../fuzz/targets.rs"]
 #[allow(dead_code)]
 mod targets;
 
