@@ -460,6 +460,8 @@ mod tests {
             theta: 0.0,
             channels: vec![sigma],
             quanta: vec![None],
+            jitter: vec![None],
+            rel_se: vec![0.0],
         };
         (m, p, noise)
     }

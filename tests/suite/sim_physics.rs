@@ -804,6 +804,8 @@ fn long_chain_accelerations_satisfy_lagrange() {
         cubic: 0.0,
         coulomb: 0.0,
         segments: vec![],
+        rest: vec![],
+        creep: None,
         cables: srcbot::sim::multibody::CableTable::srcbot(
             n,
             p.cable_circle_diameter / 2.0,
