@@ -316,10 +316,12 @@ fn py_to_json(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<se
 }
 
 /// Re-validate a scenario as if read from its own TOML (so a value set from
-/// Python meets the same checks as one in a file).
-fn revalidate(sc: &RsScenario, file: &str) -> PyResult<RsScenario> {
+/// Python meets the same checks as one in a file). The message names the
+/// scenario and the key, not a line of that generated text.
+fn revalidate(sc: &RsScenario, what: &str) -> PyResult<RsScenario> {
     let text = sc.to_toml().map_err(scenario_err)?;
-    RsScenario::from_toml(&text, file).map_err(scenario_err)
+    RsScenario::from_toml(&text, what)
+        .map_err(|e| ScenarioError::new_err(format!("{what}: {}", e.message)))
 }
 
 #[pymethods]
@@ -536,10 +538,7 @@ impl Scenario {
             "sim" => sc.sim = serde_json::from_value(v).map_err(bad)?,
             _ => sc.effects = serde_json::from_value(v).map_err(bad)?,
         }
-        self.inner = revalidate(
-            &sc,
-            &format!("<scenario {:?} after setting [{section}] {key}>", sc.name),
-        )?;
+        self.inner = revalidate(&sc, &format!("scenario {:?}, [{section}] {key}", sc.name))?;
         Ok(())
     }
 }

@@ -41,8 +41,10 @@ def test_attribute_access_reads_and_validates_writes():
     # The change reaches the TOML and the model.
     assert "actuation_delay = 0.03" in sc.to_toml()
     assert srcbot.Scenario.load("fig6b") != sc
-    with pytest.raises(srcbot.ScenarioError, match="bending_stiffness"):
+    with pytest.raises(srcbot.ScenarioError, match=r'^scenario "fig6b", \[robot\] bending_stiffness: `robot.bending_stiffness` = -1'):
         sc.robot.bending_stiffness = -1.0
+    with pytest.raises(srcbot.ScenarioError, match=r"\[effects\] stiffness_scale: .*expected"):
+        sc.effects.stiffness_scale = [1.0, 1.0, 1.0]
     with pytest.raises(AttributeError, match="no key `bending_stiffnes`"):
         sc.robot.bending_stiffnes = 1.0
     with pytest.raises(AttributeError):
