@@ -12,7 +12,10 @@ ratios, asserts nothing (timings depend on the machine and its load).
    other. Target on 2 threads: at most 0.6x the sequential time.
 
 Each timing is the best of ``--repeat`` tries (the least disturbed by other
-processes).
+processes). The CPU time per run and the CPU/wall ratios tell a busy machine
+from a slow implementation: on 2 threads with a core each, CPU/wall is about
+2; near 1, other processes held the second core and the wall-time ratio
+says nothing about the threads.
 """
 
 import argparse
@@ -72,12 +75,32 @@ def main():
 
     many = [sc] * a.runs
     kw = dict(duration=a.duration, every=100)
-    t_seq = best(lambda: [srcbot.simulate(s, **kw) for s in many], max(1, a.repeat - 2))
-    t_par = best(lambda: srcbot.simulate_many(many, threads=a.threads, **kw), max(1, a.repeat - 2))
+    cpu_seq = []
+
+    def sequential():
+        c0 = time.process_time()
+        for s in many:
+            srcbot.simulate(s, **kw)
+        cpu_seq.append(time.process_time() - c0)
+
+    t_seq = best(sequential, max(1, a.repeat - 2))
+    cpu = []
+
+    def parallel():
+        c0 = time.process_time()
+        srcbot.simulate_many(many, threads=a.threads, **kw)
+        cpu.append(time.process_time() - c0)
+
+    t_par = best(parallel, max(1, a.repeat - 2))
     d = a.duration if a.duration is not None else sc.duration
     print(f"{a.runs} Fig 6(b) runs of {d} s:")
     print(f"  sequential:                 {t_seq:8.2f} s")
     print(f"  simulate_many, {a.threads} threads:   {t_par:8.2f} s   ratio {t_par / t_seq:.2f}x (target ≤ 0.6x on 2 threads)")
+    # CPU time over wall time: about the thread count when every thread had
+    # a core of its own; about 1 when other processes held the other cores.
+    print(f"  CPU time per run:           {min(cpu_seq) / a.runs:8.3f} s sequential, {min(cpu) / a.runs:.3f} s in simulate_many")
+    print(f"  CPU time / wall time:       {min(cpu_seq) / t_seq:8.2f} sequential, {min(cpu) / t_par:.2f} in simulate_many "
+          f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
 
 
 if __name__ == "__main__":
