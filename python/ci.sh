@@ -41,8 +41,10 @@ built=$(date +%s)
 echo "python package built and installed in $(( $(date +%s) - built )) s"
 
 # pytest exits 5 when it collects no test: that is a failure here too.
+# From the repository root, so that `import srcbot` finds the installed
+# package, not the source folder python/srcbot (which has no extension).
 set +e
-(cd python && "$py" -m pytest -p no:cacheprovider -ra tests)
+"$py" -m pytest -p no:cacheprovider -ra python/tests
 rc=$?
 set -e
 if [ "$rc" -eq 5 ]; then

@@ -282,7 +282,7 @@ fn section_value(sc: &RsScenario, section: &str) -> PyResult<serde_json::Value> 
     let v = match section {
         "robot" => serde_json::to_value(&sc.robot),
         "model" => serde_json::to_value(&sc.model),
-        "sim" => serde_json::to_value(&sc.sim),
+        "sim" => serde_json::to_value(sc.sim),
         _ => return Ok(effects_full(&sc.effects)),
     };
     let mut v = v.map_err(scenario_err)?;
