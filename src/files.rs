@@ -410,4 +410,41 @@ mod tests {
         assert_eq!(read_regular_input(&d.join("ok.toml")).unwrap(), "a = 1");
         let _ = std::fs::remove_dir_all(&d);
     }
+
+    #[test]
+    fn outputs_are_checked_against_inputs_and_each_other() {
+        let d = dir("outputs");
+        let input = d.join("run.toml");
+        std::fs::write(&input, "keep").unwrap();
+        let other = d.join("sub");
+        std::fs::create_dir_all(&other).unwrap();
+        // The input by another spelling.
+        let again = other.join("..").join("run.toml");
+        let e = check_outputs(&[("--out", &again)], &[], &[("--script", &input)]).unwrap_err();
+        assert!(matches!(e, OutputClash::Input { .. }), "{e}");
+        assert!(
+            e.to_string().contains("this is the input of --script"),
+            "{e}"
+        );
+        // Two outputs that do not exist yet, one path by two spellings.
+        let a = d.join("a.csv");
+        let b = d.join(".").join("a.csv");
+        let e = check_outputs(&[("--one", &a), ("--two", &b)], &[], &[]).unwrap_err();
+        assert!(e.to_string().contains("--one and --two both write"), "{e}");
+        // A folder output that holds an input.
+        let e = check_outputs(&[], &[("--export", &d)], &[("--plant", &input)]).unwrap_err();
+        assert!(matches!(e, OutputClash::FolderHoldsInput { .. }), "{e}");
+        // Distinct outputs beside the input are fine.
+        let c = d.join("c.csv");
+        assert!(
+            check_outputs(
+                &[("--one", &a), ("--two", &c)],
+                &[("--export", &other)],
+                &[("--in", &input)]
+            )
+            .is_ok()
+        );
+        assert_eq!(std::fs::read_to_string(&input).unwrap(), "keep");
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }
