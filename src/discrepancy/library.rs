@@ -394,7 +394,7 @@ pub fn params(e: &EffectSpec, robot: &RobotParams) -> Vec<ParamSpec> {
         )],
         "viscoelastic" => vec![
             p(
-                "viscoelastic.ratio",
+                "viscoelastic[ratio]",
                 "",
                 1.0,
                 0.05,
@@ -403,7 +403,7 @@ pub fn params(e: &EffectSpec, robot: &RobotParams) -> Vec<ParamSpec> {
                 "a cable force (or push) held for several seconds after a step: the slow creep after the fast response",
             ),
             p(
-                "viscoelastic.time_constant",
+                "viscoelastic[time_constant]",
                 "s",
                 1.0,
                 0.5,
