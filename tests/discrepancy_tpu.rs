@@ -22,7 +22,8 @@ fn scenario() -> srcbot::sim::Scenario {
     sc
 }
 
-/// The workflow's outcome on data from the truth `fx`, with `observe`.
+/// The workflow's outcome on data from the truth `fx`, with `observe`,
+/// searching the default effects and the opt-in `natural_length`.
 fn outcome(fx: Effects, observe: Observe, seed: u64) -> (srcbot::sim::Scenario, Outcome) {
     let sc = scenario();
     let opts = SynthOptions {
@@ -32,7 +33,11 @@ fn outcome(fx: Effects, observe: Observe, seed: u64) -> (srcbot::sim::Scenario, 
         ..SynthOptions::default()
     };
     let m = synth(&sc, &opts).expect("synthesis");
-    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    let opts = Options {
+        candidates: library::searchable_names(),
+        ..Options::default()
+    };
+    let out = run_workflow(&sc, &m, &opts, &|_, _, _| {}).expect("workflow");
     println!(
         "CONFUSION named={:?} verdict={} gap={:.3}->{:.3} mm sims={} wall={:.1}s",
         out.chosen,
@@ -91,6 +96,16 @@ fn names_viscoelastic() {
     let v = named(&sc, &out, "viscoelastic");
     assert!((v[0] - 0.75).abs() <= 0.025, "ratio {}", v[0]);
     assert!((v[1] - 0.4).abs() <= 0.04, "time constant {}", v[1]);
+}
+
+/// `natural_length` is searched only when asked for.
+#[test]
+fn natural_length_is_opt_in() {
+    assert!(!library::candidate_names().contains(&"natural_length"));
+    assert!(library::searchable_names().contains(&"natural_length"));
+    for name in ["viscoelastic", "rest_bend", "hole_angle"] {
+        assert!(library::candidate_names().contains(&name), "{name}");
+    }
 }
 
 /// Chamber 2 six millimetres short (51 mm for 57), every guider observed

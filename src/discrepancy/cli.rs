@@ -173,7 +173,7 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
             let Some(s) = library::spec(name.trim()).filter(|s| !s.nuisance) else {
                 bail!(
                     "--only {name}: unknown effect: expected one of {} (measurement_frame is fitted with --register)",
-                    library::candidate_names().join(", ")
+                    library::searchable_names().join(", ")
                 );
             };
             opts.candidates.push(s.name);

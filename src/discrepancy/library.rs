@@ -54,6 +54,12 @@ pub struct EffectSpec {
     /// robot: not searched for, but fitted alongside every candidate when the
     /// user asks for it (`measurement_frame`, `--register`).
     pub nuisance: bool,
+    /// Searched only when asked for (`Options::candidates`, `--only`): an
+    /// effect with a parameter per chamber that, on a run observing only the
+    /// top guider, mimics a static offset and crowds out the effects a pose
+    /// error usually has (`natural_length` next to a payload and a stiffer
+    /// robot).
+    pub opt_in: bool,
 }
 
 const fn e(name: &'static str, words: &'static str, exposure: Exposure) -> EffectSpec {
@@ -62,6 +68,7 @@ const fn e(name: &'static str, words: &'static str, exposure: Exposure) -> Effec
         words,
         exposure,
         nuisance: false,
+        opt_in: false,
     }
 }
 
@@ -147,11 +154,13 @@ pub const LIBRARY: &[EffectSpec] = &[
         "TPU chambers that creep and relax (a standard linear solid): a held load keeps deflecting the robot for seconds after the fast response, and a released one springs back slowly",
         Exposure::Displacement,
     ),
-    e(
-        "natural_length",
-        "a chamber printed or assembled shorter or longer than the robot file says: its guiders sit lower or higher, whatever the load",
-        Exposure::Displacement,
-    ),
+    EffectSpec {
+        name: "natural_length",
+        words: "a chamber printed or assembled shorter or longer than the robot file says: its guiders sit lower or higher, whatever the load",
+        exposure: Exposure::Displacement,
+        nuisance: false,
+        opt_in: true,
+    },
     e(
         "rest_bend",
         "a chamber printed or set pre-curved: the robot leans even with no load, and every pose is offset by that bend",
@@ -172,6 +181,7 @@ pub const LIBRARY: &[EffectSpec] = &[
         words: "the camera's frame is offset from the robot's base by a small rigid transform",
         exposure: Exposure::Displacement,
         nuisance: true,
+        opt_in: false,
     },
 ];
 
@@ -185,8 +195,19 @@ pub fn names() -> Vec<&'static str> {
     LIBRARY.iter().map(|e| e.name).collect()
 }
 
-/// The effects searched for by default: all but the nuisances.
+/// The effects searched for by default: all but the nuisances and the
+/// opt-in ones ([`EffectSpec::opt_in`]).
 pub fn candidate_names() -> Vec<&'static str> {
+    LIBRARY
+        .iter()
+        .filter(|e| !e.nuisance && !e.opt_in)
+        .map(|e| e.name)
+        .collect()
+}
+
+/// Every effect that can be searched for: the default ones and the opt-in
+/// ones.
+pub fn searchable_names() -> Vec<&'static str> {
     LIBRARY
         .iter()
         .filter(|e| !e.nuisance)
