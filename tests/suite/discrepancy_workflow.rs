@@ -396,16 +396,37 @@ fn fig6b_pair_of_effects_is_found() {
 /// be written to the augmented model.
 #[test]
 fn fig6b_out_of_library_gap_is_unexplained() {
+    // The truth has an input the scenario does not know: from 10 s a push of
+    // 1 N along +y on the middle guider. No library effect acts from a time
+    // on, so nothing may be named; the onset is the push's (reference: its
+    // 10 s; tolerance 0.1 s, the onset accuracy the workflow promises).
     let sc = fig6b();
     let mut truth = sc.clone();
-    truth.robot.segment_length = 0.054;
+    truth.external.push(srcbot::sim::scenario::External {
+        t_start: 10.0,
+        t_end: 100.0,
+        guider: 3,
+        force: [0.0, 1.0, 0.0],
+        moment: [0.0; 3],
+    });
     let m = synth_fig6b(&truth, Effects::default(), 2, Observe::Top);
     let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
-    report("segment length 0.054", &out);
+    report("unknown push at 10 s", &out);
     assert_eq!(out.kind, VerdictKind::Unexplained, "{}", out.verdict());
     assert!(out.chosen.is_empty());
     assert!(out.effects.is_off(), "{:?}", out.effects);
     assert!(out.verdict().starts_with("unexplained discrepancy"));
+    let onset = out.onset.as_ref().expect("an onset");
+    assert!((onset.t - 10.0).abs() <= 0.1, "{onset:?}");
+    assert!(onset.channel.starts_with("g5_"), "{onset:?}");
+    // Before the push every block is at the noise, after it none is.
+    for b in &out.blocks {
+        if b.t1 <= onset.t + 1e-9 {
+            assert!(b.before <= 1.5, "{b:?}");
+        } else if b.t0 >= onset.t - 1e-9 {
+            assert!(!b.explained, "{b:?}");
+        }
+    }
 }
 
 /// Null data on the paper's protocol: "agrees".
@@ -600,7 +621,19 @@ fn a_parameter_the_run_never_moves_hides_no_other() {
         },
     )
     .expect("synthesis");
-    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    // On this run shorter moment arms of cables 2 and 3 and their holes
+    // turned toward cable 1 (`hole_angle`) bend the robot alike: the full
+    // library names one with the other as equivalent. The check here is of
+    // the moment arms' informed flags, so the library is searched without
+    // the hole angles.
+    let opts = Options {
+        candidates: srcbot::discrepancy::library::candidate_names()
+            .into_iter()
+            .filter(|n| *n != "hole_angle")
+            .collect(),
+        ..Options::default()
+    };
+    let out = run_workflow(&sc, &m, &opts, &|_, _, _| {}).expect("workflow");
     report("inplane_a, moment arms 1, 0.9, 0.9", &out);
     assert_eq!(
         out.chosen,

@@ -67,7 +67,7 @@ fn entity_tree_is_as_documented_and_tip_equals_the_csv() {
     let res = record(&sc, &model, &path, RecorderOptions::default());
     let rec = Recording::open(&path).unwrap();
 
-    // Entity tree: exactly the documented one (the README's table), plus the
+    // Entity tree: exactly the documented one (the table of docs/rerun.md), plus the
     // world's axes and the force arrows (fig6b pushes the top guider from 8 s).
     let n = model.guiders();
     let robot = RobotPaths::new("world/robot").unwrap();
@@ -75,16 +75,16 @@ fn entity_tree_is_as_documented_and_tip_equals_the_csv() {
     expected.insert("world".into());
     expected.insert(robot.forces());
     assert_eq!(rec.entity_paths(), expected);
-    // The README documents every path (by its generic name).
+    // docs/rerun.md documents every path (by its generic name).
     let readme =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/rerun.md")).unwrap();
     for e in &expected {
         let generic = e
             .replace(|c: char| c.is_ascii_digit(), "<i>")
             .replace("<i><i>", "<i>");
         assert!(
             readme.contains(&format!("`/{generic}`")),
-            "README lacks `/{generic}`"
+            "docs/rerun.md lacks `/{generic}`"
         );
     }
 
