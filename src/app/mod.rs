@@ -463,10 +463,16 @@ fn run_headless(
             ..Default::default()
         };
         // The UI itself at most at ~60 Hz: scripted actions act on the
-        // state directly and need no frame of their own.
+        // state directly and need no frame of their own. The hardware
+        // panel's per-frame work (the sliders mirrored to the bridge, which
+        // feeds its watchdog) runs on every tick all the same: on the sim's
+        // clock a tick is the bridge's frame, and setpoints left stale in
+        // sim time would trip the watchdog.
         if last_ui.is_none_or(|l: Instant| l.elapsed() >= Duration::from_millis(16)) {
             let _ = ctx.run_ui(raw, |eui| ui.show(eui, None));
             last_ui = Some(Instant::now());
+        } else {
+            ui.hardware.update(&ui.motors.forces);
         }
         if !ui.sim.is_running() {
             return Err(AppError::Input("the sim thread stopped".into()));
