@@ -581,7 +581,10 @@ fn register_fits_the_camera_frame() {
 /// circle 10% too small, `cable_moment_arm` is named with factors 0.9
 /// (within 0.01, ten times their 95% intervals here), and cable 1's factor,
 /// which the run never moves, is reported not informed and kept at 1,
-/// without hiding the two it does inform.
+/// without hiding the two it does inform. On this run holes turned toward
+/// each other by about acos(0.9) bend the robot alike (`hole_angle`): the
+/// library search names one of the two and reports the other as
+/// equivalent; the factors are then checked with `hole_angle` left out.
 #[test]
 fn a_parameter_the_run_never_moves_hides_no_other() {
     let mut sc = builtin("inplane_a").expect("built in");
@@ -601,6 +604,21 @@ fn a_parameter_the_run_never_moves_hides_no_other() {
     )
     .expect("synthesis");
     let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("inplane_a, moment arms 1, 0.9, 0.9, whole library", &out);
+    let v = out.verdict();
+    assert!(
+        (v.contains("cable_moment_arm") && v.contains("hole_angle") && v.contains("equivalent"))
+            || out.chosen == vec!["cable_moment_arm".to_string()],
+        "{v}"
+    );
+    let opts = Options {
+        candidates: library::candidate_names()
+            .into_iter()
+            .filter(|n| *n != "hole_angle")
+            .collect(),
+        ..Options::default()
+    };
+    let out = run_workflow(&sc, &m, &opts, &|_, _, _| {}).expect("workflow");
     report("inplane_a, moment arms 1, 0.9, 0.9", &out);
     assert_eq!(
         out.chosen,

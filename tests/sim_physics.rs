@@ -803,6 +803,8 @@ fn long_chain_accelerations_satisfy_lagrange() {
         extra_mass: vec![],
         cubic: 0.0,
         coulomb: 0.0,
+        rest: vec![],
+        creep: None,
         segments: vec![],
         cables: srcbot::sim::multibody::CableTable::srcbot(
             n,
