@@ -581,10 +581,11 @@ fn register_fits_the_camera_frame() {
 /// circle 10% too small, `cable_moment_arm` is named with factors 0.9
 /// (within 0.01, ten times their 95% intervals here), and cable 1's factor,
 /// which the run never moves, is reported not informed and kept at 1,
-/// without hiding the two it does inform. On this run holes turned toward
-/// each other by about acos(0.9) bend the robot alike (`hole_angle`): the
-/// library search names one of the two and reports the other as
-/// equivalent; the factors are then checked with `hole_angle` left out.
+/// without hiding the two it does inform. On this run cables 2 and 3 turned
+/// apart by δ with cos(60° + δ) = 0.9 cos 60° (about 3.2°) bend the robot
+/// alike (`hole_angle`): the library search names one of the two and
+/// reports the other as equivalent; the factors are then checked with
+/// `hole_angle` left out.
 #[test]
 fn a_parameter_the_run_never_moves_hides_no_other() {
     let mut sc = builtin("inplane_a").expect("built in");
