@@ -602,7 +602,11 @@ fn register_fits_the_camera_frame() {
 /// circle 10% too small, `cable_moment_arm` is named with factors 0.9
 /// (within 0.01, ten times their 95% intervals here), and cable 1's factor,
 /// which the run never moves, is reported not informed and kept at 1,
-/// without hiding the two it does inform.
+/// without hiding the two it does inform. On this run cables 2 and 3 turned
+/// apart by δ with cos(60° + δ) = 0.9 cos 60° (about 3.2°) bend the robot
+/// alike (`hole_angle`): the library search names one of the two and
+/// reports the other as equivalent; the factors are then checked with
+/// `hole_angle` left out.
 #[test]
 fn a_parameter_the_run_never_moves_hides_no_other() {
     let mut sc = builtin("inplane_a").expect("built in");
@@ -621,13 +625,16 @@ fn a_parameter_the_run_never_moves_hides_no_other() {
         },
     )
     .expect("synthesis");
-    // On this run shorter moment arms of cables 2 and 3 and their holes
-    // turned toward cable 1 (`hole_angle`) bend the robot alike: the full
-    // library names one with the other as equivalent. The check here is of
-    // the moment arms' informed flags, so the library is searched without
-    // the hole angles.
+    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("inplane_a, moment arms 1, 0.9, 0.9, whole library", &out);
+    let v = out.verdict();
+    assert!(
+        (v.contains("cable_moment_arm") && v.contains("hole_angle") && v.contains("equivalent"))
+            || out.chosen == vec!["cable_moment_arm".to_string()],
+        "{v}"
+    );
     let opts = Options {
-        candidates: srcbot::discrepancy::library::candidate_names()
+        candidates: library::candidate_names()
             .into_iter()
             .filter(|n| *n != "hole_angle")
             .collect(),
