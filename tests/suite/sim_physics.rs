@@ -806,8 +806,6 @@ fn long_chain_accelerations_satisfy_lagrange() {
         rest: vec![],
         creep: None,
         segments: vec![],
-        rest: vec![],
-        creep: None,
         cables: srcbot::sim::multibody::CableTable::srcbot(
             n,
             p.cable_circle_diameter / 2.0,
