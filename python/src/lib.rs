@@ -233,6 +233,10 @@ fn effects_full(fx: &sim::Effects) -> serde_json::Value {
         eq37_friction,
         clock_offset,
         measurement_frame,
+        viscoelastic,
+        natural_length,
+        rest_bend,
+        hole_angle,
     } = fx;
     serde_json::json!({
         "coulomb_friction": coulomb_friction,
@@ -253,6 +257,10 @@ fn effects_full(fx: &sim::Effects) -> serde_json::Value {
         "eq37_friction": eq37_friction,
         "clock_offset": clock_offset,
         "measurement_frame": measurement_frame,
+        "viscoelastic": viscoelastic,
+        "natural_length": natural_length,
+        "rest_bend": rest_bend,
+        "hole_angle": hole_angle,
     })
 }
 
@@ -1335,7 +1343,7 @@ fn effects_of(
                 .map_err(|m| input_err(format!("effect {m}")))?;
         }
     }
-    fx.validate(sc.robot.guiders, sc.robot.damping_bending)
+    fx.validate(&sc.robot)
         .map_err(|e| input_err(format!("effects: {e}")))?;
     Ok(fx)
 }
