@@ -144,6 +144,11 @@ pub fn hardware_spec(hardware: &str, plant: Option<&std::path::Path>) -> Result<
     }
 }
 
+/// Sim time a headless hardware session on the sim's clock may run past the
+/// UI's last tick, s: well inside the bridge's watchdog period, so its
+/// setpoints never go stale in bridge time.
+pub const SIM_CLOCK_FRAME_S: f64 = 0.01;
+
 /// Connects the panel, waits for every motor, arms and mirrors the sliders.
 fn start_hardware_session(ui: &mut AppUi, arm: bool) -> Result<(), AppError> {
     ui.hardware.connect();
@@ -298,15 +303,27 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         Some(f) if f == 0.0 => Speed::AsFastAsPossible,
         Some(f) => Speed::Factor(f),
     };
+    // A headless session against the emulator runs on the sim's clock: the
+    // sim waits at t = 0 until the bridge is armed and the first tick has
+    // tied the bridge's clock to it, then runs one frame at a time.
+    let sim_clock_session = opts.headless
+        && hardware
+            .as_deref()
+            .map(crate::hw::cli::parse_spec)
+            .is_some_and(|s| matches!(s, Ok(crate::hw::cli::InterfaceSpec::Emulator { .. })));
     let sim = SimHandle::spawn(
         &scenario,
         SimOptions {
             paused: opts.paused,
             speed,
-            hold: match (script.next_time(), opts.exit_after) {
-                (Some(a), Some(e)) => Some(a.min(e)),
-                (a, e) => a.or(e),
-            },
+            hold: [
+                script.next_time(),
+                opts.exit_after,
+                sim_clock_session.then_some(0.0),
+            ]
+            .into_iter()
+            .flatten()
+            .reduce(f64::min),
             ..SimOptions::default()
         },
     )
@@ -435,7 +452,6 @@ fn run_headless(
 ) -> Result<AppUi, AppError> {
     let ctx = egui::Context::default();
     let start = Instant::now();
-    let mut last_ui: Option<Instant> = None;
     loop {
         let frame_start = Instant::now();
         ui.poll();
@@ -447,7 +463,13 @@ fn run_headless(
         if tick.quit || finish.due(t) {
             break;
         }
-        script.sync_hold(&ui, finish.exit_after);
+        // On the sim's clock the sim may not run more than one UI frame
+        // (`SIM_CLOCK_FRAME_S` of sim time) past this tick: each tick
+        // mirrors the sliders to the bridge, whose watchdog would otherwise
+        // see setpoints go stale in bridge time however fast the sim runs.
+        let frame_end = (ui.hardware.running_clock() == Some(hw_panel::HwClock::Sim))
+            .then_some(t + SIM_CLOCK_FRAME_S);
+        script.sync_hold(&ui, finish.exit_after, frame_end);
         if let Some(p) = ui.screenshot_request.take() {
             eprintln!(
                 "srcbot: screenshot {} skipped: --headless has no window to capture (run under xvfb-run instead)",
@@ -462,18 +484,11 @@ fn run_headless(
             time: Some(start.elapsed().as_secs_f64()),
             ..Default::default()
         };
-        // The UI itself at most at ~60 Hz: scripted actions act on the
-        // state directly and need no frame of their own. The hardware
-        // panel's per-frame work (the sliders mirrored to the bridge, which
-        // feeds its watchdog) runs on every tick all the same: on the sim's
-        // clock a tick is the bridge's frame, and setpoints left stale in
-        // sim time would trip the watchdog.
-        if last_ui.is_none_or(|l: Instant| l.elapsed() >= Duration::from_millis(16)) {
-            let _ = ctx.run_ui(raw, |eui| ui.show(eui, None));
-            last_ui = Some(Instant::now());
-        } else {
-            ui.hardware.update(&ui.motors.forces);
-        }
+        // A whole UI frame on every tick: on the sim's clock a tick is also
+        // the hardware panel's frame (the sliders mirrored to the bridge,
+        // which feeds its watchdog), and a session replays bit for bit only
+        // if each tick does the same work.
+        let _ = ctx.run_ui(raw, |eui| ui.show(eui, None));
         if !ui.sim.is_running() {
             return Err(AppError::Input("the sim thread stopped".into()));
         }

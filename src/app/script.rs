@@ -224,13 +224,13 @@ impl Script {
     }
 
     /// Tells the sim thread to wait at the next action's time (or at
-    /// `exit_after`, whichever is first), so that each action happens at
-    /// its sim time however fast the sim runs.
-    pub fn sync_hold(&mut self, ui: &AppUi, exit_after: Option<f64>) {
-        let hold = match (self.next_time(), exit_after) {
-            (Some(a), Some(e)) => Some(a.min(e)),
-            (a, e) => a.or(e),
-        };
+    /// `exit_after`, or at `frame_end`, whichever is first), so that each
+    /// action happens at its sim time however fast the sim runs.
+    pub fn sync_hold(&mut self, ui: &AppUi, exit_after: Option<f64>, frame_end: Option<f64>) {
+        let hold = [self.next_time(), exit_after, frame_end]
+            .into_iter()
+            .flatten()
+            .reduce(f64::min);
         if self.sent_hold != Some(hold) {
             ui.sim.send(super::sim_thread::SimMessage::HoldAt(hold));
             self.sent_hold = Some(hold);

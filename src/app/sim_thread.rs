@@ -269,9 +269,6 @@ struct SimLoop {
     anchor: (Instant, f64),
     next_sample: f64,
     last_publish: Instant,
-    /// Step count of the last published state: a held state not yet
-    /// published is published at once (the UI acts on it).
-    published_step: Option<u64>,
     window: Window,
     error: Option<String>,
     falling_behind_until: Option<Instant>,
@@ -330,7 +327,6 @@ impl SimLoop {
             anchor: (now, t),
             next_sample: t,
             last_publish: now - Duration::from_secs(1),
-            published_step: None,
             window: Window {
                 start: now,
                 sim_start: t,
@@ -596,7 +592,6 @@ impl SimLoop {
             recording_note: self.recording_note.clone(),
         });
         self.last_publish = now;
-        self.published_step = Some(self.driver.state().step);
     }
 
     fn run(&mut self) {
@@ -618,11 +613,8 @@ impl SimLoop {
             }
             let held = self.hold.is_some_and(|h| self.driver.state().t >= h);
             if held && !self.paused {
-                // Publish the held state at once: the UI acts on it (a
-                // script's next action waits for it).
-                if self.published_step != Some(self.driver.state().step)
-                    || self.last_publish.elapsed() >= Duration::from_millis(1)
-                {
+                // Publish the held state at once: the UI acts on it.
+                if self.last_publish.elapsed() >= Duration::from_millis(1) {
                     self.publish();
                 }
             }

@@ -216,7 +216,8 @@ impl WindowApp {
             self.ui.hardware.disconnect();
             el.exit();
         }
-        self.script.sync_hold(&self.ui, self.finish.exit_after);
+        self.script
+            .sync_hold(&self.ui, self.finish.exit_after, None);
 
         // 3. The UI.
         let raw = g.egui_state.take_egui_input(&g.window);
