@@ -737,33 +737,17 @@ fn kind_panels(m: &Measured, out: &Outcome) -> Vec<Panel> {
             })
             .max_by(|a, b| a.1.total_cmp(&b.1));
         let Some((ci, _)) = best else { continue };
-        panels.push(Panel {
-            title: format!(
+        panels.push(over_time_panel(
+            m,
+            out,
+            format!(
                 "{}: {} whitened residual",
                 kind.words(),
                 m.channels[ci].name()
             ),
-            ylabel: "noise σ".into(),
-            shade: out.validation.windows.clone(),
-            alerts: unexplained_windows(out),
-            marks: onset_marks(out),
-            series: vec![
-                Series {
-                    label: "nominal".into(),
-                    color: plot::BLUE,
-                    style: Style::Line,
-                    xs: m.times.clone(),
-                    ys: z(&out.nominal, ci),
-                },
-                Series {
-                    label: "augmented".into(),
-                    color: plot::RED,
-                    style: Style::Line,
-                    xs: m.times.clone(),
-                    ys: z(&out.augmented, ci),
-                },
-            ],
-        });
+            "noise σ",
+            [z(&out.nominal, ci), z(&out.augmented, ci)],
+        ));
     }
     panels
 }
@@ -778,27 +762,45 @@ fn residuals_figure(m: &Measured, out: &Outcome) -> Result<plot::Figure, plot::P
 }
 
 fn position_error_panel(m: &Measured, out: &Outcome, g: usize) -> Panel {
+    over_time_panel(
+        m,
+        out,
+        format!("guider {g}: position error"),
+        "mm",
+        [
+            error_norm(m, &out.nominal, g),
+            error_norm(m, &out.augmented, g),
+        ],
+    )
+}
+
+/// A panel over the run's time of the nominal (blue) and augmented (red)
+/// values `ys`, with the judging windows shaded, the unexplained blocks in
+/// red and the onset marked.
+fn over_time_panel(
+    m: &Measured,
+    out: &Outcome,
+    title: String,
+    ylabel: &str,
+    ys: [Vec<f64>; 2],
+) -> Panel {
+    let [nominal, augmented] = ys;
+    let line = |label: &str, color, ys| Series {
+        label: label.into(),
+        color,
+        style: Style::Line,
+        xs: m.times.clone(),
+        ys,
+    };
     Panel {
-        title: format!("guider {g}: position error"),
-        ylabel: "mm".into(),
+        title,
+        ylabel: ylabel.into(),
         shade: out.validation.windows.clone(),
         alerts: unexplained_windows(out),
         marks: onset_marks(out),
         series: vec![
-            Series {
-                label: "nominal".into(),
-                color: plot::BLUE,
-                style: Style::Line,
-                xs: m.times.clone(),
-                ys: error_norm(m, &out.nominal, g),
-            },
-            Series {
-                label: "augmented".into(),
-                color: plot::RED,
-                style: Style::Line,
-                xs: m.times.clone(),
-                ys: error_norm(m, &out.augmented, g),
-            },
+            line("nominal", plot::BLUE, nominal),
+            line("augmented", plot::RED, augmented),
         ],
     }
 }
