@@ -301,3 +301,92 @@ fn robot_file_errors_name_file_line_and_expectation() {
         assert!(msg.contains(expected), "{msg}");
     }
 }
+
+/// `text` with the `nth` (0-based) occurrence of `from` replaced by `to`.
+fn replace_nth(text: &str, from: &str, to: &str, nth: usize) -> String {
+    let (at, _) = text.match_indices(from).nth(nth).expect("occurrence");
+    format!("{}{to}{}", &text[..at], &text[at + from.len()..])
+}
+
+/// A section's overrides are range-checked as the robot-level keys are: a
+/// value that passes the sign check but cannot make a finite model is
+/// refused with the section's key path, the file's line of the key and the
+/// accepted range (reference: the file text and the ranges of
+/// `robot.segment_length`, `robot.guider_mass`, ... in `validate_robot`).
+#[test]
+fn section_overrides_are_range_checked_with_their_key_path() {
+    let base = std::fs::read_to_string(ASSET).expect("asset");
+    let backbone = "backbone = { youngs_modulus = 54e9, shear_modulus = 20.769230769230769e9, radius = 0.0007 }";
+    let cases: [(&str, &str, usize, &str, &str); 6] = [
+        (
+            "segment_length = 0.02",
+            "segment_length = 1e300",
+            1,
+            "`robot.section[1].segment_length` = 1e300",
+            "from 1e-6 to 10 m",
+        ),
+        (
+            "guiders = 10\n",
+            "guiders = 10\nguider_mass = 5e-324\n",
+            0,
+            "`robot.section[0].guider_mass` = 5e-324",
+            "from 1e-9 to 1e6 kg",
+        ),
+        (
+            "guiders = 10\n",
+            "guiders = 10\ndamping_linear = 1e300\n",
+            1,
+            "`robot.section[1].damping_linear` = 1e300",
+            "from 0 to 1e12 N·s/m",
+        ),
+        (
+            "guider_radius = 0.012",
+            "guider_radius = 1e-300",
+            0,
+            "`robot.section[0].guider_radius` = 1e-300",
+            "from 1e-6 to 10 m",
+        ),
+        (
+            backbone,
+            "backbone = { youngs_modulus = 54e9, shear_modulus = 20.769230769230769e9, radius = 1e3 }",
+            1,
+            "`robot.section[1].backbone.radius` = 1000",
+            "from 1e-6 to 10 m",
+        ),
+        (
+            backbone,
+            "backbone = { youngs_modulus = 1e300, shear_modulus = 20.769230769230769e9, radius = 0.0007 }",
+            0,
+            "`robot.section[0].backbone` = a rod with E I =",
+            "the range of `bending_stiffness`",
+        ),
+    ];
+    for (from, to, nth, key, expected) in cases {
+        let text = replace_nth(&base, from, to, nth);
+        let e = Scenario::from_toml(&text, "robot.toml").expect_err(to);
+        let msg = e.to_string();
+        // The line of the changed key: the `nth` occurrence of its text.
+        let needle = to
+            .lines()
+            .last()
+            .expect("a line")
+            .split('=')
+            .next()
+            .unwrap();
+        let line = text[..text.find(to).expect("the changed text")]
+            .matches('\n')
+            .count()
+            + to.lines().count();
+        assert!(
+            text.lines().nth(line - 1).unwrap().starts_with(needle),
+            "line {line} holds `{needle}`"
+        );
+        println!("{msg}");
+        assert!(
+            msg.starts_with(&format!("robot.toml:{line}")),
+            "{msg} (line {line})"
+        );
+        assert!(msg.contains(key), "{msg}");
+        assert!(msg.contains(expected), "{msg}");
+    }
+}
