@@ -510,12 +510,37 @@ fn export_scenario(
     let mut sc = nominal.clone();
     sc.name = format!("{} (measured run)", nominal.name);
     sc.description = "forces commanded by the hardware bridge, cycle by cycle".into();
-    sc.actuation = actuation_of(rows, origin);
+    sc.sim.duration = secs(last.t, origin);
+    sc.actuation = on_step_grid(actuation_of(rows, origin), sc.sim.dt, sc.sim.duration);
     sc.external.clear();
     sc.lock.clear();
     sc.sim.initial = InitialCondition::Gravity;
-    sc.sim.duration = secs(last.t, origin);
     Ok(sc)
+}
+
+/// A schedule whose entries are at least a step (`dt`, s) apart, as a
+/// scenario file must be, ending by `end` (s). A schedule that already is
+/// comes back as it was. Otherwise (a bridge cycling faster than the sim
+/// steps, or a jittering clock) each entry moves to the first step time at
+/// or after it, where the simulation first sees it, and of the entries on
+/// one step the last one is kept, as the simulation would.
+fn on_step_grid(acts: Vec<Actuation>, dt: f64, end: f64) -> Vec<Actuation> {
+    if acts.windows(2).all(|w| w[1].t - w[0].t >= dt) {
+        return acts;
+    }
+    let mut out: Vec<Actuation> = Vec::with_capacity(acts.len());
+    for a in acts {
+        // A time a rounding error past a step belongs to that step.
+        let t = ((a.t / dt - 1e-9).ceil().max(0.0) * dt).min(end);
+        match out.last_mut() {
+            Some(prev) if t - prev.t < dt * (1.0 - 1e-9) => prev.forces = a.forces,
+            _ => out.push(Actuation {
+                t,
+                forces: a.forces,
+            }),
+        }
+    }
+    out
 }
 
 /// A hardware session's telemetry `rows` (and tracker `positions`, on the
@@ -712,5 +737,48 @@ impl ExportedRun {
             )?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn act(t: f64, f: f64) -> Actuation {
+        Actuation {
+            t,
+            forces: vec![f, 0.0, 0.0],
+        }
+    }
+
+    /// A schedule one step apart or more is kept as it was; one with
+    /// entries closer than a step is moved onto the step times (the first
+    /// at or after each entry, at most `end`), the last entry of a step
+    /// kept, and it then passes the scenario's check of at least one step
+    /// between entries (reference: hand-worked times, dt = 0.01 s).
+    #[test]
+    fn on_step_grid_keeps_a_valid_schedule_and_grids_a_dense_one() {
+        let ok = vec![act(0.0, 1.0), act(0.01, 2.0), act(0.5, 3.0)];
+        assert_eq!(on_step_grid(ok.clone(), 0.01, 1.0), ok);
+        let dense = vec![
+            act(0.0, 1.0),
+            act(0.004, 2.0),
+            act(0.0099, 3.0),
+            act(0.0201, 4.0),
+            act(0.995, 5.0),
+        ];
+        let g = on_step_grid(dense, 0.01, 0.995);
+        let times: Vec<f64> = g.iter().map(|a| a.t).collect();
+        let forces: Vec<f64> = g.iter().map(|a| a.forces[0]).collect();
+        assert_eq!(forces, [1.0, 3.0, 4.0, 5.0], "{times:?}");
+        for (t, want) in times.iter().zip([0.0, 0.01, 0.03, 0.995]) {
+            assert!((t - want).abs() < 1e-12, "{times:?}");
+        }
+        let mut sc = crate::sim::Scenario::empty("grid");
+        sc.sim.dt = 0.01;
+        sc.sim.duration = 0.995;
+        sc.actuation = g;
+        let text = sc.to_toml().expect("toml");
+        crate::sim::Scenario::from_toml(&text, "grid.toml").expect("a valid schedule");
     }
 }

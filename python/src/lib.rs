@@ -324,11 +324,13 @@ fn py_to_json(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<se
 }
 
 /// Re-validate a scenario as if read from its own TOML (so a value set from
-/// Python meets the same checks as one in a file). The message names the
-/// scenario and the key, not a line of that generated text.
+/// Python meets the same checks as one in a file), except that its schedule
+/// may run past a `duration` set from Python, as past the CLI's
+/// `--duration` (the shorter run cuts it). The message names the scenario
+/// and the key, not a line of that generated text.
 fn revalidate(sc: &RsScenario, what: &str) -> PyResult<RsScenario> {
     let text = sc.to_toml().map_err(scenario_err)?;
-    RsScenario::from_toml(&text, what)
+    RsScenario::from_toml_overridden(&text, what)
         .map_err(|e| ScenarioError::new_err(format!("{what}: {}", e.message)))
 }
 
@@ -365,8 +367,16 @@ impl Scenario {
         self.inner.to_toml().map_err(scenario_err)
     }
 
+    /// A pickled scenario back from its TOML: checked as a scenario set from
+    /// Python is (its schedule may run past a shortened `duration`).
+    #[staticmethod]
+    fn _unpickle(text: String, file: String) -> PyResult<Self> {
+        let inner = RsScenario::from_toml_overridden(&text, &file).map_err(scenario_err)?;
+        Ok(Self { inner })
+    }
+
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String, String))> {
-        let f = py.get_type::<Scenario>().getattr("from_toml")?;
+        let f = py.get_type::<Scenario>().getattr("_unpickle")?;
         Ok((f, (self.to_toml()?, "<pickled scenario>".to_string())))
     }
 

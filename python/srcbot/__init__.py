@@ -200,8 +200,14 @@ class Scenario:
     def effects(self) -> _Section:
         return _Section(self, "effects")
 
+    @classmethod
+    def _unpickle(cls, text: str, file: str) -> "Scenario":
+        """A pickled scenario back from its TOML, checked as a scenario set
+        from Python is (its schedule may run past a shortened duration)."""
+        return cls(_srcbot.Scenario._unpickle(text, file))
+
     def __reduce__(self):
-        return (Scenario.from_toml, (self.to_toml(), "<pickled scenario>"))
+        return (Scenario._unpickle, (self.to_toml(), "<pickled scenario>"))
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Scenario) and self._inner == other._inner

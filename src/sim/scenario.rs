@@ -116,6 +116,19 @@ struct Invalid {
     message: String,
 }
 
+/// Relative slack of the "at least one step apart" checks of schedules:
+/// times written in decimal (0.3, then 0.301 with dt = 0.001) differ by dt
+/// only up to rounding.
+const DT_SLACK: f64 = 1e-9;
+
+/// Whether a scenario's schedules are checked against its run's span:
+/// entries within `sim.duration`, at least `sim.dt` apart.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Span {
+    Checked,
+    Unchecked,
+}
+
 /// `:line:col`, `:line` or nothing, for error messages of the form `file:line:col: …`.
 pub fn location(line: Option<usize>, col: Option<usize>) -> String {
     match (line, col) {
@@ -250,6 +263,19 @@ impl Scenario {
 
     /// Parse and validate a scenario from TOML text; `file` names it in errors.
     pub fn from_toml(src: &str, file: &str) -> Result<Self, ScenarioError> {
+        Self::parse(src, file, Span::Checked)
+    }
+
+    /// [`Scenario::from_toml`] for a scenario whose `sim.duration` or
+    /// `sim.dt` an override set on purpose (Python's `Scenario.duration`, as
+    /// the CLI's `--duration`): its schedule may run past the end, which the
+    /// shorter run cuts, or hold entries closer than the coarser step.
+    /// Every other check is the same.
+    pub fn from_toml_overridden(src: &str, file: &str) -> Result<Self, ScenarioError> {
+        Self::parse(src, file, Span::Unchecked)
+    }
+
+    fn parse(src: &str, file: &str, span: Span) -> Result<Self, ScenarioError> {
         let src = &*crate::text::source_text(src);
         let sc: Scenario = toml::from_str(src).map_err(|e| {
             let (line, column) = match e.span() {
@@ -291,7 +317,7 @@ impl Scenario {
                 });
             }
         }
-        sc.check_in(src, file, "")?;
+        sc.check_span_in(src, file, "", span)?;
         Ok(sc)
     }
 
@@ -300,7 +326,17 @@ impl Scenario {
     /// that file (`""` for a scenario file, `"scenario"` inside a session):
     /// the error names the file and the line of the key at fault.
     pub fn check_in(&self, src: &str, file: &str, prefix: &str) -> Result<(), ScenarioError> {
-        self.validate().map_err(
+        self.check_span_in(src, file, prefix, Span::Checked)
+    }
+
+    fn check_span_in(
+        &self,
+        src: &str,
+        file: &str,
+        prefix: &str,
+        span: Span,
+    ) -> Result<(), ScenarioError> {
+        self.validate(span).map_err(
             |Invalid {
                  section,
                  index,
@@ -362,7 +398,8 @@ impl Scenario {
     }
 
     /// Check the values; on error (section, index, key, message).
-    fn validate(&self) -> Result<(), Invalid> {
+    fn validate(&self, span: Span) -> Result<(), Invalid> {
+        let span = span == Span::Checked;
         let param = |e: ParamError| {
             let (section, index, key) = split_key(&e.key);
             Invalid {
@@ -431,6 +468,10 @@ impl Scenario {
                     ),
                 );
             }
+            if span && let Some(msg) = self.schedule_time("actuation entry", i + 1, "t", a.t, last)
+            {
+                return err("actuation", i, "t", msg);
+            }
             last = a.t;
             let nc = self.robot.cable_count();
             if a.forces.len() != nc {
@@ -484,6 +525,33 @@ impl Scenario {
                     ),
                 );
             }
+            if span && e.t_start > self.sim.duration {
+                return err(
+                    "external",
+                    i,
+                    "t_start",
+                    format!(
+                        "external entry {}: t_start = {} s is after the run's end (sim.duration = {} s): expected a window that starts within the run",
+                        i + 1,
+                        crate::text::num(e.t_start),
+                        crate::text::num(self.sim.duration)
+                    ),
+                );
+            }
+            if span && e.t_end - e.t_start < self.sim.dt * (1.0 - DT_SLACK) {
+                return err(
+                    "external",
+                    i,
+                    "t_end",
+                    format!(
+                        "external entry {}: the window {} s to {} s is shorter than one step (sim.dt = {} s), so the force could act on no step: expected a window of at least sim.dt",
+                        i + 1,
+                        crate::text::num(e.t_start),
+                        crate::text::num(e.t_end),
+                        crate::text::num(self.sim.dt)
+                    ),
+                );
+            }
             if e.guider < 1 || e.guider > n {
                 return err(
                     "external",
@@ -515,21 +583,60 @@ impl Scenario {
         }
         let mut last = f64::NEG_INFINITY;
         for (i, l) in self.lock.iter().enumerate() {
-            if !(l.t.is_finite() && l.t >= 0.0 && l.t >= last) {
+            if !(l.t.is_finite() && l.t >= 0.0 && l.t > last) {
                 return err(
                     "lock",
                     i,
                     "t",
                     format!(
-                        "lock entry {}: t = {}: expected a time ≥ 0 s, in increasing order",
+                        "lock entry {}: t = {}: expected a time ≥ 0 s, in increasing order (one entry per time)",
                         i + 1,
                         crate::text::num(l.t)
                     ),
                 );
             }
+            if span && let Some(msg) = self.schedule_time("lock entry", i + 1, "t", l.t, last) {
+                return err("lock", i, "t", msg);
+            }
             last = l.t;
         }
         Ok(())
+    }
+
+    /// What is wrong with the time `t` (s) of entry `entry` (1-based) of a
+    /// schedule, whose previous entry is at `last` (−∞ for the first), if
+    /// anything: a time after the run's end (`sim.duration`) would act on
+    /// no step, and two entries less than a step (`sim.dt`) apart would be
+    /// seen as one, the earlier hidden. An entry at the end itself is
+    /// accepted: it is where a recorded run's last command sits (an
+    /// exported hardware session ends on its stop) and changes no step.
+    fn schedule_time(
+        &self,
+        what: &str,
+        entry: usize,
+        key: &str,
+        t: f64,
+        last: f64,
+    ) -> Option<String> {
+        let (dt, end) = (self.sim.dt, self.sim.duration);
+        if t > end {
+            return Some(format!(
+                "{what} {entry}: {key} = {} s is after the run's end (sim.duration = {} s), so it would act on no step: expected a time from 0 to {} s",
+                crate::text::num(t),
+                crate::text::num(end),
+                crate::text::num(end)
+            ));
+        }
+        if t - last < dt * (1.0 - DT_SLACK) {
+            return Some(format!(
+                "{what} {entry}: {key} = {} s is {} s after the previous entry's {} s, less than one step (sim.dt = {} s), so the two would act as one: expected entries at least sim.dt apart",
+                crate::text::num(t),
+                crate::text::num(t - last),
+                crate::text::num(last),
+                crate::text::num(dt)
+            ));
+        }
+        None
     }
 
     /// The compiled model of this scenario.

@@ -71,6 +71,65 @@ fn actuation_out_of_order_and_negative_force() {
     assert!(e.message.contains("only pull"), "{e}");
 }
 
+/// Schedule entries after the run's end act on no step, and two entries
+/// less than one step apart act as one: each is refused with the entry,
+/// its line and the bound (sim.duration = 2 s, sim.dt = 0.01 s here).
+#[test]
+fn schedule_entries_beyond_the_end_or_closer_than_a_step_are_refused() {
+    let sim = "[sim]\nduration = 2.0\ndt = 0.01\n";
+    let act = |a: f64, b: f64| {
+        format!(
+            "{sim}[[actuation]]\nt = {a:?}\nforces = [1, 0, 0]\n[[actuation]]\nt = {b:?}\nforces = [2, 0, 0]\n"
+        )
+    };
+    // Beyond the end: refused, naming the end.
+    let e = err(&act(0.0, 2.5));
+    assert_eq!(e.line, Some(8), "{e}");
+    assert!(
+        e.message.contains("actuation entry 2") && e.message.contains("sim.duration = 2 s"),
+        "{e}"
+    );
+    // At the end itself: accepted (a recorded run's last command).
+    Scenario::from_toml(&act(0.0, 2.0), "end.toml").expect("an entry at the end");
+    // Closer than dt: refused; exactly dt apart, written in decimal: accepted.
+    let e = err(&act(0.3, 0.305));
+    assert_eq!(e.line, Some(8), "{e}");
+    assert!(
+        e.message.contains("less than one step (sim.dt = 0.01 s)"),
+        "{e}"
+    );
+    Scenario::from_toml(&act(0.3, 0.31), "dt.toml").expect("entries one step apart");
+    // Lock commands: the same rules.
+    let lock = |a: f64, b: f64| {
+        format!("{sim}[[lock]]\nt = {a:?}\nlocked = true\n[[lock]]\nt = {b:?}\nlocked = false\n")
+    };
+    let e = err(&lock(1.0, 3.0));
+    assert_eq!(e.line, Some(8), "{e}");
+    assert!(
+        e.message.contains("lock entry 2") && e.message.contains("after the run's end"),
+        "{e}"
+    );
+    let e = err(&lock(1.0, 1.001));
+    assert!(e.message.contains("less than one step"), "{e}");
+    let e = err(&lock(1.0, 1.0));
+    assert!(e.message.contains("one entry per time"), "{e}");
+    Scenario::from_toml(&lock(1.0, 2.0), "lock.toml").expect("a lock schedule within the run");
+    // External windows: starting after the end, or shorter than a step.
+    let ext = |a: f64, b: f64| {
+        format!(
+            "{sim}[[external]]\nt_start = {a:?}\nt_end = {b:?}\nguider = 1\nforce = [1, 0, 0]\n"
+        )
+    };
+    let e = err(&ext(2.5, 3.0));
+    assert_eq!(e.line, Some(5), "{e}");
+    assert!(e.message.contains("after the run's end"), "{e}");
+    let e = err(&ext(1.0, 1.005));
+    assert_eq!(e.line, Some(6), "{e}");
+    assert!(e.message.contains("shorter than one step"), "{e}");
+    // A window that runs past the end is a push held to the end: accepted.
+    Scenario::from_toml(&ext(1.0, 5.0), "ext.toml").expect("a window past the end");
+}
+
 #[test]
 fn wrong_force_length_is_an_error() {
     let e = err("[[actuation]]\nt = 0\nforces = [1, 2]\n");
