@@ -139,8 +139,9 @@ impl TrackerParser {
     }
 
     /// The stream starts again from its beginning (a file truncated and
-    /// rewritten): the samples read so far belong to the old stream and are
-    /// dropped, with the header and the partial line.
+    /// rewritten, or another file put at its path): the samples read so far
+    /// belong to the old stream and are dropped, with the header and the
+    /// partial line.
     pub fn restart(&mut self) {
         self.columns = None;
         self.guiders.clear();
@@ -148,7 +149,7 @@ impl TrackerParser {
         self.last_t = None;
         self.samples.clear();
         eprintln!(
-            "srcbot: tracker {}: the file got shorter (rewritten): reading it again from its start",
+            "srcbot: tracker {}: the file was rewritten: reading it again from its start",
             self.source
         );
     }
@@ -367,31 +368,23 @@ impl TrackerReader {
             TrackerSource::File(path) => std::thread::Builder::new()
                 .name("srcbot-tracker".into())
                 .spawn(move || {
-                    let mut file = None;
-                    let mut pos = 0u64;
+                    let mut file: Option<Followed> = None;
                     let mut buf = vec![0u8; 65536];
                     loop {
                         let stopping = s.load(Ordering::Relaxed);
                         if file.is_none() {
-                            file = std::fs::File::open(&path).ok();
+                            file = Followed::open(&path);
                         }
                         if let Some(f) = file.as_mut() {
-                            // Shorter than what was read: rewritten from its
-                            // start, so read it again from there.
-                            if f.metadata().is_ok_and(|m| m.len() < pos) {
-                                pos = 0;
+                            if !f.still_the_same(&path) {
+                                // Rewritten or replaced: its samples start
+                                // again, from the file now at the path.
                                 lock(&p).restart();
+                                file = Followed::open(&path);
                             }
-                            // Read everything there is now.
-                            while f.seek(SeekFrom::Start(pos)).is_ok() {
-                                match f.read(&mut buf) {
-                                    Ok(0) | Err(_) => break,
-                                    Ok(n) => {
-                                        pos += n as u64;
-                                        lock(&p).feed(&buf[..n]);
-                                    }
-                                }
-                            }
+                        }
+                        if let Some(f) = file.as_mut() {
+                            f.read_new(&mut buf, |bytes| lock(&p).feed(bytes));
                         }
                         if stopping {
                             lock(&p).finish();
@@ -441,6 +434,105 @@ impl TrackerReader {
 impl Drop for TrackerReader {
     fn drop(&mut self) {
         self.stop_thread();
+    }
+}
+
+/// Bytes kept of a followed file's start and of the end of what was read,
+/// to tell a file that grew from one rewritten in place.
+const FOLLOW_CHECK: usize = 4096;
+
+/// A file followed as it grows, with what it takes to notice that it was
+/// rewritten rather than appended to.
+struct Followed {
+    file: std::fs::File,
+    /// The file's (device, inode) when opened (Unix), to notice another
+    /// file put at the path (renamed over it, or deleted and created).
+    id: Option<(u64, u64)>,
+    /// Bytes read so far.
+    pos: u64,
+    /// The first [`FOLLOW_CHECK`] bytes read (fewer while the file is shorter).
+    head: Vec<u8>,
+    /// The last [`FOLLOW_CHECK`] bytes read, ending at `pos`.
+    tail: Vec<u8>,
+}
+
+#[cfg(unix)]
+fn file_id(m: &std::fs::Metadata) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    Some((m.dev(), m.ino()))
+}
+
+#[cfg(not(unix))]
+fn file_id(_: &std::fs::Metadata) -> Option<(u64, u64)> {
+    None
+}
+
+impl Followed {
+    /// The file at `path`, from its start; None while there is none.
+    fn open(path: &std::path::Path) -> Option<Self> {
+        let file = std::fs::File::open(path).ok()?;
+        let id = file.metadata().ok().as_ref().and_then(file_id);
+        Some(Self {
+            file,
+            id,
+            pos: 0,
+            head: Vec::new(),
+            tail: Vec::new(),
+        })
+    }
+
+    /// Whether the bytes at `at` in the file are `want`.
+    fn holds(&mut self, at: u64, want: &[u8]) -> bool {
+        let mut got = vec![0u8; want.len()];
+        self.file.seek(SeekFrom::Start(at)).is_ok()
+            && self.file.read_exact(&mut got).is_ok()
+            && got == want
+    }
+
+    /// Whether the file at `path` is still the one read so far, with what
+    /// was read still in it: the same file (not another one put at the
+    /// path), not shorter than what was read, and the same bytes at its
+    /// start and just before the read position. A file truncated and
+    /// rewritten differs in one of these, whatever its new size (a new
+    /// header, or new times in the first or the last lines read). While
+    /// the path is gone, the open file is kept.
+    fn still_the_same(&mut self, path: &std::path::Path) -> bool {
+        if let (Some(id), Ok(m)) = (self.id, std::fs::metadata(path))
+            && file_id(&m) != Some(id)
+        {
+            return false;
+        }
+        if self.file.metadata().is_ok_and(|m| m.len() < self.pos) {
+            return false;
+        }
+        let head = std::mem::take(&mut self.head);
+        let tail = std::mem::take(&mut self.tail);
+        let same = self.holds(0, &head) && self.holds(self.pos - tail.len() as u64, &tail);
+        self.head = head;
+        self.tail = tail;
+        same
+    }
+
+    /// Reads everything there is now, passing it to `feed` in pieces.
+    fn read_new(&mut self, buf: &mut [u8], mut feed: impl FnMut(&[u8])) {
+        while self.file.seek(SeekFrom::Start(self.pos)).is_ok() {
+            match self.file.read(buf) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => {
+                    let bytes = &buf[..n];
+                    self.pos += n as u64;
+                    if self.head.len() < FOLLOW_CHECK {
+                        let room = FOLLOW_CHECK - self.head.len();
+                        self.head.extend_from_slice(&bytes[..n.min(room)]);
+                    }
+                    self.tail.extend_from_slice(bytes);
+                    if self.tail.len() > FOLLOW_CHECK {
+                        self.tail.drain(..self.tail.len() - FOLLOW_CHECK);
+                    }
+                    feed(bytes);
+                }
+            }
+        }
     }
 }
 

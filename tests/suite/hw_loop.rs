@@ -74,6 +74,76 @@ fn a_growing_file_is_followed() {
     assert_eq!(p.bad_lines().total(), 0);
 }
 
+/// Waits up to 5 s for the reader's sample times to be `want`; returns
+/// the times last seen.
+fn times_become(reader: &TrackerReader, want: &[f64]) -> Vec<f64> {
+    let start = Instant::now();
+    loop {
+        let t: Vec<f64> = reader.samples().iter().map(|s| s.t).collect();
+        if t == want || start.elapsed() > Duration::from_secs(5) {
+            return t;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// A tracker file truncated and rewritten in place (the same inode, the
+/// same header, as long as before or longer) is read again from its
+/// start, and so is another file renamed over it: the samples are the new
+/// file's, none of the old one's and none read from the old offset
+/// (reference: the times written).
+#[test]
+fn a_rewritten_file_is_read_again_from_its_start() {
+    use std::os::unix::fs::MetadataExt;
+    let dir = std::env::temp_dir().join(format!("srcbot-hwloop-rw-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("tracker.csv");
+    let _ = std::fs::remove_file(&path);
+    let reader = TrackerReader::start(TrackerSource::File(path.clone())).unwrap();
+    std::fs::write(&path, "t,g1_x,g1_y,g1_z\n0,1,2,3\n0.1,4,5,6\n").unwrap();
+    assert_eq!(times_become(&reader, &[0.0, 0.1]), [0.0, 0.1]);
+    let inode = std::fs::metadata(&path).unwrap().ino();
+    // In place, longer than before: the old offset lands inside the new
+    // third line.
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .truncate(true)
+        .open(&path)
+        .unwrap();
+    f.write_all(b"t,g1_x,g1_y,g1_z\n5,7,8,9\n5.1,1,1,1\n5.2,2,2,2\n")
+        .unwrap();
+    drop(f);
+    assert_eq!(
+        std::fs::metadata(&path).unwrap().ino(),
+        inode,
+        "rewritten in place"
+    );
+    assert_eq!(times_become(&reader, &[5.0, 5.1, 5.2]), [5.0, 5.1, 5.2]);
+    // In place, exactly as long, with other times.
+    std::fs::write(&path, "t,g1_x,g1_y,g1_z\n6,7,8,9\n6.1,1,1,1\n6.2,2,2,2\n").unwrap();
+    assert_eq!(times_become(&reader, &[6.0, 6.1, 6.2]), [6.0, 6.1, 6.2]);
+    // Appending still appends.
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&path)
+        .unwrap();
+    f.write_all(b"6.3,3,3,3\n").unwrap();
+    drop(f);
+    assert_eq!(
+        times_become(&reader, &[6.0, 6.1, 6.2, 6.3]),
+        [6.0, 6.1, 6.2, 6.3]
+    );
+    // Another file renamed over the path.
+    let other = dir.join("tracker.csv.new");
+    std::fs::write(&other, "t,g2_x,g2_y,g2_z\n9,1,1,1\n").unwrap();
+    std::fs::rename(&other, &path).unwrap();
+    assert_eq!(times_become(&reader, &[9.0]), [9.0]);
+    let p = reader.finish();
+    assert_eq!(p.samples()[0].guiders, vec![(2, [1.0, 1.0, 1.0])]);
+    assert_eq!(p.bad_lines().total(), 0, "{:?}", p.bad_lines());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// UDP datagrams, each a whole line (the last without a newline).
 #[test]
 fn udp_lines_are_read() {
