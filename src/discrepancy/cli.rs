@@ -194,6 +194,14 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
             opts.candidates.push(s.name);
         }
     }
+    // A run this machine cannot hold is refused before any simulation.
+    super::memory::check_fits(
+        &m,
+        sc.robot.guiders,
+        sc.robot.cable_count(),
+        super::memory::available_bytes(),
+    )
+    .with_context(|| a.measured.display().to_string())?;
     let quiet = a.quiet;
     let bars = StageBars::new(opts.max_effects);
     let progress = |d: usize, t: usize, r: usize| {

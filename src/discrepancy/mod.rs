@@ -33,6 +33,7 @@ pub mod fit;
 pub mod library;
 pub mod matrix;
 pub mod measured;
+pub mod memory;
 pub mod plot;
 pub mod predict;
 pub mod quantised;
