@@ -14,6 +14,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use srcbot::discrepancy::measured::Measured;
+use srcbot::discrepancy::predict::Cancel;
 use srcbot::discrepancy::synth::{Observe, SynthOptions};
 use srcbot::discrepancy::workflow::{Options, ValidationScheme, run_workflow};
 use srcbot::discrepancy::{library, matrix, report};
@@ -784,6 +785,53 @@ fn interrupted(cancel: &AtomicBool) -> Result<(), Stop> {
     })
 }
 
+/// How often a caller waiting for [`interruptible`]'s job looks for Ctrl-C.
+const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(20);
+
+/// Runs `job` on a thread of its own while the calling thread, without the
+/// GIL, looks for Ctrl-C every [`SIGNAL_POLL`]: on a signal the signal's
+/// exception (KeyboardInterrupt) is raised. With `cancel`, it is set first
+/// and the job, which looks at it, is waited for (it ends within one of its
+/// simulations' [`srcbot::discrepancy::predict::CANCEL_EVERY`] steps, or
+/// the end of a workflow stage); without, the job has no stop of its own
+/// and finishes in the background, its result dropped. A panic in the job
+/// is an exception.
+fn interruptible<T: Send + 'static>(
+    py: Python<'_>,
+    cancel: Option<Cancel>,
+    job: impl FnOnce() -> T + Send + 'static,
+) -> PyResult<T> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::Builder::new()
+        .name("srcbot-py-job".into())
+        .spawn(move || {
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(job));
+            let _ = tx.send(r);
+        })
+        .map_err(|e| SimulationError::new_err(format!("starting a worker thread: {e}")))?;
+    let panicked = |_| pyo3::panic::PanicException::new_err("the run panicked (a bug in srcbot)");
+    py.detach(move || {
+        loop {
+            match rx.recv_timeout(SIGNAL_POLL) {
+                Ok(r) => return r.map_err(panicked),
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                    return Err(SimulationError::new_err(
+                        "the worker thread ended without a result",
+                    ));
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            }
+            if let Err(e) = Python::attach(|py| py.check_signals()) {
+                if let Some(c) = &cancel {
+                    c.cancel();
+                    let _ = rx.recv();
+                }
+                return Err(e);
+            }
+        }
+    })
+}
+
 /// `srcbot simulate`'s loop (`sim::run::run_streaming`): observations at
 /// t = 0, every `every` steps and at the last step. Called without the GIL.
 fn run_scenario(sc: &RsScenario, every: u64, cancel: &AtomicBool) -> Result<Trace, Stop> {
@@ -1195,14 +1243,15 @@ fn statics<'py>(
         moments,
         lock: false,
     };
-    let (state, obs) = py
-        .detach(|| {
-            let state = model.equilibrium(&inputs)?;
-            let mut ws = model.workspace();
-            let obs = model.observe(&state, &inputs, &mut ws)?;
-            Ok::<_, sim::SimError>((state, obs))
-        })
-        .map_err(|e| SimulationError::new_err(format!("static equilibrium of {}: {e}", sc.name)))?;
+    // The Newton solve has no stop of its own: on Ctrl-C it finishes in
+    // the background (within its iteration cap), its result dropped.
+    let (model, state, obs) = interruptible(py, None, move || {
+        let state = model.equilibrium(&inputs)?;
+        let mut ws = model.workspace();
+        let obs = model.observe(&state, &inputs, &mut ws)?;
+        Ok::<_, sim::SimError>((model, state, obs))
+    })?
+    .map_err(|e| SimulationError::new_err(format!("static equilibrium of {}: {e}", sc.name)))?;
     let mut t = Trace::new(n, model.cable_count());
     t.push(&obs);
     let d = t.into_dict(py, true)?;
@@ -1387,9 +1436,12 @@ fn synth<'py>(
         dropout,
         ..SynthOptions::default()
     };
-    let m = py
-        .detach(|| srcbot::discrepancy::synth::synth(&sc, &opts))
-        .map_err(|e| SimulationError::new_err(format!("synthesising {}: {e}", sc.name)))?;
+    let name = sc.name.clone();
+    let cancel = opts.cancel.clone();
+    let m = interruptible(py, Some(cancel), move || {
+        srcbot::discrepancy::synth::synth(&sc, &opts)
+    })?
+    .map_err(|e| SimulationError::new_err(format!("synthesising {name}: {e}")))?;
     measured_dict(py, &m)
 }
 
@@ -1458,9 +1510,20 @@ fn discrepancy(
             dir.display()
         )));
     }
+    srcbot::discrepancy::memory::check_fits(
+        &m,
+        sc.robot.guiders,
+        sc.robot.cable_count(),
+        srcbot::discrepancy::memory::available_bytes(),
+    )
+    .map_err(|e| pyo3::exceptions::PyMemoryError::new_err(format!("{file}: {e}")))?;
+    let cancel = opts.cancel.clone();
+    let (sc, m, o) = interruptible(py, Some(cancel), move || {
+        let o = run_workflow(&sc, &m, &opts, &|_, _, _| {});
+        (sc, m, o)
+    })?;
     let result = py.detach(|| {
-        let o = run_workflow(&sc, &m, &opts, &|_, _, _| {})
-            .map_err(|e| format!("discrepancy workflow on {}: {e}", sc.name))?;
+        let o = o.map_err(|e| format!("discrepancy workflow on {}: {e}", sc.name))?;
         if let Some(dir) = &out {
             let mut inputs: Vec<&std::path::Path> = Vec::new();
             if let Some(p) = &scenario_path {

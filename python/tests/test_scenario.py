@@ -76,6 +76,21 @@ def test_pickle_round_trip_and_in_another_process(tmp_path):
     assert out.split() == ["0.02", "excite"]
 
 
+def test_a_shortened_run_keeps_its_schedule_as_the_cli_duration_does():
+    # Fig 6(b) has actuation at 5 s and a push from 8 s: a 1 s run cuts
+    # them, as `srcbot simulate fig6b --duration 1` does, and the scenario
+    # still pickles; as a file, the same TOML is refused with the entry's
+    # line and the run's end.
+    sc = srcbot.Scenario.load("fig6b")
+    sc.duration = 1.0
+    back = pickle.loads(pickle.dumps(sc))
+    assert back == sc and back.duration == 1.0
+    text = sc.to_toml()
+    line = next(k for k, l in enumerate(text.splitlines()) if l.startswith("t = 5.0")) + 1
+    with pytest.raises(srcbot.ScenarioError, match=rf"^short.toml:{line}: actuation entry 2: .*after the run's end \(sim.duration = 1 s\)"):
+        srcbot.Scenario.from_toml(text, "short.toml")
+
+
 def test_toml_errors_name_file_and_line():
     text = srcbot.Scenario.load("fig6b").to_toml()
     lines = text.splitlines()

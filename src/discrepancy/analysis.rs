@@ -658,6 +658,87 @@ fn position_rmse(m: &Measured, p: &Prediction, w: Window) -> f64 {
 /// The time shifts (ms) the localisation tries on the nominal run.
 pub const SHIFTS_MS: [i32; 5] = [-40, -20, 20, 40, 80];
 
+/// One run sampled at the measured times shifted by each of a few lags,
+/// for [`localise`]'s best time shift, holding only what that reads: the
+/// positions of the measured guiders.
+pub struct ShiftedRuns {
+    /// The lags, s (a sample at measured time t is the run at t - lag).
+    lags: Vec<f64>,
+    /// The measured guiders (1-based), in the order of `values`.
+    observed: Vec<usize>,
+    guiders: usize,
+    cables: usize,
+    samples: usize,
+    /// Per lag, per sample, per observed guider: [x, y, z (m), θ (rad)].
+    values: Vec<[f64; 4]>,
+}
+
+impl ShiftedRuns {
+    /// Simulates `model` under `sc` once, sampled at every time of `m`
+    /// shifted by every lag (s) at once, in time order.
+    pub fn simulate(
+        model: &crate::sim::Model,
+        sc: &Scenario,
+        m: &Measured,
+        lags: &[f64],
+    ) -> Result<Self, crate::sim::SimError> {
+        let n = m.times.len();
+        let observed = m.guiders();
+        // (time, slot): slot = lag index × samples + sample index. A stable
+        // sort keeps equal times in the order they were listed.
+        let mut order: Vec<(f64, usize)> = Vec::with_capacity(lags.len() * n);
+        for (l, lag) in lags.iter().enumerate() {
+            order.extend(
+                m.times
+                    .iter()
+                    .enumerate()
+                    .map(|(k, t)| (t - lag, l * n + k)),
+            );
+        }
+        order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let ts: Vec<f64> = order.iter().map(|a| a.0).collect();
+        let slots: Vec<usize> = order.into_iter().map(|a| a.1).collect();
+        let no = observed.len();
+        let mut values = vec![[0.0; 4]; lags.len() * n * no];
+        super::predict::predict_each(model, sc, &ts, None, |j, g, _| {
+            let slot = slots[j];
+            for (i, &gi) in observed.iter().enumerate() {
+                values[slot * no + i] = g[gi - 1];
+            }
+        })?;
+        Ok(Self {
+            lags: lags.to_vec(),
+            observed,
+            guiders: model.guiders(),
+            cables: model.cable_count(),
+            samples: n,
+            values,
+        })
+    }
+
+    /// The run at lag `lag` (one of the lags simulated) as a prediction:
+    /// the measured guiders as simulated, every other value NaN (not
+    /// sampled).
+    pub fn at(&self, lag: f64) -> Option<Prediction> {
+        let l = self.lags.iter().position(|&s| s == lag)?;
+        let no = self.observed.len();
+        let mut p = Prediction {
+            guiders: Vec::with_capacity(self.samples),
+            cables: Vec::with_capacity(self.samples),
+        };
+        for k in 0..self.samples {
+            let mut g = vec![[f64::NAN; 4]; self.guiders];
+            let at = (l * self.samples + k) * no;
+            for (i, &gi) in self.observed.iter().enumerate() {
+                g[gi - 1] = self.values[at + i];
+            }
+            p.guiders.push(g);
+            p.cables.push(vec![[f64::NAN; 2]; self.cables]);
+        }
+        Some(p)
+    }
+}
+
 /// Localise the disagreement of prediction `p` (the nominal model).
 pub fn localise(
     m: &Measured,

@@ -11,6 +11,35 @@ use super::measured::Channel;
 use crate::sim::run::step_count;
 use crate::sim::runner::{Interpolate, Sampler, ScenarioRun};
 use crate::sim::{Model, Observation, Scenario, SimError};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// A request to stop, shared by a caller (another thread, a Ctrl-C handler)
+/// and the simulations it started: once set, they end with
+/// [`SimError::Cancelled`] within [`CANCEL_EVERY`] steps. Clones share the
+/// flag; two are equal when they share it.
+#[derive(Clone, Debug, Default)]
+pub struct Cancel(Arc<AtomicBool>);
+
+impl Cancel {
+    /// Asks every run that holds this flag to stop.
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+    /// Whether [`Cancel::cancel`] was called.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+impl PartialEq for Cancel {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+/// Steps between two looks at a [`Cancel`] flag in a simulation.
+pub const CANCEL_EVERY: u64 = 100;
 
 /// A run sampled at the measured times.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -137,6 +166,39 @@ fn observe(run: &mut ScenarioRun) -> Result<Sample, SimError> {
 /// rule of [`Sampler`] (a sample on a step's end lies on the next step's
 /// start). Times before 0 read the initial state.
 pub fn predict(model: &Model, scenario: &Scenario, times: &[f64]) -> Result<Prediction, SimError> {
+    predict_cancellable(model, scenario, times, None)
+}
+
+/// [`predict`], ended with [`SimError::Cancelled`] once `cancel` is set.
+pub fn predict_cancellable(
+    model: &Model,
+    scenario: &Scenario,
+    times: &[f64],
+    cancel: Option<&Cancel>,
+) -> Result<Prediction, SimError> {
+    let mut p = Prediction {
+        guiders: Vec::with_capacity(times.len()),
+        cables: Vec::with_capacity(times.len()),
+    };
+    predict_each(model, scenario, times, cancel, |_, g, c| {
+        p.guiders.push(g);
+        p.cables.push(c);
+    })?;
+    Ok(p)
+}
+
+/// [`predict`], handing each sample to `sink` as it is made, in the order
+/// of `times`: (index into `times`, per guider [x, y, z (m), θ (rad)], per
+/// cable [length (m), tension (N)]), the values [`Prediction`] holds. A
+/// caller that keeps only part of each sample holds no more than that.
+/// Ended with [`SimError::Cancelled`] once `cancel` is set.
+pub fn predict_each(
+    model: &Model,
+    scenario: &Scenario,
+    times: &[f64],
+    cancel: Option<&Cancel>,
+    mut sink: impl FnMut(usize, Vec<[f64; 4]>, Vec<[f64; 2]>),
+) -> Result<(), SimError> {
     let fx = model.effects();
     let robot_times: Vec<f64> = times.iter().map(|&t| fx.robot_time(t)).collect();
     let times = &robot_times[..];
@@ -144,42 +206,38 @@ pub fn predict(model: &Model, scenario: &Scenario, times: &[f64]) -> Result<Pred
     let dt = model.integration().dt;
     let t_end = times.last().copied().unwrap_or(0.0).max(0.0);
     let steps = step_count(t_end, dt) + 1;
-    let mut out: Vec<(Sample, Vec<f64>)> = Vec::with_capacity(times.len());
-    let mut sampler = Sampler::new();
-    for _ in 0..steps {
-        if sampler.emitted() >= times.len() {
-            break;
-        }
-        sampler.advance(&mut run, times, observe, |_, s, f| {
-            out.push((s.clone(), f.to_vec()))
-        })?;
-    }
-    // Anything left lies at the very end.
-    while out.len() < times.len() {
-        out.push((observe(&mut run)?, run.runner.applied().to_vec()));
-    }
     let nc = model.cable_count();
-    let mut p = Prediction {
-        guiders: Vec::with_capacity(out.len()),
-        cables: Vec::with_capacity(out.len()),
-    };
-    for (s, f) in out {
-        let mut g = s.guiders;
+    // Sample `j` in the measurement's frame, with the forces applied then.
+    let mut emit = |j: usize, s: &Sample, f: &[f64]| {
+        let mut g = s.guiders.clone();
         for v in g.iter_mut() {
             let m = fx.to_measurement_frame([v[0], v[1], v[2]]);
             v[..3].copy_from_slice(&m);
         }
-        p.guiders.push(g);
-        p.cables.push(
-            (0..nc)
-                .map(|k| {
-                    [
-                        s.lengths.get(k).copied().unwrap_or(0.0),
-                        f.get(k).copied().unwrap_or(0.0),
-                    ]
-                })
-                .collect(),
-        );
+        let c = (0..nc)
+            .map(|k| {
+                [
+                    s.lengths.get(k).copied().unwrap_or(0.0),
+                    f.get(k).copied().unwrap_or(0.0),
+                ]
+            })
+            .collect();
+        sink(j, g, c);
+    };
+    let mut sampler = Sampler::new();
+    for k in 0..steps {
+        if sampler.emitted() >= times.len() {
+            break;
+        }
+        if k % CANCEL_EVERY == 0 && cancel.is_some_and(Cancel::is_cancelled) {
+            return Err(SimError::Cancelled);
+        }
+        sampler.advance(&mut run, times, observe, |j, s, f| emit(j, s, f))?;
     }
-    Ok(p)
+    // Anything left lies at the very end.
+    for j in sampler.emitted()..times.len() {
+        let s = observe(&mut run)?;
+        emit(j, &s, run.runner.applied());
+    }
+    Ok(())
 }

@@ -3,7 +3,7 @@
 //! Nothing in the output says which effect was on.
 
 use super::measured::{Channel, Measured, Quantity};
-use super::predict::predict;
+use super::predict::predict_cancellable;
 use crate::sim::{Effects, Scenario};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -90,6 +90,9 @@ pub struct SynthOptions {
     /// Probability that a guider is missing from a sample, in [0, 0.9]
     /// (default 0.02).
     pub dropout: f64,
+    /// Set by the caller to stop the truth run: synth then fails with
+    /// [`crate::sim::SimError::Cancelled`] (default: never set).
+    pub cancel: super::predict::Cancel,
 }
 
 impl Default for SynthOptions {
@@ -105,6 +108,7 @@ impl Default for SynthOptions {
             rate: 100.0,
             jitter: 0.3,
             dropout: 0.02,
+            cancel: Default::default(),
         }
     }
 }
@@ -188,7 +192,7 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
             times.push(t);
         }
     }
-    let pred = predict(&model, &sc, &times)?;
+    let pred = predict_cancellable(&model, &sc, &times, Some(&opts.cancel))?;
     for (v, max, what) in [
         (
             opts.noise_cable_len,

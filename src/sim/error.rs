@@ -75,4 +75,7 @@ pub enum SimError {
     /// Inputs that do not fit the model.
     #[error("bad input: {0}")]
     Input(String),
+    /// The caller asked the run to stop (a [`crate::discrepancy::predict::Cancel`]).
+    #[error("cancelled")]
+    Cancelled,
 }

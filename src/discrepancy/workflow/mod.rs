@@ -134,6 +134,7 @@ fn run_at(
         effects,
         params,
         frame,
+        cancel: &opts.cancel,
     };
     let localisation = localise_nominal(&model, scenario, m, &nominal, &ctx.noise, &sims);
     let x_nom: Vec<f64> = ctx.params.iter().map(|p| p.spec.off).collect();
@@ -150,6 +151,9 @@ fn run_at(
     let mut cands = search_sets(
         &ctx, m, &screen, &testable, &x_base, &base_pred, &base, opts, progress,
     );
+    if opts.cancel.is_cancelled() {
+        return Err(WorkflowError::Cancelled);
+    }
     cands.sort_by(|a, b| {
         a.delta_bic
             .total_cmp(&b.delta_bic)
@@ -317,6 +321,9 @@ fn run_at(
         cut,
         AGREE_RMS * ctx.noise.rms_allowance(),
     );
+    if opts.cancel.is_cancelled() {
+        return Err(WorkflowError::Cancelled);
+    }
     Ok(Outcome {
         onset,
         blocks,
@@ -417,29 +424,9 @@ fn localise_nominal(
     // The nominal run at shifted times, for the localisation's best time
     // shift: one simulation sampled at every shifted time at once.
     let shifts = analysis::SHIFTS_MS.map(|ms| ms as f64 * 1e-3);
-    let mut all: Vec<(f64, usize, usize)> = Vec::new();
-    for (l, lag) in shifts.iter().enumerate() {
-        all.extend(m.times.iter().enumerate().map(|(k, t)| (t - lag, l, k)));
-    }
-    all.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let ts: Vec<f64> = all.iter().map(|a| a.0).collect();
     sims.fetch_add(1, Ordering::Relaxed);
-    let merged = predict(model, scenario, &ts).ok();
-    let shifted = |lag: f64| {
-        let p = merged.as_ref()?;
-        let l = shifts.iter().position(|&s| s == lag)?;
-        let mut out = Prediction {
-            guiders: vec![Vec::new(); m.times.len()],
-            cables: vec![Vec::new(); m.times.len()],
-        };
-        for (j, a) in all.iter().enumerate() {
-            if a.1 == l {
-                out.guiders[a.2] = p.guiders[j].clone();
-                out.cables[a.2] = p.cables[j].clone();
-            }
-        }
-        Some(out)
-    };
+    let runs = analysis::ShiftedRuns::simulate(model, scenario, m, &shifts).ok();
+    let shifted = |lag: f64| runs.as_ref()?.at(lag);
     let localisation = analysis::localise(m, nominal, scenario, noise, Window::All, shifted);
     localisation
 }
@@ -654,6 +641,7 @@ fn refit_on_own_model(
             effects: ctx.effects.clone(),
             params: ctx.params.clone(),
             frame: ctx.frame.clone(),
+            cancel: ctx.cancel,
         };
         while let Some(ci) = *chosen_set {
             let c = &cands[ci];

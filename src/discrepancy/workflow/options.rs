@@ -40,6 +40,9 @@ pub struct Options {
     /// Sets fitted after the screening, per size: singles, pairs, triples
     /// (default [5, 4, 3]).
     pub shortlist: [usize; 3],
+    /// Set by the caller to stop the run: it ends with
+    /// [`super::WorkflowError::Cancelled`] (default: never set).
+    pub cancel: super::super::predict::Cancel,
 }
 
 impl Default for Options {
@@ -56,6 +59,7 @@ impl Default for Options {
             max_iter: 8,
             settle: 0.5,
             shortlist: [5, 4, 3],
+            cancel: Default::default(),
         }
     }
 }

@@ -260,6 +260,9 @@ pub enum WorkflowError {
     Sim(crate::sim::SimError),
     #[error("{0}")]
     Data(String),
+    /// The caller set [`super::Options::cancel`].
+    #[error("cancelled")]
+    Cancelled,
 }
 
 // The messages embed their cause, so it is not also a `source` (an error

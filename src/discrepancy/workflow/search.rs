@@ -6,7 +6,7 @@
 use super::super::analysis::{Noise, whitened};
 use super::super::library::{self, EffectSpec, LIBRARY, ParamSpec};
 use super::super::measured::Measured;
-use super::super::predict::{Prediction, predict};
+use super::super::predict::{Cancel, Prediction, predict_cancellable};
 use super::options::Options;
 use super::validation::Validation;
 use crate::sim::{Effects, Model, Scenario};
@@ -124,13 +124,15 @@ pub(super) struct Ctx<'a> {
     pub(super) params: Vec<Param>,
     /// Parameter indices of the camera frame (fitted with every set).
     pub(super) frame: Vec<usize>,
+    /// Once set, every prediction fails at once (the run is cancelled).
+    pub(super) cancel: &'a Cancel,
 }
 
 impl Ctx<'_> {
     pub(super) fn predict(&self, fx: &Effects) -> Option<Prediction> {
         self.sims.fetch_add(1, Ordering::Relaxed);
         let model = self.model.with_effects(fx.clone()).ok()?;
-        let mut p = predict(&model, self.sc, &self.m.times).ok()?;
+        let mut p = predict_cancellable(&model, self.sc, &self.m.times, Some(self.cancel)).ok()?;
         if let Some(c) = self.correction {
             p.add(c);
         }
