@@ -269,6 +269,10 @@ struct SimLoop {
     anchor: (Instant, f64),
     next_sample: f64,
     last_publish: Instant,
+    /// The state last published (its step and time, s), so that a held
+    /// state is published once, as soon as it is reached; None after a
+    /// change that calls for a fresh publish.
+    published: Option<(u64, f64)>,
     window: Window,
     error: Option<String>,
     falling_behind_until: Option<Instant>,
@@ -327,6 +331,7 @@ impl SimLoop {
             anchor: (now, t),
             next_sample: t,
             last_publish: now - Duration::from_secs(1),
+            published: None,
             window: Window {
                 start: now,
                 sim_start: t,
@@ -393,6 +398,7 @@ impl SimLoop {
         self.error = None;
         self.reanchor();
         self.last_publish = Instant::now() - Duration::from_secs(1);
+        self.published = None;
     }
 
     /// Handles one message; false on shutdown.
@@ -461,6 +467,7 @@ impl SimLoop {
             SimMessage::Shutdown => return false,
         }
         self.last_publish = Instant::now() - Duration::from_secs(1);
+        self.published = None;
         true
     }
 
@@ -592,6 +599,7 @@ impl SimLoop {
             recording_note: self.recording_note.clone(),
         });
         self.last_publish = now;
+        self.published = Some((self.driver.state().step, self.driver.state().t));
     }
 
     fn run(&mut self) {
@@ -613,8 +621,10 @@ impl SimLoop {
             }
             let held = self.hold.is_some_and(|h| self.driver.state().t >= h);
             if held && !self.paused {
-                // Publish the held state at once: the UI acts on it.
-                if self.last_publish.elapsed() >= Duration::from_millis(1) {
+                // Publish the held state at once, and once: the UI acts on
+                // it, and until it does the sim waits for its next command.
+                let now = (self.driver.state().step, self.driver.state().t);
+                if self.published != Some(now) {
                     self.publish();
                 }
             }

@@ -145,6 +145,39 @@ fn the_app_runs_headless_with_a_scripted_drag() {
     )));
 }
 
+/// Scripted actions at `--speed 0` cost no wall time beyond the sim's own
+/// work: 300 actions 10 ms of sim time apart (3 s of sim time, about 0.1 s
+/// of sim work) end within 3 s in all. Reference: a sim thread that waited
+/// out its 20 ms command timeout at each hold before publishing the held
+/// state took 20 ms per action, 6 s for these; the bound leaves room for a
+/// loaded machine.
+#[test]
+fn headless_scripted_actions_cost_no_wall_time_between_them() {
+    let dir = tmpdir("actions");
+    let mut text = String::new();
+    for k in 1..=300 {
+        text.push_str(&format!(
+            "[[action]]\nt = {:?}\nforces = [{:?}, 0.0, 0.0]\n",
+            k as f64 * 0.01,
+            (k % 5) as f64
+        ));
+    }
+    text.push_str("[[action]]\nt = 3.02\nquit = true\n");
+    let path = dir.join("actions.toml");
+    std::fs::write(&path, text).unwrap();
+    let t = std::time::Instant::now();
+    let out = Command::new(bin())
+        .args(["app", "--headless", "--speed", "0", "--script"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    let wall = t.elapsed().as_secs_f64();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "exit {:?}\n{stderr}", out.status);
+    println!("300 scripted actions: {wall:.2} s wall");
+    assert!(wall < 3.0, "300 scripted actions took {wall:.2} s");
+}
+
 #[test]
 fn no_display_is_a_clear_error_not_a_panic() {
     let out = Command::new(bin())
