@@ -138,8 +138,11 @@ impl ReportView {
                 )));
             }
         }
-        let scenario =
-            |name: &str| Scenario::load(&dir.join(name)).map_err(|e| ReportError(e.to_string()));
+        // Written by the workflow with the run's own duration, which may
+        // have cut the schedule (`--duration`, Python's `duration`).
+        let scenario = |name: &str| {
+            Scenario::load_overridden(&dir.join(name)).map_err(|e| ReportError(e.to_string()))
+        };
         let nominal = scenario("scenario.toml")?;
         let augmented = scenario("augmented.toml")?;
         if augmented.robot.guiders != nominal.robot.guiders {

@@ -370,6 +370,20 @@ impl Scenario {
         Self::from_toml(&src, &file)
     }
 
+    /// [`Scenario::load`] through [`Scenario::from_toml_overridden`]: for a
+    /// scenario a program wrote (a report folder's `scenario.toml`), which
+    /// carries the duration its run was given, its schedule perhaps cut.
+    pub fn load_overridden(path: &Path) -> Result<Self, ScenarioError> {
+        let file = path.display().to_string();
+        let src = crate::files::read_input(path).map_err(|message| ScenarioError {
+            file: file.clone(),
+            line: None,
+            column: None,
+            message,
+        })?;
+        Self::from_toml_overridden(&src, &file)
+    }
+
     /// A built-in scenario by name, or a file path.
     pub fn resolve(name_or_path: &str) -> Result<Self, ScenarioError> {
         if let Some(s) = builtin(name_or_path) {
