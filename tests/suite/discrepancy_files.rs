@@ -391,6 +391,9 @@ fn bad_inputs_to_the_workflow_are_errors_not_lies() {
     // Synth refuses to write over its scenario file.
     let mut sc = builtin("fig6b").unwrap();
     sc.sim.duration = 0.5;
+    // A valid file: its schedule within the shorter run.
+    sc.actuation.retain(|a| a.t <= sc.sim.duration);
+    sc.external.retain(|e| e.t_start <= sc.sim.duration);
     let scen = write("sc.toml", &sc.to_toml().unwrap());
     let before = std::fs::read_to_string(&scen).unwrap();
     let (code, text) = run(&["synth", &scen, "--out", &scen]);

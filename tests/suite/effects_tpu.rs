@@ -359,6 +359,9 @@ fn hole_angle_equals_the_robot_file_with_those_holes() {
     let delta: f64 = 10f64.to_radians();
     let mut sc = builtin("fig6b").unwrap();
     sc.sim.duration = 2.0;
+    // As a file, the schedule lies within the shorter run.
+    sc.actuation.retain(|a| a.t <= sc.sim.duration);
+    sc.external.retain(|e| e.t_start <= sc.sim.duration);
     let mut with_effect = sc.clone();
     with_effect.effects.hole_angle = vec![delta, 0.0, 0.0];
     let file = format!(
