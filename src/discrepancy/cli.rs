@@ -40,6 +40,10 @@ pub struct DiscrepancyArgs {
     /// Only these candidate effects (comma-separated names; default all).
     #[arg(long, value_delimiter = ',')]
     pub only: Vec<String>,
+    /// Do not search the discovery dictionary (generated generalised-force
+    /// terms) when no library set explains the run.
+    #[arg(long)]
+    pub no_discover: bool,
     /// Worker threads.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -180,6 +184,7 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
         max_effects: a.max_effects,
         threads: a.threads,
         register: a.register,
+        discover: !a.no_discover,
         ..Options::default()
     };
     if !a.only.is_empty() {

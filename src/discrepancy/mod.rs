@@ -10,6 +10,8 @@
 //! - [`predict`]: the simulation sampled at the measured times;
 //! - [`synth`]: measured-like data from a truth model with a hidden effect;
 //! - [`library`]: the named effects and their parameters, bounds, start values;
+//! - [`dictionary`]: the discovery's generated terms (places and forms that
+//!   no library effect names), their parameters and physical readings;
 //! - [`fit`]: Levenberg-Marquardt on a few parameters, with confidence intervals;
 //! - [`analysis`]: gaps, localisation (guiders, axes, phases), whiteness,
 //!   lagged correlations;
@@ -29,6 +31,7 @@
 pub mod analysis;
 pub mod blocks;
 pub mod cli;
+pub mod dictionary;
 pub mod fit;
 pub mod library;
 pub mod matrix;

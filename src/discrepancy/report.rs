@@ -75,7 +75,7 @@ impl ReportRuns {
 /// The `summary.json` of a report.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Summary {
-    /// `agrees`, `explained` or `unexplained`.
+    /// `agrees`, `explained`, `discovered` or `unexplained`.
     pub verdict_kind: String,
     pub verdict: String,
     /// The first effect named (the strongest), or null.
@@ -132,6 +132,12 @@ pub struct Summary {
     /// and the window it holds for (its values are fitted on that window
     /// alone and are not in `parameters`).
     pub explains_until: Option<super::workflow::PartialWindow>,
+    /// The discovery dictionary's terms of the named set (each with its
+    /// location, kind, value, 95% half-width and physical reading); their
+    /// values are also in `parameters`, by term name.
+    pub terms: Vec<super::workflow::FoundTerm>,
+    /// What the discovery searched (null when it did not run).
+    pub discovery: Option<super::workflow::DiscoveryStats>,
     pub simulations: usize,
     pub wall_s: f64,
 }
@@ -202,6 +208,8 @@ pub fn summary(m: &Measured, out: &Outcome) -> Summary {
         onset_from_start: out.onset.as_ref().is_some_and(|o| o.from_start),
         blocks: out.blocks.clone(),
         explains_until: out.explains_until.clone(),
+        terms: out.terms.clone(),
+        discovery: out.discovery.clone(),
         simulations: out.simulations,
         wall_s: out.wall_s,
     }
@@ -255,7 +263,9 @@ fn where_and_when(s: &mut String, out: &Outcome) {
     kinds.sort();
     kinds.dedup();
     let after = match out.kind {
-        super::workflow::VerdictKind::Explained => "augmented",
+        super::workflow::VerdictKind::Explained | super::workflow::VerdictKind::Discovered => {
+            "augmented"
+        }
         _ if out.explains_until.is_some() => "partial set",
         _ if out.partial.is_some() => "best partial candidate",
         _ => "nominal",
@@ -359,6 +369,12 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
         super::workflow::VerdictKind::Explained => {
             "The named effect(s) of the library, added to the model, bring the residual down to the noise level."
         }
+        super::workflow::VerdictKind::Discovered => {
+            "No set of library effects explains the run; terms of the discovery dictionary (generalised forces at a place and of a form that no library effect names), alone or with library effects, bring the residual down to the noise level. They are written to `augmented.toml` as `[[effects.term]]` entries, which the simulator runs."
+        }
+        super::workflow::VerdictKind::Unexplained if out.discovery.is_some() => {
+            "The gap stays above the noise (or the residual stays structured) and no effect of the library, nor any term of the discovery dictionary, alone or with one or two others, explains it: the missing effect is outside both. The localisation below says where and when the model fails; nothing is written as found (`augmented.toml` is the nominal model)."
+        }
         super::workflow::VerdictKind::Unexplained => {
             "The gap stays above the noise (or the residual stays structured) and no effect of the library, alone or with one or two others, explains it: the missing effect is outside the library. The localisation below says where the model fails; nothing is written as found (`augmented.toml` is the nominal model)."
         }
@@ -421,7 +437,31 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
         out.simulations,
         out.wall_s
     );
+    if let Some(d) = &out.discovery {
+        let _ = writeln!(
+            s,
+            "Discovery: {} dictionary terms screened ({} testable on this run), guider forces switched on at 0 s{}.\n",
+            d.screened,
+            d.testable,
+            d.switch_on
+                .iter()
+                .map(|t| format!(", {} s", fmt_num(*t)))
+                .collect::<String>()
+        );
+    }
+    for (r, t) in out.terms.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "## Discovered term {}: {}\n\n{}.\n",
+            r + 1,
+            t.location,
+            capitalise(&t.words())
+        );
+    }
     for (r, name) in out.chosen.iter().enumerate() {
+        if out.terms.iter().any(|t| t.name == *name) {
+            continue;
+        }
         let words = library::spec(name).map(|e| e.words).unwrap_or("");
         let own: Vec<String> = out
             .params

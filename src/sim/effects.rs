@@ -13,7 +13,8 @@
 //!   `cubic_stiffness`, `payload_mass`, `base_tilt`, `cable_moment_arm`,
 //!   `segment_stiffness`, `axial_stiffness_scale`, `mass_scale`,
 //!   `eq37_friction`, and the TPU chamber's own: `viscoelastic`,
-//!   `natural_length`, `rest_bend`, `hole_angle`), compiled into the model by
+//!   `natural_length`, `rest_bend`, `hole_angle`; and the generalised-force
+//!   terms of `[[effects.term]]`, [`crate::sim::terms`]), compiled into the model by
 //!   [`crate::sim::Model::with_effects`] (multibody formulation only);
 //! - on the observation, not the robot (`clock_offset`, `measurement_frame`):
 //!   they describe how the measurement relates to the robot's own clock and
@@ -23,6 +24,7 @@
 
 use super::error::ParamError;
 use super::params::RobotParams;
+use super::terms::Term;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -160,6 +162,11 @@ pub struct Effects {
     #[serde(skip_serializing_if = "zeros6")]
     #[serde(deserialize_with = "exactly")]
     pub measurement_frame: [f64; 6],
+    /// Generalised-force terms (`[[effects.term]]`): places and forms rather
+    /// than named effects, as the discrepancy workflow's discovery finds
+    /// them ([`crate::sim::terms`]). Empty (the default) means none.
+    #[serde(rename = "term", skip_serializing_if = "Vec::is_empty")]
+    pub terms: Vec<Term>,
 }
 
 impl Default for Effects {
@@ -187,6 +194,7 @@ impl Default for Effects {
             hole_angle: Vec::new(),
             clock_offset: 0.0,
             measurement_frame: [0.0; 6],
+            terms: Vec::new(),
         }
     }
 }
@@ -331,6 +339,7 @@ impl Effects {
         if d.hole_angle.iter().all(|&a| a == 0.0) {
             d.hole_angle.clear();
         }
+        d.terms.retain(|t| !t.is_off());
         !d.is_off()
     }
 
@@ -527,6 +536,9 @@ impl Effects {
             "an extra eq 37 coefficient η in [0, 1) (with robot.friction below 1)",
         )?;
         self.validate_tpu(robot)?;
+        for (i, t) in self.terms.iter().enumerate() {
+            t.validate(i, robot)?;
+        }
         check(
             "clock_offset",
             self.clock_offset,

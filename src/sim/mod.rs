@@ -34,6 +34,7 @@ pub mod solve;
 pub mod state;
 pub mod statics;
 pub mod step;
+pub mod terms;
 pub mod validate;
 
 pub use effects::{Effects, InputShaper};

@@ -168,6 +168,9 @@ impl Model {
         validate_robot(&params)?;
         validate_settings(settings)?;
         effects.validate(&params)?;
+        if formulation == Formulation::Paper {
+            paper_takes_no_terms(&effects)?;
+        }
         if formulation == Formulation::Paper && effects.changes_dynamics() {
             return Err(ParamError {
                 key: "effects".into(),
@@ -258,6 +261,10 @@ impl Model {
         } else {
             Vec::new()
         };
+        let terms = crate::sim::terms::compile(&e.terms, |i, k| {
+            let h = cables.hole(i + 1, k);
+            (h.x * h.x + h.y * h.y).sqrt()
+        });
         let dynamics = match formulation {
             Formulation::Paper => Dynamics::Paper {
                 consts: PaperConsts::new(p),
@@ -303,6 +310,7 @@ impl Model {
                 creep: (!e.viscoelastic.is_off()).then_some(e.viscoelastic),
                 segments,
                 cables,
+                terms,
             }),
         };
         Ok(Self {
@@ -568,6 +576,17 @@ impl Model {
             }
             loads.external[e.guider - 1] += Vector3::from(e.force);
         }
+        // `force` terms: from the step that starts at (or, within the
+        // sample rule's 1e-9 s, just before) their switch-on time.
+        for t in &self.effects.terms {
+            if let (crate::sim::terms::TermKind::Force, Some(g), Some(f)) =
+                (t.kind, t.guider, t.force)
+                && state.t >= t.from - 1e-9
+                && (1..=n).contains(&g)
+            {
+                loads.external[g - 1] += Vector3::from(f);
+            }
+        }
         loads.creep.clear();
         if let Dynamics::Multibody(c) = &self.dynamics
             && let Some(ve) = c.creep
@@ -655,5 +674,21 @@ mod tests {
         )
         .unwrap();
         assert!(p.workspace().paper_matrices().is_some());
+    }
+}
+
+/// The paper formulation's coordinates (three per chamber, no twist) have no
+/// place for a `[[effects.term]]`: the error names the first term.
+pub(crate) fn paper_takes_no_terms(effects: &Effects) -> Result<(), ParamError> {
+    match effects.terms.first() {
+        None => Ok(()),
+        Some(t) => Err(ParamError {
+            key: "effects.term[0].kind".into(),
+            value: t.kind.as_str().into(),
+            expected: "model.formulation = \"multibody\": generalised-force terms act on the multibody \
+                       formulation's four coordinates per chamber (the paper formulation has three, \
+                       and no twist)"
+                .into(),
+        }),
     }
 }

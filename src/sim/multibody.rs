@@ -74,6 +74,9 @@ pub struct MbConsts {
     /// Where every cable runs and ends. [`CableTable::srcbot`] builds the
     /// SRC-Bot's three cables from `hole_radius` and `hole_scale`.
     pub cables: CableTable,
+    /// Generalised-force terms on chamber coordinates (`[[effects.term]]`
+    /// other than forces on guiders); empty without them.
+    pub terms: Vec<crate::sim::terms::ChamberTerm>,
 }
 
 /// One segment's own constants (multi-section robots).
@@ -863,6 +866,7 @@ impl MbWorkspace {
             *t += f;
         }
         self.cable_forces(c, q, v, &loads.motor, tau);
+        self.term_forces(c, q, v, tau);
         for (i, b) in self.bodies.iter_mut().enumerate() {
             let mut f = c.gravity * c.mass_of(i);
             if let Some(fe) = loads.external.get(i) {
@@ -1082,6 +1086,21 @@ impl MbWorkspace {
             }
         }
         self.cable_forces(c, q, &zero, &loads.motor, tau);
+        self.term_forces(c, q, &zero, tau);
+    }
+
+    /// The chamber terms' generalised forces at (q, v), added into `tau`;
+    /// a `tension` term reads the tensions of the last `cable_forces` call.
+    fn term_forces(&self, c: &MbConsts, q: &[f64], v: &[f64], tau: &mut [f64]) {
+        let nc = c.cables.count;
+        for t in &c.terms {
+            for i in t.first..=t.last.min(q.len() / D - 1) {
+                let idx = D * i + t.dof;
+                let x = q[idx] - c.rest_of(i)[t.dof];
+                let tension = self.tension.get(i * nc + t.cable).copied().unwrap_or(0.0);
+                tau[idx] += t.force(i, x, v[idx], tension);
+            }
+        }
     }
 }
 
@@ -1112,6 +1131,7 @@ mod tests {
             creep: None,
             segments: vec![],
             cables: CableTable::srcbot(n, 0.02, &[1.0; 3]),
+            terms: Vec::new(),
         }
     }
 

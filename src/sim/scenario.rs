@@ -375,6 +375,9 @@ impl Scenario {
         validate_robot(&self.robot).map_err(param)?;
         validate_settings(&self.sim).map_err(param)?;
         self.effects.validate(&self.robot).map_err(param)?;
+        if self.model.formulation == Formulation::Paper {
+            super::model::paper_takes_no_terms(&self.effects).map_err(param)?;
+        }
         if self.model.formulation == Formulation::Paper && self.effects.changes_dynamics() {
             return Err(Invalid {
                 section: "effects".into(),

@@ -12,6 +12,7 @@ mod discrepancy_encoders;
 mod discrepancy_files;
 mod discrepancy_tpu;
 mod discrepancy_workflow;
+mod effects_terms;
 mod effects_tpu;
 mod fuzz_cli;
 mod hw_bridge;

@@ -811,6 +811,7 @@ fn long_chain_accelerations_satisfy_lagrange() {
             p.cable_circle_diameter / 2.0,
             &[1.0; 3],
         ),
+        terms: Vec::new(),
     };
     let nq = 4 * n;
     let mut seed = 777u64;

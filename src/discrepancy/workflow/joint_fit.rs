@@ -47,7 +47,6 @@ pub(super) fn fit_set(
         starts.push(x);
     }
     if set.len() == 1 {
-        let e = ctx.effects[set[0]];
         let own: Vec<usize> = (0..idx.len())
             .filter(|&j| ctx.params[idx[j]].effect == set[0])
             .collect();
@@ -59,7 +58,6 @@ pub(super) fn fit_set(
                 starts.push(x);
             }
         }
-        let _ = e;
     }
     starts.push(base_x.clone());
     let mut best: Option<(f64, Vec<f64>)> = None;
@@ -71,10 +69,7 @@ pub(super) fn fit_set(
             }
         }
     }
-    let names: Vec<String> = set
-        .iter()
-        .map(|&e| ctx.effects[e].name.to_string())
-        .collect();
+    let names: Vec<String> = set.iter().map(|&e| ctx.effects[e].name.clone()).collect();
     let mut cand = Candidate {
         effects: names,
         params: Vec::new(),

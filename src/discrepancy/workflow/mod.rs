@@ -46,6 +46,7 @@
 //! parallel map). [`run_workflow`] runs them in order.
 
 mod choice;
+mod discover;
 mod joint_fit;
 pub mod options;
 pub mod outcome;
@@ -57,8 +58,8 @@ pub mod validation;
 pub use choice::AGREE_RMS;
 pub use options::{Options, ValidationScheme};
 pub use outcome::{
-    Candidate, Equivalent, FittedParam, NotTestable, Outcome, PartialWindow, Progress, VerdictKind,
-    WorkflowError, fmt_num,
+    Candidate, DiscoveryStats, Equivalent, FittedParam, FoundTerm, NotTestable, Outcome,
+    PartialWindow, Progress, VerdictKind, WorkflowError, fmt_num,
 };
 pub use screen::{SCREEN_STEP, TESTABLE_CHI2};
 pub use search::COARSE_DT;
@@ -68,7 +69,7 @@ use super::analysis::{
     self, Localisation, Noise, Window, estimate_noise, gaps, is_structured, whitened,
 };
 use super::blocks;
-use super::library;
+
 use super::measured::Measured;
 use super::predict::{Prediction, predict};
 use crate::sim::{Effects, Model, Scenario};
@@ -148,7 +149,16 @@ fn run_at(
     let (screen, cand_params) = screen_params(&ctx, m, &base_pred, &x_base, opts, progress);
     let (testable, not_testable) = testability(&ctx, &screen, &cand_params, frame_effect);
     let mut cands = search_sets(
-        &ctx, m, &screen, &testable, &x_base, &base_pred, &base, opts, progress,
+        &ctx,
+        m,
+        &screen,
+        &testable,
+        &x_base,
+        &base_pred,
+        &base,
+        opts,
+        progress,
+        SetRules::library(),
     );
     cands.sort_by(|a, b| {
         a.delta_bic
@@ -167,7 +177,107 @@ fn run_at(
         frame_effect,
         opts,
         progress,
+        &|_| 0.0,
     );
+
+    // Discovery: when no library set explains a run the nominal model does
+    // not already fit, the dictionary's terms join the search.
+    let nominal_agrees = {
+        let (st, _, _) = is_structured(m, &base_pred, &ctx.noise, Window::All);
+        !st && analysis::whitened_rms(m, &base_pred, &ctx.noise, Window::All)
+            <= AGREE_RMS * ctx.noise.rms_allowance()
+    };
+    let library_explains = chosen_set.is_some_and(|ci| cands[ci].explains);
+    let mut discovery = None;
+    let ctx = if opts.discover
+        && !library_explains
+        && !nominal_agrees
+        && model.multibody_consts().is_some()
+    {
+        // Guider forces switch on at the start, where the nominal model
+        // leaves the noise, and where the best library set does.
+        let onset_nominal = blocks::onset(scenario, m, &nominal, &ctx.noise).map(|o| o.t);
+        let best = cands
+            .iter()
+            .filter(|c| c.error.is_none() && c.holdout_ratio < 1.0)
+            .min_by(|a, b| a.delta_bic.total_cmp(&b.delta_bic));
+        let onset_best = best.and_then(|c| {
+            let p = ctx.predict(&c.fitted)?;
+            blocks::onset(scenario, m, &p, &ctx.noise).map(|o| o.t)
+        });
+        let switch_on = discover::switch_times(&[onset_nominal, onset_best]);
+        let ext = discover::extend(
+            &ctx, &model, m, &screen, &testable, &x_base, &base_pred, &switch_on, opts, progress,
+        );
+        let ctx2 = ctx.with_space(ext.effects.clone(), ext.params.clone());
+        let base2 = discover::extended_base(&base, &ext.x_base);
+        let (first_term, t) = (ext.first_term, ext.terms_testable);
+        let eligible = |set: &[usize]| set.iter().any(|&e| e >= first_term);
+        let penalty = |set: &[usize]| {
+            discover::ebic_price(t, set.iter().filter(|&&e| e >= first_term).count())
+        };
+        let mut all = search_sets(
+            &ctx2,
+            m,
+            &ext.screen,
+            &ext.testable,
+            &ext.x_base,
+            &base_pred,
+            &base2,
+            opts,
+            progress,
+            SetRules {
+                prior: cands.clone(),
+                eligible: &eligible,
+                penalty: &penalty,
+                pool: Some(discover::POOL),
+            },
+        );
+        all.sort_by(|a, b| {
+            a.delta_bic
+                .total_cmp(&b.delta_bic)
+                .then_with(|| a.effects.cmp(&b.effects))
+        });
+        let mut chosen2 = all.iter().position(|c| c.significant);
+        refit_on_own_model(
+            &ctx2,
+            &model,
+            coarse.is_some(),
+            &mut all,
+            &mut chosen2,
+            &ext.x_base,
+            &base2,
+            frame_effect,
+            opts,
+            progress,
+            &|names: &[String]| {
+                let k = names
+                    .iter()
+                    .filter(|n| {
+                        ctx2.effects
+                            .iter()
+                            .any(|e| e.name == **n && e.term.is_some())
+                    })
+                    .count();
+                discover::ebic_price(t, k)
+            },
+        );
+        cands = all;
+        chosen_set = chosen2;
+        discovery = Some(DiscoveryStats {
+            screened: ext.terms_screened,
+            testable: t,
+            switch_on,
+        });
+        ctx2
+    } else {
+        ctx
+    };
+    let is_term = |name: &str| {
+        ctx.effects
+            .iter()
+            .any(|e| e.name == name && e.term.is_some())
+    };
 
     // The chosen set, as fitted: its uninformed parameters already at their
     // nominal values (see `fit_set`).
@@ -209,12 +319,13 @@ fn run_at(
                     names
                         .iter()
                         .map(|n| {
-                            let e = library::spec(n).expect("in the library");
-                            let p = library::params(e, &scenario.robot);
-                            format!(
-                                "{n}: {}",
-                                p.first().map_or("", |p| p.identified_by.as_str())
-                            )
+                            let by = ctx
+                                .effects
+                                .iter()
+                                .position(|e| e.name == *n)
+                                .and_then(|e| ctx.params.iter().find(|p| p.effect == e))
+                                .map_or("", |p| p.spec.identified_by.as_str());
+                            format!("{n}: {by}")
                         })
                         .collect::<Vec<_>>()
                         .join("; ")
@@ -243,7 +354,11 @@ fn run_at(
     let rms_after = analysis::whitened_rms(m, &augmented, &ctx.noise, Window::All);
     let kind = if !chosen.is_empty() {
         if rms_after <= AGREE_RMS * ctx.noise.rms_allowance() && white_enough(r_a, lim_a) {
-            VerdictKind::Explained
+            if chosen.iter().any(|n| is_term(n)) {
+                VerdictKind::Discovered
+            } else {
+                VerdictKind::Explained
+            }
         } else {
             VerdictKind::Unexplained
         }
@@ -317,7 +432,36 @@ fn run_at(
         cut,
         AGREE_RMS * ctx.noise.rms_allowance(),
     );
+    // The chosen terms, as fitted, with their physical readings.
+    let terms: Vec<FoundTerm> = final_fx
+        .terms
+        .iter()
+        .filter(|t| chosen.contains(&t.name()))
+        .map(|t| {
+            let name = t.name();
+            let own: Vec<&FittedParam> = final_params
+                .iter()
+                .filter(|p| p.name == name || p.name.starts_with(&format!("{name}[")))
+                .collect();
+            FoundTerm {
+                location: t.place(),
+                kind: t.kind.as_str().into(),
+                dof: t.dof.map(|d| d.as_str().into()),
+                chambers: t.range().map(|(a, b)| [a, b]),
+                cable: t.cable,
+                guider: t.guider,
+                from: (t.kind == crate::sim::terms::TermKind::Force).then_some(t.from),
+                value: own.iter().map(|p| p.value).collect(),
+                ci95: own.iter().map(|p| p.ci95).collect(),
+                unit: t.unit().into(),
+                reading: super::dictionary::reading(t, &model),
+                name,
+            }
+        })
+        .collect();
     Ok(Outcome {
+        terms,
+        discovery,
         onset,
         blocks,
         explains_until,
@@ -507,6 +651,7 @@ fn search_sets(
     base: &Base,
     opts: &Options,
     progress: Progress,
+    rules: SetRules,
 ) -> Vec<Candidate> {
     // Linear screening of every set of up to max_effects testable effects,
     // then joint fits size by size: singles, then pairs only when no single
@@ -521,7 +666,9 @@ fn search_sets(
             .collect();
         match linear_fit(screen, ctx, &idx, x_base) {
             Some((s, d)) => (
-                screen.r_train.len() as f64 * (s.max(1e-300) / sse0).ln() + idx.len() as f64 * ln_n,
+                screen.r_train.len() as f64 * (s.max(1e-300) / sse0).ln()
+                    + idx.len() as f64 * ln_n
+                    + (rules.penalty)(set),
                 Some(d),
             ),
             None => (f64::INFINITY, None),
@@ -532,23 +679,48 @@ fn search_sets(
         !st && analysis::whitened_rms(m, base_pred, &ctx.noise, Window::All)
             <= AGREE_RMS * ctx.noise.rms_allowance()
     };
-    let mut cands: Vec<Candidate> = Vec::new();
-    let mut fitted_sets: Vec<Vec<usize>> = Vec::new();
+    let mut cands: Vec<Candidate> = rules.prior;
+    let mut fitted_sets: Vec<Vec<usize>> = cands
+        .iter()
+        .map(|c| {
+            c.effects
+                .iter()
+                .filter_map(|n| ctx.effects.iter().position(|e| e.name == *n))
+                .collect()
+        })
+        .collect();
+    // With a pool, sets of two or three draw on the best singles only.
+    let mut pool: Vec<usize> = testable.to_vec();
     for size in 1..=opts.max_effects.min(testable.len()) {
-        let mut ranked: Vec<(f64, Vec<usize>, Option<Vec<f64>>)> =
-            combinations(testable.len(), size)
-                .into_iter()
-                .map(|comb| {
-                    let set: Vec<usize> = comb.iter().map(|&c| testable[c]).collect();
-                    let (dbic, d) = linear(&set);
-                    (dbic, set, d)
-                })
-                .collect();
+        if size == 2
+            && let Some(limit) = rules.pool
+        {
+            let mut singles: Vec<(f64, usize)> =
+                testable.iter().map(|&e| (linear(&[e]).0, e)).collect();
+            singles.sort_by(|a, b| a.0.total_cmp(&b.0).then_with(|| a.1.cmp(&b.1)));
+            pool = singles.into_iter().take(limit).map(|x| x.1).collect();
+            pool.sort_unstable();
+        }
+        if size > pool.len() {
+            break;
+        }
+        let mut ranked: Vec<(f64, Vec<usize>, Option<Vec<f64>>)> = combinations(pool.len(), size)
+            .into_iter()
+            .map(|comb| comb.iter().map(|&c| pool[c]).collect::<Vec<usize>>())
+            .filter(|set| (rules.eligible)(set))
+            .map(|set| {
+                let (dbic, d) = linear(&set);
+                (dbic, set, d)
+            })
+            .collect();
         ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then_with(|| a.1.cmp(&b.1)));
         // The shortlist and every subset of it not fitted yet.
         let mut todo: Vec<Todo> = Vec::new();
         let add = |set: Vec<usize>, d: Option<Vec<f64>>, dbic: f64, todo: &mut Vec<Todo>| {
-            if !fitted_sets.contains(&set) && !todo.iter().any(|t| t.0 == set) {
+            if (rules.eligible)(&set)
+                && !fitted_sets.contains(&set)
+                && !todo.iter().any(|t| t.0 == set)
+            {
                 todo.push((set, d, dbic));
             }
         };
@@ -593,7 +765,9 @@ fn search_sets(
                         })
                         .collect()
                 });
-                fit_set(ctx, set, lin.as_deref(), *dbic, opts, base)
+                let mut c = fit_set(ctx, set, lin.as_deref(), *dbic, opts, base);
+                c.delta_bic += (rules.penalty)(set);
+                c
             },
             |d| progress(d, todo.len(), size + 1),
         );
@@ -619,6 +793,33 @@ fn search_sets(
     cands
 }
 
+/// Which sets a search fits, and what they pay beyond the BIC.
+struct SetRules<'a> {
+    /// Candidates fitted before (the library's, when the dictionary joins):
+    /// not fitted again, and judged with the new ones.
+    prior: Vec<Candidate>,
+    /// Whether a set is searched (every set, or those with a term).
+    eligible: &'a (dyn Fn(&[usize]) -> bool + Sync),
+    /// Added to a set's ΔBIC: the extended BIC's price of choosing from
+    /// many terms (0 for library sets).
+    penalty: &'a (dyn Fn(&[usize]) -> f64 + Sync),
+    /// Pairs and triples drawn from this many best singles only (`None`:
+    /// from every testable effect).
+    pool: Option<usize>,
+}
+
+impl SetRules<'_> {
+    /// Every set, nothing fitted before, no extra price.
+    fn library() -> SetRules<'static> {
+        SetRules {
+            prior: Vec::new(),
+            eligible: &|_| true,
+            penalty: &|_| 0.0,
+            pool: None,
+        }
+    }
+}
+
 /// The chosen set refitted on the scenario's own model, when the search ran
 /// on a coarse stand-in (`coarse`).
 #[allow(clippy::too_many_arguments)]
@@ -633,6 +834,7 @@ fn refit_on_own_model(
     frame_effect: Option<usize>,
     opts: &Options,
     progress: Progress,
+    penalty: &dyn Fn(&[String]) -> f64,
 ) {
     // Refit the chosen set on the scenario's own model. The coarse search
     // corrects its stand-in by the nominal run's discretisation error, which
@@ -645,22 +847,14 @@ fn refit_on_own_model(
         let fine = Ctx {
             model,
             correction: None,
-            sc: ctx.sc,
-            m: ctx.m,
-            noise: ctx.noise.clone(),
-            val: ctx.val.clone(),
-            sims: ctx.sims,
-            base: ctx.base.clone(),
-            effects: ctx.effects.clone(),
-            params: ctx.params.clone(),
-            frame: ctx.frame.clone(),
+            ..ctx.with_space(ctx.effects.clone(), ctx.params.clone())
         };
         while let Some(ci) = *chosen_set {
             let c = &cands[ci];
             let set: Vec<usize> = c
                 .effects
                 .iter()
-                .filter_map(|n| ctx.effects.iter().position(|e| e.name == n))
+                .filter_map(|n| ctx.effects.iter().position(|e| e.name == *n))
                 .collect();
             let idx = ctx.param_indices(&set);
             let d: Vec<f64> = idx
@@ -670,13 +864,14 @@ fn refit_on_own_model(
                 .collect();
             progress(0, 1, opts.max_effects + 2);
             let mut f = fit_set(&fine, &set, Some(&d), c.screening_delta_bic, opts, base);
+            f.delta_bic += penalty(&f.effects);
             progress(1, 1, opts.max_effects + 2);
             if f.error.is_some() {
                 break;
             }
             f.significant = c.significant;
             f.rejected_because = c.rejected_because.clone();
-            let frame_name = frame_effect.map(|e| ctx.effects[e].name);
+            let frame_name = frame_effect.map(|e| ctx.effects[e].name.as_str());
             let idle: Vec<String> = idle_members(&f, &fine)
                 .into_iter()
                 .filter(|n| Some(n.as_str()) != frame_name)

@@ -40,6 +40,10 @@ pub struct Options {
     /// Sets fitted after the screening, per size: singles, pairs, triples
     /// (default [5, 4, 3]).
     pub shortlist: [usize; 3],
+    /// Search the discovery dictionary (generated generalised-force terms,
+    /// [`crate::discrepancy::dictionary`]) when no library set explains the
+    /// run (default true).
+    pub discover: bool,
 }
 
 impl Default for Options {
@@ -56,6 +60,7 @@ impl Default for Options {
             max_iter: 8,
             settle: 0.5,
             shortlist: [5, 4, 3],
+            discover: true,
         }
     }
 }

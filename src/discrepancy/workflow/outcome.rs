@@ -87,7 +87,7 @@ pub struct Equivalent {
     pub separated_by: String,
 }
 
-/// The three verdicts.
+/// The verdicts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum VerdictKind {
@@ -95,8 +95,11 @@ pub enum VerdictKind {
     Agrees,
     /// A missing effect (or several) explains the gap.
     Explained,
-    /// The gap stays above the noise or structured, and no library effect
-    /// explains it.
+    /// Terms of the discovery dictionary (places and forms no library effect
+    /// names), alone or with library effects, explain the gap.
+    Discovered,
+    /// The gap stays above the noise or structured, and neither the library
+    /// nor the dictionary explains it.
     Unexplained,
 }
 
@@ -105,9 +108,82 @@ impl VerdictKind {
         match self {
             VerdictKind::Agrees => "agrees",
             VerdictKind::Explained => "explained",
+            VerdictKind::Discovered => "discovered",
             VerdictKind::Unexplained => "unexplained",
         }
     }
+}
+
+/// A term of the discovery dictionary in the chosen set, as fitted.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FoundTerm {
+    /// Its name in the search (`axial.constant@chamber 1`).
+    pub name: String,
+    /// Where it acts: "chamber 1", "cable 3 into chambers 1-5", "guider 5".
+    pub location: String,
+    /// Its form (`constant`, `linear`, `cubic`, `velocity`,
+    /// `sign_velocity`, `tension`, `force`).
+    pub kind: String,
+    /// The chamber coordinate (`bend_x`, `bend_y`, `twist`, `axial`), when
+    /// it acts on one.
+    pub dof: Option<String>,
+    pub chambers: Option<[usize; 2]>,
+    pub cable: Option<usize>,
+    pub guider: Option<usize>,
+    /// When a force switches on, s.
+    pub from: Option<f64>,
+    /// The gain, or a force's three components (N).
+    pub value: Vec<f64>,
+    /// Half-widths of their 95% intervals.
+    pub ci95: Vec<f64>,
+    pub unit: String,
+    /// What it means physically, with the library effect that says the same
+    /// where there is one.
+    pub reading: String,
+}
+
+impl FoundTerm {
+    /// The term in words: "chamber 1, axial: a constant -31.0 N ± 0.4, which
+    /// is …".
+    pub fn words(&self) -> String {
+        let vals: Vec<String> = self
+            .value
+            .iter()
+            .zip(&self.ci95)
+            .map(|(v, c)| format!("{} ± {}", fmt_num(*v), fmt_num(*c)))
+            .collect();
+        let what = match &self.dof {
+            Some(d) => format!(
+                "{}, {}: {} {}",
+                self.location,
+                d.replace('_', " "),
+                self.kind.replace('_', " "),
+                vals.join(", ")
+            ),
+            None => format!(
+                "{}: a {} of [{}]",
+                self.location,
+                self.kind,
+                vals.join(", ")
+            ),
+        };
+        let unit = if self.unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {}", self.unit)
+        };
+        format!("{what}{unit}, which is {}", self.reading)
+    }
+}
+
+/// What the discovery searched.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DiscoveryStats {
+    /// Dictionary entries screened, and how many this run can test.
+    pub screened: usize,
+    pub testable: usize,
+    /// Switch-on times of guider forces, s (beside t = 0).
+    pub switch_on: Vec<f64>,
 }
 
 /// The result of the whole workflow.
@@ -158,6 +234,10 @@ pub struct Outcome {
     /// When no set explains the whole run: the set that explains its start,
     /// fitted on the samples before the onset of what it cannot explain.
     pub explains_until: Option<PartialWindow>,
+    /// The dictionary terms of the chosen set (verdict "discovered").
+    pub terms: Vec<FoundTerm>,
+    /// What the discovery searched, when it ran.
+    pub discovery: Option<DiscoveryStats>,
     /// Simulations run and wall time, s.
     pub simulations: usize,
     pub wall_s: f64,
@@ -230,9 +310,40 @@ impl Outcome {
                 }
                 s
             }
+            VerdictKind::Discovered => {
+                let mut s = format!(
+                    "discovered: {}",
+                    self.terms
+                        .iter()
+                        .map(|t| t.words())
+                        .chain(
+                            self.chosen
+                                .iter()
+                                .filter(|c| !self.terms.iter().any(|t| t.name == **c))
+                                .map(|c| format!("with the library's {c}"))
+                        )
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                );
+                if !self.equivalent.is_empty() {
+                    s.push_str(&format!(
+                        " (equivalent on this run: {})",
+                        self.equivalent
+                            .iter()
+                            .map(|e| e.effects.join(" + "))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ));
+                }
+                s
+            }
             VerdictKind::Unexplained => {
-                let mut s =
-                    "unexplained discrepancy: no library effect explains the gap".to_string();
+                let mut s = if self.discovery.is_some() {
+                    "unexplained discrepancy: neither the library nor the discovery dictionary explains the gap"
+                } else {
+                    "unexplained discrepancy: no library effect explains the gap"
+                }
+                .to_string();
                 if let Some(i) = self.partial {
                     let c = &self.candidates[i];
                     s.push_str(&format!(

@@ -25,6 +25,59 @@ pub(super) struct Screen {
     /// Columns: per parameter, d(residual)/d(parameter) on train and judge.
     pub(super) j_train: Vec<Option<Vec<f64>>>,
     pub(super) j_judge: Vec<Option<Vec<f64>>>,
+    /// The products of the fitting columns with each other and with the
+    /// residual, computed once for a large search space
+    /// ([`Screen::with_gram`]); `None` computes them per set.
+    pub(super) gram: Option<Gram>,
+}
+
+/// Products of the screening's fitting columns: `a[(i, j)]` = c_i · c_j,
+/// `g[i]` = c_i · r (0 where a column is missing), in the order and with
+/// the sums [`linear_fit`] would form.
+pub(super) struct Gram {
+    pub(super) a: nalgebra::DMatrix<f64>,
+    pub(super) g: nalgebra::DVector<f64>,
+}
+
+impl Screen {
+    /// The screen with its [`Gram`] products, for searches over many sets:
+    /// the same numbers as forming them per set, at the cost of one product
+    /// per pair of columns.
+    pub(super) fn with_gram(mut self, threads: usize) -> Self {
+        let p = self.j_train.len();
+        let n = self.r_train.len();
+        let rows: Vec<usize> = (0..p).collect();
+        let cols = &self.j_train;
+        let r = &self.r_train;
+        let products = par_map(
+            &rows,
+            threads,
+            |&i| {
+                let Some(ci) = cols[i].as_ref() else {
+                    return (vec![0.0; p], 0.0);
+                };
+                let row = (0..p)
+                    .map(|j| match cols[j].as_ref() {
+                        Some(cj) if j >= i => (0..n).map(|s| ci[s] * cj[s]).sum(),
+                        _ => 0.0,
+                    })
+                    .collect();
+                (row, (0..n).map(|s| ci[s] * r[s]).sum())
+            },
+            |_| {},
+        );
+        let mut a = nalgebra::DMatrix::<f64>::zeros(p, p);
+        let mut g = nalgebra::DVector::<f64>::zeros(p);
+        for (i, (row, gi)) in products.into_iter().enumerate() {
+            for j in i..p {
+                a[(i, j)] = row[j];
+                a[(j, i)] = row[j];
+            }
+            g[i] = gi;
+        }
+        self.gram = Some(Gram { a, g });
+        self
+    }
 }
 
 /// The linearised fit of a set of parameters from the base values `x_base`:
@@ -45,11 +98,17 @@ pub(super) fn linear_fit(
         let ci = sc.j_train[i].as_ref()?;
         for (q, &j) in idx.iter().enumerate().skip(p) {
             let cj = sc.j_train[j].as_ref()?;
-            let v: f64 = (0..n).map(|s| ci[s] * cj[s]).sum();
+            let v: f64 = match &sc.gram {
+                Some(gr) => gr.a[(i, j)],
+                None => (0..n).map(|s| ci[s] * cj[s]).sum(),
+            };
             a[(p, q)] = v;
             a[(q, p)] = v;
         }
-        g[p] = (0..n).map(|s| ci[s] * sc.r_train[s]).sum();
+        g[p] = match &sc.gram {
+            Some(gr) => gr.g[i],
+            None => (0..n).map(|s| ci[s] * sc.r_train[s]).sum(),
+        };
         if let Some(sd) = ctx.params[i].spec.prior_sd {
             a[(p, p)] += 1.0 / (sd * sd);
         }
@@ -161,9 +220,43 @@ pub(super) fn screen_params(
     let cand_params: Vec<usize> = (0..ctx.params.len())
         .filter(|i| !ctx.frame.contains(i))
         .collect();
-    progress(0, cand_params.len(), 1);
-    let cols = par_map(
-        &cand_params,
+    let cols = screen_columns(ctx, m, base_pred, x_base, &cand_params, opts, progress, 1);
+    let mut screen = Screen {
+        r_train: whitened(m, &base_pred, &ctx.noise, ctx.val.train()),
+        j_train: vec![None; ctx.params.len()],
+        j_judge: vec![None; ctx.params.len()],
+        gram: None,
+    };
+    for (&i, c) in cand_params.iter().zip(cols) {
+        if let Some((a, b)) = c {
+            screen.j_train[i] = Some(a);
+            screen.j_judge[i] = Some(b);
+        }
+    }
+    (screen, cand_params)
+}
+
+/// The screening columns of parameters `list`: for each, the whitened
+/// residual's change on the fitting and the judging samples per unit of the
+/// parameter, moved by [`SCREEN_STEP`] of its typical size from `x_base`
+/// (`None` where the model could not be simulated). Reports progress as
+/// stage `stage`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn screen_columns(
+    ctx: &Ctx,
+    m: &Measured,
+    base_pred: &Prediction,
+    x_base: &[f64],
+    list: &[usize],
+    opts: &Options,
+    progress: Progress,
+    stage: usize,
+) -> Vec<Option<(Vec<f64>, Vec<f64>)>> {
+    progress(0, list.len(), stage);
+    let base_train = whitened(m, base_pred, &ctx.noise, ctx.val.train());
+    let base_judge = whitened(m, base_pred, &ctx.noise, ctx.val.judge());
+    par_map(
+        list,
         opts.threads,
         |&i| {
             // A quarter of the typical size: small enough that effects
@@ -179,30 +272,20 @@ pub(super) fn screen_params(
             x[i] += h;
             let fx = ctx.build(&[i], &[x[i]]);
             let p = ctx.predict(&fx)?;
-            let col = |w: Window| {
+            let col = |w: Window, b: &[f64]| {
                 let a = whitened(m, &p, &ctx.noise, w);
-                let b = whitened(m, &base_pred, &ctx.noise, w);
                 a.iter()
-                    .zip(&b)
+                    .zip(b)
                     .map(|(a, b)| (a - b) / h)
                     .collect::<Vec<f64>>()
             };
-            Some((col(ctx.val.train()), col(ctx.val.judge())))
+            Some((
+                col(ctx.val.train(), &base_train),
+                col(ctx.val.judge(), &base_judge),
+            ))
         },
-        |d| progress(d, cand_params.len(), 1),
-    );
-    let mut screen = Screen {
-        r_train: whitened(m, &base_pred, &ctx.noise, ctx.val.train()),
-        j_train: vec![None; ctx.params.len()],
-        j_judge: vec![None; ctx.params.len()],
-    };
-    for (&i, c) in cand_params.iter().zip(cols) {
-        if let Some((a, b)) = c {
-            screen.j_train[i] = Some(a);
-            screen.j_judge[i] = Some(b);
-        }
-    }
-    (screen, cand_params)
+        |d| progress(d, list.len(), stage),
+    )
 }
 
 /// Which effects the run can judge: each needs its typical size to move the
@@ -226,6 +309,10 @@ pub(super) fn testability(
             .copied()
             .filter(|&i| ctx.params[i].effect == e)
             .collect();
+        if own.is_empty() {
+            // Not screened here (a library effect beside the dictionary's).
+            continue;
+        }
         let chi = |cols: &Vec<Option<Vec<f64>>>| {
             own.iter()
                 .map(|&i| {
@@ -241,7 +328,7 @@ pub(super) fn testability(
         let failed = own.iter().any(|&i| screen.j_train[i].is_none());
         if failed {
             not_testable.push(NotTestable {
-                effect: spec.name.into(),
+                effect: spec.name.clone(),
                 reason: "the model could not be simulated with it at its typical size".into(),
             });
         } else if ct < TESTABLE_CHI2 || cj < TESTABLE_CHI2 {
@@ -254,7 +341,7 @@ pub(super) fn testability(
             };
             let p0 = &ctx.params[own[0]].spec;
             not_testable.push(NotTestable {
-                effect: spec.name.into(),
+                effect: spec.name.clone(),
                 reason: format!(
                     "at a typical size ({} {}) it changes {which} by only {:.1} noise standard deviations in all (needs 3); identified by: {}",
                     fmt_num(p0.scale),

@@ -4,6 +4,7 @@
 //! and the parallel map they run on.
 
 use super::super::analysis::{Noise, whitened};
+use super::super::dictionary;
 use super::super::library::{self, EffectSpec, LIBRARY, ParamSpec};
 use super::super::measured::Measured;
 use super::super::predict::{Prediction, predict};
@@ -98,6 +99,23 @@ mod tests {
     }
 }
 
+/// An effect of the search: a library effect (by its name), or a term of
+/// the discovery dictionary (its values zero until fitted).
+#[derive(Clone, Debug)]
+pub(super) struct SearchEffect {
+    pub(super) name: String,
+    pub(super) term: Option<crate::sim::terms::Term>,
+}
+
+impl SearchEffect {
+    pub(super) fn library(e: &EffectSpec) -> Self {
+        Self {
+            name: e.name.to_string(),
+            term: None,
+        }
+    }
+}
+
 /// A parameter of the search: its effect and spec.
 #[derive(Clone, Debug)]
 pub(super) struct Param {
@@ -119,14 +137,32 @@ pub(super) struct Ctx<'a> {
     pub(super) sims: &'a AtomicUsize,
     /// The effects of the nominal model (the scenario's own `[effects]`).
     pub(super) base: Effects,
-    /// Candidate effects (indices into LIBRARY) and every parameter.
-    pub(super) effects: Vec<&'static EffectSpec>,
+    /// Candidate effects (library effects, then dictionary terms) and every
+    /// parameter.
+    pub(super) effects: Vec<SearchEffect>,
     pub(super) params: Vec<Param>,
     /// Parameter indices of the camera frame (fitted with every set).
     pub(super) frame: Vec<usize>,
 }
 
-impl Ctx<'_> {
+impl<'a> Ctx<'a> {
+    /// The same model and data with another search space.
+    pub(super) fn with_space(&self, effects: Vec<SearchEffect>, params: Vec<Param>) -> Ctx<'a> {
+        Ctx {
+            model: self.model,
+            correction: self.correction,
+            sc: self.sc,
+            m: self.m,
+            noise: self.noise.clone(),
+            val: self.val.clone(),
+            sims: self.sims,
+            base: self.base.clone(),
+            effects,
+            params,
+            frame: self.frame.clone(),
+        }
+    }
+
     pub(super) fn predict(&self, fx: &Effects) -> Option<Prediction> {
         self.sims.fetch_add(1, Ordering::Relaxed);
         let model = self.model.with_effects(fx.clone()).ok()?;
@@ -144,14 +180,35 @@ impl Ctx<'_> {
         let mut i = 0;
         while i < idx.len() {
             let e = self.params[idx[i]].effect;
-            let name = self.effects[e].name;
-            let mut vals = library::get_for(&fx, name, &self.sc.robot);
             let first = self.first_param(e);
-            while i < idx.len() && self.params[idx[i]].effect == e {
-                vals[idx[i] - first] = x[i];
-                i += 1;
+            let effect = &self.effects[e];
+            let name = effect.name.as_str();
+            match &effect.term {
+                None => {
+                    let mut vals = library::get_for(&fx, name, &self.sc.robot);
+                    while i < idx.len() && self.params[idx[i]].effect == e {
+                        vals[idx[i] - first] = x[i];
+                        i += 1;
+                    }
+                    library::set(&mut fx, name, &vals);
+                }
+                Some(term) => {
+                    let at = fx.terms.iter().position(|t| t.name() == name);
+                    let mut vals = at.map_or_else(
+                        || dictionary::values(term),
+                        |j| dictionary::values(&fx.terms[j]),
+                    );
+                    while i < idx.len() && self.params[idx[i]].effect == e {
+                        vals[idx[i] - first] = x[i];
+                        i += 1;
+                    }
+                    let t = dictionary::with_values(term, &vals);
+                    match at {
+                        Some(j) => fx.terms[j] = t,
+                        None => fx.terms.push(t),
+                    }
+                }
             }
-            library::set(&mut fx, name, &vals);
         }
         fx
     }
@@ -225,12 +282,7 @@ pub(super) fn coarse_model(model: &Model) -> Option<Model> {
 pub(super) fn search_space(
     scenario: &Scenario,
     opts: &Options,
-) -> (
-    Vec<&'static EffectSpec>,
-    Vec<Param>,
-    Vec<usize>,
-    Option<usize>,
-) {
+) -> (Vec<SearchEffect>, Vec<Param>, Vec<usize>, Option<usize>) {
     // The search space.
     let mut effects: Vec<&'static EffectSpec> = LIBRARY
         .iter()
@@ -257,5 +309,6 @@ pub(super) fn search_space(
             .collect(),
         None => Vec::new(),
     };
+    let effects = effects.into_iter().map(SearchEffect::library).collect();
     (effects, params, frame, frame_effect)
 }
