@@ -15,19 +15,26 @@
 //! Hz, jitter, 2% dropouts). Pairs and triples are drawn at random (seeded)
 //! from the effects that leave a trace. Out-of-library cases hide a wrong
 //! segment length, a wrong hole circle that is not a scale of the nominal
-//! one... (see `OUT_OF_LIBRARY`). Null runs hide nothing.
+//! one... (see `OUT_OF_LIBRARY`). Term cases hide a term of the discovery
+//! dictionary directly (`matrix::dictionary_cases`); wall cases a wall the
+//! top guider hits (`matrix::wall_measurement`), in neither the library nor
+//! the dictionary. Null runs hide nothing.
 //!
 //! A single or combined case is right when the named set is the hidden one
 //! and each hidden parameter is within 10% of its deviation from nominal (or
 //! 10% of its typical size, when larger). An effect too weak to leave a trace
 //! (the 3 mm secant needs a value outside its range) is right when the
 //! verdict is "agrees" or the effect is reported not testable. A null run is
-//! right when it "agrees"; an out-of-library run when it is "unexplained".
+//! right when it "agrees"; an out-of-library run when it is "unexplained" or
+//! "discovered" (the library must not claim it); a term case when it is
+//! "discovered" with a term of the hidden one's form at its place; a wall
+//! case when it is "unexplained" with the onset within 0.1 s of the first
+//! contact.
 //!
 //! Options: `--scenarios a,b,..` (default: every built-in paper scenario and
 //! excite), `--seeds N` (default 5), `--noise 0.0003,0.001` (m), `--pairs N`
 //! and `--triples N` per scenario (default 6 and 3), `--only single,pair,
-//! triple,null,out,speed` (default all), `--dt S` (default: the scenario's),
+//! triple,null,out,term,wall,speed` (default all), `--dt S` (default: the scenario's),
 //! `--threads N` (default 2).
 
 use srcbot::discrepancy::matrix::{self, MatrixOptions};
@@ -67,6 +74,34 @@ fn main() {
             t.elapsed().as_secs_f64(),
             out.simulations,
             out.verdict()
+        );
+        // The library and the dictionary searched: a chamber 6 mm short,
+        // which the default library leaves out (natural_length is opt-in).
+        // Median of five runs (seeds 1-5).
+        let mut walls = Vec::new();
+        let mut last = String::new();
+        for seed in 1..=5 {
+            let m = synth(
+                &sc,
+                &SynthOptions {
+                    effects: Effects {
+                        natural_length: vec![0.057, 0.057, 0.051, 0.057, 0.057],
+                        ..Effects::default()
+                    },
+                    seed,
+                    ..SynthOptions::default()
+                },
+            )
+            .expect("synth");
+            let t = Instant::now();
+            let out = run_workflow(&sc, &m, &opts, &|_, _, _| {}).expect("workflow");
+            walls.push(t.elapsed().as_secs_f64());
+            last = format!("{} simulations, {}", out.simulations, out.kind.as_str());
+        }
+        walls.sort_by(f64::total_cmp);
+        println!(
+            "SPEED fig6b 15 s at dt = {} s, library and dictionary, {} threads: median {:.1} s wall of 5 ({:?}; last: {last}); target ≤ 20 s",
+            sc.sim.dt, a.threads, walls[2], walls
         );
     }
     let started = Instant::now();

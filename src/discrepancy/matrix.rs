@@ -29,8 +29,10 @@ use super::library::{self, LIBRARY};
 use super::predict::{Prediction, predict};
 use super::synth::{SynthOptions, synth};
 use super::workflow::{Options, Outcome, VerdictKind, run_workflow};
+use super::measured::Measured;
 use crate::sim::scenario::builtin;
-use crate::sim::{Effects, IntegratorKind, Scenario};
+use crate::sim::terms::{Dof, Term, TermKind};
+use crate::sim::{Effects, ExternalForce, IntegratorKind, Scenario};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -77,8 +79,8 @@ pub struct MatrixOptions {
     pub pairs: usize,
     /// Random triples per scenario, noise level and seed (default 3).
     pub triples: usize,
-    /// Only these kinds of case: `single`, `pair`, `triple`, `null`, `out`
-    /// (and `speed`, which the bench alone runs); empty: all.
+    /// Only these kinds of case: `single`, `pair`, `triple`, `null`, `out`,
+    /// `term`, `wall` (and `speed`, which the bench alone runs); empty: all.
     pub only: Vec<String>,
     /// A step for truth and fits alike, s (with ROS2); default: the
     /// scenario's own step and integrator.
@@ -288,6 +290,11 @@ pub enum Hidden {
     Null,
     /// A robot change no effect models (one of [`OUT_OF_LIBRARY`]).
     OutOfLibrary(String),
+    /// Terms of the discovery dictionary, hidden directly.
+    Terms(Vec<Term>),
+    /// A wall the top guider hits ([`wall_measurement`]): in neither the
+    /// library nor the dictionary.
+    Wall,
 }
 
 /// One run of the matrix.
@@ -364,6 +371,16 @@ pub fn cases(calibrations: &[Calibration], opts: &MatrixOptions) -> Vec<Case> {
                         out.push(case(noise, seed, Hidden::OutOfLibrary(c.to_string())));
                     }
                 }
+                if opts.wants("term")
+                    && let Some(sc) = opts.scenario(&cal.scenario)
+                {
+                    for t in dictionary_cases(&sc) {
+                        out.push(case(noise, seed, Hidden::Terms(vec![t])));
+                    }
+                }
+                if opts.wants("wall") {
+                    out.push(case(noise, seed, Hidden::Wall));
+                }
             }
         }
     }
@@ -380,6 +397,10 @@ pub enum Category {
     OutOfLibrary,
     /// An effect or robot change that leaves no trace in the run.
     NoTrace,
+    /// Dictionary terms hidden directly.
+    Discovered,
+    /// Outside the library and the dictionary.
+    OutOfDictionary,
 }
 
 /// A scored case.
@@ -566,8 +587,9 @@ pub fn run_case(case: &Case, opts: &MatrixOptions) -> Option<CaseResult> {
             // A robot change the run cannot see (a torsional stiffness on a
             // run that never twists) is right to "agree": counted apart.
             let visible = out.nominal_holdout.whitened_rms > 1.5;
+            // The library must not claim it; the dictionary may find it.
             let ok = if visible {
-                out.kind == VerdictKind::Unexplained
+                matches!(out.kind, VerdictKind::Unexplained | VerdictKind::Discovered)
             } else {
                 out.kind != VerdictKind::Explained
             };
@@ -582,7 +604,133 @@ pub fn run_case(case: &Case, opts: &MatrixOptions) -> Option<CaseResult> {
             );
             Some(result(category, ok, None, line))
         }
+        Hidden::Terms(terms) => {
+            let out = run(
+                &sc,
+                Effects {
+                    terms: terms.clone(),
+                    ..Effects::default()
+                },
+            )?;
+            let ok = out.kind == VerdictKind::Discovered
+                && terms
+                    .iter()
+                    .all(|t| out.effects.terms.iter().any(|f| same_place_and_form(t, f)));
+            let line = format!(
+                "CASE {name} noise={noise} seed={seed} truth=term:{} named={} ok={ok}",
+                terms.iter().map(Term::name).collect::<Vec<_>>().join("+"),
+                out.verdict()
+            );
+            Some(result(Category::Discovered, ok, None, line))
+        }
+        Hidden::Wall => {
+            let (m, contact) = wall_measurement(&sc, noise, seed)?;
+            let out = run_workflow(&sc, &m, &wopts, &|_, _, _| {}).ok()?;
+            let onset = out.onset.as_ref().map(|o| o.t);
+            let ok = out.kind == VerdictKind::Unexplained
+                && onset.is_some_and(|t| (t - contact).abs() <= 0.1);
+            let line = format!(
+                "CASE {name} noise={noise} seed={seed} truth=wall@{contact:.3}s onset={} named={} ok={ok}",
+                onset.map_or("none".into(), |t| format!("{t:.3}s")),
+                out.verdict()
+            );
+            Some(result(Category::OutOfDictionary, ok, None, line))
+        }
     }
+}
+
+/// The dictionary terms the matrix hides on `sc`'s robot, one per case: a
+/// chamber 4 mm short (a constant on chamber 2's chord), dry friction on
+/// every chamber's bend toward x, cable 2's tension turned into every
+/// chamber's bend toward y (holes about 9° off), and a 0.3 N push along x on
+/// guider 3 from the middle of the run.
+pub fn dictionary_cases(sc: &Scenario) -> Vec<Term> {
+    let n = sc.robot.guiders;
+    let k = sc.robot.linear_stiffness;
+    let mid = (0.5 * sc.sim.duration * 100.0).round() / 100.0;
+    vec![
+        Term::chamber(TermKind::Constant, 2.min(n), 2.min(n), Dof::Axial, -0.004 * k),
+        Term::chamber(TermKind::SignVelocity, 1, n, Dof::BendX, -0.002),
+        Term::tension(2.min(sc.robot.cable_count()), 1, n, Dof::BendY, 0.15),
+        Term::force(3.min(n), [0.3, 0.0, 0.0], mid),
+    ]
+}
+
+/// Whether the found term `f` has the hidden term `t`'s form (kind and
+/// coordinate) and place (its cable or guider, and chambers that overlap).
+fn same_place_and_form(t: &Term, f: &Term) -> bool {
+    let overlap = match (t.range(), f.range()) {
+        (Some((a, b)), Some((c, d))) => a <= d && c <= b,
+        (None, None) => true,
+        _ => false,
+    };
+    t.kind == f.kind
+        && t.dof == f.dof
+        && t.cable == f.cable
+        && t.guider == f.guider
+        && overlap
+        && (t.kind != TermKind::Force || (t.from - f.from).abs() <= 0.1)
+}
+
+/// Stiffness of the wall of [`wall_measurement`], N/m.
+pub const WALL_STIFFNESS: f64 = 300.0;
+
+/// A run of `sc` whose top guider hits a wall: a one-sided spring of
+/// [`WALL_STIFFNESS`] on its x beyond 60% of the largest x of the nominal
+/// run, stepped by hand around the simulator (nothing in the library or the
+/// dictionary is state-dependent this way). Returns the top guider's
+/// position every 10 ms with Gaussian noise of `noise` m per axis (seeded
+/// ChaCha8) and the time of the first step in contact, s; None when the tip
+/// never reaches the wall or the run fails.
+pub fn wall_measurement(sc: &Scenario, noise: f64, seed: u64) -> Option<(Measured, f64)> {
+    use rand_distr::{Distribution, Normal};
+    let model = sc.model().ok()?;
+    let dt = sc.sim.dt;
+    let steps = (sc.sim.duration / dt).round() as usize;
+    let every = ((0.01 / dt).round() as usize).max(1);
+    let run = |wall: Option<f64>| -> Option<(Vec<(f64, [f64; 3])>, Option<f64>)> {
+        let first = sc.inputs_at(0.0);
+        let mut st = model.initial_state(sc.sim.initial, &first).ok()?;
+        let mut ws = model.workspace();
+        let mut out = Vec::new();
+        let mut contact = None;
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            let mut inputs = sc.inputs_at(t);
+            let p = model.observe(&st, &inputs, &mut ws).ok()?.tip_in_world();
+            if k % every == 0 {
+                out.push((t, [p.x, p.y, p.z]));
+            }
+            if let Some(xw) = wall
+                && p.x > xw
+            {
+                contact.get_or_insert(t);
+                inputs.external.push(ExternalForce {
+                    guider: model.guiders(),
+                    force: [-WALL_STIFFNESS * (p.x - xw), 0.0, 0.0],
+                });
+            }
+            crate::sim::step(&model, &mut st, &inputs, &mut ws).ok()?;
+        }
+        Some((out, contact))
+    };
+    let (free, _) = run(None)?;
+    let xmax = free.iter().map(|s| s.1[0]).fold(f64::MIN, f64::max);
+    let (hit, contact) = run(Some(0.6 * xmax))?;
+    let contact = contact?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let normal = Normal::new(0.0, noise.max(0.0)).ok()?;
+    let g = model.guiders();
+    let mut csv = format!("t,g{g}_x,g{g}_y,g{g}_z\n");
+    for (t, p) in &hit {
+        csv.push_str(&format!(
+            "{t},{},{},{}\n",
+            p[0] + normal.sample(&mut rng),
+            p[1] + normal.sample(&mut rng),
+            p[2] + normal.sample(&mut rng)
+        ));
+    }
+    Some((Measured::from_csv(&csv, "wall").ok()?, contact))
 }
 
 /// Right out of total.
@@ -623,6 +771,8 @@ pub struct Scores {
     pub nulls: Tally,
     pub out_of_library: Tally,
     pub no_trace: Tally,
+    pub discovered: Tally,
+    pub out_of_dictionary: Tally,
     pub per_scenario: BTreeMap<String, Tally>,
     pub confusion: BTreeMap<String, BTreeMap<String, usize>>,
 }
@@ -644,6 +794,8 @@ pub fn score(results: &[CaseResult]) -> Scores {
             Category::Null => s.nulls.add(r.ok),
             Category::OutOfLibrary => s.out_of_library.add(r.ok),
             Category::NoTrace => s.no_trace.add(r.ok),
+            Category::Discovered => s.discovered.add(r.ok),
+            Category::OutOfDictionary => s.out_of_dictionary.add(r.ok),
         }
         if let Some((truth, named)) = &r.confusion {
             *s.confusion
@@ -679,8 +831,16 @@ pub fn summary_text(scores: &Scores, elapsed_s: f64) -> String {
         scores.nulls.rate()
     ));
     line(format!(
-        "out of library \"unexplained\": {} (target ≥ 90%)",
+        "out of library, \"unexplained\" or \"discovered\": {} (target ≥ 90%)",
         scores.out_of_library.rate()
+    ));
+    line(format!(
+        "dictionary terms discovered at their place with their form: {}",
+        scores.discovered.rate()
+    ));
+    line(format!(
+        "out of the dictionary, \"unexplained\" with the onset within 0.1 s: {}",
+        scores.out_of_dictionary.rate()
     ));
     line(format!(
         "effects that leave no trace, \"agrees\" or \"not testable\": {}",

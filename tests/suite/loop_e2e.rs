@@ -396,7 +396,7 @@ const LONG_SCRIPT: &str = "[[action]]\nt = 0.3\nforces = [8.0, 0.0, 0.0]\n\
 
 #[test]
 fn a_push_the_scenario_does_not_know_is_told_apart_from_a_heavier_robot() {
-    // The "real robot" is 30% heavier than the model, and from 8 s
+    // The "real robot" is 30% heavier than the model, and from 8 s to 9.5 s
     // something pushes its top guider (the plant's [[external]], which the
     // exported scenario does not know). No library set explains the whole
     // run; the workflow must say when the model stops holding (reference:
@@ -404,8 +404,11 @@ fn a_push_the_scenario_does_not_know_is_told_apart_from_a_heavier_robot() {
     // promises), on which channels (only cables are measured), and that
     // mass_scale explains the run before it (reference: the plant's 1.3;
     // tolerance 10%).
+    // The push is released at 9.5 s: a force that comes and goes at times
+    // the scenario does not know is in neither the library nor the
+    // discovery dictionary (whose forces switch on once and stay).
     let plant = "name = \"heavy robot, pushed\"\n[effects]\nmass_scale = 1.3\n\
-[[external]]\nt_start = 8.0\nt_end = 100.0\nguider = 5\nforce = [1.0, 0.5, 0.0]\n";
+[[external]]\nt_start = 8.0\nt_end = 9.5\nguider = 5\nforce = [1.0, 0.5, 0.0]\n";
     let run = session_with(&tmpdir("push"), "emulator:v3_5", plant, false, LONG_SCRIPT);
     let s = discrepancy_only(
         &run.dir,
@@ -445,4 +448,42 @@ fn a_push_the_scenario_does_not_know_is_told_apart_from_a_heavier_robot() {
         report.contains("mass_scale") && report.contains(" explains "),
         "{report}"
     );
+}
+
+/// The plant's robot file routes cable 1's holes 10° off their place in
+/// guiders 3 to 5 (`[[robot.cable]]` with `angles_deg`); the exported
+/// scenario has the nominal routing. With the library's `hole_angle` (and
+/// the opt-in `natural_length`) left out, as for a user whose library lacks
+/// it, no library set explains the session and the discovery must name a
+/// term of cable 1's tension (reference: the plant file's cable; the
+/// chamber and coordinate the term lands on are not asserted, since a
+/// top-guider camera and the cable encoders see the rotation of chambers 3
+/// to 5 as one).
+#[test]
+fn rotated_holes_in_the_plants_robot_file_are_discovered_with_their_cable() {
+    let plant = "name = \"rotated holes\"\n[robot]\n\
+[[robot.cable]]\nradius = 0.02\nangles_deg = [0.0, 0.0, 0.0, 10.0, 10.0, 10.0]\n\
+[[robot.cable]]\nradius = 0.02\nangle_deg = 120.0\n\
+[[robot.cable]]\nradius = 0.02\nangle_deg = 240.0\n";
+    let run = session_with(&tmpdir("holes"), "emulator:v3_5", plant, true, LONG_SCRIPT);
+    let only: Vec<&str> = srcbot::discrepancy::library::candidate_names()
+        .into_iter()
+        .filter(|n| *n != "hole_angle")
+        .collect();
+    let s = discrepancy_only(&run.dir, &only.join(","));
+    assert_eq!(s["verdict_kind"], "discovered", "{}", s["verdict"]);
+    let terms = s["terms"].as_array().expect("terms");
+    assert!(!terms.is_empty(), "{s}");
+    assert_eq!(terms[0]["kind"], "tension", "{}", terms[0]);
+    assert_eq!(terms[0]["cable"], 1, "{}", terms[0]);
+    // The augmented file holds the term and simulates.
+    let aug = run.dir.join("report/augmented.toml");
+    let text = std::fs::read_to_string(&aug).unwrap();
+    assert!(text.contains("[[effects.term]]") && text.contains("kind = \"tension\""), "{text}");
+    let o = Command::new(bin())
+        .arg("simulate")
+        .arg(&aug)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }

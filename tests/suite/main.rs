@@ -7,6 +7,7 @@ mod app_replay;
 mod app_smoke;
 mod app_ui;
 mod architecture;
+mod discrepancy_discovery;
 mod discrepancy_effects;
 mod discrepancy_encoders;
 mod discrepancy_files;

@@ -189,7 +189,9 @@ fn run_at(
     };
     let library_explains = chosen_set.is_some_and(|ci| cands[ci].explains);
     let mut discovery = None;
+    // The reruns on a run's start (`partial.rs`) search the library alone.
     let ctx = if opts.discover
+        && windows
         && !library_explains
         && !nominal_agrees
         && model.multibody_consts().is_some()
