@@ -237,6 +237,7 @@ fn effects_full(fx: &sim::Effects) -> serde_json::Value {
         natural_length,
         rest_bend,
         hole_angle,
+        terms,
     } = fx;
     serde_json::json!({
         "coulomb_friction": coulomb_friction,
@@ -261,6 +262,7 @@ fn effects_full(fx: &sim::Effects) -> serde_json::Value {
         "natural_length": natural_length,
         "rest_bend": rest_bend,
         "hole_angle": hole_angle,
+        "term": terms,
     })
 }
 

@@ -306,6 +306,7 @@ impl MeasuredPanel {
             egui_plot::Plot::new("residual")
                 .width(width)
                 .height((height - 20.0).max(40.0))
+                .x_axis_label("t (s)")
                 .y_axis_label("error (mm)")
                 .include_y(0.0)
                 .show(ui, |pu| {

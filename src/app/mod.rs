@@ -300,7 +300,7 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
     }
     let speed = match opts.speed {
         None => Speed::default(),
-        Some(f) if f == 0.0 => Speed::AsFastAsPossible,
+        Some(0.0) => Speed::AsFastAsPossible,
         Some(f) => Speed::Factor(f),
     };
     // A headless session against the emulator runs on the sim's clock: the

@@ -37,10 +37,10 @@ pub fn check(
     // that output read back, not an input of its own.
     if let Some(t) = &opts.tracker
         && !t.starts_with("udp://")
-        && !opts
+        && opts
             .plant_tracker
             .as_deref()
-            .is_some_and(|p| crate::files::identity(p) == crate::files::identity(Path::new(t)))
+            .is_none_or(|p| crate::files::identity(p) != crate::files::identity(Path::new(t)))
     {
         add("--tracker", Some(Path::new(t)));
     }

@@ -1,5 +1,6 @@
 //! The bottom panel's plots: bending angles, tip position, cable tensions,
-//! energy and (with a measured run) the residual. Each plot's legend is a row
+//! energy and (with a measured run) the residual, each with its time axis
+//! (t in s) and its quantity's unit on the other. Each plot's legend is a row
 //! of coloured names above it, never over the curves; a row of toggles
 //! chooses which plots share the panel's width, so one plot can take all of
 //! it.
@@ -98,6 +99,8 @@ impl PlotsPanel {
                             Plot::new("bend")
                                 .width(width)
                                 .height(height)
+                                .x_axis_label("t (s)")
+                                .y_axis_label("θ (°)")
                                 .show(ui, |pu| {
                                     for (i, name) in names.iter().enumerate() {
                                         pu.line(
@@ -122,17 +125,22 @@ impl PlotsPanel {
                             let names: Vec<String> =
                                 ["x", "y", "z"].iter().map(|s| s.to_string()).collect();
                             legend(ui, "tip (mm):", &names);
-                            Plot::new("tip").width(width).height(height).show(ui, |pu| {
-                                for (a, name) in names.iter().enumerate() {
-                                    pu.line(
-                                        Line::new(
-                                            name.clone(),
-                                            series(&|s: &Sample| s.tip_in_world[a] * 1e3),
-                                        )
-                                        .color(series_color(a)),
-                                    );
-                                }
-                            });
+                            Plot::new("tip")
+                                .width(width)
+                                .height(height)
+                                .x_axis_label("t (s)")
+                                .y_axis_label("tip (mm)")
+                                .show(ui, |pu| {
+                                    for (a, name) in names.iter().enumerate() {
+                                        pu.line(
+                                            Line::new(
+                                                name.clone(),
+                                                series(&|s: &Sample| s.tip_in_world[a] * 1e3),
+                                            )
+                                            .color(series_color(a)),
+                                        );
+                                    }
+                                });
                         });
                     }
                     2 => {
@@ -144,6 +152,8 @@ impl PlotsPanel {
                             Plot::new("tension")
                                 .width(width)
                                 .height(height)
+                                .x_axis_label("t (s)")
+                                .y_axis_label("tension (N)")
                                 .show(ui, |pu| {
                                     for (c, name) in names.iter().enumerate() {
                                         pu.line(
@@ -165,6 +175,8 @@ impl PlotsPanel {
                             Plot::new("energy")
                                 .width(width)
                                 .height(height)
+                                .x_axis_label("t (s)")
+                                .y_axis_label("energy (J)")
                                 .show(ui, |pu| {
                                     pu.line(
                                         Line::new("E", series(&|s: &Sample| s.energy))

@@ -26,10 +26,10 @@
 //! invisible in the run, when it is not "explained", counted apart).
 
 use super::library::{self, LIBRARY};
+use super::measured::Measured;
 use super::predict::{Prediction, predict};
 use super::synth::{SynthOptions, synth};
 use super::workflow::{Options, Outcome, VerdictKind, run_workflow};
-use super::measured::Measured;
 use crate::sim::scenario::builtin;
 use crate::sim::terms::{Dof, Term, TermKind};
 use crate::sim::{Effects, ExternalForce, IntegratorKind, Scenario};
@@ -649,7 +649,13 @@ pub fn dictionary_cases(sc: &Scenario) -> Vec<Term> {
     let k = sc.robot.linear_stiffness;
     let mid = (0.5 * sc.sim.duration * 100.0).round() / 100.0;
     vec![
-        Term::chamber(TermKind::Constant, 2.min(n), 2.min(n), Dof::Axial, -0.004 * k),
+        Term::chamber(
+            TermKind::Constant,
+            2.min(n),
+            2.min(n),
+            Dof::Axial,
+            -0.004 * k,
+        ),
         Term::chamber(TermKind::SignVelocity, 1, n, Dof::BendX, -0.002),
         Term::tension(2.min(sc.robot.cable_count()), 1, n, Dof::BendY, 0.15),
         Term::force(3.min(n), [0.3, 0.0, 0.0], mid),
@@ -688,7 +694,9 @@ pub fn wall_measurement(sc: &Scenario, noise: f64, seed: u64) -> Option<(Measure
     let dt = sc.sim.dt;
     let steps = (sc.sim.duration / dt).round() as usize;
     let every = ((0.01 / dt).round() as usize).max(1);
-    let run = |wall: Option<f64>| -> Option<(Vec<(f64, [f64; 3])>, Option<f64>)> {
+    // The top guider's (t, position) samples and the first contact time.
+    type Track = (Vec<(f64, [f64; 3])>, Option<f64>);
+    let run = |wall: Option<f64>| -> Option<Track> {
         let first = sc.inputs_at(0.0);
         let mut st = model.initial_state(sc.sim.initial, &first).ok()?;
         let mut ws = model.workspace();

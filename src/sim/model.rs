@@ -647,6 +647,22 @@ impl Model {
     }
 }
 
+/// The paper formulation's coordinates (three per chamber, no twist) have no
+/// place for a `[[effects.term]]`: the error names the first term.
+pub(crate) fn paper_takes_no_terms(effects: &Effects) -> Result<(), ParamError> {
+    match effects.terms.first() {
+        None => Ok(()),
+        Some(t) => Err(ParamError {
+            key: "effects.term[0].kind".into(),
+            value: t.kind.as_str().into(),
+            expected: "model.formulation = \"multibody\": generalised-force terms act on the multibody \
+                       formulation's four coordinates per chamber (the paper formulation has three, \
+                       and no twist)"
+                .into(),
+        }),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -674,21 +690,5 @@ mod tests {
         )
         .unwrap();
         assert!(p.workspace().paper_matrices().is_some());
-    }
-}
-
-/// The paper formulation's coordinates (three per chamber, no twist) have no
-/// place for a `[[effects.term]]`: the error names the first term.
-pub(crate) fn paper_takes_no_terms(effects: &Effects) -> Result<(), ParamError> {
-    match effects.terms.first() {
-        None => Ok(()),
-        Some(t) => Err(ParamError {
-            key: "effects.term[0].kind".into(),
-            value: t.kind.as_str().into(),
-            expected: "model.formulation = \"multibody\": generalised-force terms act on the multibody \
-                       formulation's four coordinates per chamber (the paper formulation has three, \
-                       and no twist)"
-                .into(),
-        }),
     }
 }

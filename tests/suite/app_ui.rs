@@ -294,3 +294,28 @@ fn dragging_a_guider_pulls_it_and_shift_pins_it() {
         p.controls.drag.is_none() && p.controls.pins.len() == 1
     });
 }
+
+/// The first view at the default 1400x900 window: the plots get at least a
+/// quarter of the window's height (their legend rows sit at or above
+/// y = 900 · 3/4 = 675 px), each legend is a row above its plot, not over
+/// it, and the plots are wide enough to read (four side by side over the
+/// width between the side panels, each at least 150 px).
+#[test]
+fn the_first_view_gives_the_plots_a_quarter_of_the_window() {
+    let mut h = harness(running_app(false));
+    wait_for(&mut h, "a few steps", |p| p.observation.t > 0.05);
+    h.run_steps(3);
+    let mut lefts = Vec::new();
+    for title in ["θ (°):", "tip (mm):", "tension (N):", "energy (J):"] {
+        let r = h.get_by_label(title).rect();
+        assert!(r.top() <= 675.0, "{title} at y = {} (window 900)", r.top());
+        assert!(
+            r.bottom() < 900.0 - 150.0,
+            "{title}'s plot below it is under 150 px: {r:?}"
+        );
+        lefts.push(r.left());
+    }
+    for w in lefts.windows(2) {
+        assert!(w[1] - w[0] >= 150.0, "plots {lefts:?} narrower than 150 px");
+    }
+}

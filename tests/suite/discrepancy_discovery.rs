@@ -82,17 +82,28 @@ fn a_shorter_chamber_in_the_robot_file_is_discovered_at_its_place() {
     let out = workflow(&sc, &m);
     assert_eq!(out.kind, VerdictKind::Discovered, "{}", out.verdict());
     let t = &out.terms[0];
-    assert_eq!((t.kind.as_str(), t.dof.as_deref()), ("constant", Some("axial")), "{t:?}");
+    assert_eq!(
+        (t.kind.as_str(), t.dof.as_deref()),
+        ("constant", Some("axial")),
+        "{t:?}"
+    );
     assert_eq!(t.chambers, Some([3, 3]), "{t:?}");
     let want = -sc.robot.linear_stiffness * 0.006;
-    assert!((t.value[0] - want).abs() <= 0.1 * want.abs(), "{} N vs {want}", t.value[0]);
+    assert!(
+        (t.value[0] - want).abs() <= 0.1 * want.abs(),
+        "{} N vs {want}",
+        t.value[0]
+    );
     assert!(t.reading.contains("rest chord"), "{}", t.reading);
     // The augmented file runs the term: its gap is the one reported.
-    let aug = Scenario::from_toml(&{
-        let mut a = sc.clone();
-        a.effects = out.effects.clone();
-        a.to_toml().unwrap()
-    }, "augmented.toml")
+    let aug = Scenario::from_toml(
+        &{
+            let mut a = sc.clone();
+            a.effects = out.effects.clone();
+            a.to_toml().unwrap()
+        },
+        "augmented.toml",
+    )
     .unwrap();
     assert_eq!(aug.effects.terms.len(), out.effects.terms.len());
 }
@@ -127,7 +138,11 @@ fn a_hidden_dictionary_term_is_found_with_its_form() {
     let out = workflow(&sc, &m);
     assert_eq!(out.kind, VerdictKind::Discovered, "{}", out.verdict());
     let t = &out.terms[0];
-    assert_eq!((t.kind.as_str(), t.dof.as_deref()), ("sign_velocity", Some("bend_x")), "{t:?}");
+    assert_eq!(
+        (t.kind.as_str(), t.dof.as_deref()),
+        ("sign_velocity", Some("bend_x")),
+        "{t:?}"
+    );
     assert!(t.value[0] < 0.0, "{t:?}");
     assert!(t.reading.contains("dry friction"), "{}", t.reading);
 }
@@ -147,7 +162,10 @@ fn a_wall_the_tip_hits_stays_unexplained_with_its_onset() {
     assert_eq!(out.kind, VerdictKind::Unexplained, "{}", out.verdict());
     assert!(out.terms.is_empty() && out.effects.terms.is_empty());
     let onset = out.onset.as_ref().expect("an onset").t;
-    assert!((onset - contact).abs() <= 0.1, "onset {onset} s, contact {contact} s");
+    assert!(
+        (onset - contact).abs() <= 0.1,
+        "onset {onset} s, contact {contact} s"
+    );
 }
 
 /// A nominal run (the model's own robot, camera-like noise) agrees and gets
@@ -166,7 +184,12 @@ fn a_nominal_run_gets_no_term() {
         )
         .unwrap();
         let out = workflow(&sc, &m);
-        assert_eq!(out.kind, VerdictKind::Agrees, "seed {seed}: {}", out.verdict());
+        assert_eq!(
+            out.kind,
+            VerdictKind::Agrees,
+            "seed {seed}: {}",
+            out.verdict()
+        );
         assert!(out.terms.is_empty() && out.discovery.is_none());
     }
 }

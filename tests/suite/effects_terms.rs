@@ -313,3 +313,35 @@ fn terms_round_trip_through_toml() {
     let back = Scenario::from_toml(&text, "t.toml").unwrap();
     assert_eq!(back.effects.terms, sc.effects.terms);
 }
+
+/// `srcbot discrepancy` on a scenario with a bad term refuses it with the
+/// file and line, and writes nothing: the output folder is not created.
+#[test]
+fn a_bad_term_writes_nothing() {
+    let dir = std::env::temp_dir().join(format!("srcbot-bad-term-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let sc = dir.join("bad.toml");
+    std::fs::write(
+        &sc,
+        "[robot]\nguiders = 5\n\n[[effects.term]]\nkind = \"constant\"\nchamber = 9\ndof = \"axial\"\nvalue = 1.0\n",
+    )
+    .unwrap();
+    let m = dir.join("m.csv");
+    std::fs::write(&m, "t,g5_x,g5_y,g5_z\n0,0,0,0.28\n0.1,0,0,0.28\n").unwrap();
+    let out = dir.join("report");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_srcbot"))
+        .arg("discrepancy")
+        .arg(&sc)
+        .arg(&m)
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("bad.toml:6"), "{err}");
+    assert!(err.contains("effects.term[0].chamber"), "{err}");
+    assert!(!out.exists(), "nothing written");
+}

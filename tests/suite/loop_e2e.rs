@@ -479,7 +479,10 @@ fn rotated_holes_in_the_plants_robot_file_are_discovered_with_their_cable() {
     // The augmented file holds the term and simulates.
     let aug = run.dir.join("report/augmented.toml");
     let text = std::fs::read_to_string(&aug).unwrap();
-    assert!(text.contains("[[effects.term]]") && text.contains("kind = \"tension\""), "{text}");
+    assert!(
+        text.contains("[[effects.term]]") && text.contains("kind = \"tension\""),
+        "{text}"
+    );
     let o = Command::new(bin())
         .arg("simulate")
         .arg(&aug)

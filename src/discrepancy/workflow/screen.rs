@@ -222,7 +222,7 @@ pub(super) fn screen_params(
         .collect();
     let cols = screen_columns(ctx, m, base_pred, x_base, &cand_params, opts, progress, 1);
     let mut screen = Screen {
-        r_train: whitened(m, &base_pred, &ctx.noise, ctx.val.train()),
+        r_train: whitened(m, base_pred, &ctx.noise, ctx.val.train()),
         j_train: vec![None; ctx.params.len()],
         j_judge: vec![None; ctx.params.len()],
         gram: None,
