@@ -281,9 +281,13 @@ impl AppUi {
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
             });
+        // The plots start with a third of the window's height and never get
+        // less than a quarter of it; resizable in between and above.
+        let window_h = ui.ctx().content_rect().height();
         egui::Panel::bottom("plots")
             .resizable(true)
-            .default_size(260.0)
+            .default_size(window_h / 3.0)
+            .min_size(window_h / 4.0)
             .show(ui, |ui| {
                 self.plots
                     .ui(ui, &self.history, &mut self.plot_window, &self.measured)

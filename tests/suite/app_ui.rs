@@ -295,22 +295,28 @@ fn dragging_a_guider_pulls_it_and_shift_pins_it() {
     });
 }
 
-/// The first view at the default 1400x900 window: the plots get at least a
-/// quarter of the window's height (their legend rows sit at or above
-/// y = 900 · 3/4 = 675 px), each legend is a row above its plot, not over
-/// it, and the plots are wide enough to read (four side by side over the
-/// width between the side panels, each at least 150 px).
+/// The first view at the default 1400x900 window: the plots' panel gets at
+/// least a quarter of the window's height (its top row, the plot toggles,
+/// at or above y = 900 · 3/4 = 675 px), each legend is a row above its
+/// plot, not over it, and the plots are large enough to read: at least
+/// 150 px tall below their legend rows, and at least 150 px wide each,
+/// four side by side between the side panels.
 #[test]
 fn the_first_view_gives_the_plots_a_quarter_of_the_window() {
     let mut h = harness(running_app(false));
     wait_for(&mut h, "a few steps", |p| p.observation.t > 0.05);
     h.run_steps(3);
+    let top = h.get_by_label("window").rect().top();
+    assert!(
+        top <= 675.0,
+        "the plots' panel starts at y = {top} (window 900)"
+    );
     let mut lefts = Vec::new();
     for title in ["θ (°):", "tip (mm):", "tension (N):", "energy (J):"] {
         let r = h.get_by_label(title).rect();
-        assert!(r.top() <= 675.0, "{title} at y = {} (window 900)", r.top());
+        assert!(r.top() > top, "{title} above the panel's toggles: {r:?}");
         assert!(
-            r.bottom() < 900.0 - 150.0,
+            r.bottom() <= 900.0 - 150.0,
             "{title}'s plot below it is under 150 px: {r:?}"
         );
         lefts.push(r.left());
