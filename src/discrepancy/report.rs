@@ -662,7 +662,7 @@ pub fn markdown(sc: &Scenario, m: &Measured, out: &Outcome) -> String {
     );
     let _ = writeln!(
         s,
-        "How the choice is made, the three verdicts and what the effects mean: `docs/discrepancy.md`."
+        "How the choice is made, the verdicts and what the effects mean: `docs/discrepancy.md`."
     );
     s
 }

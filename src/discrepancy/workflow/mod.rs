@@ -1,8 +1,9 @@
 //! The workflow: nominal gap, localisation, a screening of every library
 //! effect and of every pair and triple of them, joint fits of the most
 //! promising sets, a choice with safeguards against false discoveries, an
-//! identifiability check of every fitted parameter, and one of three verdicts
-//! (`docs/discrepancy.md` says it in words).
+//! identifiability check of every fitted parameter, a discovery among
+//! generated generalised-force terms when no library set explains the run,
+//! and one of four verdicts (`docs/discrepancy.md` says it in words).
 //!
 //! 1. **Validation windows** ([`Validation`]): the run is cut at its input
 //!    events (cable-force changes, pushes, locks) into blocks; each block into
@@ -35,9 +36,14 @@
 //!    larger), or that ends on a bound of its range, is not informed by the
 //!    data: it stays at its nominal value, the set is refitted without it, and
 //!    the report says what excitation would identify it.
-//! 6. **Verdict**: "agrees" (no valid set, the residual at the noise level and
-//!    white), "explained" (a valid set, and after it the residual at the noise
-//!    level), or "unexplained" (the gap stays above the noise or structured).
+//! 6. **Discovery** (`discover`): when no valid library set explains the run
+//!    and the nominal model does not agree, the dictionary's terms
+//!    ([`crate::discrepancy::dictionary`]) are screened and searched with
+//!    the library's effects by stages 2 to 5, at the extended BIC's price.
+//! 7. **Verdict**: "agrees" (no valid set, the residual at the noise level and
+//!    white), "explained" (a valid set of library effects, and after it the
+//!    residual at the noise level), "discovered" (likewise, with a term), or
+//!    "unexplained" (the gap stays above the noise or structured).
 //!
 //! The stages live in their own files: [`options`] and [`outcome`] (the
 //! types the workflow takes and returns), [`validation`] (1), `screen` (2),
