@@ -1450,7 +1450,7 @@ fn synth<'py>(
 /// The discrepancy workflow (see `srcbot.discrepancy`): summary.json's
 /// content as JSON text, and the augmented scenario's TOML.
 #[pyfunction]
-#[pyo3(signature = (scenario, measured, out = None, validation = "events".to_string(), holdout = 1.0 / 3.0, max_effects = 3, register = false, only = None, threads = 2))]
+#[pyo3(signature = (scenario, measured, out = None, validation = "events".to_string(), holdout = 1.0 / 3.0, max_effects = 3, register = false, only = None, threads = 2, discover = true))]
 #[allow(clippy::too_many_arguments)]
 fn discrepancy(
     py: Python<'_>,
@@ -1463,6 +1463,7 @@ fn discrepancy(
     register: bool,
     only: Option<Vec<String>>,
     threads: usize,
+    discover: bool,
 ) -> PyResult<(String, String)> {
     let scenario_path: Option<String> = match scenario.extract::<String>() {
         Ok(s) if sim::scenario::builtin(&s).is_none() => Some(s),
@@ -1489,6 +1490,7 @@ fn discrepancy(
         max_effects,
         threads,
         register,
+        discover,
         ..Options::default()
     };
     if let Some(only) = only {

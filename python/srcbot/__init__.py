@@ -490,8 +490,11 @@ def discrepancy(
     ``scenario``. With ``out``, write the report folder as ``srcbot
     discrepancy --out`` does. Options (as the CLI's flags): ``validation``
     (``events`` or ``tail``), ``holdout``, ``max_effects``, ``register``,
-    ``only`` (effect names), ``threads``. The GIL is released."""
-    allowed = {"validation", "holdout", "max_effects", "register", "only", "threads"}
+    ``only`` (effect names), ``threads``, ``discover`` (default True: search
+    the dictionary of generalised-force terms when no library set explains
+    the run; the CLI's ``--no-discover`` is ``discover=False``). The GIL is
+    released."""
+    allowed = {"validation", "holdout", "max_effects", "register", "only", "threads", "discover"}
     unknown = sorted(set(options) - allowed)
     if unknown:
         raise InputError(f"discrepancy: unknown option(s) {', '.join(unknown)}: expected {', '.join(sorted(allowed))}")
@@ -510,5 +513,6 @@ def discrepancy(
         options.get("register", False),
         list(only) if only is not None else None,
         options.get("threads", 2),
+        bool(options.get("discover", True)),
     )
     return Report(json.loads(summary), Scenario.from_toml(aug, "<augmented scenario>"))

@@ -108,3 +108,32 @@ def test_measured_errors(measured):
         srcbot.discrepancy(SCENARIO, "no_such.csv")
     with pytest.raises(srcbot.InputError, match="expected a CSV path, a dict"):
         srcbot.discrepancy(SCENARIO, 3.0)
+
+
+TERM_TOML = """
+[[effects.term]]
+kind = "constant"
+chamber = 3
+dof = "axial"
+value = -30.0
+"""
+
+
+def test_a_term_reads_simulates_and_bad_ones_raise():
+    # A constant axial force of -30 N on chamber 3 shortens it by 30/K:
+    # the top guider sits lower by about that much (K = 5136 N/m: 5.8 mm).
+    base = srcbot.Scenario.load("default")
+    sc = srcbot.Scenario.from_toml(base.to_toml() + TERM_TOML)
+    terms = sc.effects.term
+    assert len(terms) == 1 and terms[0]["kind"] == "constant" and terms[0]["chamber"] == 3
+    z0 = srcbot.simulate(base, duration=0.2).guider_positions[-1, -1, 2]
+    z1 = srcbot.simulate(sc, duration=0.2).guider_positions[-1, -1, 2]
+    assert 5.0e-3 < z0 - z1 < 6.5e-3, (z0, z1)
+    # Chamber 9 of 5: the file's line and what was expected.
+    with pytest.raises(srcbot.ScenarioError, match=r"effects\.term\[0\]\.chamber"):
+        srcbot.Scenario.from_toml(base.to_toml() + TERM_TOML.replace("chamber = 3", "chamber = 9"))
+
+
+def test_discover_is_an_option():
+    with pytest.raises(srcbot.InputError, match="discover"):
+        srcbot.discrepancy("fig6b", {"t": [0.0]}, no_such_option=1)
