@@ -375,13 +375,13 @@ impl TrackerReader {
                         if file.is_none() {
                             file = Followed::open(&path);
                         }
-                        if let Some(f) = file.as_mut() {
-                            if !f.still_the_same(&path) {
-                                // Rewritten or replaced: its samples start
-                                // again, from the file now at the path.
-                                lock(&p).restart();
-                                file = Followed::open(&path);
-                            }
+                        if let Some(f) = file.as_mut()
+                            && !f.still_the_same(&path)
+                        {
+                            // Rewritten or replaced: its samples start
+                            // again, from the file now at the path.
+                            lock(&p).restart();
+                            file = Followed::open(&path);
                         }
                         if let Some(f) = file.as_mut() {
                             f.read_new(&mut buf, |bytes| lock(&p).feed(bytes));

@@ -154,10 +154,11 @@ pub fn validate_robot(p: &RobotParams) -> Result<(), ParamError> {
             ("damping_bending", s.damping_bending),
             ("damping_rotation", s.damping_rotation),
             ("damping_linear", s.damping_linear),
-        ] {
-            if let Some(v) = v {
-                check_magnitude(&table, name, v)?;
-            }
+        ]
+        .into_iter()
+        .filter_map(|(name, v)| v.map(|v| (name, v)))
+        {
+            check_magnitude(&table, name, v)?;
         }
         if let Some(rod) = &s.backbone {
             check_magnitude(&format!("{table}.backbone"), "radius", rod.radius)?;
