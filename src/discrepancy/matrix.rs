@@ -900,8 +900,9 @@ mod tests {
         let effects = LIBRARY.iter().filter(|e| !e.nuisance).count();
         let cs = cases(&[cal("fig6b", 4), cal("excite", 1)], &opts);
         // Per seed: 2 singles per effect, 6 pairs and 3 triples (only where
-        // at least 2 and 3 effects leave a trace), a null, 4 out of library.
-        let per_seed = |pairs: bool| 2 * effects + if pairs { 9 } else { 0 } + 1 + 4;
+        // at least 2 and 3 effects leave a trace), a null, 4 out of library,
+        // 4 dictionary terms and a wall.
+        let per_seed = |pairs: bool| 2 * effects + if pairs { 9 } else { 0 } + 1 + 4 + 4 + 1;
         assert_eq!(cs.len(), 2 * per_seed(true) + 2 * per_seed(false));
         for c in &cs {
             if let Hidden::Combined(h) = &c.hidden {

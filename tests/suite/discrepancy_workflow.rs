@@ -390,16 +390,17 @@ fn fig6b_pair_of_effects_is_found() {
     assert!((out.effects.stiffness_scale[0] - 1.1).abs() < 0.05);
 }
 
-/// Out of library: every chamber 3 mm shorter than the file says (0.054 m
-/// instead of 0.057 m). No library effect is a wrong segment length; the
-/// answer must be "unexplained", not a confident wrong name, and nothing may
-/// be written to the augmented model.
+/// Out of library: an input the scenario does not know, from 10 s a push
+/// of 1 N along +y on the middle guider. No library effect acts from a time
+/// on: the library alone (`discover: false`) must answer "unexplained", not
+/// a confident wrong name, write nothing to the augmented model, and place
+/// the onset at the push (reference: its 10 s; tolerance 0.1 s, the onset
+/// accuracy the workflow promises). The discovery dictionary has a constant
+/// force on each guider switched on at the onset: with it the run is
+/// "discovered", the force on guider 3 from within 0.1 s of 10 s, along +y
+/// (reference: the push, 1 N; tolerance 10%).
 #[test]
 fn fig6b_out_of_library_gap_is_unexplained() {
-    // The truth has an input the scenario does not know: from 10 s a push of
-    // 1 N along +y on the middle guider. No library effect acts from a time
-    // on, so nothing may be named; the onset is the push's (reference: its
-    // 10 s; tolerance 0.1 s, the onset accuracy the workflow promises).
     let sc = fig6b();
     let mut truth = sc.clone();
     truth.external.push(srcbot::sim::scenario::External {
@@ -410,8 +411,12 @@ fn fig6b_out_of_library_gap_is_unexplained() {
         moment: [0.0; 3],
     });
     let m = synth_fig6b(&truth, Effects::default(), 2, Observe::Top);
-    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
-    report("unknown push at 10 s", &out);
+    let library_only = Options {
+        discover: false,
+        ..Options::default()
+    };
+    let out = run_workflow(&sc, &m, &library_only, &|_, _, _| {}).expect("workflow");
+    report("unknown push at 10 s, library alone", &out);
     assert_eq!(out.kind, VerdictKind::Unexplained, "{}", out.verdict());
     assert!(out.chosen.is_empty());
     assert!(out.effects.is_off(), "{:?}", out.effects);
@@ -427,6 +432,17 @@ fn fig6b_out_of_library_gap_is_unexplained() {
             assert!(!b.explained, "{b:?}");
         }
     }
+    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("unknown push at 10 s, with the discovery", &out);
+    assert_eq!(out.kind, VerdictKind::Discovered, "{}", out.verdict());
+    let f = out
+        .terms
+        .iter()
+        .find(|t| t.kind == "force")
+        .unwrap_or_else(|| panic!("a force term: {}", out.verdict()));
+    assert_eq!(f.guider, Some(3), "{f:?}");
+    assert!((f.from.unwrap_or(f64::NAN) - 10.0).abs() <= 0.1, "{f:?}");
+    assert!((f.value[1] - 1.0).abs() <= 0.1, "{f:?}");
 }
 
 /// Null data on the paper's protocol: "agrees".
