@@ -396,9 +396,10 @@ fn fig6b_pair_of_effects_is_found() {
 /// a confident wrong name, write nothing to the augmented model, and place
 /// the onset at the push (reference: its 10 s; tolerance 0.1 s, the onset
 /// accuracy the workflow promises). The discovery dictionary has a constant
-/// force on each guider switched on at the onset: with it the run is
-/// "discovered", the force on guider 3 from within 0.1 s of 10 s, along +y
-/// (reference: the push, 1 N; tolerance 10%).
+/// force on each guider switched on at the onset: with it, on a run that
+/// observes every guider, the run is "discovered", the force on guider 3
+/// from within 0.1 s of 10 s, along +y (reference: the push, 1 N;
+/// tolerance 10%).
 #[test]
 fn fig6b_out_of_library_gap_is_unexplained() {
     let sc = fig6b();
@@ -432,8 +433,20 @@ fn fig6b_out_of_library_gap_is_unexplained() {
             assert!(!b.explained, "{b:?}");
         }
     }
+    // The place of a force needs more than the top guider: from the top
+    // alone a force on guider 2 of about twice the size moves the tip much
+    // the same (found there: 1.9 N on guider 2). Every guider observed:
+    let m = synth_fig6b(
+        &truth,
+        Effects::default(),
+        2,
+        Observe::parse("all").unwrap(),
+    );
     let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
-    report("unknown push at 10 s, with the discovery", &out);
+    report(
+        "unknown push at 10 s, every guider, with the discovery",
+        &out,
+    );
     assert_eq!(out.kind, VerdictKind::Discovered, "{}", out.verdict());
     let f = out
         .terms

@@ -169,13 +169,23 @@ pub(super) fn extended_base(base: &Base, x: &[f64]) -> Base {
     }
 }
 
-/// The switch-on times of guider forces: the onsets (s) of the nominal
-/// residual and of the best partial candidate's, when after the start.
+/// How far before an onset guider forces also switch on, s: the CUSUM places
+/// a change a few samples late when the change is small against the noise
+/// (40 ms at 100 Hz for a 1 N push on a 5-guider robot), and a force that
+/// starts late leaves a transient that a second term would soak up.
+pub(super) const SWITCH_LEADS: [f64; 3] = [0.0, 0.025, 0.05];
+
+/// The switch-on times of guider forces: each onset (s) of the nominal
+/// residual and of the best partial candidate's, and [`SWITCH_LEADS`]
+/// before it, when after the start; in increasing order, each once.
 pub(super) fn switch_times(onsets: &[Option<f64>]) -> Vec<f64> {
     let mut out: Vec<f64> = Vec::new();
     for t in onsets.iter().flatten() {
-        if *t > 0.0 && !out.iter().any(|s| (s - t).abs() < 1e-9) {
-            out.push(*t);
+        for lead in SWITCH_LEADS {
+            let s = ((t - lead) * 1e6).round() / 1e6;
+            if s > 0.0 && !out.iter().any(|u| (u - s).abs() < 1e-9) {
+                out.push(s);
+            }
         }
     }
     out.sort_by(f64::total_cmp);
@@ -185,6 +195,12 @@ pub(super) fn switch_times(onsets: &[Option<f64>]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::ebic_price;
+
+    #[test]
+    fn switch_times_lead_each_onset() {
+        let t = super::switch_times(&[Some(10.04), None, Some(0.01)]);
+        assert_eq!(t, vec![0.01, 9.99, 10.015, 10.04]);
+    }
 
     #[test]
     fn the_ebic_price_is_twice_the_log_of_the_binomial() {
