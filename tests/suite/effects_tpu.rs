@@ -256,12 +256,8 @@ fn natural_length_is_each_chambers_rest_chord() {
         },
     );
     let s = m.equilibrium(&Inputs::default()).unwrap();
-    for i in 0..5 {
-        assert!(
-            (m.chord(&s.q, i) - rest[i]).abs() < 1e-12,
-            "chamber {}",
-            i + 1
-        );
+    for (i, r) in rest.iter().enumerate() {
+        assert!((m.chord(&s.q, i) - r).abs() < 1e-12, "chamber {}", i + 1);
     }
     assert_eq!(m.straight_state().q[7], rest[1]);
     let f = 20.0;
@@ -273,8 +269,8 @@ fn natural_length_is_each_chambers_rest_chord() {
         ..Inputs::default()
     };
     let s = m.equilibrium(&push).unwrap();
-    for i in 0..5 {
-        let want = rest[i] - f / p.linear_stiffness;
+    for (i, r) in rest.iter().enumerate() {
+        let want = r - f / p.linear_stiffness;
         assert!(
             (m.chord(&s.q, i) - want).abs() < 1e-9,
             "chamber {}: {} vs {want}",

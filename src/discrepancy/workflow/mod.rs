@@ -579,8 +579,7 @@ fn localise_nominal(
     sims.fetch_add(1, Ordering::Relaxed);
     let runs = analysis::ShiftedRuns::simulate(model, scenario, m, &shifts).ok();
     let shifted = |lag: f64| runs.as_ref()?.at(lag);
-    let localisation = analysis::localise(m, nominal, scenario, noise, Window::All, shifted);
-    localisation
+    analysis::localise(m, nominal, scenario, noise, Window::All, shifted)
 }
 
 /// The base of the search: the nominal model, with the camera frame
@@ -603,10 +602,10 @@ fn register_base(
         let b = Base {
             x: x_nom.to_vec(),
             k: 0,
-            n: whitened(m, &nominal, &ctx.noise, ctx.val.train()).len(),
-            sse: sse(&ctx.train_residual(&nominal, &[], &[])),
-            holdout_mse: ctx.holdout_mse(&nominal),
-            holdout_gap: gaps(m, &nominal, &ctx.noise, ctx.val.judge()).overall_mm,
+            n: whitened(m, nominal, &ctx.noise, ctx.val.train()).len(),
+            sse: sse(&ctx.train_residual(nominal, &[], &[])),
+            holdout_mse: ctx.holdout_mse(nominal),
+            holdout_gap: gaps(m, nominal, &ctx.noise, ctx.val.judge()).overall_mm,
         };
         let c = fit_set(ctx, &[], None, 0.0, opts, &b);
         if c.error.is_none() {
