@@ -58,6 +58,13 @@ pub(super) fn extend(
     progress: Progress,
 ) -> Extended {
     let entries: Vec<Entry> = dictionary::dictionary(model, switch_on);
+    // A term the scenario already has is part of the nominal model, not a
+    // candidate (fitting it from zero would change the base): it is not
+    // screened, so it is never testable.
+    let in_base: Vec<bool> = entries
+        .iter()
+        .map(|e| ctx.base.terms.iter().any(|t| t.name() == e.term.name()))
+        .collect();
     let first_term = ctx.effects.len();
     let first_param = ctx.params.len();
     let mut effects = ctx.effects.clone();
@@ -84,7 +91,7 @@ pub(super) fn extend(
     let simulated: Vec<usize> = entries
         .iter()
         .enumerate()
-        .filter(|(_, e)| e.parts.is_empty())
+        .filter(|(k, e)| e.parts.is_empty() && !in_base[*k])
         .flat_map(|(k, e)| at[k]..at[k] + e.params.len())
         .collect();
     let cols = screen_columns(&ext, m, base_pred, &x_ext, &simulated, opts, progress, 1);
@@ -101,7 +108,7 @@ pub(super) fn extend(
     // A term on every chamber at once is, to first order, the sum of the
     // same term on each chamber.
     for (k, e) in entries.iter().enumerate() {
-        if e.parts.is_empty() {
+        if e.parts.is_empty() || in_base[k] {
             continue;
         }
         let sum = |cols: &Vec<Option<Vec<f64>>>| -> Option<Vec<f64>> {
