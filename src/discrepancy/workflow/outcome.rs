@@ -292,22 +292,29 @@ impl PartialWindow {
 }
 
 impl Outcome {
+    /// " (equivalent on this run: a + b, c)", or nothing without equivalent
+    /// sets.
+    fn equivalent_words(&self) -> String {
+        if self.equivalent.is_empty() {
+            return String::new();
+        }
+        format!(
+            " (equivalent on this run: {})",
+            self.equivalent
+                .iter()
+                .map(|e| e.effects.join(" + "))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    }
+
     /// The verdict in words.
     pub fn verdict(&self) -> String {
         match self.kind {
             VerdictKind::Agrees => "the model agrees with the data".into(),
             VerdictKind::Explained => {
                 let mut s = format!("missing effect: {}", self.chosen.join(" + "));
-                if !self.equivalent.is_empty() {
-                    s.push_str(&format!(
-                        " (equivalent on this run: {})",
-                        self.equivalent
-                            .iter()
-                            .map(|e| e.effects.join(" + "))
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ));
-                }
+                s.push_str(&self.equivalent_words());
                 s
             }
             VerdictKind::Discovered => {
@@ -325,16 +332,7 @@ impl Outcome {
                         .collect::<Vec<_>>()
                         .join("; ")
                 );
-                if !self.equivalent.is_empty() {
-                    s.push_str(&format!(
-                        " (equivalent on this run: {})",
-                        self.equivalent
-                            .iter()
-                            .map(|e| e.effects.join(" + "))
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ));
-                }
+                s.push_str(&self.equivalent_words());
                 s
             }
             VerdictKind::Unexplained => {
