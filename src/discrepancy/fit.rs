@@ -29,7 +29,14 @@ pub struct FitResult {
 /// of its scale, or after an accepted step that gains less than 1e-4 of the
 /// SSE (far inside the confidence interval, which is ΔSSE ≈ 4 s²) or moves
 /// no parameter by more than 1e-3 of its scale.
-pub fn fit_options(max_iter: usize) -> LmOptions {
+///
+/// From [`SECANT_FROM`] parameters on, the Jacobian between difference
+/// Jacobians is updated by secants ([`solve::Secant`], a difference
+/// Jacobian at least every `k` iterations): each simulation the fit saves
+/// is one of the k + 1 a difference Jacobian costs. The solve still ends
+/// only on a rule met with a difference Jacobian, and the interval comes
+/// from one.
+pub fn fit_options(max_iter: usize, k: usize) -> LmOptions {
     LmOptions {
         max_iterations: max_iter,
         difference_step: 0.01,
@@ -46,6 +53,7 @@ pub fn fit_options(max_iter: usize) -> LmOptions {
             min_diagonal: 1e-12,
         },
         prior: None,
+        secant: (k >= SECANT_FROM).then_some(solve::Secant { refresh: k }),
         stop: LmStop {
             residual: 0.0,
             trial_step: 1e-6,
@@ -55,6 +63,13 @@ pub fn fit_options(max_iter: usize) -> LmOptions {
         },
     }
 }
+
+/// Fits of at least this many parameters update their Jacobian by secants
+/// ([`fit_options`]). Below it a difference Jacobian costs at most four
+/// simulations, and a fit of one to three parameters (every single
+/// library effect but the per-chamber and per-cable ones, and most
+/// pairs) takes the plain difference solve.
+pub const SECANT_FROM: usize = 4;
 
 /// Minimise |r(x)|² from `x0` inside `bounds`, with `scale` the typical size
 /// of each parameter, by the crate's bounded Levenberg-Marquardt
@@ -70,8 +85,14 @@ pub fn fit_bounded(
     scale: &[f64],
     max_iter: usize,
 ) -> Option<FitResult> {
-    let out = solve::levenberg_marquardt(&mut residual, x0, bounds, scale, &fit_options(max_iter))
-        .ok()?;
+    let out = solve::levenberg_marquardt(
+        &mut residual,
+        x0,
+        bounds,
+        scale,
+        &fit_options(max_iter, x0.len()),
+    )
+    .ok()?;
     let n = out.residual.len();
     let ci95 = confidence(&out.jacobian, out.sse, n);
     Some(FitResult {

@@ -102,6 +102,7 @@ fn tip_options(prior: Option<Prior>) -> LmOptions {
             min_diagonal: 1e-12,
         },
         prior,
+        secant: None,
         stop: LmStop {
             residual,
             trial_step: 0.0,

@@ -277,6 +277,30 @@ pub struct LmOptions {
     pub prior: Option<Prior>,
     /// The stopping rules.
     pub stop: LmStop,
+    /// Secant updates of the Jacobian between difference Jacobians (see
+    /// [`Secant`]); `None`: a difference Jacobian every iteration.
+    pub secant: Option<Secant>,
+}
+
+/// Broyden's rank-one secant update of the Jacobian in
+/// [`levenberg_marquardt`] (Madsen, Nielsen & Tingleff, "Methods for
+/// non-linear least squares problems", 2004, §3.4): after every evaluated
+/// trial point x + Δx, J ← J + (Δy − J Δx) (S⁻²Δx)ᵀ / (Δxᵀ S⁻² Δx), with S
+/// the parameters' scales, so that J maps Δx to the observed change of the
+/// outputs Δy. One evaluation per iteration instead of k + 1 for k
+/// parameters, for expensive outputs (a simulation each).
+///
+/// The difference Jacobian is recomputed at the current iterate after
+/// `refresh` secant iterations in a row, and whenever a stopping rule
+/// fires or no trial lowers the cost with a secant Jacobian: the solve ends
+/// only on a rule met with a difference Jacobian, so it ends where the
+/// difference solve would, and its last Jacobian (for a covariance) is a
+/// difference one. [`LmOptions::max_iterations`] counts every iteration,
+/// and the last iterate gets a difference Jacobian when they run out.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Secant {
+    /// Secant iterations in a row before the next difference Jacobian.
+    pub refresh: usize,
 }
 
 /// Which rule ended a [`levenberg_marquardt`] solve.
@@ -408,6 +432,12 @@ pub fn levenberg_marquardt<P: LeastSquares>(
     let mut lambda = damping.initial;
     let mut jac = DMatrix::zeros(n, k);
     let mut iterations = 0;
+    // With secant updates: whether the last difference Jacobian was taken
+    // at `x`, whether `jac` is still that Jacobian unchanged, and the
+    // secant iterations since it.
+    let mut fd_at_x = false;
+    let mut jac_is_fd = false;
+    let mut since_fresh = 0;
     let stop = loop {
         if sse_of(&r).sqrt() < stop_rules.residual {
             break LmStopReason::Residual;
@@ -415,49 +445,73 @@ pub fn levenberg_marquardt<P: LeastSquares>(
         if iterations == options.max_iterations && !options.final_jacobian {
             break LmStopReason::Iterations;
         }
-        // Forward differences, downwards at the upper bound.
-        for c in 0..k {
-            let mut h = options.difference_step * scale[c];
-            if x[c] + h > bounds[c].1 {
-                h = -h;
+        let last = iterations == options.max_iterations;
+        let difference = match options.secant {
+            None => true,
+            Some(sec) => !fd_at_x && (iterations == 0 || since_fresh >= sec.refresh || last),
+        };
+        if difference {
+            // Forward differences, downwards at the upper bound.
+            for c in 0..k {
+                let mut h = options.difference_step * scale[c];
+                if x[c] + h > bounds[c].1 {
+                    h = -h;
+                }
+                let mut xp = x.clone();
+                xp[c] += h;
+                let den = if options.exact_difference_step {
+                    xp[c] - x[c]
+                } else {
+                    h
+                };
+                let yp = eval(&mut *problem, &xp).ok_or(LmError::Jacobian { parameter: c })?;
+                if yp.len() != n {
+                    return Err(LmError::Shape {
+                        what: "the outputs",
+                        got: yp.len(),
+                        expected: n,
+                    });
+                }
+                for i in 0..n {
+                    jac[(i, c)] = (yp[i] - y[i]) / den;
+                }
             }
-            let mut xp = x.clone();
-            xp[c] += h;
-            let den = if options.exact_difference_step {
-                xp[c] - x[c]
-            } else {
-                h
-            };
-            let yp = eval(&mut *problem, &xp).ok_or(LmError::Jacobian { parameter: c })?;
-            if yp.len() != n {
-                return Err(LmError::Shape {
-                    what: "the outputs",
-                    got: yp.len(),
-                    expected: n,
-                });
+            if last {
+                break LmStopReason::Iterations;
             }
-            for i in 0..n {
-                jac[(i, c)] = (yp[i] - y[i]) / den;
+            iterations += 1;
+            fd_at_x = true;
+            jac_is_fd = true;
+            since_fresh = 0;
+        } else {
+            if last {
+                break LmStopReason::Iterations;
             }
+            iterations += 1;
+            since_fresh = since_fresh.saturating_add(1);
         }
-        if iterations == options.max_iterations {
-            break LmStopReason::Iterations;
-        }
-        iterations += 1;
-        let jt = jac.transpose();
-        let mut a = &jt * &jac;
-        let mut g = &jt * DVector::from_column_slice(&r);
-        if let Some(p) = prior {
-            for i in 0..k {
-                a[(i, i)] += p.weight;
-                g[i] += (x[i] - p.reference[i]) * p.weight;
+        let normal = |jac: &DMatrix<f64>, r: &[f64], x: &[f64]| {
+            let jt = jac.transpose();
+            let mut a = &jt * jac;
+            let mut g = &jt * DVector::from_column_slice(r);
+            if let Some(p) = prior {
+                for i in 0..k {
+                    a[(i, i)] += p.weight;
+                    g[i] += (x[i] - p.reference[i]) * p.weight;
+                }
             }
-        }
+            (a, g)
+        };
+        let (mut a, mut g) = normal(&jac, &r, &x);
         let mut accepted = false;
         let mut ended = None;
         let mut trials = 0;
+        let lambda_before = lambda;
+        // Whether the last trial's step came from a difference Jacobian.
+        let mut trial_fd = true;
         while trials < damping.max_trials && lambda < damping.max {
             trials += 1;
+            trial_fd = jac_is_fd;
             let mut m = a.clone();
             for i in 0..k {
                 let d = a[(i, i)].max(damping.min_diagonal / (scale[i] * scale[i]));
@@ -476,23 +530,35 @@ pub fn levenberg_marquardt<P: LeastSquares>(
                 ended = Some(LmStopReason::Step);
                 break;
             }
-            let trial = match eval(&mut *problem, &xn) {
-                Some(yn) if yn.len() == n => {
+            let evaluated = eval(&mut *problem, &xn);
+            if let Some(yn) = &evaluated
+                && yn.len() != n
+            {
+                return Err(LmError::Shape {
+                    what: "the outputs",
+                    got: yn.len(),
+                    expected: n,
+                });
+            }
+            if options.secant.is_some()
+                && let Some(yn) = &evaluated
+            {
+                secant_update(&mut jac, &x, &xn, &y, yn, scale);
+                jac_is_fd = false;
+            }
+            let trial = match evaluated {
+                Some(yn) => {
                     let rn = residual_of(&*problem, &yn)?;
                     let cn = cost_of(&rn, &xn);
                     (cn < cost).then_some((yn, rn, cn))
-                }
-                Some(yn) => {
-                    return Err(LmError::Shape {
-                        what: "the outputs",
-                        got: yn.len(),
-                        expected: n,
-                    });
                 }
                 None => None,
             };
             let Some((yn, rn, cn)) = trial else {
                 lambda *= damping.reject;
+                if options.secant.is_some() {
+                    (a, g) = normal(&jac, &r, &x);
+                }
                 continue;
             };
             problem.accepted();
@@ -504,12 +570,29 @@ pub fn levenberg_marquardt<P: LeastSquares>(
             cost = cn;
             lambda = (lambda * damping.accept.0 / damping.accept.1).max(damping.floor);
             accepted = true;
+            fd_at_x = false;
             if relative < stop_rules.relative_gain || gain < stop_rules.absolute_gain {
                 ended = Some(LmStopReason::Gain);
             } else if moved < stop_rules.accepted_step {
                 ended = Some(LmStopReason::Step);
             }
             break;
+        }
+        // A secant Jacobian that stops the solve is replaced by a
+        // difference one at the current iterate before the solve may end.
+        let stale = options.secant.is_some()
+            && match (ended.is_some(), accepted) {
+                (true, _) => !trial_fd,
+                (false, false) => !fd_at_x,
+                (false, true) => false,
+            };
+        if stale {
+            fd_at_x = false;
+            since_fresh = usize::MAX;
+            if !accepted {
+                lambda = lambda_before;
+            }
+            continue;
         }
         if let Some(reason) = ended {
             break reason;
@@ -528,6 +611,35 @@ pub fn levenberg_marquardt<P: LeastSquares>(
         failures,
         stop,
     })
+}
+
+/// Broyden's rank-one update (see [`Secant`]) of `jac` at `x` (outputs `y`)
+/// with the evaluated point `xn` (outputs `yn`), in the metric of `scale`.
+fn secant_update(
+    jac: &mut DMatrix<f64>,
+    x: &[f64],
+    xn: &[f64],
+    y: &[f64],
+    yn: &[f64],
+    scale: &[f64],
+) {
+    let k = x.len();
+    let dx: Vec<f64> = (0..k).map(|i| xn[i] - x[i]).collect();
+    let w: Vec<f64> = (0..k).map(|i| dx[i] / (scale[i] * scale[i])).collect();
+    let den: f64 = (0..k).map(|i| dx[i] * w[i]).sum();
+    if !(den > 0.0 && den.is_finite()) {
+        return;
+    }
+    for row in 0..y.len() {
+        let predicted: f64 = (0..k).map(|c| jac[(row, c)] * dx[c]).sum();
+        let miss = (yn[row] - y[row]) - predicted;
+        if !miss.is_finite() {
+            continue;
+        }
+        for c in 0..k {
+            jac[(row, c)] += miss * w[c] / den;
+        }
+    }
 }
 
 #[cfg(test)]
@@ -593,6 +705,7 @@ mod tests {
                 min_diagonal: 1e-12,
             },
             prior: None,
+            secant: None,
             stop: LmStop {
                 residual: 0.0,
                 trial_step: 1e-12,
@@ -652,5 +765,67 @@ mod tests {
         let mut never = |_: &[f64]| -> Option<Vec<f64>> { None };
         let e = levenberg_marquardt(&mut never, &[0.0], &[(-1.0, 1.0)], &[1.0], &lm_options());
         assert_eq!(e.unwrap_err(), LmError::Start);
+    }
+    /// Secant updates reach the difference solve's minimum of a nonlinear
+    /// fit, with fewer evaluations, and end on a difference Jacobian.
+    /// Reference: the data's own parameters (two decaying exponentials,
+    /// y = a₁ e^(−b₁ t) + a₂ e^(−b₂ t), exact data), to 1e-6 (the stopping
+    /// rules' trial step is 1e-12 of the unit scales); the Jacobian against
+    /// a forward difference at the returned point, to 1e-9 (the same
+    /// formula at the same point, or at the iterate before it, 1e-6 away).
+    #[test]
+    fn secant_updates_reach_the_same_fit_with_fewer_evaluations() {
+        let t: Vec<f64> = (0..40).map(|i| i as f64 * 0.1).collect();
+        let truth = [2.0, 1.3, -1.0, 0.4];
+        let model = |x: &[f64]| -> Vec<f64> {
+            t.iter()
+                .map(|t| x[0] * (-x[1] * t).exp() + x[2] * (-x[3] * t).exp())
+                .collect()
+        };
+        let data = model(&truth);
+        let mut residual = |x: &[f64]| {
+            Some(
+                model(x)
+                    .iter()
+                    .zip(&data)
+                    .map(|(m, d)| m - d)
+                    .collect::<Vec<_>>(),
+            )
+        };
+        let bounds = [(-10.0, 10.0); 4];
+        let scale = [1.0; 4];
+        let x0 = [1.5, 1.0, -0.5, 0.2];
+        let plain = lm_options();
+        let secant = LmOptions {
+            secant: Some(Secant { refresh: 4 }),
+            ..lm_options()
+        };
+        let a = levenberg_marquardt(&mut residual, &x0, &bounds, &scale, &plain).unwrap();
+        let b = levenberg_marquardt(&mut residual, &x0, &bounds, &scale, &secant).unwrap();
+        for (out, what) in [(&a, "difference"), (&b, "secant")] {
+            for (v, w) in out.x.iter().zip(&truth) {
+                assert!((v - w).abs() < 1e-6, "{what}: {:?}", out.x);
+            }
+        }
+        assert!(
+            b.evaluations < a.evaluations,
+            "secant {} vs difference {} evaluations",
+            b.evaluations,
+            a.evaluations
+        );
+        let r0 = residual(&b.x).unwrap();
+        for c in 0..4 {
+            let mut xp = b.x.clone();
+            xp[c] += 1e-4;
+            let rp = residual(&xp).unwrap();
+            for i in 0..t.len() {
+                let fd = (rp[i] - r0[i]) / 1e-4;
+                assert!(
+                    (b.jacobian[(i, c)] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "column {c}, row {i}: {} vs {fd}",
+                    b.jacobian[(i, c)]
+                );
+            }
+        }
     }
 }

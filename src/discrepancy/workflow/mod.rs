@@ -86,6 +86,17 @@ use search::{Base, Ctx, coarse_model, par_map, search_space, sse};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
+/// A library set whose whitened RMS on the coarse stand-in is above this
+/// many times the agreement limit is not refitted on the scenario's own
+/// model before the discovery (it is after it, if it is still the choice).
+/// The refit starts from the stand-in's fit, and in the cases measured it
+/// ends no better than that fit: the stand-in's correction lets a set of
+/// many parameters fit part of the stand-in's own discretisation error
+/// (on Fig 6(b) with a chamber 6 mm short, `rest_bend` + `clock_offset`:
+/// 3.8 on the stand-in, 7.1 refitted). A set that far from explaining the
+/// run is not made to explain it by the refit.
+const REFIT_RMS_FACTOR: f64 = 3.0;
+
 /// Fewest measured samples the workflow takes.
 pub const MIN_SAMPLES: usize = 10;
 
@@ -176,10 +187,31 @@ fn run_at(
             .then_with(|| a.effects.cmp(&b.effects))
     });
     let mut chosen_set = cands.iter().position(|c| c.significant);
+    // Discovery: when no library set explains a run the nominal model does
+    // not already fit, the dictionary's terms join the search.
+    let nominal_agrees = {
+        let (st, _, _) = is_structured(m, &base_pred, &ctx.noise, Window::All);
+        !st && analysis::whitened_rms(m, &base_pred, &ctx.noise, Window::All)
+            <= AGREE_RMS * ctx.noise.rms_allowance()
+    };
+    // Discovery follows a run the library cannot explain; a chosen set far
+    // from explaining it on the stand-in is refitted after the discovery,
+    // if it is still the choice then.
+    let discovery_runs = |cands: &[Candidate], chosen: Option<usize>| {
+        opts.discover
+            && windows
+            && !nominal_agrees
+            && model.multibody_consts().is_some()
+            && !chosen.is_some_and(|ci| cands[ci].explains)
+    };
+    let far = chosen_set.is_none_or(|ci| {
+        cands[ci].whitened_rms > REFIT_RMS_FACTOR * AGREE_RMS * ctx.noise.rms_allowance()
+    });
+    let defer = far && discovery_runs(&cands, chosen_set);
     refit_on_own_model(
         &ctx,
         &model,
-        coarse.is_some(),
+        coarse.is_some() && !defer,
         &mut cands,
         &mut chosen_set,
         &x_base,
@@ -189,23 +221,9 @@ fn run_at(
         progress,
         &|_| 0.0,
     );
-
-    // Discovery: when no library set explains a run the nominal model does
-    // not already fit, the dictionary's terms join the search.
-    let nominal_agrees = {
-        let (st, _, _) = is_structured(m, &base_pred, &ctx.noise, Window::All);
-        !st && analysis::whitened_rms(m, &base_pred, &ctx.noise, Window::All)
-            <= AGREE_RMS * ctx.noise.rms_allowance()
-    };
-    let library_explains = chosen_set.is_some_and(|ci| cands[ci].explains);
     let mut discovery = None;
     // The reruns on a run's start (`partial.rs`) search the library alone.
-    let ctx = if opts.discover
-        && windows
-        && !library_explains
-        && !nominal_agrees
-        && model.multibody_consts().is_some()
-    {
+    let ctx = if discovery_runs(&cands, chosen_set) {
         // Guider forces switch on at the start, where the nominal model
         // leaves the noise, and where the best library set does.
         let onset_nominal = blocks::onset(scenario, m, &nominal, &ctx.noise).map(|o| o.t);
