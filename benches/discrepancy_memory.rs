@@ -160,6 +160,15 @@ fn main() {
         (peak + input) as f64 / cells,
         peak_rss().unwrap_or(0) as f64 / 1e6
     );
+    let size = srcbot::discrepancy::memory::Size::of(
+        &m,
+        srcbot::discrepancy::workflow::screening_columns(&sc, &opts),
+    );
+    println!(
+        "up-front estimate (memory::workflow_bytes, {} screening columns, allocator overhead included): {:.0} bytes per sample and channel",
+        size.columns,
+        srcbot::discrepancy::memory::workflow_bytes(&size) as f64 / cells
+    );
     // A fingerprint of the whole outcome but its wall time, to show that a
     // change of representation changed no result (Debug prints every f64
     // in its shortest exact form).

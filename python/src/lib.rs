@@ -1515,9 +1515,10 @@ fn discrepancy(
         )));
     }
     srcbot::discrepancy::memory::check_fits(
-        &m,
-        sc.robot.guiders,
-        sc.robot.cable_count(),
+        &srcbot::discrepancy::memory::Size::of(
+            &m,
+            srcbot::discrepancy::workflow::screening_columns(&sc, &opts),
+        ),
         srcbot::discrepancy::memory::available_bytes(),
     )
     .map_err(|e| pyo3::exceptions::PyMemoryError::new_err(format!("{file}: {e}")))?;

@@ -6,7 +6,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::measured::{Measured, Quantity};
-use super::predict::Prediction;
+use super::predict::{Keep, Prediction};
 use crate::sim::Scenario;
 use serde::Serialize;
 
@@ -562,7 +562,7 @@ pub fn position_error_sq(m: &Measured, p: &Prediction, g: usize, k: usize) -> Op
         .filter(|c| c.guider == g && c.quantity.is_position())
     {
         if let Some(v) = c.values[k] {
-            e2 += (v - p[k][g - 1][c.quantity.index()]).powi(2);
+            e2 += (v - p.guider(k, g - 1)[c.quantity.index()]).powi(2);
             any = true;
         }
     }
@@ -632,7 +632,7 @@ pub fn velocity(m: &Measured, p: &Prediction, g: usize, a: usize, k: usize) -> f
     if k1 == k0 {
         return 0.0;
     }
-    (p[k1][g - 1][a] - p[k0][g - 1][a]) / (m.times[k1] - m.times[k0])
+    (p.guider(k1, g - 1)[a] - p.guider(k0, g - 1)[a]) / (m.times[k1] - m.times[k0])
 }
 
 /// RMS over the observed guiders of their 3-D position errors in `w`, mm.
@@ -722,18 +722,20 @@ impl ShiftedRuns {
     pub fn at(&self, lag: f64) -> Option<Prediction> {
         let l = self.lags.iter().position(|&s| s == lag)?;
         let no = self.observed.len();
-        let mut p = Prediction {
-            guiders: Vec::with_capacity(self.samples),
-            cables: Vec::with_capacity(self.samples),
-        };
+        let mut keep = Keep::all(self.guiders, self.cables);
+        keep.cables.fill(false);
+        for (g, k) in keep.guiders.iter_mut().enumerate() {
+            *k = self.observed.contains(&(g + 1));
+        }
+        let mut p = Prediction::new(&keep, self.samples);
+        let none = vec![[f64::NAN; 2]; self.cables];
+        let mut g = vec![[f64::NAN; 4]; self.guiders];
         for k in 0..self.samples {
-            let mut g = vec![[f64::NAN; 4]; self.guiders];
             let at = (l * self.samples + k) * no;
             for (i, &gi) in self.observed.iter().enumerate() {
                 g[gi - 1] = self.values[at + i];
             }
-            p.guiders.push(g);
-            p.cables.push(vec![[f64::NAN; 2]; self.cables]);
+            p.push(&g, &none);
         }
         Some(p)
     }
@@ -819,13 +821,13 @@ pub fn localise(
         .filter(|c| c.guider == top && c.quantity.is_position())
     {
         let a = c.quantity.index();
-        let base = p[0][top - 1][a];
+        let base = p.guider(0, top - 1)[a];
         for (k, v) in c.values.iter().enumerate() {
             if let Some(v) = v
                 && w.contains(k)
             {
-                let r = v - p[k][top - 1][a];
-                let d = p[k][top - 1][a] - base;
+                let r = v - p.guider(k, top - 1)[a];
+                let d = p.guider(k, top - 1)[a] - base;
                 rv.push(r * d.signum());
                 vv.push(velocity(m, p, top, a, k) * d.signum());
                 rd.push(r);
@@ -966,10 +968,7 @@ mod tests {
             }
         }
         let m = Measured::from_csv(&csv, "test.csv").unwrap();
-        let p = Prediction {
-            guiders: vec![vec![[0.0; 4]; 5]; m.times.len()],
-            cables: vec![vec![[0.28, 0.0]; 3]; m.times.len()],
-        };
+        let p = Prediction::constant(m.times.len(), &[[0.0; 4]; 5], &[[0.28, 0.0]; 3]);
         (m, p)
     }
 

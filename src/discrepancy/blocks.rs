@@ -451,10 +451,7 @@ mod tests {
             times: times.clone(),
             channels: vec![c],
         };
-        let p = Prediction {
-            guiders: vec![Vec::new(); times.len()],
-            cables: vec![vec![[0.0, 0.0]]; times.len()],
-        };
+        let p = Prediction::constant(times.len(), &[], &[[0.0, 0.0]]);
         let noise = Noise {
             pos: 0.0,
             theta: 0.0,

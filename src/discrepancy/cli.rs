@@ -201,9 +201,7 @@ pub fn discrepancy(a: DiscrepancyArgs) -> Result<()> {
     }
     // A run this machine cannot hold is refused before any simulation.
     super::memory::check_fits(
-        &m,
-        sc.robot.guiders,
-        sc.robot.cable_count(),
+        &super::memory::Size::of(&m, super::workflow::screening_columns(&sc, &opts)),
         super::memory::available_bytes(),
     )
     .with_context(|| a.measured.display().to_string())?;

@@ -181,11 +181,11 @@ fn pattern(name: &str, n: usize, a: f64, sc: &Scenario) -> Vec<f64> {
 /// RMS distance of the top guider between two predictions, m.
 fn tip_rms(a: &Prediction, b: &Prediction) -> f64 {
     let n = a.len();
-    let g = a[0].len();
+    let g = a.guider_count();
     let mut ss = 0.0;
     for k in 0..n {
         for q in 0..3 {
-            ss += (a[k][g - 1][q] - b[k][g - 1][q]).powi(2);
+            ss += (a.guider(k, g - 1)[q] - b.guider(k, g - 1)[q]).powi(2);
         }
     }
     (ss / n as f64).sqrt()

@@ -1,17 +1,22 @@
 //! The memory a discrepancy run will need, estimated before it starts from
-//! the measured run's size and the robot's, against the memory this
-//! machine has available: a run too large is refused up front rather than
-//! failing, or swapping, hours in.
+//! the measured run's size, what it measures and the search's size, against
+//! the memory this machine has available: a run too large is refused up
+//! front rather than failing, or swapping, hours in.
 //!
-//! The figures come from `cargo bench --bench discrepancy_memory` (a
-//! measured run of 1e5 rows, 3 channels, on the 5-guider, 3-cable robot):
-//! the workflow holds up to about a dozen runs sampled at the measured
-//! times at once (the nominal run, its coarse correction, the base and
-//! augmented runs, the time-shifted nominal, the partial-window rerun's
-//! own), each of them every guider's [x, y, z, θ] and every cable's
-//! [length, tension] per sample, and a few residual vectors per sample and
-//! channel. The peak resident set of that run was about 1.4 times the bytes
-//! it allocated (the allocator's own overhead), which the constants include.
+//! What the workflow holds per sample (`cargo bench --bench
+//! discrepancy_memory` measures it):
+//! - up to about a dozen runs sampled at the measured times at once (the
+//!   nominal run, its coarse correction, the base and augmented runs, the
+//!   time-shifted nominal, the partial-window rerun's own, one being made
+//!   per worker), each only the measured guiders' [x, y, z, θ] (32 bytes
+//!   each) and the measured cables' [length, tension] (16 bytes each);
+//! - per measured value, one screening column entry (4 bytes, single
+//!   precision) per parameter searched, library and dictionary;
+//! - per measured value, the value itself and a few residual vectors.
+//!
+//! The constants are upper bounds of those counts; the estimate is scaled
+//! by the allocator's overhead (peak resident set over live heap bytes,
+//! 1.4 in the bench).
 
 use super::measured::Measured;
 
@@ -19,21 +24,69 @@ use super::measured::Measured;
 /// most (a margin over the bench's count included).
 pub const RUNS_HELD: u64 = 12;
 
-/// Bytes per sample of one such run besides its values: its two per-sample
-/// lists (24 bytes each) and their allocations' overhead (16 bytes each).
-pub const RUN_SAMPLE_OVERHEAD: u64 = 80;
+/// Bytes per measured value and screening column.
+pub const PER_COLUMN: u64 = 4;
 
-/// Bytes per sample and measured channel besides the runs: the measured
-/// value (16), the residuals and their whitened copies (8 each, a few).
+/// Bytes per measured value besides the runs and the columns: the
+/// measured value (16), the residuals and their whitened copies (8 each, a
+/// few).
 pub const PER_SAMPLE_CHANNEL: u64 = 64;
 
-/// The bytes a discrepancy run on `samples` measured samples of `channels`
-/// channels, for a robot of `guiders` guiders and `cables` cables, needs at
-/// its peak (an estimate; see the module's figures).
-pub fn workflow_bytes(samples: usize, channels: usize, guiders: usize, cables: usize) -> u64 {
-    let per_run = guiders as u64 * 32 + cables as u64 * 16 + RUN_SAMPLE_OVERHEAD;
-    let per_sample = RUNS_HELD * per_run + channels as u64 * PER_SAMPLE_CHANNEL;
-    (samples as u64).saturating_mul(per_sample)
+/// Resident bytes per live heap byte (the allocator's overhead), as a
+/// ratio of integers: 7/5.
+pub const OVERHEAD: (u64, u64) = (7, 5);
+
+/// What a run holds per sample: the measured guiders and cables, the
+/// measured channels, the screening columns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Size {
+    /// Samples (rows).
+    pub samples: usize,
+    /// Measured channels.
+    pub channels: usize,
+    /// Guiders with a measured channel.
+    pub guiders: usize,
+    /// Cables with a measured channel.
+    pub cables: usize,
+    /// Screening columns ([`crate::discrepancy::workflow::screening_columns`]).
+    pub columns: usize,
+}
+
+impl Size {
+    /// The size of a run on `m` with `columns` screening columns.
+    pub fn of(m: &Measured, columns: usize) -> Self {
+        let mut guiders: Vec<usize> = Vec::new();
+        let mut cables: Vec<usize> = Vec::new();
+        for c in &m.channels {
+            let list = if c.quantity.is_cable() {
+                &mut cables
+            } else {
+                &mut guiders
+            };
+            if !list.contains(&c.guider) {
+                list.push(c.guider);
+            }
+        }
+        Self {
+            samples: m.times.len(),
+            channels: m.channels.len(),
+            guiders: guiders.len(),
+            cables: cables.len(),
+            columns,
+        }
+    }
+}
+
+/// The bytes a discrepancy run of `size` needs at its peak (an estimate;
+/// see the module's figures).
+pub fn workflow_bytes(size: &Size) -> u64 {
+    let per_run = size.guiders as u64 * 32 + size.cables as u64 * 16;
+    let per_cell = size.columns as u64 * PER_COLUMN + PER_SAMPLE_CHANNEL;
+    let per_sample = RUNS_HELD * per_run + size.channels as u64 * per_cell;
+    (size.samples as u64)
+        .saturating_mul(per_sample)
+        .saturating_mul(OVERHEAD.0)
+        / OVERHEAD.1
 }
 
 /// The memory available to a new process, bytes: `MemAvailable` of
@@ -57,7 +110,7 @@ fn mem_available(meminfo: &str) -> Option<u64> {
 /// A run the machine cannot hold.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error(
-    "the measured run has {samples} samples of {channels} channels: the workflow would need about {} of memory, but {} is available: expected a run of at most about {max_samples} samples (a lower sample rate: resample the measured file, or a shorter run)",
+    "the measured run has {samples} samples of {channels} channels: the workflow would need about {} of memory, but {} is available: expected a run of at most about {max_samples} samples (a lower sample rate: resample the measured file, or a shorter run; fewer candidate effects, or no discovery, need less)",
     gib(*needed),
     gib(*available)
 )]
@@ -82,23 +135,20 @@ fn gib(b: u64) -> String {
     }
 }
 
-/// Refuses a run on `m` for a robot of `guiders` guiders and `cables`
-/// cables that needs more than `available` bytes (None: unknown, every run
-/// passes).
-pub fn check_fits(
-    m: &Measured,
-    guiders: usize,
-    cables: usize,
-    available: Option<u64>,
-) -> Result<(), TooLarge> {
-    let (samples, channels) = (m.times.len(), m.channels.len());
-    let needed = workflow_bytes(samples, channels, guiders, cables);
+/// Refuses a run of `size` that needs more than `available` bytes (None:
+/// unknown, every run passes).
+pub fn check_fits(size: &Size, available: Option<u64>) -> Result<(), TooLarge> {
+    let needed = workflow_bytes(size);
     match available {
         Some(available) if needed > available => {
-            let per_sample = workflow_bytes(1, channels, guiders, cables).max(1);
+            let per_sample = workflow_bytes(&Size {
+                samples: 1,
+                ..*size
+            })
+            .max(1);
             Err(TooLarge {
-                samples,
-                channels,
+                samples: size.samples,
+                channels: size.channels,
                 needed,
                 available,
                 max_samples: available / per_sample,
@@ -127,14 +177,23 @@ mod tests {
         }
     }
 
-    /// The estimate for the bench's run (5 guiders, 3 cables, 3 channels):
-    /// 12 runs of 5·32 + 3·16 + 80 = 288 bytes and 3·64 bytes per sample,
-    /// 3648 bytes per sample (reference: that sum by hand).
+    /// The estimate for the bench's run (the top guider's 3 channels, 42
+    /// columns): 12 runs of 32 bytes and 3 · (42 · 4 + 64) bytes per
+    /// sample, 1080, times 7/5: 1512 (reference: that sum by hand).
     #[test]
     fn the_estimate_is_the_documented_sum() {
-        assert_eq!(workflow_bytes(1, 3, 5, 3), 3648);
-        assert_eq!(workflow_bytes(1_000_000, 3, 5, 3), 3_648_000_000);
-        assert_eq!(workflow_bytes(usize::MAX, 3, 5, 3), u64::MAX);
+        let size = |samples| Size {
+            samples,
+            channels: 3,
+            guiders: 1,
+            cables: 0,
+            columns: 42,
+        };
+        assert_eq!(workflow_bytes(&size(1)), 1512);
+        assert_eq!(workflow_bytes(&size(1_000_000)), 1_512_000_000);
+        assert_eq!(workflow_bytes(&size(usize::MAX)), u64::MAX / 5);
+        let m = measured(10, 3);
+        assert_eq!(Size::of(&m, 42), size(10), "one guider, three channels");
     }
 
     /// A run refused when it needs more than the available memory (the
@@ -143,15 +202,16 @@ mod tests {
     #[test]
     fn a_run_larger_than_the_available_memory_is_refused() {
         let m = measured(1000, 3);
-        // 1000 samples need 3.648 MB.
-        let e = check_fits(&m, 5, 3, Some(3_000_000)).expect_err("too large");
-        assert_eq!(e.needed, 3_648_000);
-        assert_eq!(e.max_samples, 822);
+        let size = Size::of(&m, 42);
+        // 1000 samples need 1.512 MB.
+        let e = check_fits(&size, Some(1_000_000)).expect_err("too large");
+        assert_eq!(e.needed, 1_512_000);
+        assert_eq!(e.max_samples, 661);
         let msg = e.to_string();
         assert!(msg.contains("1000 samples of 3 channels"), "{msg}");
-        assert!(msg.contains("at most about 822 samples"), "{msg}");
-        check_fits(&m, 5, 3, Some(3_648_000)).expect("exactly fits");
-        check_fits(&m, 5, 3, None).expect("unknown: not checked");
+        assert!(msg.contains("at most about 661 samples"), "{msg}");
+        check_fits(&size, Some(1_512_000)).expect("exactly fits");
+        check_fits(&size, None).expect("unknown: not checked");
     }
 
     /// `MemAvailable` is read in kB from a meminfo text (reference: a

@@ -7,7 +7,7 @@
 //! the sample times onto the robot's clock, `measurement_frame` maps the guider
 //! positions into the measurement's frame.
 
-use super::measured::Channel;
+use super::measured::{Channel, Measured};
 use crate::sim::run::step_count;
 use crate::sim::runner::{Interpolate, Sampler, ScenarioRun};
 use crate::sim::{Model, Observation, Scenario, SimError};
@@ -41,53 +41,172 @@ impl PartialEq for Cancel {
 /// Steps between two looks at a [`Cancel`] flag in a simulation.
 pub const CANCEL_EVERY: u64 = 100;
 
-/// A run sampled at the measured times.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Prediction {
-    /// Per sample time, per guider (index 0 = guider 1): [x, y, z (m), θ (rad)].
-    pub guiders: Vec<Vec<[f64; 4]>>,
-    /// Per sample time, per cable: [length from the base plate (m), tension
-    /// at the motor (N): the motor force after the input-side effects].
-    pub cables: Vec<Vec<[f64; 2]>>,
+/// Which guiders and cables a [`Prediction`] keeps: every one for a run
+/// looked at as a whole, the measured ones for a run compared with a
+/// measurement (the workflow's hundreds of runs hold nothing else).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Keep {
+    /// Per guider (index 0 = guider 1): kept.
+    pub guiders: Vec<bool>,
+    /// Per cable (index 0 = cable 1): kept.
+    pub cables: Vec<bool>,
 }
 
-impl std::ops::Index<usize> for Prediction {
-    type Output = Vec<[f64; 4]>;
-    fn index(&self, k: usize) -> &Self::Output {
-        &self.guiders[k]
+impl Keep {
+    /// Every guider and cable of a robot of `guiders` guiders and `cables`
+    /// cables.
+    pub fn all(guiders: usize, cables: usize) -> Self {
+        Self {
+            guiders: vec![true; guiders],
+            cables: vec![true; cables],
+        }
     }
+
+    /// The guiders and cables of `m`'s channels, on a robot of `guiders`
+    /// guiders and `cables` cables (channels outside it are not kept).
+    pub fn measured(m: &Measured, guiders: usize, cables: usize) -> Self {
+        let mut keep = Self {
+            guiders: vec![false; guiders],
+            cables: vec![false; cables],
+        };
+        for c in &m.channels {
+            let list = if c.quantity.is_cable() {
+                &mut keep.cables
+            } else {
+                &mut keep.guiders
+            };
+            if let Some(k) = c.guider.checked_sub(1).and_then(|i| list.get_mut(i)) {
+                *k = true;
+            }
+        }
+        keep
+    }
+}
+
+/// Slot of each kept entry among the kept ones (`None`: not kept).
+fn slots(keep: &[bool]) -> (Vec<Option<usize>>, usize) {
+    let mut n = 0;
+    let slots = keep
+        .iter()
+        .map(|&k| {
+            k.then(|| {
+                n += 1;
+                n - 1
+            })
+        })
+        .collect();
+    (slots, n)
+}
+
+/// A run sampled at the measured times: per sample, the kept guiders' [x,
+/// y, z (m), θ (rad)] and the kept cables' [length from the base plate (m),
+/// tension at the motor (N): the motor force after the input-side
+/// effects]. Stored flat, sample after sample: 32 bytes per kept guider
+/// and 16 per kept cable and sample.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Prediction {
+    guider_slot: Vec<Option<usize>>,
+    cable_slot: Vec<Option<usize>>,
+    kept_guiders: usize,
+    kept_cables: usize,
+    samples: usize,
+    guiders: Vec<[f64; 4]>,
+    cables: Vec<[f64; 2]>,
 }
 
 impl Prediction {
+    /// An empty prediction keeping `keep`, with room for `samples`.
+    pub fn new(keep: &Keep, samples: usize) -> Self {
+        let (guider_slot, kept_guiders) = slots(&keep.guiders);
+        let (cable_slot, kept_cables) = slots(&keep.cables);
+        Self {
+            guider_slot,
+            cable_slot,
+            kept_guiders,
+            kept_cables,
+            samples: 0,
+            guiders: Vec::with_capacity(samples * kept_guiders),
+            cables: Vec::with_capacity(samples * kept_cables),
+        }
+    }
+
+    /// `samples` equal samples of every guider (`guiders`) and cable
+    /// (`cables`): a prediction made by hand, for tests.
+    pub fn constant(samples: usize, guiders: &[[f64; 4]], cables: &[[f64; 2]]) -> Self {
+        let mut p = Self::new(&Keep::all(guiders.len(), cables.len()), samples);
+        for _ in 0..samples {
+            p.push(guiders, cables);
+        }
+        p
+    }
+
+    /// Append a sample of every guider and cable; the kept ones are
+    /// stored.
+    pub fn push(&mut self, guiders: &[[f64; 4]], cables: &[[f64; 2]]) {
+        for (slot, g) in self.guider_slot.iter().zip(guiders) {
+            if slot.is_some() {
+                self.guiders.push(*g);
+            }
+        }
+        for (slot, c) in self.cable_slot.iter().zip(cables) {
+            if slot.is_some() {
+                self.cables.push(*c);
+            }
+        }
+        self.samples += 1;
+    }
+
     /// Number of samples.
     pub fn len(&self) -> usize {
-        self.guiders.len()
+        self.samples
     }
+
     pub fn is_empty(&self) -> bool {
-        self.guiders.is_empty()
+        self.samples == 0
     }
+
+    /// Guiders of the robot (kept or not).
+    pub fn guider_count(&self) -> usize {
+        self.guider_slot.len()
+    }
+
+    /// Guider `g` (0-based) at sample `k`: [x, y, z (m), θ (rad)]; NaN for
+    /// a guider the prediction does not keep.
+    pub fn guider(&self, k: usize, g: usize) -> [f64; 4] {
+        match self.guider_slot.get(g).copied().flatten() {
+            Some(s) => self.guiders[k * self.kept_guiders + s],
+            None => [f64::NAN; 4],
+        }
+    }
+
+    /// Cable `c` (0-based) at sample `k`: [length (m), tension (N)]; NaN
+    /// for a cable the prediction does not keep.
+    pub fn cable(&self, k: usize, c: usize) -> [f64; 2] {
+        match self.cable_slot.get(c).copied().flatten() {
+            Some(s) => self.cables[k * self.kept_cables + s],
+            None => [f64::NAN; 2],
+        }
+    }
+
     /// The predicted value of channel `c` at sample `k` (its unit).
     pub fn value(&self, k: usize, c: &Channel) -> f64 {
         if c.quantity.is_cable() {
-            self.cables[k][c.guider - 1][c.quantity.index()]
+            self.cable(k, c.guider - 1)[c.quantity.index()]
         } else {
-            self.guiders[k][c.guider - 1][c.quantity.index()]
+            self.guider(k, c.guider - 1)[c.quantity.index()]
         }
     }
-    /// Add `other` sample by sample (same times and robot).
+
+    /// Add `other` sample by sample (same times, robot and kept entries).
     pub fn add(&mut self, other: &Prediction) {
         for (a, b) in self.guiders.iter_mut().zip(&other.guiders) {
-            for (a, b) in a.iter_mut().zip(b) {
-                for k in 0..4 {
-                    a[k] += b[k];
-                }
+            for k in 0..4 {
+                a[k] += b[k];
             }
         }
         for (a, b) in self.cables.iter_mut().zip(&other.cables) {
-            for (a, b) in a.iter_mut().zip(b) {
-                a[0] += b[0];
-                a[1] += b[1];
-            }
+            a[0] += b[0];
+            a[1] += b[1];
         }
     }
 
@@ -95,24 +214,20 @@ impl Prediction {
     pub fn minus(&self, other: &Prediction) -> Prediction {
         let mut d = self.clone();
         for (a, b) in d.guiders.iter_mut().zip(&other.guiders) {
-            for (a, b) in a.iter_mut().zip(b) {
-                for k in 0..4 {
-                    a[k] -= b[k];
-                }
+            for k in 0..4 {
+                a[k] -= b[k];
             }
         }
         for (a, b) in d.cables.iter_mut().zip(&other.cables) {
-            for (a, b) in a.iter_mut().zip(b) {
-                a[0] -= b[0];
-                a[1] -= b[1];
-            }
+            a[0] -= b[0];
+            a[1] -= b[1];
         }
         d
     }
 
     /// The predicted position of guider `g` (1-based) at sample `k`, m.
     pub fn position(&self, k: usize, g: usize) -> [f64; 3] {
-        let p = self.guiders[k][g - 1];
+        let p = self.guider(k, g - 1);
         [p[0], p[1], p[2]]
     }
 }
@@ -164,7 +279,8 @@ fn observe(run: &mut ScenarioRun) -> Result<Sample, SimError> {
 /// included) from the scenario's initial condition up to the last of `times`
 /// (s, increasing, on the measurement's clock), and sample it there by the
 /// rule of [`Sampler`] (a sample on a step's end lies on the next step's
-/// start). Times before 0 read the initial state.
+/// start), every guider and cable kept. Times before 0 read the initial
+/// state.
 pub fn predict(model: &Model, scenario: &Scenario, times: &[f64]) -> Result<Prediction, SimError> {
     predict_cancellable(model, scenario, times, None)
 }
@@ -176,14 +292,33 @@ pub fn predict_cancellable(
     times: &[f64],
     cancel: Option<&Cancel>,
 ) -> Result<Prediction, SimError> {
-    let mut p = Prediction {
-        guiders: Vec::with_capacity(times.len()),
-        cables: Vec::with_capacity(times.len()),
-    };
-    predict_each(model, scenario, times, cancel, |_, g, c| {
-        p.guiders.push(g);
-        p.cables.push(c);
-    })?;
+    let keep = Keep::all(model.guiders(), model.cable_count());
+    predict_keeping(model, scenario, times, &keep, cancel)
+}
+
+/// [`predict`] at the times of `m`, keeping the guiders and cables it
+/// measures, ended with [`SimError::Cancelled`] once `cancel` is set.
+pub fn predict_measured(
+    model: &Model,
+    scenario: &Scenario,
+    m: &Measured,
+    cancel: Option<&Cancel>,
+) -> Result<Prediction, SimError> {
+    let keep = Keep::measured(m, model.guiders(), model.cable_count());
+    predict_keeping(model, scenario, &m.times, &keep, cancel)
+}
+
+/// [`predict`], keeping `keep`, ended with [`SimError::Cancelled`] once
+/// `cancel` is set.
+pub fn predict_keeping(
+    model: &Model,
+    scenario: &Scenario,
+    times: &[f64],
+    keep: &Keep,
+    cancel: Option<&Cancel>,
+) -> Result<Prediction, SimError> {
+    let mut p = Prediction::new(keep, times.len());
+    predict_each(model, scenario, times, cancel, |_, g, c| p.push(&g, &c))?;
     Ok(p)
 }
 

@@ -53,10 +53,7 @@ impl ReportRuns {
             }
             measured.push(mg);
             let pick = |p: &super::predict::Prediction| {
-                p.guiders
-                    .iter()
-                    .map(|s| [s[g - 1][0], s[g - 1][1], s[g - 1][2]])
-                    .collect::<Vec<_>>()
+                (0..p.len()).map(|k| p.position(k, g)).collect::<Vec<_>>()
             };
             nominal.push(pick(&out.nominal));
             augmented.push(pick(&out.augmented));
@@ -868,7 +865,9 @@ fn exposure_figure(
             .values
             .iter()
             .enumerate()
-            .filter_map(|(k, v)| v.map(|v| (v - out.nominal[k][g - 1][c.quantity.index()]).powi(2)))
+            .filter_map(|(k, v)| {
+                v.map(|v| (v - out.nominal.guider(k, g - 1)[c.quantity.index()]).powi(2))
+            })
             .sum();
         if ss > best.0 {
             best = (ss, c.quantity);
@@ -890,7 +889,7 @@ fn exposure_figure(
                 q.suffix()
             ),
             (0..m.times.len())
-                .map(|k| (out.nominal[k][g - 1][a] - out.nominal[0][g - 1][a]) * 1e3)
+                .map(|k| (out.nominal.guider(k, g - 1)[a] - out.nominal.guider(0, g - 1)[a]) * 1e3)
                 .collect(),
         ),
         Exposure::Force => (
@@ -905,7 +904,7 @@ fn exposure_figure(
         (0..m.times.len())
             .map(|k| {
                 ch.and_then(|c| c.values[k])
-                    .map_or(f64::NAN, |v| (v - p[k][g - 1][a]) * 1e3)
+                    .map_or(f64::NAN, |v| (v - p.guider(k, g - 1)[a]) * 1e3)
             })
             .collect()
     };

@@ -242,7 +242,7 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
             }
         }
     }
-    for (k, p) in pred.guiders.iter().enumerate() {
+    for k in 0..pred.len() {
         for &g in &guiders {
             let lost = rng.random::<f64>() < opts.dropout;
             for ch in channels[..first_cable].iter_mut().filter(|c| c.guider == g) {
@@ -251,8 +251,8 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
                 } else {
                     opts.noise_theta
                 };
-                let v =
-                    p[g - 1][ch.quantity.index()] + sigma * rng.sample::<f64, _>(StandardNormal);
+                let v = pred.guider(k, g - 1)[ch.quantity.index()]
+                    + sigma * rng.sample::<f64, _>(StandardNormal);
                 ch.values.push(if lost { None } else { Some(v) });
             }
         }
@@ -263,7 +263,7 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
             } else {
                 opts.noise_tension
             };
-            let v = pred.cables[k][ch.guider - 1][ch.quantity.index()]
+            let v = pred.cable(k, ch.guider - 1)[ch.quantity.index()]
                 + sigma * rng.sample::<f64, _>(StandardNormal);
             ch.values.push(Some(v));
         }

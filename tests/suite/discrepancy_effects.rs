@@ -592,7 +592,10 @@ fn clock_offset_and_measurement_frame_act_on_the_observation() {
     let p1 = predict(&clock, &sc, &times).unwrap();
     for k in 0..times.len() {
         for q in 0..4 {
-            assert!((p1[k][4][q] - p0[k][4][q]).abs() < 1e-12, "k {k} q {q}");
+            assert!(
+                (p1.guider(k, 4)[q] - p0.guider(k, 4)[q]).abs() < 1e-12,
+                "k {k} q {q}"
+            );
         }
     }
     let frame = plain
@@ -605,10 +608,10 @@ fn clock_offset_and_measurement_frame_act_on_the_observation() {
     let pn = predict(&plain, &sc, &times).unwrap();
     let (s, c) = 0.1f64.sin_cos();
     for k in 0..times.len() {
-        let [x, y, z, th] = pn[k][4];
+        let [x, y, z, th] = pn.guider(k, 4);
         let want = [c * x - s * y + 0.001, s * x + c * y + 0.002, z + 0.003, th];
         for q in 0..4 {
-            assert!((pf[k][4][q] - want[q]).abs() < 1e-12, "k {k} q {q}");
+            assert!((pf.guider(k, 4)[q] - want[q]).abs() < 1e-12, "k {k} q {q}");
         }
     }
     // Neither changes the robot: `simulate` of such a file is the plain run.

@@ -435,7 +435,18 @@ fn fig6b_out_of_library_gap_is_unexplained() {
     }
     // The place of a force needs more than the top guider: from the top
     // alone a force on guider 2 of about twice the size moves the tip much
-    // the same (found there: 1.9 N on guider 2). Every guider observed:
+    // the same (found there: 1.9 N on guider 2), and the reading of a force
+    // on a guider the run does not measure says so.
+    let out = run_workflow(&sc, &m, &Options::default(), &|_, _, _| {}).expect("workflow");
+    report("unknown push at 10 s, top guider, with the discovery", &out);
+    let forces: Vec<_> = out.terms.iter().filter(|t| t.kind == "force").collect();
+    assert!(!forces.is_empty(), "a force term: {}", out.verdict());
+    for f in forces {
+        if f.guider != Some(5) {
+            assert!(f.reading.contains("is not measured"), "{f:?}");
+        }
+    }
+    // Every guider observed:
     let m = synth_fig6b(
         &truth,
         Effects::default(),

@@ -14,7 +14,7 @@ use super::super::measured::Measured;
 use super::super::predict::Prediction;
 use super::options::Options;
 use super::outcome::Progress;
-use super::screen::{Screen, screen_columns, testability};
+use super::screen::{Column, Screen, screen_columns, testability};
 use super::search::{Base, Ctx, Param, SearchEffect};
 use crate::sim::Model;
 
@@ -111,16 +111,16 @@ pub(super) fn extend(
         if e.parts.is_empty() || in_base[k] {
             continue;
         }
-        let sum = |cols: &Vec<Option<Vec<f64>>>| -> Option<Vec<f64>> {
+        let sum = |cols: &Vec<Option<Column>>| -> Option<Column> {
             let mut out: Option<Vec<f64>> = None;
             for &part in &e.parts {
                 let c = cols[at[part]].as_ref()?;
                 match &mut out {
-                    None => out = Some(c.clone()),
-                    Some(o) => o.iter_mut().zip(c).for_each(|(a, b)| *a += b),
+                    None => out = Some(c.iter().map(|&v| f64::from(v)).collect()),
+                    Some(o) => o.iter_mut().zip(c).for_each(|(a, &b)| *a += f64::from(b)),
                 }
             }
-            out
+            out.map(|o| o.into_iter().map(|v| v as f32).collect())
         };
         j_train[at[k]] = sum(&j_train);
         j_judge[at[k]] = sum(&j_judge);

@@ -77,7 +77,7 @@ use super::analysis::{
 use super::blocks;
 
 use super::measured::Measured;
-use super::predict::{Prediction, predict};
+use super::predict::{Prediction, predict_measured};
 use crate::sim::{Effects, Model, Scenario};
 use choice::{idle_members, judge, white_enough};
 use joint_fit::fit_set;
@@ -102,6 +102,28 @@ pub const MIN_SAMPLES: usize = 10;
 
 /// A set to fit: its effects, the linear screening's step, its screening ΔBIC.
 type Todo = (Vec<usize>, Option<Vec<f64>>, f64);
+
+/// The screening columns a run of the workflow on `scenario` with `opts`
+/// may hold at once: one per library parameter searched, and with the
+/// discovery one per parameter of the dictionary (guider forces switched
+/// on at the most onsets it takes) and the library's again (the joint
+/// screen holds its own copy).
+pub fn screening_columns(scenario: &Scenario, opts: &Options) -> usize {
+    let (_, params, _, _) = search_space(scenario, opts);
+    let terms = match (opts.discover, scenario.model()) {
+        (true, Ok(model)) => {
+            let most: Vec<f64> = (1..=2 * discover::SWITCH_LEADS.len())
+                .map(|i| i as f64)
+                .collect();
+            super::dictionary::dictionary(&model, &most)
+                .iter()
+                .map(|e| e.params.len())
+                .sum()
+        }
+        _ => 0,
+    };
+    params.len() * if terms > 0 { 2 } else { 1 } + terms
+}
 
 /// Run the workflow on `scenario`'s inputs (its `[effects]`, if any, are the
 /// nominal model's) against measurement `m`.
@@ -128,7 +150,7 @@ fn run_at(
     let noise = estimate_noise(m);
     let (effects, params, frame, frame_effect) = search_space(scenario, opts);
     let sims = AtomicUsize::new(1);
-    let nominal = predict(&model, scenario, &m.times)?;
+    let nominal = predict_measured(&model, scenario, m, None)?;
     // The search runs on a coarse stand-in (ROS23 at 2 ms) when the
     // scenario's own step is finer, corrected by the fine nominal run; the
     // chosen set is refitted on the scenario's own model at the end.
@@ -136,7 +158,7 @@ fn run_at(
     let correction = match &coarse {
         Some(c) => {
             sims.fetch_add(1, Ordering::Relaxed);
-            Some(nominal.minus(&predict(c, scenario, &m.times)?))
+            Some(nominal.minus(&predict_measured(c, scenario, m, None)?))
         }
         None => None,
     };
@@ -375,7 +397,7 @@ fn run_at(
         model
             .with_effects(final_fx.clone())
             .ok()
-            .and_then(|mm| predict(&mm, scenario, &m.times).ok())
+            .and_then(|mm| predict_measured(&mm, scenario, m, None).ok())
             .unwrap_or_else(|| base_pred.clone())
     };
     let (_, r_b, lim_b) = is_structured(m, &base_pred, &ctx.noise, Window::All);
@@ -427,7 +449,7 @@ fn run_at(
             model
                 .with_effects(cands[i].fitted.clone())
                 .ok()
-                .and_then(|mm| predict(&mm, scenario, &m.times).ok())
+                .and_then(|mm| predict_measured(&mm, scenario, m, None).ok())
         }
         _ => None,
     };
@@ -484,7 +506,7 @@ fn run_at(
                 value: own.iter().map(|p| p.value).collect(),
                 ci95: own.iter().map(|p| p.ci95).collect(),
                 unit: t.unit().into(),
-                reading: super::dictionary::reading(t, &model),
+                reading: with_place_caveat(super::dictionary::reading(t, &model), t, m),
                 name,
             }
         })
@@ -522,6 +544,32 @@ fn run_at(
         simulations: sims.load(Ordering::Relaxed),
         wall_s: start.elapsed().as_secs_f64(),
     })
+}
+
+/// A force term's reading, with a caveat when its guider is not measured:
+/// a force on a neighbouring guider moves the measured ones much alike
+/// (from the top guider alone, a push on guider 3 is fitted as one about
+/// twice as large on guider 2), so the place is the best guess of the
+/// guiders, not pinned down by the data.
+fn with_place_caveat(reading: String, t: &crate::sim::terms::Term, m: &Measured) -> String {
+    let Some(g) = t.guider else {
+        return reading;
+    };
+    let measured = m
+        .channels
+        .iter()
+        .any(|c| c.guider == g && !c.quantity.is_cable());
+    if measured {
+        return reading;
+    }
+    let caveat = format!(
+        "guider {g} is not measured: a force on a neighbouring guider moves the measured ones much alike, so the run does not pin the place down (measure guider {g} to tell)"
+    );
+    if reading.is_empty() {
+        caveat
+    } else {
+        format!("{reading}; {caveat}")
+    }
 }
 
 /// Stage 0, the request: the options and the measured run checked against

@@ -12,7 +12,7 @@
 use super::super::analysis::Noise;
 use super::super::blocks::{Onset, cuts, onset, onset_relative};
 use super::super::measured::{Channel, Measured};
-use super::super::predict::{Prediction, predict};
+use super::super::predict::{Prediction, predict_measured};
 use super::outcome::{Outcome, PartialWindow, VerdictKind};
 use crate::sim::{Model, Scenario};
 
@@ -89,7 +89,7 @@ pub(super) fn partial_window(
         }
         // The set over the whole run: where it leaves the noise.
         let with = model.with_effects(out.effects.clone()).ok()?;
-        let full = predict(&with, sc, &m.times).ok()?;
+        let full = predict_measured(&with, sc, m, None).ok()?;
         let from: Option<Onset> = onset(sc, m, &full, noise);
         if from.as_ref().is_some_and(|o| {
             o.from_start || o.t <= m.times[MIN_PARTIAL_SAMPLES.min(m.times.len() - 1)]

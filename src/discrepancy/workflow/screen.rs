@@ -22,13 +22,29 @@ pub const SCREEN_STEP: f64 = 0.25;
 pub(super) struct Screen {
     /// Nominal residuals.
     pub(super) r_train: Vec<f64>,
-    /// Columns: per parameter, d(residual)/d(parameter) on train and judge.
-    pub(super) j_train: Vec<Option<Vec<f64>>>,
-    pub(super) j_judge: Vec<Option<Vec<f64>>>,
+    /// Columns: per parameter, d(residual)/d(parameter) on train and judge,
+    /// in single precision: a column is a finite difference over a quarter
+    /// of the parameter's typical size, whose truncation error (the
+    /// response's curvature) is far above f32's 6e-8, and a search holds
+    /// one per parameter and sample (half the bytes of f64). Products are
+    /// formed in f64.
+    pub(super) j_train: Vec<Option<Column>>,
+    pub(super) j_judge: Vec<Option<Column>>,
     /// The products of the fitting columns with each other and with the
     /// residual, computed once for a large search space
     /// ([`Screen::with_gram`]); `None` computes them per set.
     pub(super) gram: Option<Gram>,
+}
+
+/// A screening column (see [`Screen::j_train`]).
+pub(super) type Column = Vec<f32>;
+
+/// c_i · c_j in f64.
+fn dot(ci: &[f32], cj: &[f32]) -> f64 {
+    ci.iter()
+        .zip(cj)
+        .map(|(&a, &b)| f64::from(a) * f64::from(b))
+        .sum()
 }
 
 /// Products of the screening's fitting columns: `a[(i, j)]` = c_i · c_j,
@@ -58,11 +74,11 @@ impl Screen {
                 };
                 let row = (0..p)
                     .map(|j| match cols[j].as_ref() {
-                        Some(cj) if j >= i => (0..n).map(|s| ci[s] * cj[s]).sum(),
+                        Some(cj) if j >= i => dot(ci, cj),
                         _ => 0.0,
                     })
                     .collect();
-                (row, (0..n).map(|s| ci[s] * r[s]).sum())
+                (row, (0..n).map(|s| f64::from(ci[s]) * r[s]).sum())
             },
             |_| {},
         );
@@ -100,14 +116,14 @@ pub(super) fn linear_fit(
             let cj = sc.j_train[j].as_ref()?;
             let v: f64 = match &sc.gram {
                 Some(gr) => gr.a[(i, j)],
-                None => (0..n).map(|s| ci[s] * cj[s]).sum(),
+                None => dot(ci, cj),
             };
             a[(p, q)] = v;
             a[(q, p)] = v;
         }
         g[p] = match &sc.gram {
             Some(gr) => gr.g[i],
-            None => (0..n).map(|s| ci[s] * sc.r_train[s]).sum(),
+            None => (0..n).map(|s| f64::from(ci[s]) * sc.r_train[s]).sum(),
         };
         if let Some(sd) = ctx.params[i].spec.prior_sd {
             a[(p, p)] += 1.0 / (sd * sd);
@@ -251,7 +267,7 @@ pub(super) fn screen_columns(
     opts: &Options,
     progress: Progress,
     stage: usize,
-) -> Vec<Option<(Vec<f64>, Vec<f64>)>> {
+) -> Vec<Option<(Column, Column)>> {
     progress(0, list.len(), stage);
     let base_train = whitened(m, base_pred, &ctx.noise, ctx.val.train());
     let base_judge = whitened(m, base_pred, &ctx.noise, ctx.val.judge());
@@ -276,8 +292,8 @@ pub(super) fn screen_columns(
                 let a = whitened(m, &p, &ctx.noise, w);
                 a.iter()
                     .zip(b)
-                    .map(|(a, b)| (a - b) / h)
-                    .collect::<Vec<f64>>()
+                    .map(|(a, b)| ((a - b) / h) as f32)
+                    .collect::<Column>()
             };
             Some((
                 col(ctx.val.train(), &base_train),
@@ -313,13 +329,13 @@ pub(super) fn testability(
             // Not screened here (a library effect beside the dictionary's).
             continue;
         }
-        let chi = |cols: &Vec<Option<Vec<f64>>>| {
+        let chi = |cols: &Vec<Option<Column>>| {
             own.iter()
                 .map(|&i| {
                     let s = ctx.params[i].spec.scale;
                     cols[i]
                         .as_ref()
-                        .map(|c| c.iter().map(|v| (v * s).powi(2)).sum::<f64>())
+                        .map(|c| c.iter().map(|&v| (f64::from(v) * s).powi(2)).sum::<f64>())
                         .unwrap_or(0.0)
                 })
                 .fold(0.0, f64::max)

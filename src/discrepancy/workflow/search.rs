@@ -7,7 +7,7 @@ use super::super::analysis::{Noise, whitened};
 use super::super::dictionary;
 use super::super::library::{self, EffectSpec, LIBRARY, ParamSpec};
 use super::super::measured::Measured;
-use super::super::predict::{Cancel, Prediction, predict_cancellable};
+use super::super::predict::{Cancel, Prediction, predict_measured};
 use super::options::Options;
 use super::validation::Validation;
 use crate::sim::{Effects, Model, Scenario};
@@ -169,7 +169,7 @@ impl<'a> Ctx<'a> {
     pub(super) fn predict(&self, fx: &Effects) -> Option<Prediction> {
         self.sims.fetch_add(1, Ordering::Relaxed);
         let model = self.model.with_effects(fx.clone()).ok()?;
-        let mut p = predict_cancellable(&model, self.sc, &self.m.times, Some(self.cancel)).ok()?;
+        let mut p = predict_measured(&model, self.sc, self.m, Some(self.cancel)).ok()?;
         if let Some(c) = self.correction {
             p.add(c);
         }
