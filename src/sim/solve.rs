@@ -329,9 +329,10 @@ pub struct LmOutcome {
     pub residual: Vec<f64>,
     /// |r|², the prior left out.
     pub sse: f64,
-    /// The last Jacobian computed of the outputs, one column per parameter:
-    /// at `x`, or at the iterate before it when an accepted trial ended the
-    /// solve.
+    /// The last Jacobian computed of the outputs by differences, one column
+    /// per parameter: at `x`, or at the iterate before it when an accepted
+    /// trial ended the solve (with [`Secant`] updates too: never a secant
+    /// Jacobian).
     pub jacobian: DMatrix<f64>,
     /// Calls to [`LeastSquares::outputs`], failed ones included.
     pub evaluations: usize,
@@ -438,6 +439,8 @@ pub fn levenberg_marquardt<P: LeastSquares>(
     let mut fd_at_x = false;
     let mut jac_is_fd = false;
     let mut since_fresh = 0;
+    // The last difference Jacobian, which the outcome returns.
+    let mut fd_jac: Option<DMatrix<f64>> = None;
     let stop = loop {
         if sse_of(&r).sqrt() < stop_rules.residual {
             break LmStopReason::Residual;
@@ -475,6 +478,9 @@ pub fn levenberg_marquardt<P: LeastSquares>(
                 for i in 0..n {
                     jac[(i, c)] = (yp[i] - y[i]) / den;
                 }
+            }
+            if options.secant.is_some() {
+                fd_jac = Some(jac.clone());
             }
             if last {
                 break LmStopReason::Iterations;
@@ -606,7 +612,7 @@ pub fn levenberg_marquardt<P: LeastSquares>(
         x,
         outputs: y,
         residual: r,
-        jacobian: jac,
+        jacobian: fd_jac.unwrap_or(jac),
         evaluations,
         failures,
         stop,
