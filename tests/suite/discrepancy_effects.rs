@@ -610,8 +610,9 @@ fn clock_offset_and_measurement_frame_act_on_the_observation() {
     for k in 0..times.len() {
         let [x, y, z, th] = pn.guider(k, 4);
         let want = [c * x - s * y + 0.001, s * x + c * y + 0.002, z + 0.003, th];
-        for q in 0..4 {
-            assert!((pf.guider(k, 4)[q] - want[q]).abs() < 1e-12, "k {k} q {q}");
+        let got = pf.guider(k, 4);
+        for (q, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert!((g - w).abs() < 1e-12, "k {k} q {q}");
         }
     }
     // Neither changes the robot: `simulate` of such a file is the plain run.
