@@ -360,13 +360,7 @@ impl Scenario {
 
     /// Read a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let file = path.display().to_string();
-        let src = crate::files::read_input(path).map_err(|message| ScenarioError {
-            file: file.clone(),
-            line: None,
-            column: None,
-            message,
-        })?;
+        let (src, file) = read_source(path)?;
         Self::from_toml(&src, &file)
     }
 
@@ -374,13 +368,7 @@ impl Scenario {
     /// scenario a program wrote (a report folder's `scenario.toml`), which
     /// carries the duration its run was given, its schedule perhaps cut.
     pub fn load_overridden(path: &Path) -> Result<Self, ScenarioError> {
-        let file = path.display().to_string();
-        let src = crate::files::read_input(path).map_err(|message| ScenarioError {
-            file: file.clone(),
-            line: None,
-            column: None,
-            message,
-        })?;
+        let (src, file) = read_source(path)?;
         Self::from_toml_overridden(&src, &file)
     }
 
@@ -987,4 +975,16 @@ pub fn excite() -> Scenario {
         ext(8.6, 8.9, [0.0, -0.3, 0.0]),
     ];
     s
+}
+
+/// A scenario file's text and its name for messages.
+fn read_source(path: &Path) -> Result<(String, String), ScenarioError> {
+    let file = path.display().to_string();
+    let src = crate::files::read_input(path).map_err(|message| ScenarioError {
+        file: file.clone(),
+        line: None,
+        column: None,
+        message,
+    })?;
+    Ok((src, file))
 }
