@@ -94,9 +94,30 @@ fn main() {
             )
             .expect("synth");
             let t = Instant::now();
-            let out = run_workflow(&sc, &m, &opts, &|_, _, _| {}).expect("workflow");
-            walls.push(t.elapsed().as_secs_f64());
+            let cpu0 = cpu_seconds();
+            let stages = std::sync::Mutex::new(Vec::<(usize, usize, f64, f64)>::new());
+            let progress = |_done: usize, total: usize, stage: usize| {
+                let now = t.elapsed().as_secs_f64();
+                let mut s = stages.lock().unwrap_or_else(|e| e.into_inner());
+                match s.last_mut() {
+                    Some(l) if l.0 == stage && l.1 == total => l.3 = now,
+                    _ => s.push((stage, total, now, now)),
+                }
+            };
+            let out = run_workflow(&sc, &m, &opts, &progress).expect("workflow");
+            let wall = t.elapsed().as_secs_f64();
+            walls.push(wall);
             last = format!("{} simulations, {}", out.simulations, out.kind.as_str());
+            let stages = stages.into_inner().unwrap_or_else(|e| e.into_inner());
+            let list: Vec<String> = stages
+                .iter()
+                .map(|(s, n, a, b)| format!("{s}[{n}] {a:.1}-{b:.1}"))
+                .collect();
+            println!(
+                "  seed {seed}: {wall:.1} s wall, {:.1} s CPU, {last}; stages (stage[items] from-to s): {}",
+                cpu_seconds() - cpu0,
+                list.join(", ")
+            );
         }
         walls.sort_by(f64::total_cmp);
         println!(
@@ -123,4 +144,18 @@ fn main() {
         "{}",
         matrix::summary_text(&matrix::score(&results), started.elapsed().as_secs_f64())
     );
+}
+
+/// This process's CPU time (user and system), s, from /proc (0 elsewhere).
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // The fields after the command name, which is in parentheses.
+    let after = stat.rsplit_once(')').map_or("", |(_, a)| a);
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    // utime and stime are fields 14 and 15 of the line (11 and 12 after the
+    // name), in clock ticks of 1/100 s on Linux.
+    (ticks(11) + ticks(12)) / 100.0
 }

@@ -71,22 +71,41 @@ pub fn fit_options(max_iter: usize, k: usize) -> LmOptions {
 /// pairs) takes the plain difference solve.
 pub const SECANT_FROM: usize = 4;
 
+/// A residual whose evaluations are independent of each other (a
+/// simulation each): a difference Jacobian's k points are evaluated at once
+/// on the current rayon pool, each as it would be alone.
+struct Independent<F>(F);
+
+impl<F: Fn(&[f64]) -> Option<Vec<f64>> + Sync> solve::LeastSquares for Independent<F> {
+    fn outputs(&mut self, x: &[f64]) -> Option<Vec<f64>> {
+        (self.0)(x)
+    }
+
+    fn outputs_many(&mut self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        use rayon::prelude::*;
+        let f = &self.0;
+        xs.par_iter().map(|x| f(x)).collect()
+    }
+}
+
 /// Minimise |r(x)|² from `x0` inside `bounds`, with `scale` the typical size
 /// of each parameter, by the crate's bounded Levenberg-Marquardt
 /// ([`crate::sim::solve::levenberg_marquardt`] with [`fit_options`]).
 /// `residual` returns `None` where the model cannot be evaluated (e.g. the
 /// simulation diverged), which the search treats as a worse point; `None`
 /// when it cannot be evaluated at the start or at a Jacobian's difference
-/// step.
+/// step. The evaluations of a difference Jacobian run at once on the
+/// current rayon pool (the global one outside any): the result is the same
+/// bit for bit on any number of threads.
 pub fn fit_bounded(
-    mut residual: impl FnMut(&[f64]) -> Option<Vec<f64>>,
+    residual: impl Fn(&[f64]) -> Option<Vec<f64>> + Sync,
     x0: &[f64],
     bounds: &[(f64, f64)],
     scale: &[f64],
     max_iter: usize,
 ) -> Option<FitResult> {
     let out = solve::levenberg_marquardt(
-        &mut residual,
+        &mut Independent(residual),
         x0,
         bounds,
         scale,
@@ -134,13 +153,16 @@ pub fn confidence(jac: &DMatrix<f64>, sse: f64, n: usize) -> Vec<f64> {
 }
 
 /// Minimise |r(x)|² over one parameter from `x0` inside `bounds`: a
-/// bracketing walk (steps of a quarter of `scale`, doubling) then a
-/// golden-section search to `tol` (same unit). Robust where the residual is
-/// not smooth in the parameter (friction's stick/slip, a dead zone's kink),
-/// which can stall a Gauss-Newton step. The interval is from the
-/// forward-difference slope at the optimum, as in [`fit_bounded`].
+/// bracketing walk (steps of a quarter of `scale`, doubling) then Brent's
+/// search (parabolic steps, golden-section ones where a parabola does not
+/// serve) to `tol` (same unit). Robust where the residual is not smooth in
+/// the parameter (friction's stick/slip, a dead zone's kink), which can
+/// stall a Gauss-Newton step. The interval is from the forward-difference
+/// slope at the optimum, as in [`fit_bounded`]. The independent pairs of
+/// evaluations (the first two steps, the interval's two points) run at once
+/// on the current rayon pool.
 pub fn minimize_1d(
-    mut residual: impl FnMut(&[f64]) -> Option<Vec<f64>>,
+    residual: impl Fn(&[f64]) -> Option<Vec<f64>> + Sync,
     x0: f64,
     bounds: (f64, f64),
     scale: f64,
@@ -148,12 +170,20 @@ pub fn minimize_1d(
 ) -> Option<FitResult> {
     let (lo, hi) = bounds;
     let mut evals = 0;
-    let mut eval = |x: f64, evals: &mut usize| -> f64 {
-        *evals += 1;
+    let sse_at = |x: f64| -> f64 {
         residual(&[x])
             .map(|r| r.iter().map(|v| v * v).sum::<f64>())
             .filter(|s| s.is_finite())
             .unwrap_or(f64::INFINITY)
+    };
+    let eval = |x: f64, evals: &mut usize| -> f64 {
+        *evals += 1;
+        sse_at(x)
+    };
+    // Two points at once (on the current rayon pool): each as alone.
+    let both = |a: f64, b: f64, evals: &mut usize| -> (f64, f64) {
+        *evals += 2;
+        rayon::join(|| sse_at(a), || sse_at(b))
     };
     let x0 = x0.clamp(lo, hi);
     let f0 = eval(x0, &mut evals);
@@ -163,7 +193,7 @@ pub fn minimize_1d(
     // Bracket: walk downhill from x0 in the better direction.
     let h0 = 0.25 * scale;
     let (xp, xm) = ((x0 + h0).min(hi), (x0 - h0).max(lo));
-    let (fp, fm) = (eval(xp, &mut evals), eval(xm, &mut evals));
+    let (fp, fm) = both(xp, xm, &mut evals);
     let (mut a, mut b);
     if fp >= f0 && fm >= f0 {
         a = xm;
@@ -200,44 +230,93 @@ pub fn minimize_1d(
             b = b.min(x0);
         }
     }
-    // Golden section on [a, b].
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-    let (mut fc, mut fd) = (eval(c, &mut evals), eval(d, &mut evals));
-    while (b - a) > tol && evals < 80 {
-        if fc < fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - g * (b - a);
-            fc = eval(c, &mut evals);
+    // Brent's minimisation on [a, b] (Brent, "Algorithms for Minimization
+    // without Derivatives", 1973, ch. 5): parabolic steps through the three
+    // best points where they fall well inside the bracket and shrink the
+    // step, golden-section steps otherwise, so a kink costs no more than
+    // the golden section would; it stops when the bracket around the best
+    // point is within `tol`.
+    let golden = 0.5 * (3.0 - 5f64.sqrt());
+    let tol1 = 0.25 * tol;
+    let mut x = a + golden * (b - a);
+    let mut fx = eval(x, &mut evals);
+    let (mut w, mut fw, mut v, mut fv) = (x, fx, x, fx);
+    let (mut d, mut e) = (0.0f64, 0.0f64);
+    while evals < 80 {
+        let mid = 0.5 * (a + b);
+        if (x - mid).abs() <= 2.0 * tol1 - 0.5 * (b - a) {
+            break;
+        }
+        let mut parabolic = false;
+        if e.abs() > tol1 {
+            let r = (x - w) * (fx - fv);
+            let q = (x - v) * (fx - fw);
+            let mut p = (x - v) * q - (x - w) * r;
+            let mut q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            }
+            q = q.abs();
+            let e_before = e;
+            if p.abs() < (0.5 * q * e_before).abs() && p > q * (a - x) && p < q * (b - x) {
+                e = d;
+                d = p / q;
+                let u = x + d;
+                if u - a < 2.0 * tol1 || b - u < 2.0 * tol1 {
+                    d = if mid >= x { tol1 } else { -tol1 };
+                }
+                parabolic = true;
+            }
+        }
+        if !parabolic {
+            e = if x >= mid { a - x } else { b - x };
+            d = golden * e;
+        }
+        let u = if d.abs() >= tol1 {
+            x + d
+        } else if d >= 0.0 {
+            x + tol1
         } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + g * (b - a);
-            fd = eval(d, &mut evals);
+            x - tol1
+        };
+        let fu = eval(u, &mut evals);
+        if fu <= fx {
+            if u >= x {
+                a = x;
+            } else {
+                b = x;
+            }
+            (v, fv, w, fw, x, fx) = (w, fw, x, fx, u, fu);
+        } else {
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if fu <= fw || w == x {
+                (v, fv, w, fw) = (w, fw, u, fu);
+            } else if fu <= fv || v == x || v == w {
+                (v, fv) = (u, fu);
+            }
         }
     }
-    // The best of everything evaluated at the ends, the start and the
-    // two inner points.
-    let mut best = (f0, x0);
-    for (f, x) in [(fc, c), (fd, d), (fp, xp), (fm, xm)] {
+    // The best of the search, the start and the first two steps.
+    let mut best = (fx, x);
+    for (f, x) in [(f0, x0), (fp, xp), (fm, xm)] {
         if f < best.0 {
             best = (f, x);
         }
     }
     let x = best.1;
-    evals += 1;
-    let r = residual(&[x])?;
-    let n = r.len();
-    let sse = r.iter().map(|v| v * v).sum::<f64>();
     let mut h = 0.01 * scale;
     if x + h > hi {
         h = -h;
     }
-    evals += 1;
-    let rp = residual(&[x + h])?;
+    evals += 2;
+    let (r, rp) = rayon::join(|| residual(&[x]), || residual(&[x + h]));
+    let (r, rp) = (r?, rp?);
+    let n = r.len();
+    let sse = r.iter().map(|v| v * v).sum::<f64>();
     let mut jac = DMatrix::zeros(n, 1);
     for i in 0..n {
         jac[(i, 0)] = (rp[i] - r[i]) / h;
@@ -249,4 +328,41 @@ pub fn minimize_1d(
         ci95: confidence(&jac, sse, n),
         evals,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::minimize_1d;
+
+    /// A smooth minimum, r(x) = (x − 0.3, 2 (x − 0.3)²): found to within
+    /// the tolerance (reference: the minimiser 0.3 by construction), with
+    /// fewer evaluations than the golden section alone needs to shrink the
+    /// bracket to it (ln(1 / 1e-4) / ln 1.618 ≈ 19 after bracketing).
+    #[test]
+    fn a_smooth_minimum_takes_parabolic_steps() {
+        let r = |x: &[f64]| Some(vec![x[0] - 0.3, 2.0 * (x[0] - 0.3).powi(2)]);
+        let f = minimize_1d(r, 0.0, (-1.0, 1.0), 0.4, 1e-4).unwrap();
+        assert!((f.x[0] - 0.3).abs() < 1e-4, "{:?}", f.x);
+        assert!(f.evals < 19, "{} evaluations", f.evals);
+        assert!(f.ci95[0].is_finite());
+    }
+
+    /// A kink, r(x) = |x − 0.3| + 0.1, where parabolas fit badly: the
+    /// golden-section steps still bring it to the minimiser 0.3 within the
+    /// tolerance (reference: by construction).
+    #[test]
+    fn a_kink_is_found_by_golden_steps() {
+        let r = |x: &[f64]| Some(vec![(x[0] - 0.3).abs() + 0.1]);
+        let f = minimize_1d(r, -0.8, (-1.0, 1.0), 0.4, 1e-4).unwrap();
+        assert!((f.x[0] - 0.3).abs() < 1e-4, "{:?}", f.x);
+    }
+
+    /// A minimum beyond the range ends at its bound, within the tolerance
+    /// (reference: the bound; every trial lies inside the range).
+    #[test]
+    fn a_minimum_outside_the_range_ends_on_the_bound() {
+        let r = |x: &[f64]| Some(vec![x[0] - 2.0]);
+        let f = minimize_1d(r, 0.0, (-1.0, 1.0), 0.4, 1e-4).unwrap();
+        assert!((f.x[0] - 1.0).abs() < 1e-4, "{:?}", f.x);
+    }
 }

@@ -191,6 +191,14 @@ pub trait LeastSquares {
     /// start each evaluation from the last iterate's. The default does
     /// nothing.
     fn accepted(&mut self) {}
+    /// The outputs at each of `xs`, in order: the difference Jacobian's
+    /// points, none of which becomes the iterate. The default evaluates
+    /// them one after another; a problem whose evaluations are independent
+    /// of each other may run them at once, and must return what one after
+    /// another would.
+    fn outputs_many(&mut self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        xs.iter().map(|x| self.outputs(x)).collect()
+    }
 }
 
 impl<F: FnMut(&[f64]) -> Option<Vec<f64>>> LeastSquares for F {
@@ -384,14 +392,16 @@ pub fn levenberg_marquardt<P: LeastSquares>(
     };
     let mut evaluations = 0;
     let mut failures = 0;
-    let mut eval = |problem: &mut P, x: &[f64]| {
-        evaluations += 1;
-        let y = problem.outputs(x);
-        if y.is_none() {
-            failures += 1;
-        }
-        y
+    let mut eval = |problem: &mut P, xs: &[Vec<f64>]| {
+        let ys = match xs {
+            [x] => vec![problem.outputs(x)],
+            _ => problem.outputs_many(xs),
+        };
+        evaluations += ys.len();
+        failures += ys.iter().filter(|y| y.is_none()).count();
+        ys
     };
+    let one = |ys: Vec<Option<Vec<f64>>>| ys.into_iter().next().flatten();
     let residual_of = |problem: &P, y: &[f64]| -> Result<Vec<f64>, LmError> {
         match problem.target() {
             None => Ok(y.to_vec()),
@@ -423,7 +433,7 @@ pub fn levenberg_marquardt<P: LeastSquares>(
     };
     let mut x = x0.to_vec();
     clamp(&mut x);
-    let mut y = eval(&mut *problem, &x).ok_or(LmError::Start)?;
+    let mut y = one(eval(&mut *problem, std::slice::from_ref(&x))).ok_or(LmError::Start)?;
     problem.accepted();
     let n = y.len();
     let mut r = residual_of(&*problem, &y)?;
@@ -454,7 +464,10 @@ pub fn levenberg_marquardt<P: LeastSquares>(
             Some(sec) => !fd_at_x && (iterations == 0 || since_fresh >= sec.refresh || last),
         };
         if difference {
-            // Forward differences, downwards at the upper bound.
+            // Forward differences, downwards at the upper bound: the k
+            // points first, evaluated in one call, then the columns.
+            let mut points = Vec::with_capacity(k);
+            let mut dens = Vec::with_capacity(k);
             for c in 0..k {
                 let mut h = options.difference_step * scale[c];
                 if x[c] + h > bounds[c].1 {
@@ -462,12 +475,16 @@ pub fn levenberg_marquardt<P: LeastSquares>(
                 }
                 let mut xp = x.clone();
                 xp[c] += h;
-                let den = if options.exact_difference_step {
+                dens.push(if options.exact_difference_step {
                     xp[c] - x[c]
                 } else {
                     h
-                };
-                let yp = eval(&mut *problem, &xp).ok_or(LmError::Jacobian { parameter: c })?;
+                });
+                points.push(xp);
+            }
+            let outputs = eval(&mut *problem, &points);
+            for (c, (yp, den)) in outputs.into_iter().zip(dens).enumerate() {
+                let yp = yp.ok_or(LmError::Jacobian { parameter: c })?;
                 if yp.len() != n {
                     return Err(LmError::Shape {
                         what: "the outputs",
@@ -536,7 +553,7 @@ pub fn levenberg_marquardt<P: LeastSquares>(
                 ended = Some(LmStopReason::Step);
                 break;
             }
-            let evaluated = eval(&mut *problem, &xn);
+            let evaluated = one(eval(&mut *problem, std::slice::from_ref(&xn)));
             if let Some(yn) = &evaluated
                 && yn.len() != n
             {
@@ -832,6 +849,57 @@ mod tests {
                     b.jacobian[(i, c)]
                 );
             }
+        }
+    }
+
+    /// A problem that evaluates a difference Jacobian's points in one call
+    /// (here in reverse order, as a parallel map may finish them) gets the
+    /// same solve, bit for bit, as one evaluated point by point (reference:
+    /// the default `outputs_many`), with and without secant updates.
+    #[test]
+    fn points_evaluated_at_once_give_the_same_solve() {
+        let t: Vec<f64> = (0..30).map(|i| i as f64 * 0.1).collect();
+        let model = |x: &[f64]| -> Vec<f64> {
+            t.iter()
+                .map(|t| x[0] * (-x[1] * t).exp() + x[2] * t * t - x[3])
+                .collect()
+        };
+        let data = model(&[1.7, 0.9, 0.3, -0.2]);
+        let residual = |x: &[f64]| -> Option<Vec<f64>> {
+            Some(model(x).iter().zip(&data).map(|(m, d)| m - d).collect())
+        };
+        struct Batched<F> {
+            f: F,
+            batches: usize,
+        }
+        impl<F: Fn(&[f64]) -> Option<Vec<f64>>> LeastSquares for Batched<F> {
+            fn outputs(&mut self, x: &[f64]) -> Option<Vec<f64>> {
+                (self.f)(x)
+            }
+            fn outputs_many(&mut self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+                self.batches += 1;
+                let mut out: Vec<Option<Vec<f64>>> = xs.iter().rev().map(|x| (self.f)(x)).collect();
+                out.reverse();
+                out
+            }
+        }
+        let bounds = [(-10.0, 10.0); 4];
+        let scale = [1.0; 4];
+        let x0 = [1.0, 0.5, 0.0, 0.0];
+        for secant in [None, Some(Secant { refresh: 4 })] {
+            let options = LmOptions {
+                secant,
+                ..lm_options()
+            };
+            let mut one = residual;
+            let a = levenberg_marquardt(&mut one, &x0, &bounds, &scale, &options).unwrap();
+            let mut many = Batched {
+                f: residual,
+                batches: 0,
+            };
+            let b = levenberg_marquardt(&mut many, &x0, &bounds, &scale, &options).unwrap();
+            assert!(many.batches > 0);
+            assert_eq!(a, b, "secant {secant:?}");
         }
     }
 }

@@ -12,7 +12,6 @@
 use super::super::dictionary::{self, Entry};
 use super::super::measured::Measured;
 use super::super::predict::Prediction;
-use super::options::Options;
 use super::outcome::Progress;
 use super::screen::{Column, Screen, screen_columns, testability};
 use super::search::{Base, Ctx, Param, SearchEffect};
@@ -54,7 +53,6 @@ pub(super) fn extend(
     x_base: &[f64],
     base_pred: &Prediction,
     switch_on: &[f64],
-    opts: &Options,
     progress: Progress,
 ) -> Extended {
     let entries: Vec<Entry> = dictionary::dictionary(model, switch_on);
@@ -94,7 +92,7 @@ pub(super) fn extend(
         .filter(|(k, e)| e.parts.is_empty() && !in_base[*k])
         .flat_map(|(k, e)| at[k]..at[k] + e.params.len())
         .collect();
-    let cols = screen_columns(&ext, m, base_pred, &x_ext, &simulated, opts, progress, 1);
+    let cols = screen_columns(&ext, m, base_pred, &x_ext, &simulated, progress, 1);
     let mut j_train = screen.j_train.clone();
     let mut j_judge = screen.j_judge.clone();
     j_train.resize(params.len(), None);
@@ -131,7 +129,7 @@ pub(super) fn extend(
         j_judge,
         gram: None,
     }
-    .with_gram(opts.threads);
+    .with_gram();
     let term_params: Vec<usize> = (first_param..params.len()).collect();
     let (term_testable, _) = testability(&ext, &screen, &term_params, None);
     let term_testable: Vec<usize> = term_testable

@@ -12,12 +12,16 @@ use super::outcome::{Candidate, FittedParam, fmt_num};
 use super::search::{Base, Ctx, sse};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// Fit the parameters `idx` (joint), from the linear step `lin` and the
-/// library starts.
+/// Fit the parameters of `set` (joint), from the linear step `lin`, the
+/// values `warm` (every parameter of the set: a fitted subset's), the
+/// library starts and the nominal values: the fit goes on from the best
+/// of them.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn fit_set(
     ctx: &Ctx,
     set: &[usize],
     lin: Option<&[f64]>,
+    warm: Option<&[f64]>,
     screening: f64,
     opts: &Options,
     nominal: &Base,
@@ -37,12 +41,17 @@ pub(super) fn fit_set(
             *v = v.clamp(b.0, b.1);
         }
     };
-    // Starts: the linear solution, the nominal values, and for singles the
-    // library's start values.
+    // Starts: the linear solution, a fitted subset's values, for singles
+    // the library's start values, and the nominal values.
     let mut starts: Vec<Vec<f64>> = Vec::new();
     let base_x: Vec<f64> = idx.iter().map(|&i| nominal.x[i]).collect();
     if let Some(l) = lin {
         let mut x: Vec<f64> = base_x.iter().zip(l).map(|(b, d)| b + d).collect();
+        clamp(&mut x);
+        starts.push(x);
+    }
+    if let Some(w) = warm.filter(|w| w.len() == idx.len()) {
+        let mut x = w.to_vec();
         clamp(&mut x);
         starts.push(x);
     }
@@ -60,9 +69,14 @@ pub(super) fn fit_set(
         }
     }
     starts.push(base_x.clone());
+    // The starts are simulated at once; the best is taken in their order.
+    let at_starts: Vec<Option<Vec<f64>>> = {
+        use rayon::prelude::*;
+        starts.par_iter().map(|x| residual(x)).collect()
+    };
     let mut best: Option<(f64, Vec<f64>)> = None;
-    for x in starts {
-        if let Some(r) = residual(&x) {
+    for (x, r) in starts.into_iter().zip(at_starts) {
+        if let Some(r) = r {
             let s = sse(&r);
             if best.as_ref().is_none_or(|b| s < b.0) {
                 best = Some((s, x));

@@ -5,7 +5,6 @@
 use super::super::analysis::{Window, whitened};
 use super::super::measured::Measured;
 use super::super::predict::Prediction;
-use super::options::Options;
 use super::outcome::{NotTestable, Progress, fmt_num};
 use super::search::{Ctx, par_map, sse};
 
@@ -59,7 +58,7 @@ impl Screen {
     /// The screen with its [`Gram`] products, for searches over many sets:
     /// the same numbers as forming them per set, at the cost of one product
     /// per pair of columns.
-    pub(super) fn with_gram(mut self, threads: usize) -> Self {
+    pub(super) fn with_gram(mut self) -> Self {
         let p = self.j_train.len();
         let n = self.r_train.len();
         let rows: Vec<usize> = (0..p).collect();
@@ -67,7 +66,6 @@ impl Screen {
         let r = &self.r_train;
         let products = par_map(
             &rows,
-            threads,
             |&i| {
                 let Some(ci) = cols[i].as_ref() else {
                     return (vec![0.0; p], 0.0);
@@ -229,14 +227,13 @@ pub(super) fn screen_params(
     m: &Measured,
     base_pred: &Prediction,
     x_base: &[f64],
-    opts: &Options,
     progress: Progress,
 ) -> (Screen, Vec<usize>) {
     // Screening: one simulation per candidate parameter.
     let cand_params: Vec<usize> = (0..ctx.params.len())
         .filter(|i| !ctx.frame.contains(i))
         .collect();
-    let cols = screen_columns(ctx, m, base_pred, x_base, &cand_params, opts, progress, 1);
+    let cols = screen_columns(ctx, m, base_pred, x_base, &cand_params, progress, 1);
     let mut screen = Screen {
         r_train: whitened(m, base_pred, &ctx.noise, ctx.val.train()),
         j_train: vec![None; ctx.params.len()],
@@ -264,7 +261,6 @@ pub(super) fn screen_columns(
     base_pred: &Prediction,
     x_base: &[f64],
     list: &[usize],
-    opts: &Options,
     progress: Progress,
     stage: usize,
 ) -> Vec<Option<(Column, Column)>> {
@@ -273,7 +269,6 @@ pub(super) fn screen_columns(
     let base_judge = whitened(m, base_pred, &ctx.noise, ctx.val.judge());
     par_map(
         list,
-        opts.threads,
         |&i| {
             // A quarter of the typical size: small enough that effects
             // whose response saturates (hardening, friction) are screened by

@@ -16,47 +16,54 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 /// Most worker threads of the parallel map.
 pub(super) const MAX_THREADS: usize = 16;
 
-/// Map `f` over `items` on `threads` workers (a rayon pool of its own, at
-/// most [`MAX_THREADS`]); the results come back in the order of `items`,
-/// whatever the timing, and each depends only on its item, so the output
-/// is the same bit for bit on any number of threads. `progress(done)` is
-/// called after each item. A worker's panic is raised again here.
+/// Run `f` on a rayon pool of `threads` workers (at most [`MAX_THREADS`]),
+/// on which every parallel part of the workflow inside it runs: the
+/// [`par_map`]s and the fits' difference Jacobians
+/// ([`crate::discrepancy::fit::fit_bounded`]). Where no threads can be
+/// had, a pool of the calling thread alone. A worker's panic is raised
+/// again here.
+pub(super) fn on_pool<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    let workers = threads.clamp(1, MAX_THREADS);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(workers)
+        .build()
+        .or_else(|_| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .use_current_thread()
+                .build()
+        });
+    match pool {
+        Ok(pool) => pool.install(f),
+        Err(_) => f(),
+    }
+}
+
+/// Map `f` over `items` on the current rayon pool ([`on_pool`]); the
+/// results come back in the order of `items`, whatever the timing, and each
+/// depends only on its item, so the output is the same bit for bit on any
+/// number of threads. `progress(done)` is called after each item. A
+/// worker's panic is raised again here.
 pub(super) fn par_map<T: Sync, R: Send>(
     items: &[T],
-    threads: usize,
     f: impl Fn(&T) -> R + Sync,
     progress: impl Fn(usize) + Sync,
 ) -> Vec<R> {
     use rayon::prelude::*;
     let done = AtomicUsize::new(0);
-    let run = || -> Vec<R> {
-        items
-            .par_iter()
-            .map(|x| {
-                let r = f(x);
-                progress(done.fetch_add(1, Ordering::Relaxed) + 1);
-                r
-            })
-            .collect()
-    };
-    let workers = threads.clamp(1, MAX_THREADS).min(items.len().max(1));
-    match rayon::ThreadPoolBuilder::new().num_threads(workers).build() {
-        Ok(pool) => pool.install(run),
-        // No threads to be had: the same map on this one.
-        Err(_) => items
-            .iter()
-            .map(|x| {
-                let r = f(x);
-                progress(done.fetch_add(1, Ordering::Relaxed) + 1);
-                r
-            })
-            .collect(),
-    }
+    items
+        .par_iter()
+        .map(|x| {
+            let r = f(x);
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+            r
+        })
+        .collect()
 }
 
 #[cfg(test)]
 mod tests {
-    use super::par_map;
+    use super::{on_pool, par_map};
 
     #[test]
     fn par_map_keeps_the_order_on_any_number_of_threads() {
@@ -73,8 +80,10 @@ mod tests {
         let seq: Vec<f64> = items.iter().map(f).collect();
         for threads in [1, 2, 3, 8] {
             let count = std::sync::atomic::AtomicUsize::new(0);
-            let par = par_map(&items, threads, f, |_| {
-                count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let par = on_pool(threads, || {
+                par_map(&items, f, |_| {
+                    count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                })
             });
             let same = par
                 .iter()
@@ -88,12 +97,13 @@ mod tests {
     #[test]
     fn a_workers_panic_reaches_the_caller() {
         let r = std::panic::catch_unwind(|| {
-            par_map(
-                &[1, 2, 3],
-                2,
-                |&i: &i32| if i == 2 { panic!("two") } else { i },
-                |_| {},
-            )
+            on_pool(2, || {
+                par_map(
+                    &[1, 2, 3],
+                    |&i: &i32| if i == 2 { panic!("two") } else { i },
+                    |_| {},
+                )
+            })
         });
         assert!(r.is_err());
     }
