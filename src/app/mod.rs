@@ -70,54 +70,100 @@ impl Finish {
     }
 }
 
-/// Everything `srcbot app` takes.
-#[derive(Clone, Debug, Default)]
+/// Everything `srcbot app` takes: the subcommand's flags, parsed by clap.
+///
+/// The doc comment of each field is its `--help` text. The defaults are
+/// clap's alone: [`AppOptions::default`] is what `srcbot app` with no
+/// arguments parses to.
+#[derive(clap::Args, Clone, Debug, PartialEq)]
 pub struct AppOptions {
-    /// Built-in scenario name or file; its schedules play as a preset.
+    /// Built-in scenario name or a TOML file; its schedules play as a preset.
+    #[arg(default_value = "default")]
     pub scenario: String,
-    /// No window: the UI runs on an offscreen egui context.
+    /// Run without a window (the UI runs on an offscreen context; for scripts and tests).
+    #[arg(long)]
     pub headless: bool,
-    /// Scripted actions.
+    /// Scripted actions (TOML: drags, forces, locks, screenshots, quit at sim times).
+    #[arg(long)]
     pub script: Option<PathBuf>,
-    /// Quit at this sim time, s.
+    /// Quit when sim time reaches this, s.
+    #[arg(long)]
     pub exit_after: Option<f64>,
-    /// Write the plotted samples (t, tip xyz, tensions, energy) as CSV on exit.
+    /// On exit, write the plotted samples (t, tip xyz, tensions, energy) as CSV.
+    #[arg(long)]
     pub trajectory_out: Option<PathBuf>,
-    /// Save the recorded session on exit.
+    /// On exit, save the recorded session (every input, by step) as TOML.
+    #[arg(long)]
     pub session_out: Option<PathBuf>,
-    /// Replay this session file.
+    /// Replay a recorded session file.
+    #[arg(long)]
     pub replay: Option<PathBuf>,
     /// Start paused.
+    #[arg(long)]
     pub paused: bool,
-    /// Speed factor (None: real time); 0 = as fast as possible.
+    /// Speed, sim s per wall s (0.1 .. 10; 0 = as fast as possible).
+    // None: real time.
+    #[arg(long)]
     pub speed: Option<f64>,
-    /// Window size, physical pixels.
+    /// Window size WIDTHxHEIGHT in pixels.
+    // Physical pixels, [width, height].
+    #[arg(long, value_parser = parse_window_size, default_value = "1400x900")]
     pub size: [u32; 2],
     /// Upper end of the force sliders, N.
+    #[arg(long, default_value_t = 30.0)]
     pub max_force: f64,
-    /// Hardware config for the hardware panel.
+    /// Hardware config file for the hardware panel (default: built-in values).
+    #[arg(long)]
     pub hardware_config: Option<PathBuf>,
-    /// Rerun logging from the start (`--rrd`, `--rerun`, `--rerun-url`, `--log-every`).
+    /// Rerun logging from the start (the app's Rerun panel starts and stops it too).
+    #[command(flatten)]
     pub record: crate::rr::cli::RecordArgs,
-    /// A measured run (CSV) to play with the sim.
+    /// A measured run (the CSV `srcbot discrepancy` reads) to play with the
+    /// sim: a ghost of the measured guiders and the residual plot.
+    #[arg(long)]
     pub measured: Option<PathBuf>,
-    /// A discrepancy report folder to open (its scenario replaces `scenario`).
+    /// A report folder of `srcbot discrepancy --out`: its scenario and
+    /// measured run, with a switch between the nominal and augmented model.
+    // Its scenario replaces `scenario`.
+    #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Connect the hardware panel to this interface at start (`can0`,
-    /// `emulator`, `emulator:v3_5`, `emulator:plant=F`). With `--headless`
-    /// the session is scripted: connect, arm, mirror the sliders.
+    /// Connect the hardware panel at start: can0 | emulator | emulator:v3_5 |
+    /// emulator:plant=FILE. With --headless: connect, arm, mirror the sliders.
+    #[arg(long)]
     pub hardware: Option<String>,
-    /// A robot file behind the emulated motors (`--plant`; the interface
-    /// must be an emulator).
+    /// A robot file (scenario TOML, may carry hidden [effects]) behind the
+    /// emulated motors; needs --hardware emulator.
+    #[arg(long)]
     pub plant: Option<PathBuf>,
-    /// A position stream to attach (a file path or `udp://HOST:PORT`).
+    /// A position stream to attach: a CSV file that grows, or udp://HOST:PORT.
+    #[arg(long)]
     pub tracker: Option<String>,
-    /// With `--plant`: the emulated robot writes its top guider's position
-    /// with camera-like noise to this file (read it back with `--tracker`).
+    /// With --plant: the emulated robot's camera writes its top guider's
+    /// position (0.3 mm noise, every 10 ms) to this file; read it with --tracker.
+    #[arg(long, requires = "plant")]
     pub plant_tracker: Option<PathBuf>,
-    /// At exit, write the hardware session's measured run to this folder
-    /// (`scenario.toml`, `measured.csv`, `telemetry.csv`).
+    /// At exit, write the hardware session's measured run (scenario.toml,
+    /// measured.csv, telemetry.csv) to this folder.
+    #[arg(long)]
     pub export_measured: Option<PathBuf>,
+}
+
+impl Default for AppOptions {
+    /// `srcbot app` with no arguments: clap's defaults, the only ones
+    /// written down.
+    fn default() -> Self {
+        use clap::{Args, FromArgMatches};
+        let matches = Self::augment_args(clap::Command::new("app"))
+            .try_get_matches_from(["app"])
+            .expect("`srcbot app` parses with no arguments");
+        Self::from_arg_matches(&matches).expect("`srcbot app`'s defaults fill its options")
+    }
+}
+
+/// `--size WIDTHxHEIGHT` as `[width, height]` ([`crate::viz::parse_size`]'s
+/// rules and messages).
+fn parse_window_size(s: &str) -> Result<[u32; 2], String> {
+    crate::viz::parse_size(s).map(|(w, h)| [w, h])
 }
 
 /// How long a scripted hardware session waits for the motors to answer and arm.
@@ -547,4 +593,35 @@ fn write_trajectory(ui: &AppUi, path: &std::path::Path) -> std::io::Result<()> {
     }
     let file = w.into_inner()?;
     file.commit().map_err(std::io::Error::other)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The defaults as `srcbot app --help` states them.
+    #[test]
+    fn the_defaults_are_the_documented_ones() {
+        let o = AppOptions::default();
+        assert_eq!(o.scenario, "default");
+        assert_eq!(o.size, [1400, 900]);
+        assert_eq!(o.max_force, 30.0);
+        assert!(!o.headless && !o.paused);
+        assert_eq!(o.speed, None);
+        assert_eq!(o.record, crate::rr::cli::RecordArgs::default());
+        assert_eq!(o.hardware, None);
+    }
+
+    /// A bad `--size` is refused with clap's error naming the flag and the
+    /// expected form.
+    #[test]
+    fn a_bad_size_names_the_flag() {
+        use clap::Args;
+        let e = AppOptions::augment_args(clap::Command::new("app"))
+            .try_get_matches_from(["app", "--size", "14x"])
+            .expect_err("14x is no size");
+        let msg = e.to_string();
+        assert!(msg.contains("--size <SIZE>"), "{msg}");
+        assert!(msg.contains("height"), "{msg}");
+    }
 }

@@ -1,6 +1,6 @@
 //! The command-line side of rerun logging: the `simulate` flags
 //! ([`RecordArgs`]) and the `srcbot rrd …` commands ([`RrdCommand`]), kept
-//! here so that `main.rs` only wires them in.
+//! here so that the binary's `cli` module only wires them in.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
