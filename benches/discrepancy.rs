@@ -35,7 +35,8 @@
 //! excite), `--seeds N` (default 5), `--noise 0.0003,0.001` (m), `--pairs N`
 //! and `--triples N` per scenario (default 6 and 3), `--only single,pair,
 //! triple,null,out,term,wall,speed` (default all), `--dt S` (default: the scenario's),
-//! `--threads N` (default 2).
+//! `--threads N` (default 2); `-- --help` lists them. A value that does not
+//! parse is an error that names its flag.
 
 use srcbot::discrepancy::matrix::{self, MatrixOptions};
 use srcbot::discrepancy::synth::{SynthOptions, synth};
@@ -45,8 +46,7 @@ use srcbot::sim::scenario::builtin;
 use std::time::Instant;
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let a = MatrixOptions::from_args(&args);
+    let a = MatrixOptions::from_bench_args(std::env::args_os()).unwrap_or_else(|e| e.exit());
     if a.wants("speed") {
         let opts = Options {
             threads: a.threads,

@@ -102,17 +102,36 @@ fn repeated(sc: &Scenario, times: usize) -> Scenario {
     out
 }
 
+/// The command line: two optional numbers, and the `--bench` that cargo
+/// passes to a `harness = false` bench (ignored).
+#[derive(clap::Parser)]
+#[command(
+    name = "discrepancy_memory",
+    about = "The memory the discrepancy workflow holds per sample and channel"
+)]
+struct Args {
+    /// Rows of the measured run.
+    #[arg(default_value_t = 1e6, value_parser = positive)]
+    rows: f64,
+    /// Times `excite`'s 9 s schedule is repeated.
+    #[arg(default_value_t = 12, value_parser = clap::value_parser!(u32).range(1..))]
+    repeats: u32,
+    /// Passed by `cargo bench`; ignored.
+    #[arg(long, hide = true)]
+    bench: bool,
+}
+
+/// A finite number > 0.
+fn positive(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err("expected a number > 0".into()),
+    }
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args()
-        .skip(1)
-        .filter(|a| !a.starts_with('-'))
-        .collect();
-    let rows: f64 = args
-        .first()
-        .map_or(1e6, |a| a.parse().expect("ROWS: a number"));
-    let repeats: usize = args
-        .get(1)
-        .map_or(12, |a| a.parse().expect("REPEATS: a count"));
+    let Args { rows, repeats, .. } = clap::Parser::parse();
+    let repeats = repeats as usize;
     let sc = repeated(&builtin("excite").expect("excite"), repeats);
     let t0 = Instant::now();
     let before = LIVE.load(Ordering::Relaxed);

@@ -458,6 +458,33 @@ fn run_target(name: &str, f: targets::Target, seconds: f64) {
     }
 }
 
+/// The command line, and the `--bench` that cargo passes to a
+/// `harness = false` bench (ignored).
+#[derive(clap::Parser)]
+#[command(
+    name = "fuzz_parsers",
+    about = "Fixed-time fuzzing of the parsers, without coverage feedback"
+)]
+struct Args {
+    /// Time per target, s.
+    #[arg(default_value_t = 60.0, value_parser = positive)]
+    seconds: f64,
+    /// The targets to run (default: all).
+    #[arg(value_parser = clap::builder::PossibleValuesParser::new(targets::TARGETS.iter().map(|(n, _)| *n)))]
+    targets: Vec<String>,
+    /// Passed by `cargo bench`; ignored.
+    #[arg(long, hide = true)]
+    bench: bool,
+}
+
+/// A finite number > 0.
+fn positive(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err("expected a number of seconds > 0".into()),
+    }
+}
+
 fn main() {
     if let (Ok(name), Ok(secs)) = (std::env::var(TARGET_VAR), std::env::var(SECONDS_VAR)) {
         let secs: f64 = secs.parse().unwrap_or(60.0);
@@ -466,12 +493,10 @@ fn main() {
         }
         return;
     }
-    let args: Vec<String> = std::env::args()
-        .skip(1)
-        .filter(|a| !a.starts_with("--"))
-        .collect();
-    let seconds: f64 = args.first().and_then(|a| a.parse().ok()).unwrap_or(60.0);
-    let names: Vec<&str> = args.iter().skip(1).map(|s| s.as_str()).collect();
+    let Args {
+        seconds, targets, ..
+    } = clap::Parser::parse();
+    let names: Vec<&str> = targets.iter().map(String::as_str).collect();
     let exe = std::env::current_exe().expect("own path");
     println!(
         "Fuzzing the parsers for {seconds} s each (mutations of fuzz/corpus, findings in {}):",

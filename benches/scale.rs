@@ -7,7 +7,7 @@
 //! mix. Targets (checked by reading the figures, not asserted): a
 //! 2000-guider run under 100 MB, the gravity start of 500 guiders under 1 s.
 //! `cargo bench --bench scale -- CASE..` runs only the named cases (e.g.
-//! `bent_start:500`; the kinds are in `run_case`). The `step_cables` cases
+//! `bent_start:500`; `-- --help` lists the kinds). The `step_cables` cases
 //! print the cost of one step of multi-section robots with up to 12 cables
 //! (it should grow linearly in guiders and in cables). Asserts nothing:
 //! time is noisy on a shared machine.
@@ -203,16 +203,61 @@ fn run_case(case: &str) {
     }
 }
 
+/// The kinds of case of [`run_case`] that take a guider count.
+const COUNT_KINDS: &[&str] = &[
+    "run_standing",
+    "run_hanging",
+    "run_straight",
+    "standing_start",
+    "hanging_start",
+    "bent_start",
+    "bent_start_dense",
+];
+
+/// The command line, and the `--bench` that cargo passes to a
+/// `harness = false` bench (ignored).
+#[derive(clap::Parser)]
+#[command(name = "scale", about = "Memory and start-up time of long chains")]
+struct Args {
+    /// Cases to run (default: the list in `main`): KIND:GUIDERS with KIND
+    /// one of run_standing, run_hanging, run_straight, standing_start,
+    /// hanging_start, bent_start, bent_start_dense; or
+    /// step_cables:SECTIONSxGUIDERSxCABLES.
+    #[arg(value_name = "CASE", value_parser = case_name)]
+    cases: Vec<String>,
+    /// Passed by `cargo bench`; ignored.
+    #[arg(long, hide = true)]
+    bench: bool,
+}
+
+/// A case as [`run_case`] reads it, checked before a child process runs it.
+fn case_name(s: &str) -> Result<String, String> {
+    let count = |v: &str| v.parse::<usize>().is_ok_and(|n| n >= 1);
+    let ok = match s.split_once(':') {
+        Some(("step_cables", dims)) => {
+            let d: Vec<&str> = dims.split('x').collect();
+            d.len() == 3 && d.iter().all(|v| count(v))
+        }
+        Some((kind, n)) => COUNT_KINDS.contains(&kind) && count(n),
+        None => false,
+    };
+    if ok {
+        Ok(s.to_owned())
+    } else {
+        Err(format!(
+            "expected KIND:GUIDERS (KIND one of {}) or step_cables:SECTIONSxGUIDERSxCABLES, counts ≥ 1",
+            COUNT_KINDS.join(", ")
+        ))
+    }
+}
+
 fn main() {
     if let Ok(case) = std::env::var(CASE_VAR) {
         run_case(&case);
         return;
     }
     // `cargo bench --bench scale -- CASE..` runs only the named cases.
-    let named: Vec<String> = std::env::args()
-        .skip(1)
-        .filter(|a| !a.starts_with("--"))
-        .collect();
+    let Args { cases: named, .. } = clap::Parser::parse();
     let cases: Vec<String> = if named.is_empty() {
         [
             "run_straight:2000",

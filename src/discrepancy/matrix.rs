@@ -65,72 +65,89 @@ pub const OUT_OF_LIBRARY: &[&str] = &[
     "torsional_stiffness=0.05",
 ];
 
-/// The matrix's settings.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// The kinds of case `--only` may name.
+pub const KINDS: &[&str] = &[
+    "single", "pair", "triple", "null", "out", "term", "wall", "speed",
+];
+
+/// The matrix's settings: the flags of `cargo bench --bench discrepancy`
+/// (clap) and the JSON the Python package passes (serde; a missing key
+/// takes its default).
+///
+/// The doc comment of each field is its `--help` text. The defaults are
+/// clap's alone: [`MatrixOptions::default`] is what no arguments parse to.
+#[derive(clap::Args, Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct MatrixOptions {
-    /// Built-in scenario names (default [`SCENARIOS`]).
+    /// Built-in scenario names, comma-separated (default: every built-in
+    /// paper scenario and excite).
+    // The default is SCENARIOS.
+    #[arg(long, value_name = "NAMES", value_delimiter = ',', default_values = SCENARIOS, hide_default_value = true)]
     pub scenarios: Vec<String>,
-    /// Seeds 1..=seeds per noise level (default 5).
+    /// Seeds 1..=N per noise level.
+    #[arg(long, value_name = "N", default_value_t = 5)]
     pub seeds: u64,
-    /// Position noise levels, m (default 0.0003 and 0.001).
+    /// Position noise levels, m, comma-separated.
+    #[arg(long, value_name = "M", value_delimiter = ',', default_values_t = [3e-4, 1e-3])]
     pub noise: Vec<f64>,
-    /// Random pairs per scenario, noise level and seed (default 6).
+    /// Random pairs per scenario, noise level and seed.
+    #[arg(long, value_name = "N", default_value_t = 6)]
     pub pairs: usize,
-    /// Random triples per scenario, noise level and seed (default 3).
+    /// Random triples per scenario, noise level and seed.
+    #[arg(long, value_name = "N", default_value_t = 3)]
     pub triples: usize,
-    /// Only these kinds of case: `single`, `pair`, `triple`, `null`, `out`,
-    /// `term`, `wall` (and `speed`, which the bench alone runs); empty: all.
+    /// Only these kinds of case, comma-separated (`speed` the bench alone
+    /// runs; default: all).
+    #[arg(long, value_name = "KINDS", value_delimiter = ',', value_parser = clap::builder::PossibleValuesParser::new(KINDS))]
     pub only: Vec<String>,
-    /// A step for truth and fits alike, s (with ROS2); default: the
-    /// scenario's own step and integrator.
+    /// A step for truth and fits alike, s (with ROS2; default: the
+    /// scenario's own step and integrator).
+    #[arg(long, value_name = "S")]
     pub dt: Option<f64>,
     /// Worker threads of each workflow run (the result does not depend on it).
+    #[arg(long, value_name = "N", default_value_t = 2)]
     pub threads: usize,
 }
 
 impl Default for MatrixOptions {
+    /// No arguments: clap's defaults, the only ones written down.
     fn default() -> Self {
-        Self {
-            scenarios: SCENARIOS.iter().map(|s| s.to_string()).collect(),
-            seeds: 5,
-            noise: vec![3e-4, 1e-3],
-            pairs: 6,
-            triples: 3,
-            only: Vec::new(),
-            dt: None,
-            threads: 2,
-        }
+        use clap::{Args, FromArgMatches};
+        let matches = Self::augment_args(clap::Command::new("matrix"))
+            .try_get_matches_from(["matrix"])
+            .expect("the matrix options parse from no arguments");
+        Self::from_arg_matches(&matches).expect("the matrix's defaults fill its options")
     }
 }
 
+/// The command line of `cargo bench --bench discrepancy`: the matrix's
+/// options and the `--bench` that cargo passes to a `harness = false`
+/// bench, accepted and ignored.
+#[derive(clap::Parser, Debug)]
+#[command(
+    name = "discrepancy",
+    about = "The hidden-effect matrix of the discrepancy workflow, and its speed"
+)]
+struct BenchArgs {
+    #[command(flatten)]
+    options: MatrixOptions,
+    /// Passed by `cargo bench`; ignored.
+    #[arg(long, hide = true)]
+    bench: bool,
+}
+
 impl MatrixOptions {
-    /// `--scenarios a,b`, `--seeds N`, `--noise a,b` (m), `--pairs N`,
-    /// `--triples N`, `--only kinds`, `--dt S`, `--threads N`; anything else
-    /// is skipped (the bench harness passes flags of its own). A value that
-    /// does not parse keeps the default.
-    pub fn from_args(v: &[String]) -> Self {
-        let mut a = Self::default();
-        let mut i = 0;
-        while i < v.len() {
-            let val = v.get(i + 1).cloned().unwrap_or_default();
-            match v[i].as_str() {
-                "--scenarios" => a.scenarios = val.split(',').map(String::from).collect(),
-                "--seeds" => a.seeds = val.parse().unwrap_or(5),
-                "--noise" => a.noise = val.split(',').filter_map(|x| x.parse().ok()).collect(),
-                "--pairs" => a.pairs = val.parse().unwrap_or(6),
-                "--triples" => a.triples = val.parse().unwrap_or(3),
-                "--only" => a.only = val.split(',').map(String::from).collect(),
-                "--dt" => a.dt = val.parse().ok(),
-                "--threads" => a.threads = val.parse().unwrap_or(2),
-                _ => {
-                    i += 1;
-                    continue;
-                }
-            }
-            i += 2;
-        }
-        a
+    /// The options of a bench's command line (`args` begins with the
+    /// program's name). A value that does not parse, an unknown flag or an
+    /// unknown kind of case is an error that names the flag and what it
+    /// expects (`clap::Error::exit` prints it).
+    pub fn from_bench_args<I, T>(args: I) -> Result<Self, clap::Error>
+    where
+        I: IntoIterator<Item = T>,
+        T: Into<std::ffi::OsString> + Clone,
+    {
+        use clap::Parser;
+        BenchArgs::try_parse_from(args).map(|a| a.options)
     }
 
     /// Whether cases of kind `k` are run.
@@ -869,6 +886,98 @@ pub fn summary_text(scores: &Scores, elapsed_s: f64) -> String {
 
 #[cfg(test)]
 mod tests {
+    // The options' parsing.
+
+    fn bench(args: &[&str]) -> Result<MatrixOptions, clap::Error> {
+        MatrixOptions::from_bench_args(std::iter::once("discrepancy").chain(args.iter().copied()))
+    }
+
+    #[test]
+    fn the_defaults_are_the_documented_ones() {
+        let d = MatrixOptions::default();
+        assert_eq!(d.scenarios, SCENARIOS);
+        assert_eq!(d.seeds, 5);
+        assert_eq!(d.noise, [3e-4, 1e-3]);
+        assert_eq!((d.pairs, d.triples, d.threads), (6, 3, 2));
+        assert!(d.only.is_empty());
+        assert_eq!(d.dt, None);
+        // No flags, and cargo's `--bench` alone, are the defaults.
+        assert_eq!(bench(&[]).expect("no flags"), d);
+        assert_eq!(bench(&["--bench"]).expect("--bench"), d);
+    }
+
+    #[test]
+    fn every_flag_reaches_its_field() {
+        let o = bench(&[
+            "--scenarios",
+            "fig6b,excite",
+            "--seeds",
+            "2",
+            "--noise",
+            "0.001",
+            "--pairs",
+            "1",
+            "--triples",
+            "0",
+            "--only",
+            "single,null",
+            "--dt",
+            "0.005",
+            "--threads",
+            "4",
+            "--bench",
+        ])
+        .expect("parses");
+        assert_eq!(
+            o,
+            MatrixOptions {
+                scenarios: vec!["fig6b".into(), "excite".into()],
+                seeds: 2,
+                noise: vec![1e-3],
+                pairs: 1,
+                triples: 0,
+                only: vec!["single".into(), "null".into()],
+                dt: Some(0.005),
+                threads: 4,
+            }
+        );
+    }
+
+    /// A bad value is an error naming the flag and the value, not the
+    /// default kept.
+    #[test]
+    fn a_bad_value_is_refused_with_the_flag_named() {
+        for (args, flag, value) in [
+            (&["--seeds", "five"][..], "--seeds <N>", "five"),
+            (&["--noise", "0.001,1mm"], "--noise <M>", "1mm"),
+            (&["--dt", "fast"], "--dt <S>", "fast"),
+            (&["--threads", "1.5"], "--threads <N>", "1.5"),
+            (&["--only", "singles"], "--only <KINDS>", "singles"),
+        ] {
+            let e = bench(args).expect_err("a bad value");
+            let msg = e.to_string();
+            assert!(msg.contains(flag) && msg.contains(value), "{args:?}: {msg}");
+        }
+        let msg = bench(&["--only", "singles"])
+            .expect_err("bad kind")
+            .to_string();
+        assert!(msg.contains("single, pair"), "the kinds are listed: {msg}");
+        let e = bench(&["--seed", "3"]).expect_err("an unknown flag");
+        assert_eq!(e.kind(), clap::error::ErrorKind::UnknownArgument);
+    }
+
+    /// The Python package's JSON: a missing key takes its default, and the
+    /// defaults round-trip.
+    #[test]
+    fn the_json_form_keeps_its_defaults() {
+        let d = MatrixOptions::default();
+        let back: MatrixOptions =
+            serde_json::from_str(&serde_json::to_string(&d).expect("to JSON")).expect("from JSON");
+        assert_eq!(back, d);
+        let o: MatrixOptions = serde_json::from_str(r#"{"seeds": 2}"#).expect("from JSON");
+        assert_eq!(o, MatrixOptions { seeds: 2, ..d });
+    }
+
     use super::*;
 
     fn cal(scenario: &str, traced: usize) -> Calibration {
