@@ -2,11 +2,11 @@
 //! file per command group. `main.rs` parses [`Cli`] and hands it to [`run`];
 //! everything here returns `anyhow` errors, which `main.rs` prints.
 //!
-//! - [`simulate`]: `simulate` (and the `--formulation` / `--integrator` values).
-//! - [`statics`]: `statics`.
-//! - [`check`]: `check` and `scenarios`.
-//! - [`snapshot`]: `snapshot`.
-//! - [`hw`]: `hw probe`, `hw stop`.
+//! - `simulate.rs`: `simulate` (and the `--formulation` / `--integrator` values).
+//! - `statics.rs`: `statics`.
+//! - `check.rs`: `check` and `scenarios`.
+//! - `snapshot.rs`: `snapshot`.
+//! - `hw.rs`: `hw probe`, `hw stop`.
 //!
 //! `app` takes [`srcbot::app::AppOptions`], `rrd` the library's
 //! [`srcbot::rr::cli::RrdCommand`], and `discrepancy`, `synth` and
