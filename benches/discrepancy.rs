@@ -69,7 +69,7 @@ fn main() {
         let out = run_workflow(&sc, &m, &opts, &|_, _, _| {}).expect("workflow");
         println!(
             "SPEED fig6b 15 s at dt = {} s, whole library, {} threads: {:.1} s wall, {} simulations ({}); target ≤ 10 s",
-            sc.sim.dt,
+            sc.sim.integration.dt,
             a.threads,
             t.elapsed().as_secs_f64(),
             out.simulations,
@@ -101,7 +101,7 @@ fn main() {
         walls.sort_by(f64::total_cmp);
         println!(
             "SPEED fig6b 15 s at dt = {} s, library and dictionary, {} threads: median {:.1} s wall of 5 ({:?}; last: {last}); target ≤ 20 s",
-            sc.sim.dt, a.threads, walls[2], walls
+            sc.sim.integration.dt, a.threads, walls[2], walls
         );
     }
     let started = Instant::now();

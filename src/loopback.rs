@@ -511,7 +511,7 @@ fn export_scenario(
     sc.name = format!("{} (measured run)", nominal.name);
     sc.description = "forces commanded by the hardware bridge, cycle by cycle".into();
     sc.sim.duration = secs(last.t, origin);
-    sc.actuation = on_step_grid(actuation_of(rows, origin), sc.sim.dt, sc.sim.duration);
+    sc.actuation = on_step_grid(actuation_of(rows, origin), sc.sim.integration.dt, sc.sim.duration);
     sc.external.clear();
     sc.lock.clear();
     sc.sim.initial = InitialCondition::Gravity;
@@ -775,7 +775,7 @@ mod tests {
             assert!((t - want).abs() < 1e-12, "{times:?}");
         }
         let mut sc = crate::sim::Scenario::empty("grid");
-        sc.sim.dt = 0.01;
+        sc.sim.integration.dt = 0.01;
         sc.sim.duration = 0.995;
         sc.actuation = g;
         let text = sc.to_toml().expect("toml");

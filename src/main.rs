@@ -574,8 +574,8 @@ fn run(cli: Cli) -> Result<()> {
             srcbot::outln!(
                 "{c}  model: {}, integrator {} at dt = {} s, {} s, start: {}",
                 model.formulation().name(),
-                s.sim.integrator.name(),
-                srcbot::text::num(s.sim.dt),
+                s.sim.integration.integrator.name(),
+                srcbot::text::num(s.sim.integration.dt),
                 srcbot::text::num(s.sim.duration),
                 initial_name(s.sim.initial)
             )?;
@@ -679,10 +679,10 @@ fn simulate(
         sc.model.formulation = f;
     }
     if let Some(dt) = dt {
-        sc.sim.dt = dt;
+        sc.sim.integration.dt = dt;
     }
     if let Some(i) = integrator {
-        sc.sim.integrator = i;
+        sc.sim.integration.integrator = i;
     }
     if let Some(d) = duration {
         if !(d.is_finite() && d >= 0.0) {
@@ -699,8 +699,8 @@ fn simulate(
     // A step count too large for the options is the options' fault: name
     // them, not the file's keys.
     if (duration.is_some() || dt.is_some())
-        && sc.sim.dt > 0.0
-        && sc.sim.duration / sc.sim.dt > sim::run::MAX_STEPS as f64
+        && sc.sim.integration.dt > 0.0
+        && sc.sim.duration / sc.sim.integration.dt > sim::run::MAX_STEPS as f64
     {
         let flag = match (duration, dt) {
             (Some(d), None) => format!("--duration {}", srcbot::text::num(d)),
@@ -708,14 +708,14 @@ fn simulate(
             (d, s) => format!(
                 "--duration {} with --dt {}",
                 srcbot::text::num(d.unwrap_or(sc.sim.duration)),
-                srcbot::text::num(s.unwrap_or(sc.sim.dt))
+                srcbot::text::num(s.unwrap_or(sc.sim.integration.dt))
             ),
         };
         bail!(
             "{flag}: at dt = {} s for {} s, dt and duration give {} steps: expected at most {} (a larger --dt or a shorter --duration)",
-            srcbot::text::num(sc.sim.dt),
+            srcbot::text::num(sc.sim.integration.dt),
             srcbot::text::num(sc.sim.duration),
-            srcbot::text::num(sc.sim.duration / sc.sim.dt),
+            srcbot::text::num(sc.sim.duration / sc.sim.integration.dt),
             srcbot::text::num(sim::run::MAX_STEPS as f64)
         );
     }

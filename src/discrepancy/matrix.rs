@@ -145,8 +145,8 @@ impl MatrixOptions {
         if let Some(dt) = self.dt {
             // Identification, not integrator accuracy, is under test: truth
             // and fits share the coarser step and ROS2.
-            sc.sim.dt = dt;
-            sc.sim.integrator = IntegratorKind::Ros2;
+            sc.sim.integration.dt = dt;
+            sc.sim.integration.integrator = IntegratorKind::Ros2;
         }
         Some(sc)
     }
@@ -691,7 +691,7 @@ pub const WALL_STIFFNESS: f64 = 300.0;
 pub fn wall_measurement(sc: &Scenario, noise: f64, seed: u64) -> Option<(Measured, f64)> {
     use rand_distr::{Distribution, Normal};
     let model = sc.model().ok()?;
-    let dt = sc.sim.dt;
+    let dt = sc.sim.integration.dt;
     let steps = (sc.sim.duration / dt).round() as usize;
     let every = ((0.01 / dt).round() as usize).max(1);
     // The top guider's (t, position) samples and the first contact time.

@@ -38,12 +38,12 @@ pub mod terms;
 pub mod validate;
 
 pub use effects::{Effects, InputShaper};
-pub use integration_params::IntegrationParameters;
+pub use integration_params::{IntegrationParameters, SimSettings};
 pub use model::{
     Energy, ExternalForce, ExternalMoment, Inputs, Model, Observation, ParamError, Pose,
     SegmentObs, SimError, State, Workspace,
 };
-pub use params::{Formulation, InitialCondition, IntegratorKind, RobotParams, SimSettings};
+pub use params::{Formulation, InitialCondition, IntegratorKind, RobotParams};
 pub use runner::{Runner, Sampler, ScenarioRun};
 pub use scenario::{Scenario, ScenarioError};
 pub use statics::StaticSolver;

@@ -13,7 +13,8 @@ pub use super::integration_params::IntegrationParameters;
 use super::kinematics::DOF_PER_SEGMENT;
 use super::multibody::{CableTable, JointConsts, Loads, MbConsts, MbWorkspace};
 use super::paper::{PaperConsts, PaperWorkspace};
-use super::params::{Formulation, InitialCondition, IntegratorKind, RobotParams, SimSettings};
+use super::integration_params::SimSettings;
+use super::params::{Formulation, InitialCondition, IntegratorKind, RobotParams};
 use super::robot::{self, Layout};
 pub use super::state::{
     Energy, ExternalForce, ExternalMoment, Inputs, Observation, Pose, SegmentObs, State,
@@ -93,8 +94,9 @@ pub(super) struct MbScratch {
     pub(super) joint_forces: Vec<f64>,
     /// Per segment, the 4x4 stiffness K of its springs and engaged lock.
     pub(super) joint_stiffness: Vec<nalgebra::Matrix4<f64>>,
-    /// Per segment, the armature γhD + (γh)²K of the Rosenbrock-W matrix.
-    pub(super) armature: Vec<nalgebra::Matrix4<f64>>,
+    /// Per segment, the 4x4 stiffness-damping shift γhD + (γh)²K that the
+    /// Rosenbrock-W matrix W = M + γhD + (γh)²K adds to the joint inertia.
+    pub(super) stiffness_damping_shift: Vec<nalgebra::Matrix4<f64>>,
 }
 
 impl MbScratch {
@@ -103,7 +105,7 @@ impl MbScratch {
             bodies: MbWorkspace::new(n),
             joint_forces: vec![0.0; DOF_PER_SEGMENT * n],
             joint_stiffness: vec![nalgebra::Matrix4::zeros(); n],
-            armature: vec![nalgebra::Matrix4::zeros(); n],
+            stiffness_damping_shift: vec![nalgebra::Matrix4::zeros(); n],
         }
     }
 }
@@ -316,8 +318,8 @@ impl Model {
         Ok(Self {
             params,
             integration: IntegrationParameters {
-                integrator: settings.integrator.resolve(formulation),
-                ..IntegrationParameters::from(settings)
+                integrator: settings.integration.integrator.resolve(formulation),
+                ..settings.integration
             },
             layout,
             dynamics,

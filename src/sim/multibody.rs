@@ -347,8 +347,9 @@ fn cholesky_inverse4(d: &[[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
 }
 
 /// One body's step of the articulated-body recursion: from its articulated
-/// inertia `ia` and motion subspace `s` (plus a joint-space armature `arm`),
-/// W = Iᴬ S L⁻ᵀ and L⁻¹ with L Lᵀ = Sᵀ Iᴬ S + arm, and the inertia it
+/// inertia `ia` and motion subspace `s` (plus a joint-space shift `shift`,
+/// the Rosenbrock-W matrix's γhD + (γh)²K), W = Iᴬ S L⁻ᵀ and L⁻¹ with
+/// L Lᵀ = Sᵀ Iᴬ S + shift, and the inertia it
 /// passes to its parent, Iᴬ − W Wᵀ: entry (a, b) and (b, a) of W Wᵀ are the
 /// same products in the same order, so it is exactly symmetric (an
 /// antisymmetric rounding part would otherwise grow from body to body,
@@ -357,7 +358,7 @@ fn cholesky_inverse4(d: &[[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
 fn articulate(
     ia: &Matrix6<f64>,
     s: &Matrix6x4<f64>,
-    arm: Option<&Matrix4<f64>>,
+    shift: Option<&Matrix4<f64>>,
 ) -> (Matrix6x4<f64>, Matrix4<f64>, Matrix6<f64>) {
     // Fixed-size column-major arrays (nalgebra's storage order), so that the
     // loops below unroll without bounds checks.
@@ -373,7 +374,7 @@ fn articulate(
             }
         }
     }
-    // D = Sᵀ U (+ armature), lower triangle, d[col][row].
+    // D = Sᵀ U (+ shift), lower triangle, d[col][row].
     let mut d = [[0.0f64; 4]; 4];
     for j in 0..4 {
         for i in j..4 {
@@ -384,10 +385,10 @@ fn articulate(
             d[j][i] = acc;
         }
     }
-    if let Some(arm) = arm {
+    if let Some(shift) = shift {
         for j in 0..4 {
             for i in j..4 {
-                d[j][i] += arm[(i, j)];
+                d[j][i] += shift[(i, j)];
             }
         }
     }
@@ -962,10 +963,11 @@ impl MbWorkspace {
         }
     }
 
-    /// Factor W = M(q) + diag(arm) at the q of the last `kinematics` call:
-    /// articulated inertias with armature (the `M + γhD + γ²h²K` of the
-    /// Rosenbrock-W step).
-    pub fn factor_w(&mut self, c: &MbConsts, arm: &[Matrix4<f64>]) {
+    /// Factor W = M(q) + shift at the q of the last `kinematics` call, with
+    /// `shift` the per-segment stiffness-damping shift γhD + γ²h²K:
+    /// articulated inertias with each joint's shift added (the
+    /// `M + γhD + γ²h²K` of the Rosenbrock-W step).
+    pub fn factor_w(&mut self, c: &MbConsts, shift: &[Matrix4<f64>]) {
         let n = self.bodies.len();
         let mut child: Option<Matrix6<f64>> = None;
         for i in (0..n).rev() {
@@ -974,7 +976,7 @@ impl MbWorkspace {
             if let Some(ch) = child {
                 ia += ch;
             }
-            let (w, linv, proj) = articulate(&ia, &b.s, Some(&arm[i]));
+            let (w, linv, proj) = articulate(&ia, &b.s, Some(&shift[i]));
             child = Some(proj);
             self.wf[i] = WFactor { s: b.s, w, linv };
         }
@@ -1154,7 +1156,7 @@ mod tests {
 
     /// Inverse dynamics and the ABA agree: the generalised force F of
     /// `generalised_force` solved with the mass matrix (the W factorisation
-    /// with zero armature) is the ABA's q̈. Both are exact O(n) forms of the
+    /// with zero stiffness-damping shift) is the ABA's q̈. Both are exact O(n) forms of the
     /// same equations, so the tolerance is rounding: 1e-9 of the largest q̈.
     #[test]
     fn inverse_dynamics_matches_the_aba() {

@@ -346,37 +346,3 @@ pub enum InitialCondition {
 /// 5-guider robot take hours; more is a mistyped dt or duration, and would
 /// otherwise run for days or wrap the step counter.
 pub const MAX_STEPS: u64 = 1_000_000_000;
-
-/// The `[sim]` table of a scenario: the integration settings a model is
-/// compiled with ([`crate::sim::IntegrationParameters`]) and the length and
-/// start of a run.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SimSettings {
-    /// Fixed step (ROS2, ROS2x, ROS34PW2, RK4) or output interval (DOPRI5), s (default 0.001).
-    pub dt: f64,
-    /// Length of a scripted run, s (default 15).
-    pub duration: f64,
-    /// Integrator (default `auto`: `ros34pw2` for multibody, `ros2` for paper).
-    pub integrator: IntegratorKind,
-    /// Relative tolerance of the adaptive solver (default 1e-8).
-    pub rtol: f64,
-    /// Absolute tolerance of the adaptive solver, in the state's units
-    /// (default 1e-10).
-    pub atol: f64,
-    /// Initial condition (default `gravity`).
-    pub initial: InitialCondition,
-}
-
-impl Default for SimSettings {
-    fn default() -> Self {
-        Self {
-            dt: 1e-3,
-            duration: 15.0,
-            integrator: IntegratorKind::Auto,
-            rtol: 1e-8,
-            atol: 1e-10,
-            initial: InitialCondition::Gravity,
-        }
-    }
-}

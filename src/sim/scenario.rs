@@ -8,7 +8,8 @@ use super::effects::Effects;
 use super::model::{
     ExternalForce, ExternalMoment, Inputs, Model, ParamError, validate_robot, validate_settings,
 };
-use super::params::{Formulation, InitialCondition, RobotParams, SimSettings};
+use super::integration_params::SimSettings;
+use super::params::{Formulation, InitialCondition, RobotParams};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -543,7 +544,7 @@ impl Scenario {
                     ),
                 );
             }
-            if span && e.t_end - e.t_start < self.sim.dt * (1.0 - DT_SLACK) {
+            if span && e.t_end - e.t_start < self.sim.integration.dt * (1.0 - DT_SLACK) {
                 return err(
                     "external",
                     i,
@@ -553,7 +554,7 @@ impl Scenario {
                         i + 1,
                         crate::text::num(e.t_start),
                         crate::text::num(e.t_end),
-                        crate::text::num(self.sim.dt)
+                        crate::text::num(self.sim.integration.dt)
                     ),
                 );
             }
@@ -623,7 +624,7 @@ impl Scenario {
         t: f64,
         last: f64,
     ) -> Option<String> {
-        let (dt, end) = (self.sim.dt, self.sim.duration);
+        let (dt, end) = (self.sim.integration.dt, self.sim.duration);
         if t > end {
             return Some(format!(
                 "{what} {entry}: {key} = {} s is after the run's end (sim.duration = {} s), so it would act on no step: expected a time from 0 to {} s",

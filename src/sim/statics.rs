@@ -300,7 +300,8 @@ impl Equations for StaticEquations<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::params::{Formulation, RobotParams, SimSettings};
+    use crate::sim::integration_params::SimSettings;
+    use crate::sim::params::{Formulation, RobotParams};
     use crate::sim::solve::scaled_max_norm;
     use crate::sim::state::ExternalForce;
 

@@ -16,8 +16,8 @@ struct MbSystem<'a> {
     joint_forces: &'a mut Vec<f64>,
     /// Per-segment stiffness in the W matrix: springs and locks.
     joint_stiffness: &'a mut Vec<nalgebra::Matrix4<f64>>,
-    /// Per-segment armature γhD + (γh)²K of the W matrix.
-    armature: &'a mut Vec<nalgebra::Matrix4<f64>>,
+    /// Per-segment stiffness-damping shift γhD + (γh)²K of the W matrix.
+    stiffness_damping_shift: &'a mut Vec<nalgebra::Matrix4<f64>>,
 }
 
 impl System for MbSystem<'_> {
@@ -29,7 +29,7 @@ impl System for MbSystem<'_> {
             .accel(self.c, q, v, self.loads, self.joint_forces, a);
     }
     fn factor_w(&mut self, gh: f64) {
-        for (i, a) in self.armature.iter_mut().enumerate() {
+        for (i, a) in self.stiffness_damping_shift.iter_mut().enumerate() {
             let (k, d) = self.c.rates(i, &self.loads.locks[i]);
             // Springs and locks only: the cable's geometric stiffness was tried
             // here and left out (no accuracy gain on Fig 6(b), 60% more cost).
@@ -43,7 +43,7 @@ impl System for MbSystem<'_> {
                 a[(j, j)] += gh * d[j];
             }
         }
-        self.ws.factor_w(self.c, self.armature);
+        self.ws.factor_w(self.c, self.stiffness_damping_shift);
     }
     fn solve_w(&mut self, rhs: &mut [f64]) {
         self.ws.solve_w(rhs);
@@ -129,7 +129,7 @@ pub fn step(
                 ws: &mut scratch.bodies,
                 joint_forces: &mut scratch.joint_forces,
                 joint_stiffness: &mut scratch.joint_stiffness,
-                armature: &mut scratch.armature,
+                stiffness_damping_shift: &mut scratch.stiffness_damping_shift,
             };
             advance(
                 model,

@@ -2,7 +2,8 @@
 //! compiled. Each error names the file key, the value and what was expected.
 
 use super::error::ParamError;
-use super::params::{MAX_STEPS, RobotParams, SimSettings};
+use super::integration_params::SimSettings;
+use super::params::{MAX_STEPS, RobotParams};
 use super::robot;
 
 fn check(key: &str, v: f64, ok: bool, expected: &str) -> Result<(), ParamError> {
@@ -246,8 +247,8 @@ fn check_magnitude(table: &str, name: &str, v: f64) -> Result<(), ParamError> {
 pub fn validate_settings(s: &SimSettings) -> Result<(), ParamError> {
     check(
         "sim.dt",
-        s.dt,
-        s.dt > 0.0 && s.dt <= 0.1,
+        s.integration.dt,
+        s.integration.dt > 0.0 && s.integration.dt <= 0.1,
         "a step in s, in (0, 0.1]",
     )?;
     check(
@@ -256,13 +257,13 @@ pub fn validate_settings(s: &SimSettings) -> Result<(), ParamError> {
         s.duration >= 0.0,
         "a duration in s, ≥ 0",
     )?;
-    let steps = s.duration / s.dt;
+    let steps = s.duration / s.integration.dt;
     if steps > MAX_STEPS as f64 {
         return Err(ParamError {
             key: "sim.dt".into(),
             value: format!(
                 "{} s with sim.duration = {} s",
-                crate::text::num(s.dt),
+                crate::text::num(s.integration.dt),
                 crate::text::num(s.duration)
             ),
             expected: format!(
@@ -274,10 +275,10 @@ pub fn validate_settings(s: &SimSettings) -> Result<(), ParamError> {
     }
     check(
         "sim.rtol",
-        s.rtol,
-        s.rtol > 0.0 && s.rtol < 1.0,
+        s.integration.rtol,
+        s.integration.rtol > 0.0 && s.integration.rtol < 1.0,
         "a tolerance in (0, 1)",
     )?;
-    check("sim.atol", s.atol, s.atol > 0.0, "a positive tolerance")?;
+    check("sim.atol", s.integration.atol, s.integration.atol > 0.0, "a positive tolerance")?;
     Ok(())
 }

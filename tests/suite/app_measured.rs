@@ -29,7 +29,7 @@ use srcbot::sim::scenario::builtin;
 fn case() -> Scenario {
     let mut sc = builtin("excite").expect("built-in excite");
     sc.sim.duration = 3.0;
-    sc.sim.dt = 0.002;
+    sc.sim.integration.dt = 0.002;
     sc
 }
 
@@ -644,7 +644,7 @@ fn a_sample_on_a_step_end_is_compared_in_the_app_as_in_the_report() {
         ..SynthOptions::default()
     };
     let mut m = synth(&sc, &opts).expect("synth");
-    let dt = sc.sim.dt;
+    let dt = sc.sim.integration.dt;
     for (k, t) in m.times.iter_mut().enumerate() {
         *t = (5 * k) as f64 * dt;
     }

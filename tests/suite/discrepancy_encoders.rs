@@ -21,8 +21,8 @@ const SIGMA: f64 = 3e-5;
 #[test]
 fn jittering_encoders_name_a_softer_robot() {
     let mut sc = builtin("spatial_a").expect("spatial_a is built in");
-    sc.sim.dt = 0.002;
-    sc.sim.integrator = srcbot::sim::IntegratorKind::Ros2;
+    sc.sim.integration.dt = 0.002;
+    sc.sim.integration.integrator = srcbot::sim::IntegratorKind::Ros2;
     let opts = SynthOptions {
         effects: Effects {
             stiffness_scale: [0.8, 0.8],

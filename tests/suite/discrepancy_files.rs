@@ -159,7 +159,7 @@ fn cli_synth_then_discrepancy_writes_the_report() {
     let dir = std::env::temp_dir().join(format!("srcbot-disc-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let mut sc = builtin("excite").unwrap();
-    sc.sim.dt = 0.002;
+    sc.sim.integration.dt = 0.002;
     let scen = dir.join("excite.toml");
     std::fs::write(&scen, sc.to_toml().unwrap()).unwrap();
     let csv = dir.join("m.csv");

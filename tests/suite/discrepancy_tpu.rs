@@ -17,8 +17,8 @@ use srcbot::sim::scenario::builtin;
 
 fn scenario() -> srcbot::sim::Scenario {
     let mut sc = builtin("excite").expect("excite is built in");
-    sc.sim.dt = 0.002;
-    sc.sim.integrator = srcbot::sim::IntegratorKind::Ros2;
+    sc.sim.integration.dt = 0.002;
+    sc.sim.integration.integrator = srcbot::sim::IntegratorKind::Ros2;
     sc
 }
 

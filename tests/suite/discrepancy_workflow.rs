@@ -31,9 +31,9 @@ const SEEDS: [u64; 3] = [11, 12, 13];
 
 fn scenario() -> srcbot::sim::Scenario {
     let mut sc = builtin("excite").expect("excite is built in");
-    sc.sim.dt = 0.002;
+    sc.sim.integration.dt = 0.002;
     // ROS2 (half the cost of the default ROS34PW2) on both sides.
-    sc.sim.integrator = srcbot::sim::IntegratorKind::Ros2;
+    sc.sim.integration.integrator = srcbot::sim::IntegratorKind::Ros2;
     sc
 }
 
@@ -201,7 +201,7 @@ fn null_data_gives_agreement() {
 fn indistinguishable_effects_are_reported_as_equivalent() {
     let mut sc = srcbot::sim::Scenario::empty("loading_only");
     sc.sim.duration = 3.0;
-    sc.sim.dt = 0.002;
+    sc.sim.integration.dt = 0.002;
     sc.actuation = vec![
         srcbot::sim::scenario::Actuation {
             t: 0.3,
@@ -250,8 +250,8 @@ fn indistinguishable_effects_are_reported_as_equivalent() {
 /// accuracy, is under test), top guider at 100 Hz with 0.5 mm noise.
 fn fig6b() -> srcbot::sim::Scenario {
     let mut sc = builtin("fig6b").expect("fig6b is built in");
-    sc.sim.dt = 0.002;
-    sc.sim.integrator = srcbot::sim::IntegratorKind::Ros2;
+    sc.sim.integration.dt = 0.002;
+    sc.sim.integration.integrator = srcbot::sim::IntegratorKind::Ros2;
     sc
 }
 
@@ -552,8 +552,8 @@ fn the_report_does_not_depend_on_threads() {
 #[test]
 fn an_effect_without_trace_is_not_testable() {
     let mut sc = builtin("load_30deg_top").expect("built in");
-    sc.sim.dt = 0.002;
-    sc.sim.integrator = srcbot::sim::IntegratorKind::Ros2;
+    sc.sim.integration.dt = 0.002;
+    sc.sim.integration.integrator = srcbot::sim::IntegratorKind::Ros2;
     let fx = Effects {
         actuation_delay: 0.03,
         ..Effects::default()
@@ -650,8 +650,8 @@ fn register_fits_the_camera_frame() {
 #[test]
 fn a_parameter_the_run_never_moves_hides_no_other() {
     let mut sc = builtin("inplane_a").expect("built in");
-    sc.sim.dt = 0.002;
-    sc.sim.integrator = srcbot::sim::IntegratorKind::Ros2;
+    sc.sim.integration.dt = 0.002;
+    sc.sim.integration.integrator = srcbot::sim::IntegratorKind::Ros2;
     let fx = Effects {
         cable_moment_arm: [1.0, 0.9, 0.9],
         ..Effects::default()

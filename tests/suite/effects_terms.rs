@@ -139,7 +139,7 @@ fn linear_and_velocity_terms_are_stiffness_and_damping() {
             let go = |fx: &Effects| {
                 let mut sc = builtin("fig6b").unwrap();
                 sc.sim.duration = 3.0;
-                sc.sim.dt = dt;
+                sc.sim.integration.dt = dt;
                 sc.effects = fx.clone();
                 run(&sc.model().unwrap(), &sc, (0.05 / dt).round() as u64).unwrap()
             };
@@ -177,7 +177,7 @@ fn a_force_term_is_an_external_push_from_its_time_on() {
     assert_eq!(a.observations, b.observations);
     // Before 8 s the term does nothing.
     let plain = run(&sc.model().unwrap(), &sc, 50).unwrap();
-    let before = (8.0 / sc.sim.dt / 50.0) as usize;
+    let before = (8.0 / sc.sim.integration.dt / 50.0) as usize;
     assert_eq!(a.observations[..before], plain.observations[..before]);
 }
 

@@ -3,8 +3,8 @@
 
 use srcbot::sim::run::{run, step_count};
 use srcbot::sim::{
-    ExternalForce, Formulation, Inputs, IntegratorKind, Model, Observation, RobotParams, Scenario,
-    SimSettings, State, step,
+    ExternalForce, Formulation, Inputs, IntegrationParameters, IntegratorKind, Model, Observation,
+    RobotParams, Scenario, SimSettings, State, step,
 };
 
 fn no_gravity() -> RobotParams {
@@ -331,13 +331,13 @@ fn energy_is_conserved_without_damping() {
         damping_linear: 0.0,
         ..RobotParams::default()
     };
-    let settings = SimSettings {
+    let settings = IntegrationParameters {
         dt: 1e-3,
         integrator: IntegratorKind::Dopri5,
         rtol: 1e-11,
         atol: 1e-13,
-        ..SimSettings::default()
-    };
+    }
+    .settings();
     let m = Model::new(p, Formulation::Multibody, &settings).unwrap();
     let mut ws = m.workspace();
     let mut s = bent_state(&m);
@@ -360,13 +360,13 @@ fn energy_is_conserved_without_damping() {
 /// sampled every ms; tolerance 1e-10 of the energy for the solver's error).
 #[test]
 fn damping_never_adds_energy() {
-    let settings = SimSettings {
+    let settings = IntegrationParameters {
         dt: 1e-3,
         integrator: IntegratorKind::Dopri5,
         rtol: 1e-10,
         atol: 1e-12,
-        ..SimSettings::default()
-    };
+    }
+    .settings();
     let m = Model::new(RobotParams::default(), Formulation::Multibody, &settings).unwrap();
     let mut ws = m.workspace();
     let mut s = bent_state(&m);

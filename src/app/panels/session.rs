@@ -54,7 +54,7 @@ impl SessionPanel {
             }
         });
         if let Some(s) = self.replay.clone() {
-            let dt = s.scenario.sim.dt;
+            let dt = s.scenario.sim.integration.dt;
             ui.add(
                 egui::Slider::new(&mut self.scrub_step, 0..=s.end_step)
                     .text("step")
