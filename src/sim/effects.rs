@@ -383,15 +383,10 @@ impl Effects {
     /// its offset (m).
     pub fn measurement_isometry(&self) -> nalgebra::IsometryMatrix3<f64> {
         let f = &self.measurement_frame;
-        let (sx, cx) = f[3].sin_cos();
-        let (sy, cy) = f[4].sin_cos();
-        let (sz, cz) = f[5].sin_cos();
-        let rx = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, cx, -sx, 0.0, sx, cx);
-        let ry = nalgebra::Matrix3::new(cy, 0.0, sy, 0.0, 1.0, 0.0, -sy, 0.0, cy);
-        let rz = nalgebra::Matrix3::new(cz, -sz, 0.0, sz, cz, 0.0, 0.0, 0.0, 1.0);
+        let r = elementary_zyx(f[3], f[4], f[5]);
         nalgebra::IsometryMatrix3::from_parts(
             nalgebra::Translation3::new(f[0], f[1], f[2]),
-            nalgebra::Rotation3::from_matrix_unchecked(rz * ry * rx),
+            nalgebra::Rotation3::from_matrix_unchecked(r),
         )
     }
 
@@ -653,10 +648,32 @@ impl Effects {
         let (sy, cy) = self.base_tilt[1].sin_cos();
         let rx = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, cx, -sx, 0.0, sx, cx);
         let ry = nalgebra::Matrix3::new(cy, 0.0, sy, 0.0, 1.0, 0.0, -sy, 0.0, cy);
+        // Ry Rx as the product of the elementary rotations (not nalgebra's
+        // `Rotation3::from_euler_angles(x, y, 0)`: see `elementary_zyx`).
         let r = ry * rx;
         let v = r.transpose() * nalgebra::Vector3::from(g);
         [v.x, v.y, v.z]
     }
+}
+
+/// Rz(z) Ry(y) Rx(x) as the product of the three elementary rotations
+/// (nalgebra's 3x3 product, left to right).
+///
+/// Not nalgebra's `Rotation3::from_euler_angles(x, y, z)` (nalgebra 0.35,
+/// `geometry/rotation_specialization.rs`), which writes each entry of the
+/// same product as a closed form: the values are equal, but where an entry
+/// is zero the signs differ, e.g. its (1, 0) entry at z = 0 is
+/// sin z · cos y = −0 for cos y < 0 where the product gives +0 (the test
+/// below checks both over 10⁵ angle triples), and the results must not
+/// change by one bit.
+fn elementary_zyx(x: f64, y: f64, z: f64) -> nalgebra::Matrix3<f64> {
+    let (sx, cx) = x.sin_cos();
+    let (sy, cy) = y.sin_cos();
+    let (sz, cz) = z.sin_cos();
+    let rx = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, cx, -sx, 0.0, sx, cx);
+    let ry = nalgebra::Matrix3::new(cy, 0.0, sy, 0.0, 1.0, 0.0, -sy, 0.0, cy);
+    let rz = nalgebra::Matrix3::new(cz, -sz, 0.0, sz, cz, 0.0, 0.0, 0.0, 1.0);
+    rz * ry * rx
 }
 
 /// `segment_length` of every segment of `robot`, m (its sections', where it
@@ -857,5 +874,52 @@ mod tests {
         let (u0, u1) = first(dt / 4.0);
         assert!((u0 - 7.5).abs() < 1e-9, "{u0}");
         assert_eq!(u1, 10.0);
+    }
+    /// 10⁵ angle triples: uniform in (-π, π), one in six replaced by an
+    /// edge value (±0, ±π/2, ±π, a subnormal, the ±0.3 rad bound).
+    fn angle_triples() -> Vec<[f64; 3]> {
+        use rand::{Rng, SeedableRng};
+        let edges = [
+            0.0,
+            -0.0,
+            std::f64::consts::FRAC_PI_2,
+            -std::f64::consts::FRAC_PI_2,
+            std::f64::consts::PI,
+            -std::f64::consts::PI,
+            5e-324,
+            0.3,
+            -0.3,
+        ];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed);
+        (0..100_000)
+            .map(|_| {
+                std::array::from_fn(|_| {
+                    if rng.random_range(0..6) == 0 {
+                        edges[rng.random_range(0..edges.len())]
+                    } else {
+                        rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)
+                    }
+                })
+            })
+            .collect()
+    }
+
+    /// What `elementary_zyx`'s doc says of nalgebra's
+    /// `Rotation3::from_euler_angles`: equal values over [`angle_triples`]
+    /// (exact `==`), and yet a different sign of some zero entry for some
+    /// of them (reference: `elementary_zyx`; if the second assertion fails,
+    /// nalgebra's form agrees bit for bit and may replace it).
+    #[test]
+    fn nalgebra_euler_angles_differ_from_the_product_only_in_signed_zeros() {
+        let mut sign_only = 0;
+        for [x, y, z] in angle_triples() {
+            let ours = elementary_zyx(x, y, z);
+            let theirs = *nalgebra::Rotation3::from_euler_angles(x, y, z).matrix();
+            assert_eq!(ours, theirs, "({x:e}, {y:e}, {z:e})");
+            if ours.iter().zip(theirs.iter()).any(|(a, b)| a.to_bits() != b.to_bits()) {
+                sign_only += 1;
+            }
+        }
+        assert!(sign_only > 0, "nalgebra's Euler angles now match bit for bit");
     }
 }

@@ -42,6 +42,8 @@ pub struct JointKin<T> {
     pub s: [[T; 6]; DOF_PER_SEGMENT],
 }
 
+/// Rz(ψ) for any [`Real`]: [`joint`] runs with dual numbers, which
+/// nalgebra's `Rotation3::from_axis_angle` cannot take.
 fn rot_z<T: Real>(psi: T) -> M3<T> {
     let (s, c) = psi.sin_cos();
     let z = T::c(0.0);

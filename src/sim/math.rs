@@ -1,7 +1,16 @@
 //! Small numeric building blocks: a scalar trait with a forward-mode dual
 //! number (for exact directional derivatives of the joint kinematics), the
 //! smooth functions of the squared bending angle that make the kinematics
-//! exact at zero bending, and 3-vector helpers.
+//! exact at zero bending, and 3-vector helpers for those scalars.
+//!
+//! The 3-vector and 3x3 helpers ([`V3`], [`M3`], [`mat_mul`], ...) exist for
+//! the dual numbers: nalgebra's matrices need a scalar that implements its
+//! `RealField`/`SimdComplexField` traits, which [`Dual`] and [`HyperDual`]
+//! do not. They serve the code that is generic over [`Real`] (the joint
+//! kinematics of `kinematics.rs`, the paper formulation's chain), which runs
+//! in `f64` too, so that its `f64` value is the dual's value part bit for
+//! bit. Code that is `f64` only uses nalgebra (`Vector3::cross`, `dot`,
+//! `cross_matrix`, `Matrix3` products) instead.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -350,20 +359,6 @@ pub fn arc_over_chord(theta: f64) -> f64 {
 pub type V3<T> = [T; 3];
 /// A row-major 3x3 matrix of any scalar.
 pub type M3<T> = [[T; 3]; 3];
-
-#[inline]
-pub fn cross<T: Real>(a: V3<T>, b: V3<T>) -> V3<T> {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-#[inline]
-pub fn dot<T: Real>(a: V3<T>, b: V3<T>) -> T {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
 
 #[inline]
 pub fn mat_vec<T: Real>(m: &M3<T>, v: V3<T>) -> V3<T> {

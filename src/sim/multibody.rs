@@ -279,11 +279,6 @@ pub struct MbWorkspace {
 }
 
 #[inline]
-fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
-}
-
-#[inline]
 fn ang(v: &Vector6<f64>) -> Vector3<f64> {
     Vector3::new(v[0], v[1], v[2])
 }
@@ -309,6 +304,15 @@ fn cross_f(v: &Vector6<f64>, f: &Vector6<f64>) -> Vector6<f64> {
 /// (d = L Lᵀ, `d[col][row]`, only its lower triangle row ≥ col is read),
 /// lower triangular in the same column-major layout; `None` when d is not
 /// positive definite (a non-finite state).
+///
+/// Not nalgebra's `Cholesky`: `Cholesky::new` (nalgebra 0.35,
+/// `linalg/cholesky.rs`, `new_unchecked`) divides the column below each
+/// pivot by the pivot (`col /= denom`), where this multiplies by the
+/// pivot's reciprocal, computed once per column. The two round differently
+/// in the last bit: over 10⁵ random symmetric positive-definite 4x4
+/// matrices, nalgebra's L differs from this one in some entry for 80% of
+/// them, and its L⁻¹ (`l().solve_lower_triangular(&identity)`) for 74%,
+/// and the step's results must not change.
 #[inline]
 fn cholesky_inverse4(d: &[[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
     // l[col][row], lower triangular.
@@ -434,7 +438,7 @@ fn articulate(
 #[inline]
 fn inertia_world(j: &Matrix3<f64>, m: f64, r: &Matrix3<f64>, o: &Vector3<f64>) -> Matrix6<f64> {
     let ic = r * j * r.transpose();
-    let ox = skew(o);
+    let ox = o.cross_matrix();
     let oo = ox * ox;
     let mut out = Matrix6::zeros();
     for a in 0..3 {
@@ -615,7 +619,12 @@ impl MbWorkspace {
                 jd.bend[2][1].a,
                 jd.bend[2][2].a,
             );
-            // E = bend · Rz(ψ).
+            // E = bend · Rz(ψ), from bend's columns: nalgebra's
+            // `bend * Rotation3::from_axis_angle(&Vector3::z_axis(), ψ)`
+            // gives the same values but adds the products with Rz's zero
+            // entries (b2 · 0), which turns an entry of −0 into +0 (the
+            // bits of E differ for 22% of 10⁵ random poses, its values for
+            // none), and costs nine more products per body and evaluation.
             let (sp, cp) = qi[2].sin_cos();
             let (b0, b1) = (bend.column(0), bend.column(1));
             let e = Matrix3::from_columns(&[

@@ -29,7 +29,7 @@
 //! in time and memory.
 
 use super::integrate::System;
-use super::math::{Dual, HyperDual, M3, Real, V3, angle_fns, cross, dot, mat_mul, mat_vec};
+use super::math::{Dual, HyperDual, M3, Real, V3, angle_fns, mat_mul, mat_vec};
 use super::multibody::Loads;
 use super::params::RobotParams;
 use super::state::{Observation, Pose, SegmentObs};
@@ -113,7 +113,9 @@ fn chord_t<T: Real>(theta: T, len: T) -> T {
     T::c(2.0) * len * angle_fns(theta * theta).k
 }
 
-/// Rz(φ) Ry(θ) and the arc end point of eq 4, in any scalar.
+/// Rz(φ) Ry(θ) and the arc end point of eq 4, in any scalar (the chain runs
+/// with dual and hyper-dual numbers for its Jacobians, which nalgebra's
+/// rotations cannot take).
 fn segment<T: Real>(th: T, ph: T, len: T) -> (M3<T>, V3<T>) {
     let (st, ct) = (th.sin(), th.cos());
     let (sp, cp) = (ph.sin(), ph.cos());
@@ -241,13 +243,13 @@ impl PaperWorkspace {
 
     /// Unit direction of eq 25 for guider i: the chord above it, or segment n's
     /// chord for the top guider.
-    fn chord_dir(&self, i: usize) -> V3<f64> {
+    fn chord_dir(&self, i: usize) -> Vector3<f64> {
         let n = self.n;
         let p = |j: isize| {
             if j < 0 {
-                [0.0; 3]
+                Vector3::zeros()
             } else {
-                self.pos[j as usize]
+                Vector3::from(self.pos[j as usize])
             }
         };
         let (a, b) = if i + 1 < n {
@@ -255,9 +257,9 @@ impl PaperWorkspace {
         } else {
             (p(n as isize - 2), p(n as isize - 1))
         };
-        let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        let l = dot(d, d).sqrt().max(1e-12);
-        [d[0] / l, d[1] / l, d[2] / l]
+        let d = b - a;
+        let l = d.dot(&d).sqrt().max(1e-12);
+        d / l
     }
 
     /// Build A q̈ = b at (q, v). With `inertia = false` only b at rest (statics).
@@ -269,10 +271,10 @@ impl PaperWorkspace {
         let g = c.gravity;
         let m = c.mass;
         // Applied force on each guider: external + gravity.
-        let f_app: Vec<V3<f64>> = (0..n)
+        let f_app: Vec<Vector3<f64>> = (0..n)
             .map(|j| {
                 let e = loads.external[j];
-                [e.x + m * g[0], e.y + m * g[1], e.z + m * g[2]]
+                Vector3::new(e.x + m * g[0], e.y + m * g[1], e.z + m * g[2])
             })
             .collect();
         let ch: Vec<f64> = (0..n).map(|i| chord(q[3 * i], q[3 * i + 2])).collect();
@@ -289,8 +291,8 @@ impl PaperWorkspace {
         for i in 0..n {
             let (rb, rp, rl) = (3 * i, 3 * i + 1, 3 * i + 2);
             let top = i + 1 == n;
-            let yi = [self.rot[i][0][1], self.rot[i][1][1], self.rot[i][2][1]];
-            let zi = [self.rot[i][0][2], self.rot[i][1][2], self.rot[i][2][2]];
+            let yi = Vector3::new(self.rot[i][0][1], self.rot[i][1][1], self.rot[i][2][1]);
+            let zi = Vector3::new(self.rot[i][0][2], self.rot[i][1][2], self.rot[i][2][2]);
             // Springs and dampers (eqs 10, 23, 30 with the model.md readings).
             let th = |k: usize| q[3 * k];
             let ph = |k: usize| q[3 * k + 1];
@@ -315,43 +317,39 @@ impl PaperWorkspace {
             // Moments of the loads above guider i (eqs 11-18, 31), projected.
             let cd = self.chord_dir(i);
             for j in i + 1..n {
-                let r = [
-                    self.pos[j][0] - self.pos[i][0],
-                    self.pos[j][1] - self.pos[i][1],
-                    self.pos[j][2] - self.pos[i][2],
-                ];
-                let yr = cross(yi, r);
-                let zr = cross(zi, r);
-                self.b[rb] += dot(yr, f_app[j]);
-                self.b[rp] += dot(zr, f_app[j]);
+                let r = Vector3::from(self.pos[j]) - Vector3::from(self.pos[i]);
+                let yr = yi.cross(&r);
+                let zr = zi.cross(&r);
+                self.b[rb] += yr.dot(&f_app[j]);
+                self.b[rp] += zr.dot(&f_app[j]);
                 if inertia {
                     // d'Alembert inertia of guider j: −m a_j, a_j = J_vj q̈ + J̇_vj q̇.
-                    let jd = self.jdot_qd[j];
-                    self.b[rb] -= m * dot(yr, jd);
-                    self.b[rp] -= m * dot(zr, jd);
+                    let jd = Vector3::from(self.jdot_qd[j]);
+                    self.b[rb] -= m * yr.dot(&jd);
+                    self.b[rp] -= m * zr.dot(&jd);
                     for k in 0..3 * n {
-                        let col = [
+                        let col = Vector3::new(
                             self.jv[(3 * j, k)],
                             self.jv[(3 * j + 1, k)],
                             self.jv[(3 * j + 2, k)],
-                        ];
-                        self.a[(rb, k)] += m * dot(yr, col);
-                        self.a[(rp, k)] += m * dot(zr, col);
+                        );
+                        self.a[(rb, k)] += m * yr.dot(&col);
+                        self.a[(rp, k)] += m * zr.dot(&col);
                     }
                 }
             }
             // Linear: applied force along the chord (eqs 25-26).
-            self.b[rl] += dot(cd, f_app[i]);
+            self.b[rl] += cd.dot(&f_app[i]);
             if inertia {
-                let jd = self.jdot_qd[i];
-                self.b[rl] -= m * dot(cd, jd);
+                let jd = Vector3::from(self.jdot_qd[i]);
+                self.b[rl] -= m * cd.dot(&jd);
                 for k in 0..3 * n {
-                    let col = [
+                    let col = Vector3::new(
                         self.jv[(3 * i, k)],
                         self.jv[(3 * i + 1, k)],
                         self.jv[(3 * i + 2, k)],
-                    ];
-                    self.a[(rl, k)] += m * dot(cd, col);
+                    );
+                    self.a[(rl, k)] += m * cd.dot(&col);
                 }
                 // Rotational inertia of the guider: Σ_{k≤i} θ̈_k, Σ_{k≤i} φ̈_k.
                 for k in 0..=i {
@@ -404,7 +402,7 @@ impl PaperWorkspace {
         let mut grav = 0.0;
         let (mut wt, mut wp) = (0.0, 0.0);
         for j in 0..n {
-            let mut vel = [0.0; 3];
+            let mut vel = Vector3::<f64>::zeros();
             for k in 0..3 * n {
                 for r in 0..3 {
                     vel[r] += self.jv[(3 * j + r, k)] * v[k];
@@ -413,15 +411,15 @@ impl PaperWorkspace {
             wt += v[3 * j];
             wp += v[3 * j + 1];
             ke +=
-                0.5 * c.mass * dot(vel, vel) + 0.5 * c.j_theta * wt * wt + 0.5 * c.j_phi * wp * wp;
-            let p = self.pos[j];
-            grav -= c.mass * (c.gravity[0] * p[0] + c.gravity[1] * p[1] + c.gravity[2] * p[2]);
+                0.5 * c.mass * vel.dot(&vel) + 0.5 * c.j_theta * wt * wt + 0.5 * c.j_phi * wp * wp;
+            let p = Vector3::from(self.pos[j]);
+            grav -= c.mass * Vector3::from(c.gravity).dot(&p);
             let r = self.rot[j];
             o.world_from_guider.push(Pose {
                 rotation: Matrix3::new(
                     r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2],
                 ),
-                translation: Vector3::new(p[0], p[1], p[2]),
+                translation: p,
             });
             let (th, ph, l) = (q[3 * j], q[3 * j + 1], q[3 * j + 2]);
             o.segments.push(SegmentObs {
