@@ -337,38 +337,44 @@ pub struct CameraArg {
 }
 
 /// Parses `WxH`, e.g. `640x480` (usable as a clap `value_parser`).
-pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+pub fn parse_size(s: &str) -> Result<(u32, u32), ViewArgError> {
+    let arg = || s.to_owned();
     let (w, h) = s
         .split_once(['x', 'X'])
-        .ok_or_else(|| format!("size {s:?}: expected WIDTHxHEIGHT, e.g. 640x480"))?;
-    let w: u32 = w
-        .trim()
-        .parse()
-        .map_err(|e| format!("size {s:?}: width: {e}"))?;
-    let h: u32 = h
-        .trim()
-        .parse()
-        .map_err(|e| format!("size {s:?}: height: {e}"))?;
+        .ok_or_else(|| ViewArgError::SizeShape { arg: arg() })?;
+    let side = |which: &'static str, v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .map_err(|error| ViewArgError::SizeSide {
+                arg: arg(),
+                which,
+                error,
+            })
+    };
+    let (w, h) = (side("width", w)?, side("height", h)?);
     if w == 0 || h == 0 || w > 8192 || h > 8192 {
-        return Err(format!("size {s:?}: each side must be 1..=8192"));
+        return Err(ViewArgError::SizeRange { arg: arg() });
     }
     Ok((w, h))
 }
 
 /// Parses `yaw,pitch,distance` (degrees, degrees, metres), e.g. `-120,20,0.5`
 /// (usable as a clap `value_parser`).
-pub fn parse_camera(s: &str) -> Result<CameraArg, String> {
+pub fn parse_camera(s: &str) -> Result<CameraArg, ViewArgError> {
+    let arg = || s.to_owned();
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     let [yaw, pitch, distance] = parts.as_slice() else {
-        return Err(format!(
-            "camera {s:?}: expected yaw,pitch,distance (degrees, degrees, metres)"
-        ));
+        return Err(ViewArgError::CameraShape { arg: arg() });
     };
-    let num = |what: &str, v: &str| {
+    let num = |what: &'static str, v: &str| {
         v.parse::<f32>()
             .ok()
             .filter(|x| x.is_finite())
-            .ok_or_else(|| format!("camera {s:?}: {what} {v:?} is not a number"))
+            .ok_or_else(|| ViewArgError::CameraNumber {
+                arg: arg(),
+                what,
+                value: v.to_owned(),
+            })
     };
     let cam = CameraArg {
         yaw_deg: num("yaw", yaw)?,
@@ -376,12 +382,48 @@ pub fn parse_camera(s: &str) -> Result<CameraArg, String> {
         distance: num("distance", distance)?,
     };
     if cam.distance <= 0.0 {
-        return Err(format!("camera {s:?}: distance must be > 0 m"));
+        return Err(ViewArgError::CameraDistance { arg: arg() });
     }
     if cam.pitch_deg.abs() >= 89.0 {
-        return Err(format!("camera {s:?}: pitch must be within ±89°"));
+        return Err(ViewArgError::CameraPitch { arg: arg() });
     }
     Ok(cam)
+}
+
+/// A `--size` or `--camera` argument that [`parse_size`] or
+/// [`parse_camera`] refuses; each message quotes the argument.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ViewArgError {
+    /// No `x` between the two sides.
+    #[error("size {arg:?}: expected WIDTHxHEIGHT, e.g. 640x480")]
+    SizeShape { arg: String },
+    /// A side (`which`: "width" or "height") is not a whole number of pixels.
+    #[error("size {arg:?}: {which}: {error}")]
+    SizeSide {
+        arg: String,
+        which: &'static str,
+        error: std::num::ParseIntError,
+    },
+    /// A side is 0 or over 8192 px.
+    #[error("size {arg:?}: each side must be 1..=8192")]
+    SizeRange { arg: String },
+    /// Not three comma-separated values.
+    #[error("camera {arg:?}: expected yaw,pitch,distance (degrees, degrees, metres)")]
+    CameraShape { arg: String },
+    /// `value`, the camera's `what` ("yaw", "pitch" or "distance"), is not a
+    /// finite number.
+    #[error("camera {arg:?}: {what} {value:?} is not a number")]
+    CameraNumber {
+        arg: String,
+        what: &'static str,
+        value: String,
+    },
+    /// The distance is not positive.
+    #[error("camera {arg:?}: distance must be > 0 m")]
+    CameraDistance { arg: String },
+    /// The pitch is ±89° or steeper.
+    #[error("camera {arg:?}: pitch must be within ±89°")]
+    CameraPitch { arg: String },
 }
 
 /// Refuses a camera that cannot show the robot: nearer than
