@@ -511,7 +511,11 @@ fn export_scenario(
     sc.name = format!("{} (measured run)", nominal.name);
     sc.description = "forces commanded by the hardware bridge, cycle by cycle".into();
     sc.sim.duration = secs(last.t, origin);
-    sc.actuation = on_step_grid(actuation_of(rows, origin), sc.sim.integration.dt, sc.sim.duration);
+    sc.actuation = on_step_grid(
+        actuation_of(rows, origin),
+        sc.sim.integration.dt,
+        sc.sim.duration,
+    );
     sc.external.clear();
     sc.lock.clear();
     sc.sim.initial = InitialCondition::Gravity;

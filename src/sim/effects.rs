@@ -916,10 +916,17 @@ mod tests {
             let ours = elementary_zyx(x, y, z);
             let theirs = *nalgebra::Rotation3::from_euler_angles(x, y, z).matrix();
             assert_eq!(ours, theirs, "({x:e}, {y:e}, {z:e})");
-            if ours.iter().zip(theirs.iter()).any(|(a, b)| a.to_bits() != b.to_bits()) {
+            if ours
+                .iter()
+                .zip(theirs.iter())
+                .any(|(a, b)| a.to_bits() != b.to_bits())
+            {
                 sign_only += 1;
             }
         }
-        assert!(sign_only > 0, "nalgebra's Euler angles now match bit for bit");
+        assert!(
+            sign_only > 0,
+            "nalgebra's Euler angles now match bit for bit"
+        );
     }
 }

@@ -210,9 +210,6 @@ mod tests {
         );
         let e = toml::from_str::<std::collections::BTreeMap<String, SimSettings>>("sim = 5")
             .unwrap_err();
-        assert!(
-            e.message().contains("expected struct SimSettings"),
-            "{e}"
-        );
+        assert!(e.message().contains("expected struct SimSettings"), "{e}");
     }
 }

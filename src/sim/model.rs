@@ -10,10 +10,10 @@ use super::effects::Effects;
 pub use super::error::{ParamError, SimError};
 use super::integrate::{Buffers, Dopri5};
 pub use super::integration_params::IntegrationParameters;
+use super::integration_params::SimSettings;
 use super::kinematics::DOF_PER_SEGMENT;
 use super::multibody::{CableTable, JointConsts, Loads, MbConsts, MbWorkspace};
 use super::paper::{PaperConsts, PaperWorkspace};
-use super::integration_params::SimSettings;
 use super::params::{Formulation, InitialCondition, IntegratorKind, RobotParams};
 use super::robot::{self, Layout};
 pub use super::state::{

@@ -5,10 +5,10 @@
 //! guiders over time windows, and lock commands. See the README for the keys.
 
 use super::effects::Effects;
+use super::integration_params::SimSettings;
 use super::model::{
     ExternalForce, ExternalMoment, Inputs, Model, ParamError, validate_robot, validate_settings,
 };
-use super::integration_params::SimSettings;
 use super::params::{Formulation, InitialCondition, RobotParams};
 use serde::{Deserialize, Serialize};
 use std::path::Path;

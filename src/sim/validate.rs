@@ -279,6 +279,11 @@ pub fn validate_settings(s: &SimSettings) -> Result<(), ParamError> {
         s.integration.rtol > 0.0 && s.integration.rtol < 1.0,
         "a tolerance in (0, 1)",
     )?;
-    check("sim.atol", s.integration.atol, s.integration.atol > 0.0, "a positive tolerance")?;
+    check(
+        "sim.atol",
+        s.integration.atol,
+        s.integration.atol > 0.0,
+        "a positive tolerance",
+    )?;
     Ok(())
 }
