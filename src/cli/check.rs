@@ -43,8 +43,8 @@ pub fn check(a: CheckArgs) -> Result<()> {
     srcbot::outln!(
         "{c}  model: {}, integrator {} at dt = {} s, {} s, start: {}",
         model.formulation().name(),
-        s.sim.integrator.name(),
-        srcbot::text::num(s.sim.dt),
+        s.sim.integration.integrator.name(),
+        srcbot::text::num(s.sim.integration.dt),
         srcbot::text::num(s.sim.duration),
         initial_name(s.sim.initial)
     )?;

@@ -104,10 +104,10 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         sc.model.formulation = f;
     }
     if let Some(dt) = dt {
-        sc.sim.dt = dt;
+        sc.sim.integration.dt = dt;
     }
     if let Some(i) = integrator {
-        sc.sim.integrator = i;
+        sc.sim.integration.integrator = i;
     }
     if let Some(d) = duration {
         if !(d.is_finite() && d >= 0.0) {
@@ -124,8 +124,8 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
     // A step count too large for the options is the options' fault: name
     // them, not the file's keys.
     if (duration.is_some() || dt.is_some())
-        && sc.sim.dt > 0.0
-        && sc.sim.duration / sc.sim.dt > sim::run::MAX_STEPS as f64
+        && sc.sim.integration.dt > 0.0
+        && sc.sim.duration / sc.sim.integration.dt > sim::run::MAX_STEPS as f64
     {
         let flag = match (duration, dt) {
             (Some(d), None) => format!("--duration {}", srcbot::text::num(d)),
@@ -133,14 +133,14 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
             (d, s) => format!(
                 "--duration {} with --dt {}",
                 srcbot::text::num(d.unwrap_or(sc.sim.duration)),
-                srcbot::text::num(s.unwrap_or(sc.sim.dt))
+                srcbot::text::num(s.unwrap_or(sc.sim.integration.dt))
             ),
         };
         bail!(
             "{flag}: at dt = {} s for {} s, dt and duration give {} steps: expected at most {} (a larger --dt or a shorter --duration)",
-            srcbot::text::num(sc.sim.dt),
+            srcbot::text::num(sc.sim.integration.dt),
             srcbot::text::num(sc.sim.duration),
-            srcbot::text::num(sc.sim.duration / sc.sim.dt),
+            srcbot::text::num(sc.sim.duration / sc.sim.integration.dt),
             srcbot::text::num(sim::run::MAX_STEPS as f64)
         );
     }

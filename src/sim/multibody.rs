@@ -279,11 +279,6 @@ pub struct MbWorkspace {
 }
 
 #[inline]
-fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
-}
-
-#[inline]
 fn ang(v: &Vector6<f64>) -> Vector3<f64> {
     Vector3::new(v[0], v[1], v[2])
 }
@@ -309,6 +304,15 @@ fn cross_f(v: &Vector6<f64>, f: &Vector6<f64>) -> Vector6<f64> {
 /// (d = L Lᵀ, `d[col][row]`, only its lower triangle row ≥ col is read),
 /// lower triangular in the same column-major layout; `None` when d is not
 /// positive definite (a non-finite state).
+///
+/// Not nalgebra's `Cholesky`: `Cholesky::new` (nalgebra 0.35,
+/// `linalg/cholesky.rs`, `new_unchecked`) divides the column below each
+/// pivot by the pivot (`col /= denom`), where this multiplies by the
+/// pivot's reciprocal, computed once per column. The two round differently
+/// in the last bit: over 10⁵ random symmetric positive-definite 4x4
+/// matrices, nalgebra's L differs from this one in some entry for 80% of
+/// them, and its L⁻¹ (`l().solve_lower_triangular(&identity)`) for 74%,
+/// and the step's results must not change.
 #[inline]
 fn cholesky_inverse4(d: &[[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
     // l[col][row], lower triangular.
@@ -347,8 +351,9 @@ fn cholesky_inverse4(d: &[[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
 }
 
 /// One body's step of the articulated-body recursion: from its articulated
-/// inertia `ia` and motion subspace `s` (plus a joint-space armature `arm`),
-/// W = Iᴬ S L⁻ᵀ and L⁻¹ with L Lᵀ = Sᵀ Iᴬ S + arm, and the inertia it
+/// inertia `ia` and motion subspace `s` (plus a joint-space shift `shift`,
+/// the Rosenbrock-W matrix's γhD + (γh)²K), W = Iᴬ S L⁻ᵀ and L⁻¹ with
+/// L Lᵀ = Sᵀ Iᴬ S + shift, and the inertia it
 /// passes to its parent, Iᴬ − W Wᵀ: entry (a, b) and (b, a) of W Wᵀ are the
 /// same products in the same order, so it is exactly symmetric (an
 /// antisymmetric rounding part would otherwise grow from body to body,
@@ -357,7 +362,7 @@ fn cholesky_inverse4(d: &[[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
 fn articulate(
     ia: &Matrix6<f64>,
     s: &Matrix6x4<f64>,
-    arm: Option<&Matrix4<f64>>,
+    shift: Option<&Matrix4<f64>>,
 ) -> (Matrix6x4<f64>, Matrix4<f64>, Matrix6<f64>) {
     // Fixed-size column-major arrays (nalgebra's storage order), so that the
     // loops below unroll without bounds checks.
@@ -373,7 +378,7 @@ fn articulate(
             }
         }
     }
-    // D = Sᵀ U (+ armature), lower triangle, d[col][row].
+    // D = Sᵀ U (+ shift), lower triangle, d[col][row].
     let mut d = [[0.0f64; 4]; 4];
     for j in 0..4 {
         for i in j..4 {
@@ -384,10 +389,10 @@ fn articulate(
             d[j][i] = acc;
         }
     }
-    if let Some(arm) = arm {
+    if let Some(shift) = shift {
         for j in 0..4 {
             for i in j..4 {
-                d[j][i] += arm[(i, j)];
+                d[j][i] += shift[(i, j)];
             }
         }
     }
@@ -433,7 +438,7 @@ fn articulate(
 #[inline]
 fn inertia_world(j: &Matrix3<f64>, m: f64, r: &Matrix3<f64>, o: &Vector3<f64>) -> Matrix6<f64> {
     let ic = r * j * r.transpose();
-    let ox = skew(o);
+    let ox = o.cross_matrix();
     let oo = ox * ox;
     let mut out = Matrix6::zeros();
     for a in 0..3 {
@@ -614,7 +619,12 @@ impl MbWorkspace {
                 jd.bend[2][1].a,
                 jd.bend[2][2].a,
             );
-            // E = bend · Rz(ψ).
+            // E = bend · Rz(ψ), from bend's columns: nalgebra's
+            // `bend * Rotation3::from_axis_angle(&Vector3::z_axis(), ψ)`
+            // gives the same values but adds the products with Rz's zero
+            // entries (b2 · 0), which turns an entry of −0 into +0 (the
+            // bits of E differ for 22% of 10⁵ random poses, its values for
+            // none), and costs nine more products per body and evaluation.
             let (sp, cp) = qi[2].sin_cos();
             let (b0, b1) = (bend.column(0), bend.column(1));
             let e = Matrix3::from_columns(&[
@@ -962,10 +972,11 @@ impl MbWorkspace {
         }
     }
 
-    /// Factor W = M(q) + diag(arm) at the q of the last `kinematics` call:
-    /// articulated inertias with armature (the `M + γhD + γ²h²K` of the
-    /// Rosenbrock-W step).
-    pub fn factor_w(&mut self, c: &MbConsts, arm: &[Matrix4<f64>]) {
+    /// Factor W = M(q) + shift at the q of the last `kinematics` call, with
+    /// `shift` the per-segment stiffness-damping shift γhD + γ²h²K:
+    /// articulated inertias with each joint's shift added (the
+    /// `M + γhD + γ²h²K` of the Rosenbrock-W step).
+    pub fn factor_w(&mut self, c: &MbConsts, shift: &[Matrix4<f64>]) {
         let n = self.bodies.len();
         let mut child: Option<Matrix6<f64>> = None;
         for i in (0..n).rev() {
@@ -974,7 +985,7 @@ impl MbWorkspace {
             if let Some(ch) = child {
                 ia += ch;
             }
-            let (w, linv, proj) = articulate(&ia, &b.s, Some(&arm[i]));
+            let (w, linv, proj) = articulate(&ia, &b.s, Some(&shift[i]));
             child = Some(proj);
             self.wf[i] = WFactor { s: b.s, w, linv };
         }
@@ -1154,7 +1165,7 @@ mod tests {
 
     /// Inverse dynamics and the ABA agree: the generalised force F of
     /// `generalised_force` solved with the mass matrix (the W factorisation
-    /// with zero armature) is the ABA's q̈. Both are exact O(n) forms of the
+    /// with zero stiffness-damping shift) is the ABA's q̈. Both are exact O(n) forms of the
     /// same equations, so the tolerance is rounding: 1e-9 of the largest q̈.
     #[test]
     fn inverse_dynamics_matches_the_aba() {
