@@ -396,7 +396,7 @@ impl Scenario {
             self.inner.robot.guiders,
             self.inner.robot.cable_count(),
             self.inner.sim.duration,
-            self.inner.sim.dt
+            self.inner.sim.integration.dt
         )
     }
 
@@ -430,7 +430,7 @@ impl Scenario {
     /// The `[sim]` step, s.
     #[getter]
     fn dt(&self) -> f64 {
-        self.inner.sim.dt
+        self.inner.sim.integration.dt
     }
 
     #[setter]
@@ -592,10 +592,10 @@ fn with_overrides(
     integrator: Option<&str>,
 ) -> PyResult<RsScenario> {
     if let Some(dt) = dt {
-        sc.sim.dt = dt;
+        sc.sim.integration.dt = dt;
     }
     if let Some(i) = integrator {
-        sc.sim.integrator = integrator_of(i)?;
+        sc.sim.integration.integrator = integrator_of(i)?;
     }
     if let Some(d) = duration {
         if !(d.is_finite() && d >= 0.0) {
