@@ -302,6 +302,166 @@ pub fn write_atomic(
     f.commit()
 }
 
+/// An input file that cannot be used: where and why. Every reader of a
+/// user's file (scenario, robot, session, measured run, stiffness table)
+/// reports through it, so each message reads `file:line:column: what was
+/// wrong and what was expected` (the line and column where known).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}{}: {message}", location(*line, *column))]
+pub struct FileError {
+    /// The file as given (or `builtin:<name>`).
+    pub file: String,
+    /// 1-based line, when known.
+    pub line: Option<usize>,
+    /// 1-based column, when known.
+    pub column: Option<usize>,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+impl FileError {
+    /// An error with no place in the file (it cannot be read, or the
+    /// fault is in the whole).
+    pub fn whole(file: &str, message: String) -> FileError {
+        FileError {
+            file: file.into(),
+            line: None,
+            column: None,
+            message,
+        }
+    }
+
+    /// An error at the line and column of byte `offset` of `src` (the
+    /// start of a parser's span); without an offset, [`FileError::whole`].
+    pub fn at(file: &str, src: &str, offset: Option<usize>, message: String) -> FileError {
+        match offset {
+            Some(o) => {
+                let (l, c) = line_col(src, o);
+                FileError {
+                    file: file.into(),
+                    line: Some(l),
+                    column: Some(c),
+                    message,
+                }
+            }
+            None => FileError::whole(file, message),
+        }
+    }
+}
+
+/// `:line:col`, `:line` or nothing, for error messages of the form `file:line:col: …`.
+pub fn location(line: Option<usize>, col: Option<usize>) -> String {
+    match (line, col) {
+        (Some(l), Some(c)) => format!(":{l}:{c}"),
+        (Some(l), None) => format!(":{l}"),
+        _ => String::new(),
+    }
+}
+
+/// 1-based (line, column) of a byte offset; the column counts bytes.
+pub fn line_col(src: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(src.len());
+    let before = &src.as_bytes()[..offset];
+    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+    let col = before
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map_or(offset, |p| offset - p - 1)
+        + 1;
+    (line, col)
+}
+
+/// Byte spans, in a TOML text, of one key and of its value.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct KeySpan {
+    /// The key as written (a quoted key with its quotes).
+    pub key: std::ops::Range<usize>,
+    /// Its value (an array from its `[`, an inline table from its `{`).
+    pub value: std::ops::Range<usize>,
+}
+
+/// A TOML text parsed once for the places of its keys ([`TomlSpans::key`]).
+pub struct TomlSpans<'a> {
+    src: &'a str,
+    root: toml::Spanned<toml::de::DeTable<'a>>,
+}
+
+impl<'a> TomlSpans<'a> {
+    /// Parses `src`; None when it is not TOML.
+    pub fn parse(src: &'a str) -> Option<TomlSpans<'a>> {
+        let root = toml::de::DeTable::parse(src).ok()?;
+        Some(TomlSpans { src, root })
+    }
+
+    /// Where `key` is written in the table `table`, from the parser's
+    /// spans: `table` is a dotted path (`""` for the top level,
+    /// `actuation`, `robot.cable`, `scenario.robot`), `index` the entry of
+    /// an array of tables (`[[actuation]]`; 0 for a plain table). A key that
+    /// is not written gives its table's own span when the table is written
+    /// as a header (`[table]`, `[[table]]`) or an inline table, for both
+    /// spans; None when neither is written. The one source of the line and
+    /// column of a key in the crate's messages.
+    pub fn key(&self, table: &str, index: usize, key: &str) -> Option<KeySpan> {
+        use toml::de::{DeTable, DeValue};
+        fn get<'t, 'i>(t: &'t DeTable<'i>, name: &str) -> Option<&'t toml::Spanned<DeValue<'i>>> {
+            t.iter()
+                .find(|(k, _)| {
+                    let k: &str = k.get_ref();
+                    k == name
+                })
+                .map(|(_, v)| v)
+        }
+        let mut t: &DeTable<'_> = self.root.get_ref();
+        let mut span = None;
+        let parts: Vec<&str> = table.split('.').filter(|p| !p.is_empty()).collect();
+        for (n, part) in parts.iter().enumerate() {
+            let mut v = get(t, part)?;
+            if n + 1 == parts.len() {
+                match v.get_ref() {
+                    DeValue::Array(a) => v = a.get(index)?,
+                    _ if index > 0 => return None,
+                    _ => {}
+                }
+            }
+            t = v.get_ref().as_table()?;
+            span = Some(v.span());
+        }
+        if let Some((k, v)) = t.iter().find(|(k, _)| {
+            let k: &str = k.get_ref();
+            k == key
+        }) {
+            return Some(KeySpan {
+                key: k.span(),
+                value: v.span(),
+            });
+        }
+        // A table written as a header or inline; an implicit one (`robot` of
+        // `[[robot.cable]]`, a dotted key's) spans only its name.
+        let span =
+            span.filter(|s| matches!(self.src.as_bytes().get(s.start), Some(b'[' | b'{')))?;
+        Some(KeySpan {
+            key: span.clone(),
+            value: span,
+        })
+    }
+
+    /// The 1-based line of [`TomlSpans::key`].
+    pub fn key_line(&self, table: &str, index: usize, key: &str) -> Option<usize> {
+        self.key(table, index, key)
+            .map(|s| line_col(self.src, s.key.start).0)
+    }
+}
+
+/// [`TomlSpans::key`] of a text parsed for this one key.
+pub fn key_span(src: &str, table: &str, index: usize, key: &str) -> Option<KeySpan> {
+    TomlSpans::parse(src)?.key(table, index, key)
+}
+
+/// [`TomlSpans::key_line`] of a text parsed for this one key.
+pub fn key_line(src: &str, table: &str, index: usize, key: &str) -> Option<usize> {
+    TomlSpans::parse(src)?.key_line(table, index, key)
+}
+
 /// Largest input text file read (scenario, session, script, config), bytes.
 /// Real ones are a few kB; a larger file is a mistake (or a device such as
 /// `/dev/zero`) and would otherwise be read without bound.
@@ -356,6 +516,56 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
         d
+    }
+
+    #[test]
+    fn key_locations_come_from_the_spans() {
+        let src = "name = \"x\"\n[robot]\nguiders = 5\n\"quoted\" = 1\n\
+                   [[actuation]]\nt = 0\n[[actuation]]\nt = 1\nforces = [1, 2]\n\
+                   [[robot.cable]]\nend = 3\n";
+        let line = |t: &str, i: usize, k: &str| key_line(src, t, i, k);
+        assert_eq!(line("", 0, "name"), Some(1));
+        assert_eq!(line("robot", 0, "guiders"), Some(3));
+        // A quoted key is the key it names.
+        assert_eq!(line("robot", 0, "quoted"), Some(4));
+        assert_eq!(line("actuation", 1, "forces"), Some(9));
+        assert_eq!(line("actuation", 1, "t"), Some(8));
+        // A key not written: its table's header; no entry, no table: none.
+        assert_eq!(line("actuation", 0, "forces"), Some(5));
+        assert_eq!(line("actuation", 2, "t"), None);
+        assert_eq!(line("sim", 0, "dt"), None);
+        assert_eq!(line("", 0, "absent"), None);
+        assert_eq!(line("robot.cable", 0, "end"), Some(11));
+        // The value's span starts at the array's `[` (line 9, column 10).
+        let at = key_span(src, "actuation", 1, "forces").unwrap();
+        assert_eq!(line_col(src, at.value.start), (9, 10));
+        // Inline tables and dotted keys, which no line scan sees.
+        let inline = "robot = { guiders = 0,\n  segment_length = 1 }\nsim.dt = 2\n";
+        assert_eq!(key_line(inline, "robot", 0, "segment_length"), Some(2));
+        assert_eq!(key_line(inline, "robot", 0, "absent"), Some(1));
+        assert_eq!(key_line(inline, "sim", 0, "dt"), Some(3));
+        // The implicit `sim` of a dotted key is no place for another key.
+        assert_eq!(key_line(inline, "sim", 0, "absent"), None);
+        assert_eq!(key_line("not = = toml", "", 0, "not"), None);
+    }
+
+    #[test]
+    fn file_errors_say_where() {
+        let src = "a = 1\nbb = [1, 2]\n";
+        let e = FileError::at("f.toml", src, Some(src.find('[').unwrap()), "bad".into());
+        assert_eq!(e.to_string(), "f.toml:2:6: bad");
+        assert_eq!(
+            FileError::whole("f.toml", "bad".into()).to_string(),
+            "f.toml: bad"
+        );
+        let line_only = FileError {
+            line: Some(3),
+            ..FileError::whole("f.csv", "bad".into())
+        };
+        assert_eq!(line_only.to_string(), "f.csv:3: bad");
+        // Offsets past the end or inside a character stay in the text.
+        assert_eq!(line_col("é\nx", 1), (1, 2));
+        assert_eq!(line_col("a\nb", 99), (2, 2));
     }
 
     #[test]

@@ -333,20 +333,20 @@ impl Session {
             )));
         }
         if s.end_step > crate::sim::params::MAX_STEPS {
-            let line = crate::sim::scenario::find_key_line(text, "", 0, "end_step");
+            let line = crate::files::key_line(text, "", 0, "end_step");
             return Err(DriverError::Session(format!(
                 "{file}{}: end_step = {}: expected at most {} steps",
-                crate::sim::scenario::location(line, None),
+                crate::files::location(line, None),
                 s.end_step,
                 crate::sim::params::MAX_STEPS
             )));
         }
         for (i, ev) in s.events.iter().enumerate() {
             let at = |key: &str, msg: String| {
-                let line = crate::sim::scenario::find_key_line(text, "events", i, key);
+                let line = crate::files::key_line(text, "events", i, key);
                 DriverError::Session(format!(
                     "{file}{}: event {} ({} at step {}): {msg}",
-                    crate::sim::scenario::location(line, None),
+                    crate::files::location(line, None),
                     i + 1,
                     ev.command.kind(),
                     ev.step
@@ -372,10 +372,10 @@ impl Session {
             }
         }
         if let Some(i) = s.events.windows(2).position(|w| w[1].step < w[0].step) {
-            let line = crate::sim::scenario::find_key_line(text, "events", i + 1, "step");
+            let line = crate::files::key_line(text, "events", i + 1, "step");
             return Err(DriverError::Session(format!(
                 "{file}{}: event {}: step {} is before the previous event's {}: expected events in step order",
-                crate::sim::scenario::location(line, None),
+                crate::files::location(line, None),
                 i + 2,
                 s.events[i + 1].step,
                 s.events[i].step
@@ -391,10 +391,10 @@ impl Session {
         let mut cables = s.scenario.robot.cable_count();
         for (i, ev) in s.events.iter().enumerate() {
             let at = |key: &str, msg: String| {
-                let line = crate::sim::scenario::find_key_line(text, "events", i, key);
+                let line = crate::files::key_line(text, "events", i, key);
                 DriverError::Session(format!(
                     "{file}{}: event {} ({} at step {}): {msg}",
-                    crate::sim::scenario::location(line, None),
+                    crate::files::location(line, None),
                     i + 1,
                     ev.command.kind(),
                     ev.step
@@ -412,10 +412,10 @@ impl Session {
                 ));
             }
             if let Err((key, msg)) = check_command(&ev.command, n, true) {
-                let line = crate::sim::scenario::find_key_line(text, "events", i, key);
+                let line = crate::files::key_line(text, "events", i, key);
                 return Err(DriverError::Session(format!(
                     "{file}{}: event {} ({} at step {}): {msg}",
-                    crate::sim::scenario::location(line, None),
+                    crate::files::location(line, None),
                     i + 1,
                     ev.command.kind(),
                     ev.step
@@ -436,7 +436,7 @@ impl Session {
     }
 }
 
-use crate::sim::scenario::line_col;
+use crate::files::line_col;
 
 /// The commanded inputs, as the controls set them.
 #[derive(Clone, Debug, Default, PartialEq)]

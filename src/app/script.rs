@@ -35,24 +35,142 @@ pub struct ScriptDrag {
     pub anchor: [f64; 3],
 }
 
-/// One action; exactly one of the optional fields is set.
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
+/// What an action does, named by its key: `drag = {..}`, `release = true`,
+/// `forces = [..]`, `lock = true|false`, `screenshot = "file.png"`,
+/// `quit = true`.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+#[serde(rename_all = "lowercase")]
+pub enum Act {
+    /// Drags a guider toward a world point.
+    Drag(ScriptDrag),
+    /// Releases the drag (`true`; `false` does nothing).
+    Release(bool),
+    /// Sets the motor forces, N, in cable order.
+    Forces(Vec<f64>),
+    /// Locks (`true`) or unlocks the backbone.
+    Lock(bool),
+    /// Saves a screenshot to this path.
+    Screenshot(String),
+    /// Ends the run (`true`; `false` does nothing).
+    Quit(bool),
+}
+
+/// The keys of an action that name what it does, in [`Act`]'s order.
+const ACT_KEYS: &str = "drag, release, forces, lock, screenshot, quit";
+
+/// One action: a time and exactly one [`Act`] (the type admits no other:
+/// an `[[action]]` with none or two is refused where it is written).
+#[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Action {
     /// When, s of sim time.
     pub t: f64,
-    #[serde(default)]
-    pub drag: Option<ScriptDrag>,
-    #[serde(default)]
-    pub release: Option<bool>,
-    #[serde(default)]
-    pub forces: Option<Vec<f64>>,
-    #[serde(default)]
-    pub lock: Option<bool>,
-    #[serde(default)]
-    pub screenshot: Option<String>,
-    #[serde(default)]
-    pub quit: Option<bool>,
+    /// What it does.
+    #[serde(flatten)]
+    pub act: Act,
+}
+
+/// A key of an `[[action]]` table.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum ActionKey {
+    T,
+    Drag,
+    Release,
+    Forces,
+    Lock,
+    Screenshot,
+    Quit,
+}
+
+/// Reads a key, refusing a second kind of action (the error is placed at
+/// that key).
+struct KeySeed(Option<ActionKey>);
+
+impl<'de> serde::de::DeserializeSeed<'de> for KeySeed {
+    type Value = ActionKey;
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<ActionKey, D::Error> {
+        let name = String::deserialize(d)?;
+        let key = ActionKey::ALL
+            .into_iter()
+            .find(|k| k.name() == name)
+            .ok_or_else(|| serde::de::Error::unknown_field(&name, ActionKey::NAMES))?;
+        match self.0 {
+            Some(first) if key != ActionKey::T => Err(serde::de::Error::custom(format!(
+                "`{}` in an action that sets `{}`: expected exactly one of {ACT_KEYS} per [[action]]",
+                key.name(),
+                first.name()
+            ))),
+            _ => Ok(key),
+        }
+    }
+}
+
+impl ActionKey {
+    const ALL: [ActionKey; 7] = [
+        ActionKey::T,
+        ActionKey::Drag,
+        ActionKey::Release,
+        ActionKey::Forces,
+        ActionKey::Lock,
+        ActionKey::Screenshot,
+        ActionKey::Quit,
+    ];
+    /// The keys as written, in the order of [`ActionKey::ALL`].
+    const NAMES: &'static [&'static str] = &[
+        "t",
+        "drag",
+        "release",
+        "forces",
+        "lock",
+        "screenshot",
+        "quit",
+    ];
+
+    fn name(self) -> &'static str {
+        Self::NAMES[self as usize]
+    }
+}
+
+impl<'de> Deserialize<'de> for Action {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Action, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Action;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "an action: `t` and one of {ACT_KEYS}")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<Action, A::Error> {
+                let mut t: Option<f64> = None;
+                let mut act: Option<(ActionKey, Act)> = None;
+                while let Some(key) = map.next_key_seed(KeySeed(act.as_ref().map(|a| a.0)))? {
+                    let value = match key {
+                        ActionKey::T => {
+                            t = Some(map.next_value()?);
+                            continue;
+                        }
+                        ActionKey::Drag => Act::Drag(map.next_value()?),
+                        ActionKey::Release => Act::Release(map.next_value()?),
+                        ActionKey::Forces => Act::Forces(map.next_value()?),
+                        ActionKey::Lock => Act::Lock(map.next_value()?),
+                        ActionKey::Screenshot => Act::Screenshot(map.next_value()?),
+                        ActionKey::Quit => Act::Quit(map.next_value()?),
+                    };
+                    act = Some((key, value));
+                }
+                let t: f64 = t.ok_or_else(|| serde::de::Error::missing_field("t"))?;
+                match act {
+                    Some((_, act)) => Ok(Action { t, act }),
+                    None => Err(serde::de::Error::custom(format!(
+                        "action at t = {}: expected exactly one of {ACT_KEYS}",
+                        crate::text::num(t)
+                    ))),
+                }
+            }
+        }
+        d.deserialize_map(V)
+    }
 }
 
 /// A script file.
@@ -89,21 +207,19 @@ impl Script {
     /// ≥ 1 (see [`Script::check_guiders`] for the robot's top), arrays of
     /// exactly three numbers.
     pub fn from_toml(text: &str, file: &str) -> Result<Script, String> {
-        use crate::sim::scenario::{find_key_line, location};
+        use crate::files::{key_line, line_col, location};
         let text = &*crate::text::source_text(text);
         let mut s: Script = toml::from_str(text).map_err(|e| {
-            let (line, col) = e
-                .span()
-                .map_or((0, 0), |sp| crate::sim::scenario::line_col(text, sp.start));
+            let (line, col) = e.span().map_or((0, 0), |sp| line_col(text, sp.start));
             format!(
                 "{file}:{line}:{col}: {}",
                 crate::text::plain_words(e.message().trim_end())
             )
         })?;
         crate::sim::scenario::shape_error(text, file, &s, &[]).map_err(|e| e.to_string())?;
-        let at = |i: usize, key: &str| location(find_key_line(text, "action", i, key), None);
+        let at = |i: usize, key: &str| location(key_line(text, "action", i, key), None);
         for (i, a) in s.action.iter().enumerate() {
-            if let Some(f) = &a.forces
+            if let Act::Forces(f) = &a.act
                 && let Some(bad) = f.iter().find(|x| !(x.is_finite() && **x >= 0.0))
             {
                 return Err(format!(
@@ -114,7 +230,7 @@ impl Script {
                     crate::text::num(*bad)
                 ));
             }
-            if let Some(d) = &a.drag {
+            if let Act::Drag(d) = &a.act {
                 if let Some(bad) = d.anchor.iter().find(|x| !x.is_finite()) {
                     return Err(format!(
                         "{file}{}: action {} (t = {}): drag anchor {}: expected a finite point in m",
@@ -134,40 +250,23 @@ impl Script {
                 }
             }
         }
+        let spans = crate::files::TomlSpans::parse(text);
         s.lines = (0..s.action.len())
-            .map(|i| find_key_line(text, "action", i, "t"))
+            .map(|i| spans.as_ref()?.key_line("action", i, "t"))
             .collect();
         s.forces_at = (0..s.action.len())
-            .map(|i| {
-                let line = find_key_line(text, "action", i, "forces");
-                let col = line.and_then(|l| {
-                    let t = text.lines().nth(l - 1)?;
-                    let eq = t.find('=')?;
-                    Some(t[eq..].find('[').map_or(eq, |b| eq + b) + 1)
-                });
-                (line, col)
-            })
+            .map(
+                |i| match spans.as_ref().and_then(|p| p.key("action", i, "forces")) {
+                    Some(at) => {
+                        let (l, c) = line_col(text, at.value.start);
+                        (Some(l), Some(c))
+                    }
+                    None => (None, None),
+                },
+            )
             .collect();
         s.file = file.to_owned();
         for (i, a) in s.action.iter().enumerate() {
-            let set = [
-                a.drag.is_some(),
-                a.release.is_some(),
-                a.forces.is_some(),
-                a.lock.is_some(),
-                a.screenshot.is_some(),
-                a.quit.is_some(),
-            ]
-            .iter()
-            .filter(|b| **b)
-            .count();
-            if set != 1 {
-                return Err(format!(
-                    "{file}: action {} (t = {}) must set exactly one of drag, release, forces, lock, screenshot, quit",
-                    i + 1,
-                    a.t
-                ));
-            }
             if !a.t.is_finite() || a.t < 0.0 {
                 return Err(format!("{file}: action {}: t must be ≥ 0 s", i + 1));
             }
@@ -185,13 +284,13 @@ impl Script {
     /// Refuses drags of guiders the robot (of `n` guiders) does not have.
     pub fn check_guiders(&self, n: usize) -> Result<(), String> {
         for (a, line) in self.action.iter().zip(&self.lines) {
-            if let Some(d) = &a.drag
+            if let Act::Drag(d) = &a.act
                 && d.guider > n
             {
                 return Err(format!(
                     "{}{}: action at t = {}: drag guider {}: expected a guider from 1 (bottom) to {n} (top)",
                     self.file,
-                    crate::sim::scenario::location(*line, None),
+                    crate::files::location(*line, None),
                     crate::text::num(a.t),
                     d.guider
                 ));
@@ -204,13 +303,13 @@ impl Script {
     /// robot with `cables` cables; the error names file:line:column.
     pub fn check_cables(&self, cables: usize) -> Result<(), String> {
         for (a, at) in self.action.iter().zip(&self.forces_at) {
-            if let Some(f) = &a.forces
+            if let Act::Forces(f) = &a.act
                 && f.len() != cables
             {
                 return Err(format!(
                     "{}{}: `forces` has {} elements: expected {cables} (one per cable)",
                     self.file,
-                    crate::sim::scenario::location(at.0, at.1),
+                    crate::files::location(at.0, at.1),
                     f.len()
                 ));
             }
@@ -241,7 +340,10 @@ impl Script {
     pub fn screenshots(&self) -> Vec<std::path::PathBuf> {
         self.action
             .iter()
-            .filter_map(|a| a.screenshot.as_ref().map(std::path::PathBuf::from))
+            .filter_map(|a| match &a.act {
+                Act::Screenshot(p) => Some(std::path::PathBuf::from(p)),
+                _ => None,
+            })
             .collect()
     }
 
@@ -259,33 +361,24 @@ impl Script {
             if a.t > t {
                 break;
             }
-            if let Some(d) = &a.drag {
-                ui.script_drag(
+            match &a.act {
+                Act::Drag(d) => ui.script_drag(
                     d.guider,
                     Some(glam::Vec3::new(
                         d.anchor[0] as f32,
                         d.anchor[1] as f32,
                         d.anchor[2] as f32,
                     )),
-                );
-            }
-            if a.release == Some(true) {
-                ui.script_drag(0, None);
-            }
-            if let Some(f) = &a.forces {
-                ui.apply(Intent::SetForces {
+                ),
+                Act::Release(true) => ui.script_drag(0, None),
+                Act::Forces(f) => ui.apply(Intent::SetForces {
                     forces: f.clone(),
                     stop_teleop: false,
-                });
-            }
-            if let Some(l) = a.lock {
-                ui.apply(Intent::SetLock(l));
-            }
-            if let Some(p) = &a.screenshot {
-                ui.screenshot_request = Some(p.into());
-            }
-            if a.quit == Some(true) {
-                tick.quit = true;
+                }),
+                Act::Lock(l) => ui.apply(Intent::SetLock(*l)),
+                Act::Screenshot(p) => ui.screenshot_request = Some(p.into()),
+                Act::Quit(true) => tick.quit = true,
+                Act::Release(false) | Act::Quit(false) => {}
             }
             self.next += 1;
         }
@@ -302,7 +395,27 @@ mod tests {
         let e = Script::from_toml("[[action]]\nt = 1\ndrg = 3\n", "s.toml").unwrap_err();
         assert!(e.starts_with("s.toml:3:"), "{e}");
         let e = Script::from_toml("[[action]]\nt = 1\n", "s.toml").unwrap_err();
-        assert!(e.contains("exactly one"), "{e}");
+        assert!(
+            e.starts_with("s.toml:1:1: action at t = 1: expected exactly one of drag,"),
+            "{e}"
+        );
+        // Two kinds in one action: the error is at the second key.
+        let e = Script::from_toml(
+            "[[action]]\nt = 1\nquit = true\n[[action]]\nt = 2\ndrag = { guider = 1, anchor = [0, 0, 0] }\nforces = [1, 2, 3]\n",
+            "s.toml",
+        )
+        .unwrap_err();
+        assert!(
+            e.starts_with(
+                "s.toml:7:1: `forces` in an action that sets `drag`: expected exactly one of"
+            ),
+            "{e}"
+        );
+        let e = Script::from_toml("[[action]]\nt = 1\ndrg = 3\n", "s.toml").unwrap_err();
+        assert!(
+            e.contains("unknown field `drg`, expected one of `t`, `drag`"),
+            "{e}"
+        );
         let s = Script::from_toml(
             "[[action]]\nt = 2\nquit = true\n[[action]]\nt = 1\nrelease = true\n",
             "s.toml",

@@ -109,20 +109,9 @@ pub struct Measured {
     pub channels: Vec<Channel>,
 }
 
-/// A measured file that cannot be used: where and why.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{file}{}: {message}", location(*line, *column))]
-pub struct MeasuredError {
-    pub file: String,
-    /// 1-based line, when known.
-    pub line: Option<usize>,
-    /// 1-based column (character), when known.
-    pub column: Option<usize>,
-    /// What is wrong and what was expected.
-    pub message: String,
-}
-
-use crate::sim::scenario::location;
+/// A measured file that cannot be used: where and why (the crate's one
+/// file error, [`crate::files::FileError`]).
+pub type MeasuredError = crate::files::FileError;
 
 /// Largest magnitude of a measured value, in its unit (m, rad, N): anything
 /// larger is a unit or parsing mistake, and would overflow the squares of

@@ -206,12 +206,7 @@ fn fixed3(v: f64) -> String {
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
-    let end = offset.min(text.len());
-    text.as_bytes()[..end]
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count()
-        + 1
+    crate::files::line_col(text, offset).0
 }
 
 struct Ctx<'a> {

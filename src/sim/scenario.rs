@@ -90,19 +90,9 @@ pub struct Scenario {
     pub lock: Vec<Lock>,
 }
 
-/// A scenario file that cannot be used: where and why.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{file}{}: {message}", location(*line, *column))]
-pub struct ScenarioError {
-    /// The file (or `builtin:<name>`).
-    pub file: String,
-    /// 1-based line, when known.
-    pub line: Option<usize>,
-    /// 1-based column, when known.
-    pub column: Option<usize>,
-    /// What is wrong and what was expected.
-    pub message: String,
-}
+/// A scenario file that cannot be used: where and why (the crate's one
+/// file error, [`crate::files::FileError`]).
+pub type ScenarioError = crate::files::FileError;
 
 /// What [`Scenario::validate`] found wrong, before it is placed in the file:
 /// the table (`section`, e.g. `actuation`, `robot.section`), which entry of
@@ -129,24 +119,6 @@ enum Span {
     Unchecked,
 }
 
-/// `:line:col`, `:line` or nothing, for error messages of the form `file:line:col: …`.
-pub fn location(line: Option<usize>, col: Option<usize>) -> String {
-    match (line, col) {
-        (Some(l), Some(c)) => format!(":{l}:{c}"),
-        (Some(l), None) => format!(":{l}"),
-        _ => String::new(),
-    }
-}
-
-/// 1-based (line, column) of a byte offset.
-pub fn line_col(src: &str, offset: usize) -> (usize, usize) {
-    let offset = offset.min(src.len());
-    let before = &src[..offset];
-    let line = before.matches('\n').count() + 1;
-    let col = before.rfind('\n').map_or(offset, |p| offset - p - 1) + 1;
-    (line, col)
-}
-
 /// [`crate::text::check_shape`] of a typed value read from `src`, as a
 /// [`ScenarioError`] at the line and column of the value at fault.
 pub fn shape_error<T: Serialize>(
@@ -155,54 +127,8 @@ pub fn shape_error<T: Serialize>(
     typed: &T,
     unknown_under: &[&str],
 ) -> Result<(), ScenarioError> {
-    crate::text::check_shape(src, typed, unknown_under).map_err(|e| {
-        let (l, c) = line_col(src, e.offset);
-        ScenarioError {
-            file: file.into(),
-            line: Some(l),
-            column: Some(c),
-            message: e.message,
-        }
-    })
-}
-
-/// Find the line of `key` in table `section` (the `index`-th occurrence for
-/// arrays of tables; "" for top-level keys). A plain scan that understands
-/// `[table]` and `[[array]]` headers, enough to point at a value.
-pub fn find_key_line(src: &str, section: &str, index: usize, key: &str) -> Option<usize> {
-    let mut current = String::new();
-    let mut counts: std::collections::HashMap<String, usize> = Default::default();
-    let mut occurrence = 0usize;
-    let mut header_line = None;
-    for (no, raw) in src.lines().enumerate() {
-        let line = raw.trim();
-        if let Some(h) = line.strip_prefix("[[").and_then(|l| l.split("]]").next()) {
-            current = h.trim().to_string();
-            let c = counts.entry(current.clone()).or_insert(0);
-            occurrence = *c;
-            *c += 1;
-            if current == section && occurrence == index {
-                header_line = Some(no + 1);
-            }
-            continue;
-        }
-        if let Some(h) = line.strip_prefix('[').and_then(|l| l.split(']').next()) {
-            current = h.trim().to_string();
-            occurrence = 0;
-            if current == section {
-                header_line = Some(no + 1);
-            }
-            continue;
-        }
-        if current == section
-            && occurrence == index
-            && let Some(rest) = line.strip_prefix(key)
-            && rest.trim_start().starts_with('=')
-        {
-            return Some(no + 1);
-        }
-    }
-    header_line
+    crate::text::check_shape(src, typed, unknown_under)
+        .map_err(|e| ScenarioError::at(file, src, Some(e.offset), e.message))
 }
 
 /// The guider count of a robot read from `src` under table `table`: with
@@ -278,19 +204,8 @@ impl Scenario {
     fn parse(src: &str, file: &str, span: Span) -> Result<Self, ScenarioError> {
         let src = &*crate::text::source_text(src);
         let sc: Scenario = toml::from_str(src).map_err(|e| {
-            let (line, column) = match e.span() {
-                Some(s) => {
-                    let (l, c) = line_col(src, s.start);
-                    (Some(l), Some(c))
-                }
-                None => (None, None),
-            };
-            ScenarioError {
-                file: file.into(),
-                line,
-                column,
-                message: crate::text::plain_words(e.message().trim()),
-            }
+            let message = crate::text::plain_words(e.message().trim());
+            ScenarioError::at(file, src, e.span().map(|s| s.start), message)
         })?;
         shape_error(src, file, &sc, &[])?;
         let mut sc = sc;
@@ -300,21 +215,17 @@ impl Scenario {
         let nc = sc.robot.cable_count();
         for (i, act) in sc.actuation.iter().enumerate() {
             if act.forces.len() != nc {
-                let line = find_key_line(src, "actuation", i, "forces");
-                let column = line.and_then(|l| {
-                    let text = src.lines().nth(l - 1)?;
-                    let eq = text.find('=')?;
-                    Some(text[eq..].find('[').map_or(eq, |b| eq + b) + 1)
-                });
-                return Err(ScenarioError {
-                    file: file.into(),
-                    line,
-                    column,
-                    message: format!(
-                        "`forces` has {} elements: expected {nc} (one per cable, in the robot's cable order)",
-                        act.forces.len()
-                    ),
-                });
+                let message = format!(
+                    "`forces` has {} elements: expected {nc} (one per cable, in the robot's cable order)",
+                    act.forces.len()
+                );
+                let at = crate::files::key_span(src, "actuation", i, "forces");
+                return Err(ScenarioError::at(
+                    file,
+                    src,
+                    at.map(|a| a.value.start),
+                    message,
+                ));
             }
         }
         sc.check_span_in(src, file, "", span)?;
@@ -350,7 +261,7 @@ impl Scenario {
                 };
                 ScenarioError {
                     file: file.into(),
-                    line: find_key_line(src, &section, index, &key),
+                    line: crate::files::key_line(src, &section, index, &key),
                     column: None,
                     message,
                 }
@@ -980,11 +891,7 @@ pub fn excite() -> Scenario {
 /// A scenario file's text and its name for messages.
 fn read_source(path: &Path) -> Result<(String, String), ScenarioError> {
     let file = path.display().to_string();
-    let src = crate::files::read_input(path).map_err(|message| ScenarioError {
-        file: file.clone(),
-        line: None,
-        column: None,
-        message,
-    })?;
+    let src =
+        crate::files::read_input(path).map_err(|message| ScenarioError::whole(&file, message))?;
     Ok((src, file))
 }

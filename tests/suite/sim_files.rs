@@ -36,6 +36,23 @@ fn negative_mass_names_key_and_expectation() {
     );
 }
 
+/// A value's line comes from the TOML parser's spans, so keys that no line
+/// scan finds are placed too: inside an inline table, as a dotted key, or
+/// quoted.
+#[test]
+fn a_bad_value_is_placed_wherever_its_key_is_written() {
+    let e = err("name = \"x\"\nrobot = { segment_length = 0.02,\n  guider_mass = -0.042 }\n");
+    assert_eq!(e.line, Some(3), "{e}");
+    assert!(e.message.contains("robot.guider_mass"), "{e}");
+    let e = err("sim.dt = 0.001\nrobot.guiders = 0\n");
+    assert_eq!(e.line, Some(2), "{e}");
+    let e = err("[robot]\n\"guiders\" = 0\n");
+    assert_eq!(e.line, Some(2), "{e}");
+    // The column of a `forces` array of the wrong length is its `[`.
+    let e = err("[[actuation]]\nt = 0\nforces   =  [1, 2]\n");
+    assert_eq!((e.line, e.column), (Some(3), Some(13)), "{e}");
+}
+
 #[test]
 fn zero_guiders_rejected() {
     let e = err("[robot]\nguiders = 0\n");
