@@ -186,19 +186,18 @@ impl SimPlant {
             return;
         }
         tr.next_t += tr.out.every_s.max(1e-4);
-        let mut line = format!("{}", obs.t + tr.out.clock_offset_s);
+        let mut cells = vec![Some(obs.t + tr.out.clock_offset_s)];
         for &g in &tr.out.guiders {
             let Some(p) = obs.world_from_guider.get(g.wrapping_sub(1)) else {
                 continue;
             };
             for c in [p.translation.x, p.translation.y, p.translation.z] {
-                let _ = write!(
-                    line,
-                    ",{}",
-                    c + tr.out.noise_m * tr.rng.sample::<f64, _>(StandardNormal)
-                );
+                cells.push(Some(
+                    c + tr.out.noise_m * tr.rng.sample::<f64, _>(StandardNormal),
+                ));
             }
         }
+        let mut line = crate::csvio::values_line(cells);
         line.push('\n');
         if tr.out.sink.write_all(line.as_bytes()).is_err() || tr.out.sink.flush().is_err() {
             // A tracker that cannot write stops; the robot goes on.
@@ -209,11 +208,7 @@ impl SimPlant {
 
 /// The header of the tracker stream [`SimPlant`] writes for `guiders`.
 pub fn tracker_header(guiders: &[usize]) -> String {
-    let mut h = String::from("t");
-    for g in guiders {
-        let _ = write!(h, ",g{g}_x,g{g}_y,g{g}_z");
-    }
-    h
+    crate::csvio::names_line(&crate::csvio::position_header(guiders))
 }
 
 impl CablePlant for SimPlant {
@@ -661,28 +656,40 @@ pub fn measured_run(
             crate::hw::tracker::MAX_OFFSET_S
         )));
     }
-    let mut csv = String::from("# measured run exported from a hardware session\n");
+    use crate::csvio::{CableField, Column, GuiderField};
+    let mut head = String::from("# measured run exported from a hardware session\n");
     if let Some(r) = resolution {
-        csv.push_str("# resolution:");
+        head.push_str("# resolution:");
         for k in 1..=motors {
-            let _ = write!(csv, " cable{k}_len={}", r.cable_len_m);
+            let _ = write!(
+                head,
+                " {}={}",
+                Column::Cable(k, CableField::Len),
+                r.cable_len_m
+            );
         }
         for k in 1..=motors {
-            let _ = write!(csv, " cable{k}_tension={}", r.tension_n);
+            let _ = write!(
+                head,
+                " {}={}",
+                Column::Cable(k, CableField::Tension),
+                r.tension_n
+            );
         }
-        csv.push('\n');
+        head.push('\n');
     }
-    csv.push('t');
-    for k in 1..=motors {
-        let _ = write!(csv, ",cable{k}_len");
-    }
-    for k in 1..=motors {
-        let _ = write!(csv, ",cable{k}_tension");
-    }
-    for g in &guiders {
-        let _ = write!(csv, ",g{g}_x,g{g}_y,g{g}_z");
-    }
-    csv.push('\n');
+    let cable = |f| (1..=motors).map(move |k| Column::Cable(k, f));
+    let names: Vec<String> = std::iter::once(Column::Time)
+        .chain(cable(CableField::Len))
+        .chain(cable(CableField::Tension))
+        .chain(guiders.iter().flat_map(|&g| {
+            [GuiderField::X, GuiderField::Y, GuiderField::Z].map(|f| Column::Guider(g, f))
+        }))
+        .map(|c| c.to_string())
+        .collect();
+    // The comment lines first, then the rows through the `csv` writer.
+    let mut w = crate::csvio::Text::new(&head);
+    w.names(&names);
     let mut last_t = None;
     for (t, cells) in &table {
         let ts = secs(*t, origin);
@@ -692,17 +699,9 @@ pub fn measured_run(
             continue;
         }
         last_t = Some(ts);
-        let _ = write!(csv, "{ts}");
-        for c in cells {
-            match c {
-                Some(v) => {
-                    let _ = write!(csv, ",{v}");
-                }
-                None => csv.push(','),
-            }
-        }
-        csv.push('\n');
+        w.values(std::iter::once(Some(ts)).chain(cells.iter().copied()));
     }
+    let csv = w.finish();
     Ok(ExportedRun {
         scenario: sc,
         measured_csv: csv,

@@ -729,15 +729,17 @@ pub fn wall_measurement(sc: &Scenario, noise: f64, seed: u64) -> Option<(Measure
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let normal = Normal::new(0.0, noise.max(0.0)).ok()?;
     let g = model.guiders();
-    let mut csv = format!("t,g{g}_x,g{g}_y,g{g}_z\n");
+    let mut w = crate::csvio::Text::new("");
+    w.names(&crate::csvio::position_header(&[g]));
     for (t, p) in &hit {
-        csv.push_str(&format!(
-            "{t},{},{},{}\n",
+        let noisy = [
             p[0] + normal.sample(&mut rng),
             p[1] + normal.sample(&mut rng),
-            p[2] + normal.sample(&mut rng)
-        ));
+            p[2] + normal.sample(&mut rng),
+        ];
+        w.values([*t].into_iter().chain(noisy).map(Some));
     }
+    let csv = w.finish();
     Some((Measured::from_csv(&csv, "wall").ok()?, contact))
 }
 

@@ -34,15 +34,25 @@ pub enum Quantity {
 }
 
 impl Quantity {
-    /// Column suffix.
-    pub fn suffix(self) -> &'static str {
+    /// The column of this quantity for guider (or cable) `index`.
+    pub fn column(self, index: usize) -> crate::csvio::Column {
+        use crate::csvio::{CableField, Column, GuiderField};
         match self {
-            Quantity::X => "x",
-            Quantity::Y => "y",
-            Quantity::Z => "z",
-            Quantity::Theta => "theta",
-            Quantity::CableLen => "len",
-            Quantity::CableTension => "tension",
+            Quantity::X => Column::Guider(index, GuiderField::X),
+            Quantity::Y => Column::Guider(index, GuiderField::Y),
+            Quantity::Z => Column::Guider(index, GuiderField::Z),
+            Quantity::Theta => Column::Guider(index, GuiderField::Theta),
+            Quantity::CableLen => Column::Cable(index, CableField::Len),
+            Quantity::CableTension => Column::Cable(index, CableField::Tension),
+        }
+    }
+    /// Column suffix (after `g<i>_` or `cable<k>_`).
+    pub fn suffix(self) -> &'static str {
+        use crate::csvio::Column;
+        match self.column(1) {
+            Column::Guider(_, f) => f.suffix(),
+            Column::Cable(_, f) => f.suffix(),
+            Column::Time | Column::Energy => "",
         }
     }
     /// Index into a prediction's [x, y, z, θ] (guider quantities) or
@@ -89,11 +99,7 @@ pub struct Channel {
 impl Channel {
     /// `g<i>_<q>` or `cable<k>_<q>`.
     pub fn name(&self) -> String {
-        if self.quantity.is_cable() {
-            format!("cable{}_{}", self.guider, self.quantity.suffix())
-        } else {
-            format!("g{}_{}", self.guider, self.quantity.suffix())
-        }
+        self.quantity.column(self.guider).to_string()
     }
     /// Number of samples present.
     pub fn count(&self) -> usize {
@@ -121,52 +127,22 @@ pub const MAX_MAGNITUDE: f64 = 1e4;
 /// Largest measured file read, bytes (512 MiB).
 pub const MAX_FILE_BYTES: u64 = 512 << 20;
 
-/// Parse a column name: `Ok(Some((guider, quantity)))` for a measured
-/// coordinate, `Ok(None)` for a known column that is ignored, `Err` otherwise.
+/// Reads a column name ([`crate::csvio::Column`]): `Ok(Some((guider,
+/// quantity)))` for a measured coordinate, `Ok(None)` for a known column
+/// that is ignored, `Err` otherwise (a cable above the robot files' most).
 fn parse_column(name: &str) -> Result<Option<(usize, Quantity)>, ()> {
-    if name == "energy" {
-        return Ok(None);
-    }
-    if let Some(rest) = name.strip_prefix("cable")
-        && let Some((k, what)) = rest.split_once('_')
-        && !k.is_empty()
-        && k.bytes().all(|b| b.is_ascii_digit())
-    {
-        let k: usize = k.parse().map_err(|_| ())?;
-        if !(1..=crate::sim::params::MAX_CABLES).contains(&k) {
-            return Err(());
-        }
-        return match what {
-            "len" => Ok(Some((k, Quantity::CableLen))),
-            "tension" => Ok(Some((k, Quantity::CableTension))),
-            _ => Err(()),
-        };
-    }
-    let Some(rest) = name.strip_prefix('g') else {
-        return Err(());
-    };
-    let Some((i, what)) = rest.split_once('_') else {
-        return Err(());
-    };
-    // Digits only (`g+5_x` is not guider 5).
-    if i.is_empty() || !i.bytes().all(|b| b.is_ascii_digit()) {
-        return Err(());
-    }
-    let Ok(i) = i.parse::<usize>() else {
-        return Err(());
-    };
-    if i == 0 {
-        return Err(());
-    }
-    let q = match what {
-        "x" => Quantity::X,
-        "y" => Quantity::Y,
-        "z" => Quantity::Z,
-        "theta" => Quantity::Theta,
-        "phi" | "psi" | "len" => return Ok(None),
-        _ => return Err(()),
-    };
-    Ok(Some((i, q)))
+    use crate::csvio::{CableField, Column, GuiderField};
+    Ok(match Column::parse(name).map_err(|_| ())? {
+        Column::Time | Column::Energy => None,
+        Column::Cable(k, _) if k > crate::sim::params::MAX_CABLES => return Err(()),
+        Column::Cable(k, CableField::Len) => Some((k, Quantity::CableLen)),
+        Column::Cable(k, CableField::Tension) => Some((k, Quantity::CableTension)),
+        Column::Guider(i, GuiderField::X) => Some((i, Quantity::X)),
+        Column::Guider(i, GuiderField::Y) => Some((i, Quantity::Y)),
+        Column::Guider(i, GuiderField::Z) => Some((i, Quantity::Z)),
+        Column::Guider(i, GuiderField::Theta) => Some((i, Quantity::Theta)),
+        Column::Guider(_, GuiderField::Phi | GuiderField::Psi | GuiderField::Len) => None,
+    })
 }
 
 impl Measured {

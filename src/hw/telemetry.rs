@@ -17,7 +17,6 @@
 //! The bridge thread appends every row to a [`TelemetryLog`] that readers
 //! (the app's recorder, the exporter) read without stopping the bridge.
 
-use std::fmt::Write as _;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
@@ -175,7 +174,7 @@ impl TelemetryLog {
 /// answer in that cycle. Times in s from `origin` (shortest round-trip floats).
 pub fn telemetry_csv(rows: &[TelemetryRow], origin: Duration) -> String {
     let n = rows.first().map_or(0, |r| r.motors.len());
-    let mut out = String::from("t_s,state");
+    let mut names = vec!["t_s".to_owned(), "state".to_owned()];
     for k in 1..=n {
         for c in [
             "commanded_force_n",
@@ -190,39 +189,46 @@ pub fn telemetry_csv(rows: &[TelemetryRow], origin: Duration) -> String {
             "cable_tension_n",
             "sampled_at_s",
         ] {
-            let _ = write!(out, ",motor{k}_{c}");
+            names.push(format!("motor{k}_{c}"));
         }
     }
-    out.push('\n');
+    let mut out = crate::csvio::Text::new("");
+    out.names(&names);
     let secs = |d: Duration| d.saturating_sub(origin).as_secs_f64();
+    let mut cells = Vec::new();
     for r in rows {
-        let _ = write!(out, "{},{}", secs(r.t), state_code(r.state));
+        cells.clear();
+        // The state code as a number prints as the integer it is.
+        cells.extend([Some(secs(r.t)), Some(f64::from(state_code(r.state)))]);
         for m in r.motors.iter().take(n) {
-            let _ = write!(
-                out,
-                ",{},{},{},{}",
-                m.commanded_force_n, m.commanded_current_a, m.sent_force_n, m.sent_current_a
+            cells.extend(
+                [
+                    m.commanded_force_n,
+                    m.commanded_current_a,
+                    m.sent_force_n,
+                    m.sent_current_a,
+                ]
+                .map(Some),
             );
             match &m.sample {
-                Some(s) => {
-                    let _ = write!(
-                        out,
-                        ",{},{},{},{},{},{},{}",
+                Some(s) => cells.extend(
+                    [
                         s.measured_current_a,
                         s.shaft_position_rad,
                         s.shaft_speed_rad_s,
                         s.temperature_c,
                         s.cable_displacement_m,
                         s.cable_tension_n,
-                        secs(s.sampled_at)
-                    );
-                }
-                None => out.push_str(",,,,,,,"),
+                        secs(s.sampled_at),
+                    ]
+                    .map(Some),
+                ),
+                None => cells.extend([None; 7]),
             }
         }
-        out.push('\n');
+        out.values(cells.iter().copied());
     }
-    out
+    out.finish()
 }
 
 #[cfg(test)]

@@ -89,24 +89,29 @@ pub struct TrackerParser {
 /// Per header column after `t`: (guider, axis 0..3); and the guiders.
 type Header = (Vec<(usize, usize)>, Vec<usize>);
 
-fn parse_header(line: &str) -> Option<Header> {
+/// What the tracker's header must look like, for its warning.
+const HEADER_FORM: &str = "header not `t,g<i>_x,g<i>_y,g<i>_z,...`";
+
+/// The columns of a header line ([`crate::csvio::Column`]): `t`, then
+/// position columns, each guider with all three. The error is the warning's
+/// reason.
+fn parse_header(line: &str) -> Result<Header, String> {
+    use crate::csvio::{Column, GuiderField};
     let mut cols = Vec::new();
     let mut fields = line.split(',').map(str::trim);
-    if fields.next()? != "t" {
-        return None;
+    if fields.next() != Some("t") {
+        return Err(HEADER_FORM.to_owned());
     }
     for f in fields {
-        let rest = f.strip_prefix('g')?;
-        let (num, axis) = rest.split_once('_')?;
-        let g: usize = num.parse().ok().filter(|g| *g >= 1)?;
-        let a = match axis {
-            "x" => 0,
-            "y" => 1,
-            "z" => 2,
-            _ => return None,
+        let (g, a) = match Column::parse(f) {
+            Ok(Column::Guider(g, GuiderField::X)) => (g, 0),
+            Ok(Column::Guider(g, GuiderField::Y)) => (g, 1),
+            Ok(Column::Guider(g, GuiderField::Z)) => (g, 2),
+            Ok(_) => return Err(format!("{HEADER_FORM}: column `{f}` is no position")),
+            Err(e) => return Err(format!("{HEADER_FORM}: {e}")),
         };
         if cols.contains(&(g, a)) {
-            return None;
+            return Err(format!("{HEADER_FORM}: column `{f}` appears twice"));
         }
         cols.push((g, a));
     }
@@ -115,9 +120,11 @@ fn parse_header(line: &str) -> Option<Header> {
     guiders.dedup();
     // Every guider needs x, y and z.
     if guiders.is_empty() || cols.len() != 3 * guiders.len() {
-        return None;
+        return Err(format!(
+            "{HEADER_FORM}: expected x, y and z of each guider named"
+        ));
     }
-    Some((cols, guiders))
+    Ok((cols, guiders))
 }
 
 impl TrackerParser {
@@ -200,7 +207,7 @@ impl TrackerParser {
         }
         if l.starts_with('t') {
             match parse_header(l) {
-                Some((_, g))
+                Ok((_, g))
                     if self
                         .max_guider
                         .is_some_and(|n| g.last().is_some_and(|&top| top > n)) =>
@@ -215,13 +222,11 @@ impl TrackerParser {
                         |b| &mut b.no_header,
                     );
                 }
-                Some((c, g)) => {
+                Ok((c, g)) => {
                     self.columns = Some(c);
                     self.guiders = g;
                 }
-                None => self.skip("header not `t,g<i>_x,g<i>_y,g<i>_z,...`", l, |b| {
-                    &mut b.no_header
-                }),
+                Err(why) => self.skip(&why, l, |b| &mut b.no_header),
             }
             return;
         }
@@ -687,10 +692,27 @@ mod tests {
 
     #[test]
     fn headers_need_three_coordinates_per_guider() {
-        assert!(parse_header("t,g5_x,g5_y,g5_z").is_some());
-        assert!(parse_header("t,g5_x,g5_y").is_none());
-        assert!(parse_header("t,g5_x,g5_y,g5_z,g5_x").is_none());
-        assert!(parse_header("t,g0_x,g0_y,g0_z").is_none());
-        assert!(parse_header("time,g5_x,g5_y,g5_z").is_none());
+        assert!(parse_header("t,g5_x,g5_y,g5_z").is_ok());
+        assert!(parse_header("t,g5_x,g5_y").is_err());
+        assert!(parse_header("t,g5_x,g5_y,g5_z,g5_x").is_err());
+        assert!(parse_header("t,g0_x,g0_y,g0_z").is_err());
+        assert!(parse_header("time,g5_x,g5_y,g5_z").is_err());
+    }
+
+    #[test]
+    fn a_guider_number_is_digits_only() {
+        // `+5` parses as an integer, but a column's number is digits.
+        let e = parse_header("t,g+5_x,g+5_y,g+5_z").unwrap_err();
+        assert!(e.contains("column `g+5_x`"), "{e}");
+        assert!(
+            e.contains("the guider number `+5` is not decimal digits"),
+            "{e}"
+        );
+        let mut p = TrackerParser::new("test");
+        p.feed(b"t,g+5_x,g+5_y,g+5_z\n0.0,1,2,3\n");
+        assert!(p.samples().is_empty(), "no sample under a refused header");
+        assert_eq!(p.bad_lines().no_header, 2);
+        let e = parse_header("t,g5_x,g5_y,g5_theta").unwrap_err();
+        assert!(e.contains("`g5_theta` is no position"), "{e}");
     }
 }

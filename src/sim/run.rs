@@ -209,20 +209,16 @@ pub fn csv_header(n: usize) -> Vec<String> {
 
 /// [`csv_header`] for a robot with `cables` cables (`cable<k>` for k = 1..cables).
 pub fn csv_header_cables(n: usize, cables: usize) -> Vec<String> {
-    let mut h = vec!["t".to_string()];
-    for i in 1..=n {
-        for c in ["x", "y", "z", "theta", "phi", "psi", "len"] {
-            h.push(format!("g{i}_{c}"));
-        }
-    }
-    for k in 1..=cables {
-        h.push(format!("cable{k}_len"));
-    }
-    for k in 1..=cables {
-        h.push(format!("cable{k}_tension"));
-    }
-    h.push("energy".into());
-    h
+    use crate::csvio::{CableField, Column, GuiderField};
+    let guiders = (1..=n).flat_map(|i| GuiderField::ALL.map(|f| Column::Guider(i, f)));
+    let cable = |f| (1..=cables).map(move |k| Column::Cable(k, f));
+    std::iter::once(Column::Time)
+        .chain(guiders)
+        .chain(cable(CableField::Len))
+        .chain(cable(CableField::Tension))
+        .chain([Column::Energy])
+        .map(|c| c.to_string())
+        .collect()
 }
 
 /// One CSV row, in the order of [`csv_header`].
