@@ -1,22 +1,95 @@
-//! Text helpers shared by the file readers and error messages: numbers in a
-//! bounded width and input text with its encoding quirks removed.
+//! Text helpers shared by the file readers and error messages: the one
+//! number formatter ([`fmt`] and its modes, [`Num`]) and input text with
+//! its encoding quirks removed.
 
 use std::borrow::Cow;
 
-/// `v` for a message: Rust's shortest round-trip form for ordinary
-/// magnitudes, scientific notation outside [1e-4, 1e6) so that a value such
-/// as 1e-300 prints as `1e-300` instead of 300 digits.
-pub fn num(v: f64) -> String {
+/// How [`fmt`] writes a number: the crate's one number formatter, in the
+/// modes its outputs have always used (each output keeps its mode, so its
+/// bytes stay the same).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Num {
+    /// Rust's shortest round-trip form for magnitudes in [1e-4, 1e6) and
+    /// for 0 and non-finite values, scientific notation outside (`1e-300`,
+    /// not 300 digits): a value quoted back from a file in an error message
+    /// ([`num`]).
+    Exact,
+    /// Four significant digits, fixed point for magnitudes in [1e-3, 1e5)
+    /// (`0.1006`, `12.35`, `12345`), `{:.3e}` outside (`1.235e-5`), `0` for
+    /// ±0, non-finite as Rust writes it: the discrepancy workflow's
+    /// messages, `report.md`, the command line's summary and the
+    /// hidden-effect matrix's text.
+    Sig4,
+    /// Four significant digits, fixed point for the decades 1e-4 to 1e5
+    /// (up to below 1e6), `{:.3e}` outside, ±0 and non-finite as Rust
+    /// writes them (`0`, `-0`): the app's report panel.
+    Sig4Wide,
+    /// Six decimals for magnitudes in [1e-3, 1e9) and for ±0 (`0.100600`),
+    /// `{:.6e}` outside: the stiffness table's messages.
+    Fixed6,
+    /// Three decimals for magnitudes in [1e-3, 1e6) (`0.050`), [`Num::Exact`]
+    /// outside: the hardware config's messages.
+    Fixed3,
+}
+
+/// `v` written in the mode `mode` (see [`Num`]).
+pub fn fmt(v: f64, mode: Num) -> String {
     let a = v.abs();
-    if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&a) {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
+    match mode {
+        Num::Exact => {
+            if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&a) {
+                format!("{v}")
+            } else {
+                format!("{v:e}")
+            }
+        }
+        Num::Sig4 => {
+            if !v.is_finite() {
+                format!("{v}")
+            } else if v == 0.0 {
+                "0".into()
+            } else if (1e-3..1e5).contains(&a) {
+                let d = (3 - a.log10().floor() as i32).max(0) as usize;
+                format!("{v:.d$}")
+            } else {
+                format!("{v:.3e}")
+            }
+        }
+        Num::Sig4Wide => {
+            if v == 0.0 || !v.is_finite() {
+                return format!("{v}");
+            }
+            let mag = a.log10().floor();
+            if !(-4.0..6.0).contains(&mag) {
+                return format!("{v:.3e}");
+            }
+            let decimals = (3.0 - mag).max(0.0) as usize;
+            format!("{v:.decimals$}")
+        }
+        Num::Fixed6 => {
+            if v == 0.0 || (1e-3..1e9).contains(&a) {
+                format!("{v:.6}")
+            } else {
+                format!("{v:.6e}")
+            }
+        }
+        Num::Fixed3 => {
+            if v.is_finite() && (1e-3..1e6).contains(&a) {
+                format!("{v:.3}")
+            } else {
+                fmt(v, Num::Exact)
+            }
+        }
     }
 }
 
-/// [`num`] for an `f32`, in the f32's own shortest form (`1e-30`, not
-/// the digits of its f64 widening).
+/// `v` for a message, [`Num::Exact`].
+pub fn num(v: f64) -> String {
+    fmt(v, Num::Exact)
+}
+
+/// [`Num::Exact`] for an `f32`, in the f32's own shortest form (`1e-30`,
+/// not the digits of its f64 widening).
 pub fn num32(v: f32) -> String {
     let a = v.abs();
     if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&a) {
@@ -231,6 +304,29 @@ mod tests {
             assert!(num(v).len() <= 24, "{}", num(v));
             assert_eq!(num(v).parse::<f64>().unwrap(), v, "round trip");
         }
+    }
+
+    /// The modes print as the outputs that use them always have (the
+    /// reference: the helpers each output had, kept byte for byte).
+    #[test]
+    fn each_mode_keeps_its_form() {
+        assert_eq!(fmt(0.1006, Num::Sig4), "0.1006");
+        assert_eq!(fmt(12345.0, Num::Sig4), "12345");
+        assert_eq!(fmt(1.23456e-5, Num::Sig4), "1.235e-5");
+        assert_eq!(fmt(2e-4, Num::Sig4), "2.000e-4");
+        assert_eq!(fmt(-0.0, Num::Sig4), "0");
+        assert_eq!(fmt(f64::NAN, Num::Sig4), "NaN");
+        // The panel's mode is fixed one decade further each way.
+        assert_eq!(fmt(2e-4, Num::Sig4Wide), "0.0002000");
+        assert_eq!(fmt(123456.0, Num::Sig4Wide), "123456");
+        assert_eq!(fmt(123456.0, Num::Sig4), "1.235e5");
+        assert_eq!(fmt(-0.0, Num::Sig4Wide), "-0");
+        assert_eq!(fmt(0.1006, Num::Fixed6), "0.100600");
+        assert_eq!(fmt(0.0, Num::Fixed6), "0.000000");
+        assert_eq!(fmt(2e-9, Num::Fixed6), "2.000000e-9");
+        assert_eq!(fmt(0.05, Num::Fixed3), "0.050");
+        assert_eq!(fmt(1e-9, Num::Fixed3), "1e-9");
+        assert_eq!(fmt(1.5, Num::Exact), num(1.5));
     }
 
     #[derive(serde::Serialize, serde::Deserialize)]

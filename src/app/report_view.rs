@@ -266,15 +266,8 @@ fn json_num(v: &serde_json::Value) -> String {
     }
 }
 
-/// `x` to 4 significant digits (the panel's numbers; the file keeps all).
+/// `x` to 4 significant digits (the panel's numbers; the file keeps all):
+/// [`crate::text::Num::Sig4Wide`].
 fn significant(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x}");
-    }
-    let mag = x.abs().log10().floor();
-    if !(-4.0..6.0).contains(&mag) {
-        return format!("{x:.3e}");
-    }
-    let decimals = (3.0 - mag).max(0.0) as usize;
-    format!("{x:.decimals$}")
+    crate::text::fmt(x, crate::text::Num::Sig4Wide)
 }

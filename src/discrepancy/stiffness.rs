@@ -301,11 +301,8 @@ pub fn identify_file(path: &Path, segment_length: f64) -> Result<String, Measure
 }
 
 /// Six decimals for ordinary magnitudes (the paper's EI is 0.1006 N·m²),
-/// scientific notation for very large or small ones.
+/// scientific notation for very large or small ones:
+/// [`crate::text::Num::Fixed6`].
 fn short(v: f64) -> String {
-    if v == 0.0 || (1e-3..1e9).contains(&v.abs()) {
-        format!("{v:.6}")
-    } else {
-        format!("{v:.6e}")
-    }
+    crate::text::fmt(v, crate::text::Num::Fixed6)
 }

@@ -198,11 +198,7 @@ type Spans = HashMap<String, Range<usize>>;
 /// Three decimals for ordinary magnitudes, a short scientific form for
 /// extreme ones (never hundreds of digits).
 fn fixed3(v: f64) -> String {
-    if v.is_finite() && (1e-3..1e6).contains(&v.abs()) {
-        format!("{v:.3}")
-    } else {
-        crate::text::num(v)
-    }
+    crate::text::fmt(v, crate::text::Num::Fixed3)
 }
 
 fn line_of(text: &str, offset: usize) -> usize {

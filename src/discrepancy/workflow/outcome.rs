@@ -388,19 +388,7 @@ impl From<crate::sim::SimError> for WorkflowError {
     }
 }
 
-/// Short number for messages (4 significant digits).
+/// Short number for messages (4 significant digits): [`crate::text::Num::Sig4`].
 pub fn fmt_num(v: f64) -> String {
-    if !v.is_finite() {
-        return format!("{v}");
-    }
-    if v == 0.0 {
-        return "0".into();
-    }
-    let a = v.abs();
-    if (1e-3..1e5).contains(&a) {
-        let d = (3 - a.log10().floor() as i32).max(0) as usize;
-        format!("{v:.d$}")
-    } else {
-        format!("{v:.3e}")
-    }
+    crate::text::fmt(v, crate::text::Num::Sig4)
 }
