@@ -162,7 +162,7 @@ impl Default for AppOptions {
 
 /// `--size WIDTHxHEIGHT` as `[width, height]` ([`crate::viz::parse_size`]'s
 /// rules and messages).
-fn parse_window_size(s: &str) -> Result<[u32; 2], String> {
+fn parse_window_size(s: &str) -> Result<[u32; 2], crate::viz::ViewArgError> {
     crate::viz::parse_size(s).map(|(w, h)| [w, h])
 }
 

@@ -112,9 +112,9 @@ pub(super) fn fit_set(
     // One parameter: a bracketing line search, robust to kinks; several:
     // Levenberg-Marquardt.
     let fit = if idx.len() == 1 {
-        minimize_1d(&residual, x0[0], bounds[0], scale[0], 1e-3 * scale[0])
+        minimize_1d(residual, x0[0], bounds[0], scale[0], 1e-3 * scale[0])
     } else {
-        fit_bounded(&residual, &x0, &bounds, &scale, opts.max_iter)
+        fit_bounded(residual, &x0, &bounds, &scale, opts.max_iter)
     };
     let Some(fit) = fit else {
         cand.error = Some("the model could not be simulated during the fit".into());
