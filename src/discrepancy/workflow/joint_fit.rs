@@ -13,15 +13,12 @@ use super::search::{Base, Ctx, sse};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Fit the parameters of `set` (joint), from the linear step `lin`, the
-/// values `warm` (every parameter of the set: a fitted subset's), the
 /// library starts and the nominal values: the fit goes on from the best
 /// of them.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn fit_set(
     ctx: &Ctx,
     set: &[usize],
     lin: Option<&[f64]>,
-    warm: Option<&[f64]>,
     screening: f64,
     opts: &Options,
     nominal: &Base,
@@ -41,17 +38,12 @@ pub(super) fn fit_set(
             *v = v.clamp(b.0, b.1);
         }
     };
-    // Starts: the linear solution, a fitted subset's values, for singles
-    // the library's start values, and the nominal values.
+    // Starts: the linear solution, for singles the library's start
+    // values, and the nominal values.
     let mut starts: Vec<Vec<f64>> = Vec::new();
     let base_x: Vec<f64> = idx.iter().map(|&i| nominal.x[i]).collect();
     if let Some(l) = lin {
         let mut x: Vec<f64> = base_x.iter().zip(l).map(|(b, d)| b + d).collect();
-        clamp(&mut x);
-        starts.push(x);
-    }
-    if let Some(w) = warm.filter(|w| w.len() == idx.len()) {
-        let mut x = w.to_vec();
         clamp(&mut x);
         starts.push(x);
     }

@@ -673,7 +673,7 @@ fn register_base(
             holdout_mse: ctx.holdout_mse(nominal),
             holdout_gap: gaps(m, nominal, &ctx.noise, ctx.val.judge()).overall_mm,
         };
-        let c = fit_set(ctx, &[], None, None, 0.0, opts, &b);
+        let c = fit_set(ctx, &[], None, 0.0, opts, &b);
         if c.error.is_none() {
             base_fx = c.fitted.clone();
             for (j, &i) in ctx.frame.iter().enumerate() {
@@ -805,19 +805,10 @@ fn search_sets(
             k += 1;
         }
         todo.sort_by(|a, b| a.0.len().cmp(&b.0.len()).then_with(|| a.0.cmp(&b.0)));
-        // Each set's fit also starts from its best fitted subset (lowest
-        // SSE), so that it ends no worse than that subset: the linear step
-        // from the nominal model can lead a fit of many parameters into a
-        // poorer minimum than a subset already found.
-        let warm: Vec<Option<Vec<f64>>> = todo
-            .iter()
-            .map(|(set, _, _)| warm_start(ctx, &cands, set, x_base))
-            .collect();
         progress(0, todo.len(), size + 1);
-        let jobs: Vec<(&Todo, &Option<Vec<f64>>)> = todo.iter().zip(&warm).collect();
         let new: Vec<Candidate> = par_map(
-            &jobs,
-            |((set, d, dbic), warm)| {
+            &todo,
+            |(set, d, dbic)| {
                 // The linear step covers the set's own parameters; the frame
                 // starts at its registered value.
                 let idx = ctx.param_indices(set);
@@ -833,7 +824,7 @@ fn search_sets(
                         })
                         .collect()
                 });
-                let mut c = fit_set(ctx, set, lin.as_deref(), warm.as_deref(), *dbic, opts, base);
+                let mut c = fit_set(ctx, set, lin.as_deref(), *dbic, opts, base);
                 c.delta_bic += (rules.penalty)(set);
                 c
             },
@@ -859,42 +850,6 @@ fn search_sets(
         }
     }
     cands
-}
-
-/// The values of every parameter of `set` (in [`Ctx::param_indices`]
-/// order) at its best fitted proper subset among `cands` (lowest SSE; ties
-/// by the names), the others at `x_base`; `None` when no subset is fitted.
-fn warm_start(ctx: &Ctx, cands: &[Candidate], set: &[usize], x_base: &[f64]) -> Option<Vec<f64>> {
-    let (c, sub) = cands
-        .iter()
-        .filter(|c| c.error.is_none() && !c.effects.is_empty() && c.effects.len() < set.len())
-        .filter_map(|c| {
-            let sub: Option<Vec<usize>> = c
-                .effects
-                .iter()
-                .map(|n| ctx.effects.iter().position(|e| e.name == *n))
-                .collect();
-            let sub = sub?;
-            sub.iter().all(|e| set.contains(e)).then_some((c, sub))
-        })
-        .min_by(|a, b| {
-            a.0.sse
-                .total_cmp(&b.0.sse)
-                .then_with(|| a.0.effects.cmp(&b.0.effects))
-        })?;
-    let sub_idx = ctx.param_indices(&sub);
-    if c.params.len() != sub_idx.len() {
-        return None;
-    }
-    Some(
-        ctx.param_indices(set)
-            .iter()
-            .map(|i| match sub_idx.iter().position(|j| j == i) {
-                Some(q) => c.params[q].value,
-                None => x_base[*i],
-            })
-            .collect(),
-    )
 }
 
 /// Which sets a search fits, and what they pay beyond the BIC.
@@ -967,15 +922,7 @@ fn refit_on_own_model(
                 .map(|(&i, p)| p.value - x_base[i])
                 .collect();
             progress(0, 1, opts.max_effects + 2);
-            let mut f = fit_set(
-                &fine,
-                &set,
-                Some(&d),
-                None,
-                c.screening_delta_bic,
-                opts,
-                base,
-            );
+            let mut f = fit_set(&fine, &set, Some(&d), c.screening_delta_bic, opts, base);
             f.delta_bic += penalty(&f.effects);
             progress(1, 1, opts.max_effects + 2);
             if f.error.is_some() {
