@@ -168,22 +168,56 @@ pub fn minimize_1d(
     scale: f64,
     tol: f64,
 ) -> Option<FitResult> {
+    minimize_1d_from(residual, x0, bounds, scale, tol, 0.25 * scale)
+}
+
+/// [`minimize_1d`] with the bracketing walk's first step `step` (same unit,
+/// > 0) instead of a quarter of `scale`: for a start known to be near the
+/// minimum (a fit refitted on a finer model, whose interval sets the step),
+/// the bracket is then a few intervals wide and Brent's search needs fewer
+/// evaluations to reach `tol`. `scale` still sets the interval's
+/// difference step.
+pub fn minimize_1d_from(
+    residual: impl Fn(&[f64]) -> Option<Vec<f64>> + Sync,
+    x0: f64,
+    bounds: (f64, f64),
+    scale: f64,
+    tol: f64,
+    step: f64,
+) -> Option<FitResult> {
     let (lo, hi) = bounds;
     let mut evals = 0;
-    let sse_at = |x: f64| -> f64 {
-        residual(&[x])
+    let sse_at = |x: f64| -> (f64, Option<Vec<f64>>) {
+        let r = residual(&[x]);
+        let f = r
+            .as_ref()
             .map(|r| r.iter().map(|v| v * v).sum::<f64>())
             .filter(|s| s.is_finite())
-            .unwrap_or(f64::INFINITY)
+            .unwrap_or(f64::INFINITY);
+        (f, r)
+    };
+    // The residual at the best point evaluated so far (x, SSE, residual),
+    // which the interval at the end reuses.
+    let kept: std::cell::RefCell<Option<(f64, f64, Vec<f64>)>> = std::cell::RefCell::new(None);
+    let keep = |x: f64, (f, r): (f64, Option<Vec<f64>>)| -> f64 {
+        let mut k = kept.borrow_mut();
+        if let Some(r) = r
+            && f.is_finite()
+            && k.as_ref().is_none_or(|b| f < b.1)
+        {
+            *k = Some((x, f, r));
+        }
+        f
     };
     let eval = |x: f64, evals: &mut usize| -> f64 {
         *evals += 1;
-        sse_at(x)
+        keep(x, sse_at(x))
     };
     // Two points at once (on the current rayon pool): each as alone.
     let both = |a: f64, b: f64, evals: &mut usize| -> (f64, f64) {
         *evals += 2;
-        rayon::join(|| sse_at(a), || sse_at(b))
+        let (ra, rb) = rayon::join(|| sse_at(a), || sse_at(b));
+        (keep(a, ra), keep(b, rb))
     };
     let x0 = x0.clamp(lo, hi);
     let f0 = eval(x0, &mut evals);
@@ -191,7 +225,7 @@ pub fn minimize_1d(
         return None;
     }
     // Bracket: walk downhill from x0 in the better direction.
-    let h0 = 0.25 * scale;
+    let h0 = step;
     let (xp, xm) = ((x0 + h0).min(hi), (x0 - h0).max(lo));
     let (fp, fm) = both(xp, xm, &mut evals);
     let (mut a, mut b);
@@ -312,8 +346,17 @@ pub fn minimize_1d(
     if x + h > hi {
         h = -h;
     }
-    evals += 2;
-    let (r, rp) = rayon::join(|| residual(&[x]), || residual(&[x + h]));
+    let at_x = kept.into_inner().filter(|k| k.0 == x).map(|k| k.2);
+    let (r, rp) = match at_x {
+        Some(r) => {
+            evals += 1;
+            (Some(r), residual(&[x + h]))
+        }
+        None => {
+            evals += 2;
+            rayon::join(|| residual(&[x]), || residual(&[x + h]))
+        }
+    };
     let (r, rp) = (r?, rp?);
     let n = r.len();
     let sse = r.iter().map(|v| v * v).sum::<f64>();
@@ -345,6 +388,49 @@ mod tests {
         assert!((f.x[0] - 0.3).abs() < 1e-4, "{:?}", f.x);
         assert!(f.evals < 19, "{} evaluations", f.evals);
         assert!(f.ci95[0].is_finite());
+    }
+
+    /// A start near the minimum with a first step of its expected distance
+    /// (reference: the minimiser 0.3 by construction; the same tolerance).
+    /// SSE = |x − 0.3|^1.5 is no parabola at any scale, so the search's
+    /// steps are golden sections and their number grows with the bracket's
+    /// width over the tolerance: ln(0.2 / 1e-4) / ln 1.618 ≈ 16 for the
+    /// walk of a quarter of the scale, ln(0.008 / 1e-4) / ln 1.618 ≈ 9 for
+    /// the near one.
+    #[test]
+    fn a_near_start_with_a_small_first_step_takes_fewer_evaluations() {
+        let r = |x: &[f64]| {
+            let d = x[0] - 0.3;
+            Some(vec![d.signum() * d.abs().powf(0.75)])
+        };
+        let wide = minimize_1d(r, 0.302, (-1.0, 1.0), 0.4, 1e-4).unwrap();
+        let near = super::minimize_1d_from(r, 0.302, (-1.0, 1.0), 0.4, 1e-4, 0.004).unwrap();
+        assert!((near.x[0] - 0.3).abs() < 1e-4, "{:?}", near.x);
+        assert!((wide.x[0] - 0.3).abs() < 1e-4, "{:?}", wide.x);
+        assert!(
+            near.evals + 4 <= wide.evals,
+            "{} vs {}",
+            near.evals,
+            wide.evals
+        );
+    }
+
+    /// The interval's residual at the minimiser is the one the search
+    /// evaluated there (reference: the SSE of a fresh evaluation at the
+    /// result, exactly), and every simulation is counted.
+    #[test]
+    fn the_result_carries_the_residual_at_the_minimiser() {
+        let seen = std::sync::Mutex::new(Vec::<f64>::new());
+        let r = |x: &[f64]| {
+            seen.lock().unwrap().push(x[0]);
+            Some(vec![x[0] - 0.3, 2.0 * (x[0] - 0.3).powi(2)])
+        };
+        let f = minimize_1d(r, 0.0, (-1.0, 1.0), 0.4, 1e-4).unwrap();
+        let seen = seen.into_inner().unwrap();
+        assert_eq!(f.evals, seen.len());
+        let x = f.x[0];
+        let fresh = (x - 0.3).powi(2) + (2.0 * (x - 0.3).powi(2)).powi(2);
+        assert_eq!(f.sse, fresh);
     }
 
     /// A kink, r(x) = |x − 0.3| + 0.1, where parabolas fit badly: the
