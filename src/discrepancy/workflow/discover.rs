@@ -14,7 +14,7 @@ use super::super::measured::Measured;
 use super::super::predict::Prediction;
 use super::outcome::Progress;
 use super::screen::{Column, Screen, screen_columns, testability};
-use super::search::{Base, Ctx, Param, SearchEffect};
+use super::search::{Base, Ctx, Param, SearchEffect, dictionary_screen_model};
 use crate::sim::Model;
 
 /// Pairs and triples of the discovery are drawn from this many best singles
@@ -92,7 +92,22 @@ pub(super) fn extend(
         .filter(|(k, e)| e.parts.is_empty() && !in_base[*k])
         .flat_map(|(k, e)| at[k]..at[k] + e.params.len())
         .collect();
-    let cols = screen_columns(&ext, m, base_pred, &x_ext, &simulated, progress, 1);
+    // The columns from the screening model, against its own nominal run
+    // (the stand-in's where there is none, or where that run fails).
+    let screening = dictionary_screen_model(model);
+    let coarse = screening.as_ref().and_then(|sm| {
+        let c = Ctx {
+            model: sm,
+            correction: None,
+            ..ext.with_space(effects.clone(), params.clone())
+        };
+        let base = c.predict(&c.base)?;
+        Some((c, base))
+    });
+    let cols = match &coarse {
+        Some((c, base)) => screen_columns(c, m, base, &x_ext, &simulated, progress, 1),
+        None => screen_columns(&ext, m, base_pred, &x_ext, &simulated, progress, 1),
+    };
     let mut j_train = screen.j_train.clone();
     let mut j_judge = screen.j_judge.clone();
     j_train.resize(params.len(), None);

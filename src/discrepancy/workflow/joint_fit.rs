@@ -4,7 +4,7 @@
 //! uninformed parameter held at its nominal value.
 
 use super::super::analysis::{self, Window, gaps, is_structured};
-use super::super::fit::{fit_bounded, minimize_1d};
+use super::super::fit::{fit_bounded, minimize_1d, minimize_1d_from};
 use super::super::library::ParamSpec;
 use super::choice::{AGREE_RMS, white_enough};
 use super::options::Options;
@@ -14,7 +14,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Fit the parameters of `set` (joint), from the linear step `lin`, the
 /// library starts and the nominal values: the fit goes on from the best
-/// of them.
+/// of them. With `near` (a refit of a fit on another model, `lin` its
+/// result): from `lin` alone, and a one-parameter search walks from there
+/// in steps of `near` (the parameter's unit; the other fit's interval).
 pub(super) fn fit_set(
     ctx: &Ctx,
     set: &[usize],
@@ -22,6 +24,7 @@ pub(super) fn fit_set(
     screening: f64,
     opts: &Options,
     nominal: &Base,
+    near: Option<f64>,
 ) -> Candidate {
     let idx = ctx.param_indices(set);
     let specs: Vec<&ParamSpec> = idx.iter().map(|&i| &ctx.params[i].spec).collect();
@@ -47,7 +50,8 @@ pub(super) fn fit_set(
         clamp(&mut x);
         starts.push(x);
     }
-    if set.len() == 1 {
+    // A refit near a known optimum (`near`) starts from it alone.
+    if set.len() == 1 && near.is_none() {
         let own: Vec<usize> = (0..idx.len())
             .filter(|&j| ctx.params[idx[j]].effect == set[0])
             .collect();
@@ -60,7 +64,9 @@ pub(super) fn fit_set(
             }
         }
     }
-    starts.push(base_x.clone());
+    if near.is_none() || starts.is_empty() {
+        starts.push(base_x.clone());
+    }
     // The starts are simulated at once; the best is taken in their order.
     let at_starts: Vec<Option<Vec<f64>>> = {
         use rayon::prelude::*;
@@ -104,7 +110,13 @@ pub(super) fn fit_set(
     // One parameter: a bracketing line search, robust to kinks; several:
     // Levenberg-Marquardt.
     let fit = if idx.len() == 1 {
-        minimize_1d(residual, x0[0], bounds[0], scale[0], 1e-3 * scale[0])
+        let tol = 1e-3 * scale[0];
+        match near {
+            Some(step) => {
+                minimize_1d_from(residual, x0[0], bounds[0], scale[0], tol, step.max(tol))
+            }
+            None => minimize_1d(residual, x0[0], bounds[0], scale[0], tol),
+        }
     } else {
         fit_bounded(residual, &x0, &bounds, &scale, opts.max_iter)
     };

@@ -36,10 +36,13 @@
 //!    larger), or that ends on a bound of its range, is not informed by the
 //!    data: it stays at its nominal value, the set is refitted without it, and
 //!    the report says what excitation would identify it.
-//! 6. **Discovery** (`discover`): when no valid library set explains the run
-//!    and the nominal model does not agree, the dictionary's terms
-//!    ([`crate::discrepancy::dictionary`]) are screened and searched with
-//!    the library's effects by stages 2 to 5, at the extended BIC's price.
+//! 6. **Discovery** (`discover`): when no valid library single explains the
+//!    run and the nominal model does not agree, the library's larger sets
+//!    are fitted first only while their linearised fit nears the noise; then
+//!    the dictionary's terms ([`crate::discrepancy::dictionary`]) are
+//!    screened and searched with the library's effects by stages 2 to 5,
+//!    size by size (the library's sets of a size before the sets with
+//!    terms), at the extended BIC's price (`joint_search`).
 //! 7. **Verdict**: "agrees" (no valid set, the residual at the noise level and
 //!    white), "explained" (a valid set of library effects, and after it the
 //!    residual at the noise level), "discovered" (likewise, with a term), or
@@ -68,7 +71,7 @@ pub use outcome::{
     PartialWindow, Progress, VerdictKind, WorkflowError, fmt_num,
 };
 pub use screen::{SCREEN_STEP, TESTABLE_CHI2};
-pub use search::COARSE_DT;
+pub use search::{COARSE_DT, DICTIONARY_SCREEN_DT};
 pub use validation::Validation;
 
 use super::analysis::{
@@ -188,6 +191,21 @@ fn run_at(
 
     let (screen, cand_params) = screen_params(&ctx, m, &base_pred, &x_base, progress);
     let (testable, not_testable) = testability(&ctx, &screen, &cand_params, frame_effect);
+    // Discovery: when no library set explains a run the nominal model does
+    // not already fit, the dictionary's terms join the search.
+    let nominal_agrees = {
+        let (st, _, _) = is_structured(m, &base_pred, &ctx.noise, Window::All);
+        !st && analysis::whitened_rms(m, &base_pred, &ctx.noise, Window::All)
+            <= AGREE_RMS * ctx.noise.rms_allowance()
+    };
+    let may_discover =
+        opts.discover && windows && !nominal_agrees && model.multibody_consts().is_some();
+    // Without the dictionary the library is searched size by size to the
+    // end. With it, the library's pairs and triples are fitted before the
+    // dictionary is screened only while their linearised fit comes within
+    // REFIT_RMS_FACTOR of explaining the run; the rest of the library's
+    // sizes are searched with the terms (`joint_search`).
+    let far_rms = REFIT_RMS_FACTOR * AGREE_RMS * ctx.noise.rms_allowance();
     let mut cands = search_sets(
         &ctx,
         m,
@@ -198,8 +216,36 @@ fn run_at(
         &base,
         opts,
         progress,
-        SetRules::library(),
+        SetRules {
+            sizes: 1..=if may_discover { 1 } else { usize::MAX },
+            ..SetRules::library()
+        },
     );
+    let mut library_next = if may_discover { 2 } else { usize::MAX };
+    while may_discover
+        && library_next <= opts.max_effects.min(testable.len())
+        && !best_explains(&cands)
+        && best_linear_library(&ctx, &screen, &testable, &x_base, library_next)
+            .is_some_and(|(_, rms)| rms <= far_rms)
+    {
+        cands = search_sets(
+            &ctx,
+            m,
+            &screen,
+            &testable,
+            &x_base,
+            &base_pred,
+            &base,
+            opts,
+            progress,
+            SetRules {
+                prior: cands,
+                sizes: library_next..=library_next,
+                ..SetRules::library()
+            },
+        );
+        library_next += 1;
+    }
     if opts.cancel.is_cancelled() {
         return Err(WorkflowError::Cancelled);
     }
@@ -209,26 +255,13 @@ fn run_at(
             .then_with(|| a.effects.cmp(&b.effects))
     });
     let mut chosen_set = cands.iter().position(|c| c.significant);
-    // Discovery: when no library set explains a run the nominal model does
-    // not already fit, the dictionary's terms join the search.
-    let nominal_agrees = {
-        let (st, _, _) = is_structured(m, &base_pred, &ctx.noise, Window::All);
-        !st && analysis::whitened_rms(m, &base_pred, &ctx.noise, Window::All)
-            <= AGREE_RMS * ctx.noise.rms_allowance()
+    let discovery_runs = |cands: &[Candidate], chosen: Option<usize>| {
+        may_discover && !chosen.is_some_and(|ci| cands[ci].explains)
     };
     // Discovery follows a run the library cannot explain; a chosen set far
     // from explaining it on the stand-in is refitted after the discovery,
     // if it is still the choice then.
-    let discovery_runs = |cands: &[Candidate], chosen: Option<usize>| {
-        opts.discover
-            && windows
-            && !nominal_agrees
-            && model.multibody_consts().is_some()
-            && !chosen.is_some_and(|ci| cands[ci].explains)
-    };
-    let far = chosen_set.is_none_or(|ci| {
-        cands[ci].whitened_rms > REFIT_RMS_FACTOR * AGREE_RMS * ctx.noise.rms_allowance()
-    });
+    let far = chosen_set.is_none_or(|ci| cands[ci].whitened_rms > far_rms);
     let defer = far && discovery_runs(&cands, chosen_set);
     refit_on_own_model(
         &ctx,
@@ -263,27 +296,18 @@ fn run_at(
         );
         let ctx2 = ctx.with_space(ext.effects.clone(), ext.params.clone());
         let base2 = discover::extended_base(&base, &ext.x_base);
-        let (first_term, t) = (ext.first_term, ext.terms_testable);
-        let eligible = |set: &[usize]| set.iter().any(|&e| e >= first_term);
-        let penalty = |set: &[usize]| {
-            discover::ebic_price(t, set.iter().filter(|&&e| e >= first_term).count())
-        };
-        let mut all = search_sets(
+        let t = ext.terms_testable;
+        let mut all = joint_search(
             &ctx2,
             m,
-            &ext.screen,
-            &ext.testable,
-            &ext.x_base,
+            &ext,
+            &testable,
+            library_next,
             &base_pred,
             &base2,
             opts,
             progress,
-            SetRules {
-                prior: cands.clone(),
-                eligible: &eligible,
-                penalty: &penalty,
-                pool: Some(discover::POOL),
-            },
+            cands,
         );
         all.sort_by(|a, b| {
             a.delta_bic
@@ -673,7 +697,7 @@ fn register_base(
             holdout_mse: ctx.holdout_mse(nominal),
             holdout_gap: gaps(m, nominal, &ctx.noise, ctx.val.judge()).overall_mm,
         };
-        let c = fit_set(ctx, &[], None, 0.0, opts, &b);
+        let c = fit_set(ctx, &[], None, 0.0, opts, &b, None);
         if c.error.is_none() {
             base_fx = c.fitted.clone();
             for (j, &i) in ctx.frame.iter().enumerate() {
@@ -716,23 +740,9 @@ fn search_sets(
     // Linear screening of every set of up to max_effects testable effects,
     // then joint fits size by size: singles, then pairs only when no single
     // explains the data down to the noise, then triples likewise.
-    let ln_n = (screen.r_train.len() as f64).ln();
-    let sse0 = sse(&screen.r_train);
     let linear = |set: &[usize]| -> (f64, Option<Vec<f64>>) {
-        let idx: Vec<usize> = ctx
-            .param_indices(set)
-            .into_iter()
-            .filter(|i| !ctx.frame.contains(i))
-            .collect();
-        match linear_fit(screen, ctx, &idx, x_base) {
-            Some((s, d)) => (
-                screen.r_train.len() as f64 * (s.max(1e-300) / sse0).ln()
-                    + idx.len() as f64 * ln_n
-                    + (rules.penalty)(set),
-                Some(d),
-            ),
-            None => (f64::INFINITY, None),
-        }
+        let (dbic, _, d) = linear_dbic(ctx, screen, set, x_base);
+        (dbic + (rules.penalty)(set), d)
     };
     let nominal_white = {
         let (st, _, _) = is_structured(m, base_pred, &ctx.noise, Window::All);
@@ -751,10 +761,14 @@ fn search_sets(
         .collect();
     // With a pool, sets of two or three draw on the best singles only.
     let mut pool: Vec<usize> = testable.to_vec();
-    for size in 1..=opts.max_effects.min(testable.len()) {
-        if size == 2
+    let mut pooled = false;
+    let last = (*rules.sizes.end()).min(opts.max_effects.min(testable.len()));
+    for size in *rules.sizes.start()..=last {
+        if size >= 2
+            && !pooled
             && let Some(limit) = rules.pool
         {
+            pooled = true;
             let mut singles: Vec<(f64, usize)> =
                 testable.iter().map(|&e| (linear(&[e]).0, e)).collect();
             singles.sort_by(|a, b| a.0.total_cmp(&b.0).then_with(|| a.1.cmp(&b.1)));
@@ -806,9 +820,15 @@ fn search_sets(
         }
         todo.sort_by(|a, b| a.0.len().cmp(&b.0.len()).then_with(|| a.0.cmp(&b.0)));
         progress(0, todo.len(), size + 1);
-        let new: Vec<Candidate> = par_map(
-            &todo,
-            |(set, d, dbic)| {
+        // The sets with the most parameters start first (their fits take
+        // the most simulations), so that the last fits to end are short
+        // ones; the candidates keep `todo`'s order.
+        let mut order: Vec<usize> = (0..todo.len()).collect();
+        order.sort_by_key(|&j| std::cmp::Reverse(ctx.param_indices(&todo[j].0).len()));
+        let started: Vec<&Todo> = order.iter().map(|&j| &todo[j]).collect();
+        let fitted: Vec<Candidate> = par_map(
+            &started,
+            |&(set, d, dbic)| {
                 // The linear step covers the set's own parameters; the frame
                 // starts at its registered value.
                 let idx = ctx.param_indices(set);
@@ -824,12 +844,17 @@ fn search_sets(
                         })
                         .collect()
                 });
-                let mut c = fit_set(ctx, set, lin.as_deref(), *dbic, opts, base);
+                let mut c = fit_set(ctx, set, lin.as_deref(), *dbic, opts, base, None);
                 c.delta_bic += (rules.penalty)(set);
                 c
             },
             |d| progress(d, todo.len(), size + 1),
         );
+        let mut new: Vec<Option<Candidate>> = (0..todo.len()).map(|_| None).collect();
+        for (&j, c) in order.iter().zip(fitted) {
+            new[j] = Some(c);
+        }
+        let new: Vec<Candidate> = new.into_iter().flatten().collect();
         fitted_sets.extend(todo.into_iter().map(|t| t.0));
         cands.extend(new);
         let snapshot = cands.clone();
@@ -852,6 +877,97 @@ fn search_sets(
     cands
 }
 
+/// The search with the dictionary's terms (`ext`, on the extended `ctx`),
+/// size by size from one. At each size the library's sets are fitted first
+/// (from `library_next` on: the sizes not searched before the dictionary
+/// was screened), then the sets with terms; the search stops at the first
+/// size whose best set explains the run. Once a set with terms explains
+/// it, the library's sets of the next size are still fitted when their best
+/// linearised ΔBIC is as good as that set's (with its price): two named
+/// effects can look like one term, and a library set that explains the run
+/// as well is the better answer.
+#[allow(clippy::too_many_arguments)]
+fn joint_search(
+    ctx: &Ctx,
+    m: &Measured,
+    ext: &discover::Extended,
+    library_testable: &[usize],
+    library_next: usize,
+    base_pred: &Prediction,
+    base: &Base,
+    opts: &Options,
+    progress: Progress,
+    prior: Vec<Candidate>,
+) -> Vec<Candidate> {
+    let first_term = ext.first_term;
+    let t = ext.terms_testable;
+    let has_term = |set: &[usize]| set.iter().any(|&e| e >= first_term);
+    let penalty =
+        |set: &[usize]| discover::ebic_price(t, set.iter().filter(|&&e| e >= first_term).count());
+    let mut all = prior;
+    // The screening ΔBIC of the best set once one with terms explains.
+    let mut term_explains: Option<f64> = None;
+    for size in 1..=opts.max_effects {
+        if size >= library_next && size <= library_testable.len() {
+            let fit = term_explains.is_none_or(|lin| {
+                best_linear_library(ctx, &ext.screen, library_testable, &ext.x_base, size)
+                    .is_some_and(|(d, _)| d <= lin)
+            });
+            if fit {
+                all = search_sets(
+                    ctx,
+                    m,
+                    &ext.screen,
+                    library_testable,
+                    &ext.x_base,
+                    base_pred,
+                    base,
+                    opts,
+                    progress,
+                    SetRules {
+                        prior: all,
+                        sizes: size..=size,
+                        ..SetRules::library()
+                    },
+                );
+            }
+        }
+        if term_explains.is_some() || best_explains(&all) || opts.cancel.is_cancelled() {
+            break;
+        }
+        all = search_sets(
+            ctx,
+            m,
+            &ext.screen,
+            &ext.testable,
+            &ext.x_base,
+            base_pred,
+            base,
+            opts,
+            progress,
+            SetRules {
+                prior: all,
+                eligible: &has_term,
+                penalty: &penalty,
+                pool: Some(discover::POOL),
+                sizes: size..=size,
+            },
+        );
+        if best_explains(&all) {
+            term_explains = all
+                .iter()
+                .filter(|c| c.significant)
+                .min_by(|a, b| {
+                    a.delta_bic
+                        .total_cmp(&b.delta_bic)
+                        .then_with(|| a.effects.cmp(&b.effects))
+                })
+                .map(|c| c.screening_delta_bic);
+        }
+    }
+    all
+}
+
 /// Which sets a search fits, and what they pay beyond the BIC.
 struct SetRules<'a> {
     /// Candidates fitted before (the library's, when the dictionary joins):
@@ -865,6 +981,10 @@ struct SetRules<'a> {
     /// Pairs and triples drawn from this many best singles only (`None`:
     /// from every testable effect).
     pool: Option<usize>,
+    /// The set sizes searched, in increasing order (up to the options'
+    /// `max_effects`); the search stops at the first size whose best set
+    /// explains the run.
+    sizes: std::ops::RangeInclusive<usize>,
 }
 
 impl SetRules<'_> {
@@ -875,8 +995,68 @@ impl SetRules<'_> {
             eligible: &|_| true,
             penalty: &|_| 0.0,
             pool: None,
+            sizes: 1..=usize::MAX,
         }
     }
+}
+
+/// A set's linearised fit on the screening columns: its ΔBIC against the
+/// base (without any price for terms), its SSE (whitened, training samples)
+/// and the linear step. The camera frame's parameters are not part of it.
+fn linear_dbic(
+    ctx: &Ctx,
+    screen: &Screen,
+    set: &[usize],
+    x_base: &[f64],
+) -> (f64, f64, Option<Vec<f64>>) {
+    let n = screen.r_train.len() as f64;
+    let idx: Vec<usize> = ctx
+        .param_indices(set)
+        .into_iter()
+        .filter(|i| !ctx.frame.contains(i))
+        .collect();
+    match linear_fit(screen, ctx, &idx, x_base) {
+        Some((s, d)) => (
+            n * (s.max(1e-300) / sse(&screen.r_train)).ln() + idx.len() as f64 * n.ln(),
+            s,
+            Some(d),
+        ),
+        None => (f64::INFINITY, f64::INFINITY, None),
+    }
+}
+
+/// The best linearised fit among the library's sets of `size` effects drawn
+/// from `testable`: its ΔBIC and its whitened RMS (training samples).
+fn best_linear_library(
+    ctx: &Ctx,
+    screen: &Screen,
+    testable: &[usize],
+    x_base: &[f64],
+    size: usize,
+) -> Option<(f64, f64)> {
+    let n = screen.r_train.len().max(1) as f64;
+    combinations(testable.len(), size)
+        .into_iter()
+        .map(|comb| {
+            let set: Vec<usize> = comb.iter().map(|&c| testable[c]).collect();
+            let (dbic, s, _) = linear_dbic(ctx, screen, &set, x_base);
+            (dbic, (s / n).sqrt())
+        })
+        .filter(|(d, _)| d.is_finite())
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
+/// Whether the best significant candidate explains the run.
+fn best_explains(cands: &[Candidate]) -> bool {
+    cands
+        .iter()
+        .filter(|c| c.significant)
+        .min_by(|a, b| {
+            a.delta_bic
+                .total_cmp(&b.delta_bic)
+                .then_with(|| a.effects.cmp(&b.effects))
+        })
+        .is_some_and(|c| c.explains)
 }
 
 /// The chosen set refitted on the scenario's own model, when the search ran
@@ -922,7 +1102,23 @@ fn refit_on_own_model(
                 .map(|(&i, p)| p.value - x_base[i])
                 .collect();
             progress(0, 1, opts.max_effects + 2);
-            let mut f = fit_set(&fine, &set, Some(&d), c.screening_delta_bic, opts, base);
+            // One parameter: the search walks from the stand-in's value in
+            // steps of its interval (the two models' optima differ by their
+            // discretisation errors' dependence on it, small beside the
+            // parameter's scale).
+            let near = match c.params.as_slice() {
+                [p] if p.ci95.is_finite() && p.ci95 > 0.0 => Some(p.ci95),
+                _ => None,
+            };
+            let mut f = fit_set(
+                &fine,
+                &set,
+                Some(&d),
+                c.screening_delta_bic,
+                opts,
+                base,
+                near,
+            );
             f.delta_bic += penalty(&f.effects);
             progress(1, 1, opts.max_effects + 2);
             if f.error.is_some() {
