@@ -1337,32 +1337,15 @@ fn measured_of(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<(Measured, Op
         }
         cols.push((name, v));
     }
-    // CSV text for the reader: row k + 2 is sample k (after the header).
-    let mut text = String::new();
-    text.push_str(
-        &cols
-            .iter()
-            .map(|c| c.0.as_str())
-            .collect::<Vec<_>>()
-            .join(","),
-    );
-    text.push('\n');
+    // CSV text for the reader (through the csv crate's writer): row k + 2
+    // is sample k (after the header), NaN an empty cell.
+    let mut text = srcbot::csvio::Text::new("");
+    text.names(&cols.iter().map(|c| c.0.as_str()).collect::<Vec<_>>());
     let rows = cols.first().map_or(0, |c| c.1.len());
     for k in 0..rows {
-        let cells: Vec<String> = cols
-            .iter()
-            .map(|(_, v)| {
-                let x = v[k];
-                if x.is_nan() {
-                    String::new()
-                } else {
-                    format!("{x:?}")
-                }
-            })
-            .collect();
-        text.push_str(&cells.join(","));
-        text.push('\n');
+        text.values(cols.iter().map(|(_, v)| Some(v[k]).filter(|x| !x.is_nan())));
     }
+    let text = text.finish();
     let m = Measured::from_csv(&text, file).map_err(measured_err)?;
     Ok((m, None))
 }
