@@ -394,9 +394,10 @@ mod tests {
     /// (reference: the minimiser 0.3 by construction; the same tolerance).
     /// SSE = |x − 0.3|^1.5 is no parabola at any scale, so the search's
     /// steps are golden sections and their number grows with the bracket's
-    /// width over the tolerance: ln(0.2 / 1e-4) / ln 1.618 ≈ 16 for the
-    /// walk of a quarter of the scale, ln(0.008 / 1e-4) / ln 1.618 ≈ 9 for
-    /// the near one.
+    /// width over the tolerance: at most ln(0.2 / 1e-4) / ln 1.618 ≈ 16 for
+    /// the walk of a quarter of the scale, ln(0.008 / 1e-4) / ln 1.618 ≈ 9
+    /// for the near one (the parabolic steps that still succeed cut both),
+    /// so the near search must take fewer.
     #[test]
     fn a_near_start_with_a_small_first_step_takes_fewer_evaluations() {
         let r = |x: &[f64]| {
