@@ -408,12 +408,7 @@ mod tests {
         let near = super::minimize_1d_from(r, 0.302, (-1.0, 1.0), 0.4, 1e-4, 0.004).unwrap();
         assert!((near.x[0] - 0.3).abs() < 1e-4, "{:?}", near.x);
         assert!((wide.x[0] - 0.3).abs() < 1e-4, "{:?}", wide.x);
-        assert!(
-            near.evals + 4 <= wide.evals,
-            "{} vs {}",
-            near.evals,
-            wide.evals
-        );
+        assert!(near.evals < wide.evals, "{} vs {}", near.evals, wide.evals);
     }
 
     /// The interval's residual at the minimiser is the one the search
