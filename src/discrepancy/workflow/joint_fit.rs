@@ -12,11 +12,22 @@ use super::outcome::{Candidate, FittedParam, fmt_num};
 use super::search::{Base, Ctx, sse};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+/// A refit of a set fitted on another model (the search's coarse
+/// stand-in), whose result is the refit's `lin`.
+pub(super) struct Refit<'a> {
+    /// The one-parameter search's first step (the parameter's unit): the
+    /// other fit's 95% interval.
+    pub(super) step: Option<f64>,
+    /// The other fit's identifiability notes, one per parameter of the set
+    /// (`None`: informed). The parameters it left at their nominal values
+    /// stay there, and the refit fits the others from their values: the
+    /// two models' optima differ by their discretisation errors only.
+    pub(super) notes: &'a [Option<String>],
+}
+
 /// Fit the parameters of `set` (joint), from the linear step `lin`, the
 /// library starts and the nominal values: the fit goes on from the best
-/// of them. With `near` (a refit of a fit on another model, `lin` its
-/// result): from `lin` alone, and a one-parameter search walks from there
-/// in steps of `near` (the parameter's unit; the other fit's interval).
+/// of them. A [`Refit`] starts from `lin` alone.
 pub(super) fn fit_set(
     ctx: &Ctx,
     set: &[usize],
@@ -24,8 +35,9 @@ pub(super) fn fit_set(
     screening: f64,
     opts: &Options,
     nominal: &Base,
-    near: Option<f64>,
+    refit: Option<&Refit>,
 ) -> Candidate {
+    let near = refit.and_then(|r| r.step);
     let idx = ctx.param_indices(set);
     let specs: Vec<&ParamSpec> = idx.iter().map(|&i| &ctx.params[i].spec).collect();
     let bounds: Vec<(f64, f64)> = specs.iter().map(|s| s.bounds).collect();
@@ -50,8 +62,8 @@ pub(super) fn fit_set(
         clamp(&mut x);
         starts.push(x);
     }
-    // A refit near a known optimum (`near`) starts from it alone.
-    if set.len() == 1 && near.is_none() {
+    // A refit near a known optimum starts from it alone.
+    if set.len() == 1 && refit.is_none() {
         let own: Vec<usize> = (0..idx.len())
             .filter(|&j| ctx.params[idx[j]].effect == set[0])
             .collect();
@@ -64,7 +76,7 @@ pub(super) fn fit_set(
             }
         }
     }
-    if near.is_none() || starts.is_empty() {
+    if refit.is_none() || starts.is_empty() {
         starts.push(base_x.clone());
     }
     // The starts are simulated at once; the best is taken in their order.
@@ -102,26 +114,8 @@ pub(super) fn fit_set(
         fitted: ctx.base.clone(),
         holdout_mse: f64::INFINITY,
     };
-    let Some((_, x0)) = best else {
+    let Some((sse0, x0)) = best else {
         cand.error = Some("the model could not be simulated at any start value".into());
-        cand.evals = evals.load(Ordering::Relaxed);
-        return cand;
-    };
-    // One parameter: a bracketing line search, robust to kinks; several:
-    // Levenberg-Marquardt.
-    let fit = if idx.len() == 1 {
-        let tol = 1e-3 * scale[0];
-        match near {
-            Some(step) => {
-                minimize_1d_from(residual, x0[0], bounds[0], scale[0], tol, step.max(tol))
-            }
-            None => minimize_1d(residual, x0[0], bounds[0], scale[0], tol),
-        }
-    } else {
-        fit_bounded(residual, &x0, &bounds, &scale, opts.max_iter)
-    };
-    let Some(fit) = fit else {
-        cand.error = Some("the model could not be simulated during the fit".into());
         cand.evals = evals.load(Ordering::Relaxed);
         return cand;
     };
@@ -156,10 +150,34 @@ pub(super) fn fit_set(
             })
             .collect()
     };
-    let mut notes = informed_of(&fit.x, &fit.ci95);
-    let mut x = fit.x.clone();
-    let mut ci95 = fit.ci95.clone();
-    let mut sse_fit = fit.sse;
+    // A refit keeps the other fit's uninformed parameters at their nominal
+    // values and goes straight to fitting the others (the loop below).
+    let known = refit
+        .map(|r| r.notes)
+        .filter(|n| n.len() == idx.len() && n.iter().any(Option::is_some));
+    let (mut notes, mut x, mut ci95, mut sse_fit) = if let Some(k) = known {
+        (k.to_vec(), x0.clone(), vec![f64::INFINITY; idx.len()], sse0)
+    } else {
+        // One parameter: a bracketing line search, robust to kinks; several:
+        // Levenberg-Marquardt.
+        let fit = if idx.len() == 1 {
+            let tol = 1e-3 * scale[0];
+            match near {
+                Some(step) => {
+                    minimize_1d_from(residual, x0[0], bounds[0], scale[0], tol, step.max(tol))
+                }
+                None => minimize_1d(residual, x0[0], bounds[0], scale[0], tol),
+            }
+        } else {
+            fit_bounded(residual, &x0, &bounds, &scale, opts.max_iter)
+        };
+        let Some(fit) = fit else {
+            cand.error = Some("the model could not be simulated during the fit".into());
+            cand.evals = evals.load(Ordering::Relaxed);
+            return cand;
+        };
+        (informed_of(&fit.x, &fit.ci95), fit.x, fit.ci95, fit.sse)
+    };
     // Refit with the uninformed parameters at their nominal values, until
     // every free parameter is informed (a parameter freed of a confounded
     // partner may turn out uninformed in its turn).

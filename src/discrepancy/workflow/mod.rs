@@ -83,7 +83,7 @@ use super::measured::Measured;
 use super::predict::{Prediction, predict_measured};
 use crate::sim::{Effects, Model, Scenario};
 use choice::{idle_members, judge, white_enough};
-use joint_fit::fit_set;
+use joint_fit::{Refit, fit_set};
 use screen::{Screen, combinations, linear_fit, screen_params, testability};
 use search::{Base, Ctx, coarse_model, par_map, search_space, sse};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -99,6 +99,12 @@ use std::time::Instant;
 /// 3.8 on the stand-in, 7.1 refitted). A set that far from explaining the
 /// run is not made to explain it by the refit.
 const REFIT_RMS_FACTOR: f64 = 3.0;
+
+/// Iterations of the probe refit of a library set near the noise before the
+/// discovery (see `run_at`): two steps from the stand-in's optimum show
+/// whether the scenario's own model brings the set to the noise, where the
+/// stand-in's correction was off (a delay that shifts the transients).
+const PROBE_ITERATIONS: usize = 2;
 
 /// Fewest measured samples the workflow takes.
 pub const MIN_SAMPLES: usize = 10;
@@ -262,7 +268,33 @@ fn run_at(
     // from explaining it on the stand-in is refitted after the discovery,
     // if it is still the choice then.
     let far = chosen_set.is_none_or(|ci| cands[ci].whitened_rms > far_rms);
-    let defer = far && discovery_runs(&cands, chosen_set);
+    let mut defer = far && discovery_runs(&cands, chosen_set);
+    // A set nearer the noise is probed first, by a refit of
+    // PROBE_ITERATIONS on the scenario's own model: when the probe does not
+    // bring it to the noise, the discovery runs before its full refit (which
+    // costs a fine simulation per trial, as many as a set of many
+    // parameters' stand-in fit took).
+    if !defer && coarse.is_some() && discovery_runs(&cands, chosen_set) {
+        let mut probe = cands.clone();
+        let mut probe_chosen = chosen_set;
+        refit_on_own_model(
+            &ctx,
+            &model,
+            true,
+            &mut probe,
+            &mut probe_chosen,
+            &x_base,
+            &base,
+            frame_effect,
+            &Options {
+                max_iter: PROBE_ITERATIONS,
+                ..opts.clone()
+            },
+            progress,
+            &|_| 0.0,
+        );
+        defer = discovery_runs(&probe, probe_chosen);
+    }
     refit_on_own_model(
         &ctx,
         &model,
@@ -1102,13 +1134,18 @@ fn refit_on_own_model(
                 .map(|(&i, p)| p.value - x_base[i])
                 .collect();
             progress(0, 1, opts.max_effects + 2);
-            // One parameter: the search walks from the stand-in's value in
-            // steps of its interval (the two models' optima differ by their
-            // discretisation errors' dependence on it, small beside the
-            // parameter's scale).
-            let near = match c.params.as_slice() {
-                [p] if p.ci95.is_finite() && p.ci95 > 0.0 => Some(p.ci95),
-                _ => None,
+            // From the stand-in's fit: the parameters it left uninformed
+            // stay at their nominal values, and one parameter's search walks
+            // in steps of its interval (the two models' optima differ by
+            // their discretisation errors' dependence on it, small beside
+            // the parameter's scale).
+            let notes: Vec<Option<String>> = c.params.iter().map(|p| p.note.clone()).collect();
+            let refit = Refit {
+                step: match c.params.as_slice() {
+                    [p] if p.ci95.is_finite() && p.ci95 > 0.0 => Some(p.ci95),
+                    _ => None,
+                },
+                notes: &notes,
             };
             let mut f = fit_set(
                 &fine,
@@ -1117,7 +1154,7 @@ fn refit_on_own_model(
                 c.screening_delta_bic,
                 opts,
                 base,
-                near,
+                Some(&refit),
             );
             f.delta_bic += penalty(&f.effects);
             progress(1, 1, opts.max_effects + 2);

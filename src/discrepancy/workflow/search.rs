@@ -280,11 +280,11 @@ pub const COARSE_DT: f64 = 2e-3;
 /// Step of the model that screens the discovery's dictionary, s. The
 /// dictionary's columns only rank its terms and start their fits, which run
 /// on the stand-in of [`COARSE_DT`]; its terms are forces and changes of
-/// the chambers' springs and dampers, whose responses a step of 4 ms still
+/// the chambers' springs and dampers, whose responses a step of 5 ms still
 /// resolves at the 10 ms of a 100 Hz measurement (a delay, which needs the
 /// finer step, is a library effect and not in the dictionary). Each column
-/// then costs half the stand-in's simulation.
-pub const DICTIONARY_SCREEN_DT: f64 = 4e-3;
+/// then costs 40% of the stand-in's simulation.
+pub const DICTIONARY_SCREEN_DT: f64 = 5e-3;
 
 /// The model that screens the dictionary (ROS23 at
 /// [`DICTIONARY_SCREEN_DT`]), when `model`'s own step is finer.
