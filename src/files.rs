@@ -467,26 +467,50 @@ pub fn key_line(src: &str, table: &str, index: usize, key: &str) -> Option<usize
 /// `/dev/zero`) and would otherwise be read without bound.
 pub const MAX_INPUT_BYTES: u64 = 16 << 20;
 
-/// Reads a text input file of at most [`MAX_INPUT_BYTES`]; the error is in
-/// words (what the OS said, or that the file is too large or not UTF-8).
-pub fn read_input(path: &Path) -> Result<String, String> {
-    use std::io::Read;
-    let f = std::fs::File::open(path).map_err(|e| format!("cannot read the file: {e}"))?;
-    let mut bytes = Vec::new();
-    f.take(MAX_INPUT_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| format!("cannot read the file: {e}"))?;
-    if bytes.len() as u64 > MAX_INPUT_BYTES {
-        return Err(format!(
-            "larger than {} MiB: expected a text file of a few kB",
-            MAX_INPUT_BYTES >> 20
-        ));
+/// Why an input text file was not read ([`read_input`],
+/// [`read_regular_input`]). The message says what is wrong and what was
+/// expected; the caller puts the file's name before it.
+#[derive(Debug, thiserror::Error)]
+pub enum InputError {
+    /// Opening, reading or asking for the metadata failed.
+    #[error("cannot read the file: {0}")]
+    Io(std::io::Error),
+    /// The file holds more than [`MAX_INPUT_BYTES`].
+    #[error("larger than {} MiB: expected a text file of a few kB", MAX_INPUT_BYTES >> 20)]
+    TooLarge,
+    /// The bytes are not UTF-8.
+    #[error("not UTF-8 text (invalid byte at offset {offset}): expected a TOML text file")]
+    NotUtf8 {
+        /// Byte offset of the first byte that is not valid UTF-8.
+        offset: usize,
+    },
+    /// The path names a folder ([`read_regular_input`]).
+    #[error("a folder: expected a text file")]
+    Folder,
+    /// The path names a FIFO, a device or a socket ([`read_regular_input`]).
+    #[error("not a regular file (a FIFO, device or socket): expected a text file")]
+    NotRegular,
+}
+
+// By hand rather than `#[from]`, which would also make the io error the
+// source and print its text twice in an error chain.
+impl From<std::io::Error> for InputError {
+    fn from(e: std::io::Error) -> Self {
+        InputError::Io(e)
     }
-    String::from_utf8(bytes).map_err(|e| {
-        format!(
-            "not UTF-8 text (invalid byte at offset {}): expected a TOML text file",
-            e.utf8_error().valid_up_to()
-        )
+}
+
+/// Reads a text input file of at most [`MAX_INPUT_BYTES`].
+pub fn read_input(path: &Path) -> Result<String, InputError> {
+    use std::io::Read;
+    let f = std::fs::File::open(path)?;
+    let mut bytes = Vec::new();
+    f.take(MAX_INPUT_BYTES + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(InputError::TooLarge);
+    }
+    String::from_utf8(bytes).map_err(|e| InputError::NotUtf8 {
+        offset: e.utf8_error().valid_up_to(),
     })
 }
 
@@ -494,15 +518,13 @@ pub fn read_input(path: &Path) -> Result<String, String> {
 /// (`/dev/zero`) or a socket is refused from its metadata, before it is
 /// opened, so the read never waits for a writer and never runs without end.
 /// For readers that must not wait (the emergency stop's config).
-pub fn read_regular_input(path: &Path) -> Result<String, String> {
-    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read the file: {e}"))?;
+pub fn read_regular_input(path: &Path) -> Result<String, InputError> {
+    let meta = std::fs::metadata(path)?;
+    if meta.is_dir() {
+        return Err(InputError::Folder);
+    }
     if !meta.is_file() {
-        let what = if meta.is_dir() {
-            "a folder"
-        } else {
-            "not a regular file (a FIFO, device or socket)"
-        };
-        return Err(format!("{what}: expected a text file"));
+        return Err(InputError::NotRegular);
     }
     read_input(path)
 }
@@ -609,11 +631,16 @@ mod tests {
         assert!(made.is_ok_and(|s| s.success()), "mkfifo works here");
         let start = std::time::Instant::now();
         let e = read_regular_input(&fifo).unwrap_err();
-        assert!(e.contains("not a regular file"), "{e}");
+        assert!(matches!(e, InputError::NotRegular), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "not a regular file (a FIFO, device or socket): expected a text file"
+        );
         let e = read_regular_input(Path::new("/dev/zero")).unwrap_err();
-        assert!(e.contains("not a regular file"), "{e}");
+        assert!(matches!(e, InputError::NotRegular), "{e}");
         let e = read_regular_input(&d).unwrap_err();
-        assert!(e.contains("a folder"), "{e}");
+        assert!(matches!(e, InputError::Folder), "{e}");
+        assert_eq!(e.to_string(), "a folder: expected a text file");
         // Both answers come from metadata alone: far below a second.
         assert!(start.elapsed().as_secs_f64() < 1.0, "{:?}", start.elapsed());
         std::fs::write(d.join("ok.toml"), "a = 1").unwrap();
@@ -655,6 +682,28 @@ mod tests {
             .is_ok()
         );
         assert_eq!(std::fs::read_to_string(&input).unwrap(), "keep");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn input_errors_name_what_is_wrong() {
+        let d = dir("input");
+        let e = read_input(&d.join("absent.toml")).unwrap_err();
+        assert!(matches!(&e, InputError::Io(io) if io.kind() == std::io::ErrorKind::NotFound));
+        assert!(e.to_string().starts_with("cannot read the file: "), "{e}");
+        std::fs::write(d.join("latin1.toml"), b"a = \"caf\xe9\"").unwrap();
+        let e = read_input(&d.join("latin1.toml")).unwrap_err();
+        assert!(matches!(e, InputError::NotUtf8 { offset: 8 }), "{e:?}");
+        assert_eq!(
+            e.to_string(),
+            "not UTF-8 text (invalid byte at offset 8): expected a TOML text file"
+        );
+        let e = read_input(Path::new("/dev/zero")).unwrap_err();
+        assert!(matches!(e, InputError::TooLarge), "{e:?}");
+        assert_eq!(
+            e.to_string(),
+            "larger than 16 MiB: expected a text file of a few kB"
+        );
         let _ = std::fs::remove_dir_all(&d);
     }
 }

@@ -230,7 +230,7 @@ pub fn identify_file(path: &Path, segment_length: f64) -> Result<String, Measure
             crate::text::num(segment_length)
         )));
     }
-    let src = crate::files::read_input(path).map_err(fail)?;
+    let src = crate::files::read_input(path).map_err(|e| fail(e.to_string()))?;
     let src = crate::text::source_text(&src);
     let rows = parse(&src, &file)?;
     for kind in [Kind::Bending, Kind::Torsion, Kind::Linear] {

@@ -296,7 +296,7 @@ impl HardwareConfig {
             line: None,
             key: None,
             kind: ConfigErrorKind::Io,
-            message: e,
+            message: e.to_string(),
         })?;
         Self::from_toml_str(&text, &file)
     }

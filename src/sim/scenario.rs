@@ -893,6 +893,6 @@ pub fn excite() -> Scenario {
 fn read_source(path: &Path) -> Result<(String, String), ScenarioError> {
     let file = path.display().to_string();
     let src =
-        crate::files::read_input(path).map_err(|message| ScenarioError::whole(&file, message))?;
+        crate::files::read_input(path).map_err(|e| ScenarioError::whole(&file, e.to_string()))?;
     Ok((src, file))
 }
