@@ -44,25 +44,56 @@ impl Observe {
 
     /// Parse `top`, `all`, `cables`, or a `+`/`,`-joined list of them
     /// (`top+cables`).
-    pub fn parse(text: &str) -> Result<Self, String> {
+    pub fn parse(text: &str) -> Result<Self, ObserveError> {
         let mut o = Observe {
             guiders: Guiders::None,
             cables: false,
         };
         for part in text.split(['+', ',']).map(str::trim) {
+            let repeated = || ObserveError::Repeated {
+                text: text.to_owned(),
+                part: part.to_owned(),
+            };
             match part {
-                "top" if o.guiders == Guiders::None => o.guiders = Guiders::Top,
-                "all" if o.guiders == Guiders::None => o.guiders = Guiders::All,
-                "cables" if !o.cables => o.cables = true,
+                "top" | "all" if o.guiders != Guiders::None => return Err(repeated()),
+                "cables" if o.cables => return Err(repeated()),
+                "top" => o.guiders = Guiders::Top,
+                "all" => o.guiders = Guiders::All,
+                "cables" => o.cables = true,
                 _ => {
-                    return Err(format!(
-                        "`{text}`: expected `top`, `all`, `cables` or a combination such as `top+cables`"
-                    ));
+                    return Err(ObserveError::Unknown {
+                        text: text.to_owned(),
+                        part: part.to_owned(),
+                    });
                 }
             }
         }
         Ok(o)
     }
+}
+
+/// Why an `--observe` value was refused ([`Observe::parse`]). The message
+/// starts with the value as written; the caller puts the option's name
+/// before it.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ObserveError {
+    /// A part is none of `top`, `all` and `cables` (an empty part included).
+    #[error("`{text}`: expected `top`, `all`, `cables` or a combination such as `top+cables`")]
+    Unknown {
+        /// The whole value as written.
+        text: String,
+        /// The part that is no name, trimmed.
+        part: String,
+    },
+    /// A part names what an earlier part already chose: guiders twice
+    /// (`top+all`) or `cables` twice.
+    #[error("`{text}`: expected `top`, `all`, `cables` or a combination such as `top+cables`")]
+    Repeated {
+        /// The whole value as written.
+        text: String,
+        /// The part that repeats, trimmed.
+        part: String,
+    },
 }
 
 /// Settings of the synthetic measurement.
@@ -272,4 +303,48 @@ pub fn synth(scenario: &Scenario, opts: &SynthOptions) -> Result<Measured, Synth
         return bad("observe: expected guiders, cables or both to be observed");
     }
     Ok(Measured { times, channels })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn observe_names_its_parts() {
+        assert_eq!(
+            Observe::parse("top + cables"),
+            Ok(Observe {
+                guiders: Guiders::Top,
+                cables: true,
+            })
+        );
+        let e = Observe::parse("tpo").unwrap_err();
+        assert_eq!(
+            e,
+            ObserveError::Unknown {
+                text: "tpo".into(),
+                part: "tpo".into(),
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "`tpo`: expected `top`, `all`, `cables` or a combination such as `top+cables`"
+        );
+        let e = Observe::parse("top,all").unwrap_err();
+        assert_eq!(
+            e,
+            ObserveError::Repeated {
+                text: "top,all".into(),
+                part: "all".into(),
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "`top,all`: expected `top`, `all`, `cables` or a combination such as `top+cables`"
+        );
+        assert!(matches!(
+            Observe::parse("cables+cables"),
+            Err(ObserveError::Repeated { .. })
+        ));
+    }
 }
