@@ -650,39 +650,130 @@ pub fn get_n(fx: &Effects, name: &str, guiders: usize) -> Vec<f64> {
     }
 }
 
+/// Why an effect assignment `NAME=VALUE[,VALUE]` was refused
+/// ([`parse_assignment`]). The message starts with the text as written (or
+/// the name); the caller puts the option's name before it.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum AssignmentError {
+    /// There is no `=`.
+    #[error("`{text}`: expected NAME=VALUE with NAME one of {}", names().join(", "))]
+    NoValue {
+        /// The assignment as written.
+        text: String,
+    },
+    /// The name is no effect of the library.
+    #[error("`{name}`: unknown effect: expected one of {}", names().join(", "))]
+    UnknownEffect {
+        /// The name, trimmed.
+        name: String,
+    },
+    /// A value after `=` is not a number.
+    #[error("`{text}`: expected numbers after `=`")]
+    NotNumbers {
+        /// The assignment as written.
+        text: String,
+    },
+    /// The count of values is not the effect's parameter count.
+    #[error("`{text}`: {name} takes {} value(s) ({})", params.len(), param_list(params))]
+    ValueCount {
+        /// The assignment as written.
+        text: String,
+        /// The effect's name.
+        name: String,
+        /// The count of values given.
+        given: usize,
+        /// The effect's parameters for the robot: name and unit (`""` for
+        /// dimensionless).
+        params: Vec<(String, &'static str)>,
+    },
+}
+
+/// `name in unit, ...` of an effect's parameters, `1` for a dimensionless one.
+fn param_list(params: &[(String, &'static str)]) -> String {
+    params
+        .iter()
+        .map(|(name, unit)| format!("{name} in {}", if unit.is_empty() { "1" } else { unit }))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Parse `NAME=VALUE[,VALUE]` (e.g. `actuation_delay=0.03`,
 /// `stiffness_scale=0.8,1.0`) into `fx`, for `robot`.
-pub fn parse_assignment(fx: &mut Effects, text: &str, robot: &RobotParams) -> Result<(), String> {
+pub fn parse_assignment(
+    fx: &mut Effects,
+    text: &str,
+    robot: &RobotParams,
+) -> Result<(), AssignmentError> {
     let Some((name, value)) = text.split_once('=') else {
-        return Err(format!(
-            "`{text}`: expected NAME=VALUE with NAME one of {}",
-            names().join(", ")
-        ));
+        return Err(AssignmentError::NoValue { text: text.into() });
     };
     let name = name.trim();
     let Some(e) = spec(name) else {
-        return Err(format!(
-            "`{name}`: unknown effect: expected one of {}",
-            names().join(", ")
-        ));
+        return Err(AssignmentError::UnknownEffect { name: name.into() });
     };
     let vals: Result<Vec<f64>, _> = value.split(',').map(|v| v.trim().parse::<f64>()).collect();
-    let vals = vals.map_err(|_| format!("`{text}`: expected numbers after `=`"))?;
+    let vals = vals.map_err(|_| AssignmentError::NotNumbers { text: text.into() })?;
     let ps = params(e, robot);
     if vals.len() != ps.len() {
-        return Err(format!(
-            "`{text}`: {name} takes {} value(s) ({})",
-            ps.len(),
-            ps.iter()
-                .map(|p| format!(
-                    "{} in {}",
-                    p.name,
-                    if p.unit.is_empty() { "1" } else { p.unit }
-                ))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
+        return Err(AssignmentError::ValueCount {
+            text: text.into(),
+            name: name.into(),
+            given: vals.len(),
+            params: ps.into_iter().map(|p| (p.name, p.unit)).collect(),
+        });
     }
     set(fx, name, &vals);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn assignments_say_what_is_wrong() {
+        let robot = RobotParams::default();
+        let mut fx = Effects::default();
+        parse_assignment(&mut fx, "actuation_delay = 0.03", &robot).unwrap();
+        assert_eq!(fx.actuation_delay, 0.03);
+        let e = parse_assignment(&mut fx, "viscoelastic=0.1", &robot).unwrap_err();
+        assert!(
+            matches!(&e, AssignmentError::ValueCount { name, given: 1, params, .. }
+                if name == "viscoelastic" && params.len() == 2),
+            "{e:?}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "`viscoelastic=0.1`: viscoelastic takes 2 value(s) \
+             (viscoelastic[ratio] in 1, viscoelastic[time_constant] in s)"
+        );
+        let e = parse_assignment(&mut fx, "frobnication=1", &robot).unwrap_err();
+        assert_eq!(
+            e,
+            AssignmentError::UnknownEffect {
+                name: "frobnication".into()
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "`frobnication`: unknown effect: expected one of {}",
+                names().join(", ")
+            )
+        );
+        let e = parse_assignment(&mut fx, "hysteresis=lots", &robot).unwrap_err();
+        assert!(matches!(e, AssignmentError::NotNumbers { .. }), "{e:?}");
+        assert_eq!(
+            e.to_string(),
+            "`hysteresis=lots`: expected numbers after `=`"
+        );
+        let e = parse_assignment(&mut fx, "hysteresis", &robot).unwrap_err();
+        assert!(matches!(e, AssignmentError::NoValue { .. }), "{e:?}");
+        assert!(
+            e.to_string().starts_with(
+                "`hysteresis`: expected NAME=VALUE with NAME one of coulomb_friction, "
+            ),
+            "{e}"
+        );
+    }
 }
