@@ -932,15 +932,49 @@ fn exposure_figure(
     plot::figure(&[panel], &label, 800, 420)
 }
 
+/// Why [`write_rrd`] did not write its recording; each message starts with
+/// the recording's path.
+#[cfg(feature = "rerun")]
+#[derive(Debug, thiserror::Error)]
+pub enum RrdError {
+    /// Creating, logging to or closing the recording failed.
+    #[error("{}: {err}", path.display())]
+    Record {
+        /// The recording's path.
+        path: std::path::PathBuf,
+        /// The recorder's error.
+        err: crate::rr::RrError,
+    },
+    /// The nominal or the augmented model does not build.
+    #[error("{}: {err}", path.display())]
+    Model {
+        /// The recording's path.
+        path: std::path::PathBuf,
+        /// The parameter that makes the model fail.
+        err: crate::sim::ParamError,
+    },
+    /// Re-simulating a model on the run's inputs failed.
+    #[error("{}: {err}", path.display())]
+    Run {
+        /// The recording's path.
+        path: std::path::PathBuf,
+        /// The simulation's error.
+        err: crate::sim::SimError,
+    },
+}
+
 /// Writes `path`, a rerun recording of the run side by side: the nominal
 /// model's robot under `world/nominal`, the augmented one under
 /// `world/augmented` (both re-simulated on the run's inputs, logged every
 /// 10 ms of sim time), and the measured guider positions under
 /// `world/measured`. Only with the `rerun` feature.
 #[cfg(feature = "rerun")]
-pub fn write_rrd(path: &Path, sc: &Scenario, m: &Measured, out: &Outcome) -> Result<(), String> {
+pub fn write_rrd(path: &Path, sc: &Scenario, m: &Measured, out: &Outcome) -> Result<(), RrdError> {
     use crate::rr::{Recorder, RecorderOptions};
-    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let record = |err| RrdError::Record {
+        path: path.to_path_buf(),
+        err,
+    };
     let mut rec = Recorder::save(
         path,
         RecorderOptions {
@@ -949,25 +983,31 @@ pub fn write_rrd(path: &Path, sc: &Scenario, m: &Measured, out: &Outcome) -> Res
             ..RecorderOptions::default()
         },
     )
-    .map_err(|e| err(&e))?;
+    .map_err(record)?;
     let mut aug = sc.clone();
     aug.effects = out.effects.clone();
     for (root, scenario) in [("world/nominal", sc), ("world/augmented", &aug)] {
-        rec.set_root(root).map_err(|e| err(&e))?;
-        let model = scenario.model().map_err(|e| err(&e))?;
+        rec.set_root(root).map_err(record)?;
+        let model = scenario.model().map_err(|err| RrdError::Model {
+            path: path.to_path_buf(),
+            err,
+        })?;
         let every = ((0.01 / model.integration().dt).round() as u64).max(1);
         let mut first_error = None;
         crate::sim::run::run_with(&model, scenario, every, |state, obs| {
             if first_error.is_none() {
                 let inputs = scenario.inputs_at(state.t);
                 if let Err(e) = rec.log_frame(&model, obs, &inputs, state.step, None) {
-                    first_error = Some(e.to_string());
+                    first_error = Some(e);
                 }
             }
         })
-        .map_err(|e| err(&e))?;
+        .map_err(|err| RrdError::Run {
+            path: path.to_path_buf(),
+            err,
+        })?;
         if let Some(e) = first_error {
-            return Err(err(&e));
+            return Err(record(e));
         }
     }
     let runs = ReportRuns::new(m, out);
@@ -975,11 +1015,11 @@ pub fn write_rrd(path: &Path, sc: &Scenario, m: &Measured, out: &Outcome) -> Res
         for (t, p) in runs.times.iter().zip(track) {
             if let [Some(x), Some(y), Some(z)] = *p {
                 rec.log_measured(*t, *g, nalgebra::Vector3::new(x, y, z))
-                    .map_err(|e| err(&e))?;
+                    .map_err(record)?;
             }
         }
     }
-    rec.close().map_err(|e| err(&e))
+    rec.close().map_err(record)
 }
 
 /// The files of a report folder, besides `scenario.toml` and

@@ -316,6 +316,26 @@ fn a_report_switches_nominal_and_augmented_and_the_residual_drops() {
         vec!["stiffness_scale".to_string()],
         "the workflow names the hidden effect"
     );
+    // A recording in a folder that does not exist fails at its creation,
+    // the message starting with its path.
+    let missing = dir.join("no_such_folder").join("runs.rrd");
+    let e = srcbot::discrepancy::report::write_rrd(&missing, &case(), &m, &out).unwrap_err();
+    assert!(
+        matches!(
+            &e,
+            srcbot::discrepancy::report::RrdError::Record {
+                err: srcbot::rr::RrError::Create { .. },
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    let p = missing.display();
+    assert!(
+        e.to_string()
+            .starts_with(&format!("{p}: cannot create recording {p}: ")),
+        "{e}"
+    );
     let mut h = harness(app_on(&builtin("default").expect("default")));
     wait_until(&mut h, "the first published state", |a| a.latest.is_some());
     h.get_by_label("Measured run").click();
