@@ -172,29 +172,69 @@ fn arrow_msg_fields(b: &[u8]) -> Option<(u64, u64, &[u8])> {
     (pos == b.len()).then_some((compression, size, payload))
 }
 
+/// Why an `ArrowMsg` of a recording was refused before decoding
+/// ([`check_arrow_sizes`]). The message continues `the message at byte N `.
+#[derive(Debug, thiserror::Error)]
+pub enum ArrowSizeError {
+    /// The bytes are not a protobuf `ArrowMsg`.
+    #[error("is not a valid Arrow message")]
+    NotArrow,
+    /// The uncompressed size claimed is more than LZ4 can expand the
+    /// payload to.
+    #[error("claims {size} bytes uncompressed from {compressed} compressed (at most {most})")]
+    Uncompressed {
+        /// The uncompressed size claimed, bytes.
+        size: u64,
+        /// The compressed payload's size, bytes.
+        compressed: usize,
+        /// The most the payload can expand to, bytes.
+        most: u64,
+    },
+    /// The LZ4 payload does not decompress.
+    #[error("does not decompress: {0}")]
+    Decompress(lz4_flex::block::DecompressError),
+    /// An Arrow IPC message's header is longer than the bytes that follow.
+    #[error("holds an Arrow message whose header claims {len} bytes, but only {left} follow")]
+    Header {
+        /// The header length claimed, bytes.
+        len: usize,
+        /// The bytes that follow, bytes.
+        left: usize,
+    },
+    /// An Arrow IPC message's body is negative or longer than the bytes
+    /// that follow.
+    #[error("holds an Arrow message whose body claims {body} bytes, but only {left} follow")]
+    Body {
+        /// The body length claimed, bytes.
+        body: i64,
+        /// The bytes that follow, bytes.
+        left: usize,
+    },
+}
+
 /// Checks the sizes that rerun's decoder and Arrow's IPC reader allocate
 /// without checking: the uncompressed size an `ArrowMsg` claims (at most what
 /// LZ4 can expand its payload to) and the header and body lengths of every
 /// Arrow IPC message in the payload (at most the bytes that follow). A
 /// corrupt size would otherwise make them allocate it (and abort the process
 /// when that fails).
-fn check_arrow_sizes(msg: &[u8]) -> Result<(), String> {
-    let (compression, size, payload) =
-        arrow_msg_fields(msg).ok_or("is not a valid Arrow message")?;
+fn check_arrow_sizes(msg: &[u8]) -> Result<(), ArrowSizeError> {
+    let (compression, size, payload) = arrow_msg_fields(msg).ok_or(ArrowSizeError::NotArrow)?;
     let decompressed;
     let ipc: &[u8] = match compression {
         // Lz4 in rerun's `Compression`; 0 and 1 are unspecified and none.
         2 => {
             let most = (payload.len() as u64 * LZ4_MAX_RATIO + 64).min(MAX_ARROW_PAYLOAD);
             if size > most {
-                return Err(format!(
-                    "claims {size} bytes uncompressed from {} compressed (at most {most})",
-                    payload.len()
-                ));
+                return Err(ArrowSizeError::Uncompressed {
+                    size,
+                    compressed: payload.len(),
+                    most,
+                });
             }
             let mut out = vec![0u8; size as usize];
             lz4_flex::block::decompress_into(payload, &mut out)
-                .map_err(|e| format!("does not decompress: {e}"))?;
+                .map_err(ArrowSizeError::Decompress)?;
             decompressed = out;
             &decompressed
         }
@@ -218,10 +258,10 @@ fn check_arrow_sizes(msg: &[u8]) -> Result<(), String> {
             break;
         }
         let Some(meta) = ipc.get(pos..pos.saturating_add(len)) else {
-            return Err(format!(
-                "holds an Arrow message whose header claims {len} bytes, but only {} follow",
-                ipc.len() - pos.min(ipc.len())
-            ));
+            return Err(ArrowSizeError::Header {
+                len,
+                left: ipc.len() - pos.min(ipc.len()),
+            });
         };
         pos += len;
         // A header that is not a valid flatbuffer is left to the decoder,
@@ -232,9 +272,7 @@ fn check_arrow_sizes(msg: &[u8]) -> Result<(), String> {
         let body = m.bodyLength();
         let left = ipc.len() - pos;
         if body < 0 || body as u64 > left as u64 {
-            return Err(format!(
-                "holds an Arrow message whose body claims {body} bytes, but only {left} follow"
-            ));
+            return Err(ArrowSizeError::Body { body, left });
         }
         pos += body as usize;
     }
@@ -598,8 +636,19 @@ mod tests {
     fn an_impossible_uncompressed_size_is_refused() {
         let e = check_arrow_sizes(&arrow_msg(2, 1 << 60, &[0; 4])).unwrap_err();
         assert!(
-            e.contains("claims 1152921504606846976 bytes uncompressed"),
-            "{e}"
+            matches!(
+                e,
+                ArrowSizeError::Uncompressed {
+                    size: 1152921504606846976,
+                    compressed: 4,
+                    most: 1084
+                }
+            ),
+            "{e:?}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "claims 1152921504606846976 bytes uncompressed from 4 compressed (at most 1084)"
         );
     }
 
@@ -609,7 +658,7 @@ mod tests {
     #[test]
     fn an_arrow_body_longer_than_the_message_is_refused() {
         let ipc = ipc_stream();
-        assert_eq!(check_arrow_sizes(&arrow_msg(1, 0, &ipc)), Ok(()));
+        check_arrow_sizes(&arrow_msg(1, 0, &ipc)).expect("a real stream passes");
         // The batch header: the second message; its bodyLength is an i64
         // in the flatbuffer, found by value and patched.
         let meta_len = |at: usize| u32::from_le_bytes(ipc[at..at + 4].try_into().unwrap()) as usize;
@@ -635,7 +684,20 @@ mod tests {
             })
             .expect("bodyLength found");
         let e = check_arrow_sizes(&arrow_msg(1, 0, &bad)).unwrap_err();
-        assert!(e.contains("body claims 1125899906842624 bytes"), "{e}");
+        assert!(
+            matches!(
+                e,
+                ArrowSizeError::Body {
+                    body: 1125899906842624,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string().contains("body claims 1125899906842624 bytes"),
+            "{e}"
+        );
     }
 
     /// A header length beyond the payload is refused (reference: the bytes
@@ -645,13 +707,27 @@ mod tests {
         let mut ipc = ipc_stream();
         ipc[4..8].copy_from_slice(&0x7000_0000u32.to_le_bytes());
         let e = check_arrow_sizes(&arrow_msg(1, 0, &ipc)).unwrap_err();
-        assert!(e.contains("header claims 1879048192 bytes"), "{e}");
+        assert!(
+            matches!(
+                e,
+                ArrowSizeError::Header {
+                    len: 1879048192,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string().contains("header claims 1879048192 bytes"),
+            "{e}"
+        );
     }
 
     /// Bytes that are not a protobuf message are refused as such.
     #[test]
     fn a_payload_that_is_not_protobuf_is_refused() {
         let e = check_arrow_sizes(&[0x0f, 0xff]).unwrap_err();
-        assert!(e.contains("not a valid Arrow message"), "{e}");
+        assert!(matches!(e, ArrowSizeError::NotArrow), "{e:?}");
+        assert_eq!(e.to_string(), "is not a valid Arrow message");
     }
 }

@@ -40,20 +40,49 @@ pub fn parse_url(url: &str) -> Result<ProxyUri, RrError> {
     })
 }
 
+/// Why nothing was found listening at a viewer's URL ([`probe`]).
+#[derive(Debug, thiserror::Error)]
+pub enum ProbeError {
+    /// The host does not resolve.
+    #[error("cannot resolve {hostport}: {err}")]
+    Resolve {
+        /// `HOST:PORT` of the URL.
+        hostport: String,
+        /// The resolver's error.
+        err: std::io::Error,
+    },
+    /// The host resolves to no address.
+    #[error("{hostport} resolves to no address")]
+    NoAddress {
+        /// `HOST:PORT` of the URL.
+        hostport: String,
+    },
+    /// No address accepted a TCP connection within [`PROBE_TIMEOUT`]; the
+    /// last one tried.
+    #[error("{addr}: {err}")]
+    Connect {
+        /// The address tried last.
+        addr: std::net::SocketAddr,
+        /// Why it refused (or did not answer).
+        err: std::io::Error,
+    },
+}
+
 /// Whether something accepts TCP connections at the URL's host and port.
-pub fn probe(uri: &ProxyUri) -> Result<(), String> {
+pub fn probe(uri: &ProxyUri) -> Result<(), ProbeError> {
     let hostport = format!("{}:{}", uri.origin.format_host(), uri.origin.port);
-    let addrs = hostport
-        .to_socket_addrs()
-        .map_err(|e| format!("cannot resolve {hostport}: {e}"))?;
-    let mut last = format!("{hostport} resolves to no address");
-    for a in addrs {
-        match TcpStream::connect_timeout(&a, PROBE_TIMEOUT) {
+    let addrs = match hostport.to_socket_addrs() {
+        Ok(a) => a,
+        Err(err) => return Err(ProbeError::Resolve { hostport, err }),
+    };
+    let mut last = None;
+    for addr in addrs {
+        match TcpStream::connect_timeout(&addr, PROBE_TIMEOUT) {
             Ok(_) => return Ok(()),
-            Err(e) => last = format!("{a}: {e}"),
+            Err(err) => last = Some(ProbeError::Connect { addr, err }),
         }
     }
-    Err(last)
+    Err(last.unwrap_or(ProbeError::NoAddress { hostport }))
 }
 
 /// Messages the forwarding thread may hold before new ones are dropped.
@@ -91,18 +120,30 @@ impl Shared {
     }
 }
 
+/// Why the gRPC sink cannot take messages ([`usable`]).
+#[derive(Debug, thiserror::Error)]
+enum Unusable {
+    /// Still connecting after [`CONNECT_GRACE`].
+    #[error("not connected after {} s", CONNECT_GRACE.as_secs())]
+    NotConnected,
+    /// The viewer closed the connection.
+    #[error("connection closed")]
+    Closed,
+    /// The connection failed.
+    #[error("connection lost ({0})")]
+    Lost(rerun::sink::GrpcSinkConnectionFailure),
+}
+
 /// Whether the gRPC sink can take messages; `Err` says why not.
-fn usable(inner: &GrpcSink) -> Result<(), String> {
+fn usable(inner: &GrpcSink) -> Result<(), Unusable> {
     match inner.status() {
         GrpcSinkConnectionState::Connected => Ok(()),
         GrpcSinkConnectionState::Connecting { started } if started.elapsed() < CONNECT_GRACE => {
             Ok(())
         }
-        GrpcSinkConnectionState::Connecting { .. } => {
-            Err(format!("not connected after {} s", CONNECT_GRACE.as_secs()))
-        }
-        GrpcSinkConnectionState::Disconnected(Ok(())) => Err("connection closed".into()),
-        GrpcSinkConnectionState::Disconnected(Err(e)) => Err(format!("connection lost ({e})")),
+        GrpcSinkConnectionState::Connecting { .. } => Err(Unusable::NotConnected),
+        GrpcSinkConnectionState::Disconnected(Ok(())) => Err(Unusable::Closed),
+        GrpcSinkConnectionState::Disconnected(Err(e)) => Err(Unusable::Lost(e)),
     }
 }
 
@@ -126,7 +167,7 @@ impl ViewerSink {
                     match cmd {
                         Cmd::Msg(msg) => match usable(&inner) {
                             Ok(()) => inner.send(msg),
-                            Err(why) => fwd.warn_once(&why),
+                            Err(why) => fwd.warn_once(&why.to_string()),
                         },
                         Cmd::Flush(done, timeout) => {
                             let res = match usable(&inner) {
@@ -215,5 +256,40 @@ impl LogSink for ViewerSink {
 
     fn default_batcher_config(&self) -> rerun::log::ChunkBatcherConfig {
         rerun::log::ChunkBatcherConfig::LOW_LATENCY
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A port nothing listens on is refused, naming the address tried.
+    #[test]
+    fn a_closed_port_is_a_refused_connection() {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("a free port")
+            .port();
+        let uri = parse_url(&format!("rerun+http://127.0.0.1:{port}/proxy")).unwrap();
+        let e = probe(&uri).unwrap_err();
+        let addr: std::net::SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+        assert!(
+            matches!(&e, ProbeError::Connect { addr: a, err }
+                if *a == addr && err.kind() == std::io::ErrorKind::ConnectionRefused),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string().starts_with(&format!("127.0.0.1:{port}: ")),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn an_unusable_sink_says_why() {
+        assert_eq!(
+            Unusable::NotConnected.to_string(),
+            "not connected after 3 s"
+        );
+        assert_eq!(Unusable::Closed.to_string(), "connection closed");
     }
 }
