@@ -35,7 +35,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 use crate::hw::config::SensorResolution;
-use crate::hw::plant::{CablePlant, PlantError};
+use crate::hw::plant::{CablePlant, PlantError, PlantLoadError};
 use crate::hw::telemetry::TelemetryRow;
 use crate::hw::tracker::PositionSample;
 use crate::sim::scenario::Actuation;
@@ -289,13 +289,18 @@ pub const PLANT_TRACKER_CLOCK_OFFSET_S: f64 = 0.25;
 /// [`PLANT_TRACKER_EVERY_S`] with [`PLANT_TRACKER_NOISE_M`] of noise, on a
 /// clock [`PLANT_TRACKER_CLOCK_OFFSET_S`] ahead of the plant's: a camera
 /// that watches the emulated robot.
-pub fn load_plant_with_tracker(path: &Path, tracker: &Path) -> Result<Box<dyn CablePlant>, String> {
-    let plant = SimPlant::load(path).map_err(|e| e.to_string())?;
+pub fn load_plant_with_tracker(
+    path: &Path,
+    tracker: &Path,
+) -> Result<Box<dyn CablePlant>, PlantLoadError> {
+    let plant = SimPlant::load(path).map_err(PlantLoadError::Plant)?;
     let top = plant.guiders();
-    let mut file =
-        std::fs::File::create(tracker).map_err(|e| format!("{}: {e}", tracker.display()))?;
-    writeln!(file, "{}", tracker_header(&[top]))
-        .map_err(|e| format!("{}: {e}", tracker.display()))?;
+    let out = |err| PlantLoadError::TrackerOut {
+        path: tracker.to_path_buf(),
+        err,
+    };
+    let mut file = std::fs::File::create(tracker).map_err(out)?;
+    writeln!(file, "{}", tracker_header(&[top])).map_err(out)?;
     Ok(Box::new(plant.with_tracker(TrackerOut {
         sink: Box::new(file),
         guiders: vec![top],
@@ -308,10 +313,10 @@ pub fn load_plant_with_tracker(path: &Path, tracker: &Path) -> Result<Box<dyn Ca
 
 /// Builds the plant of a `plant=FILE` interface spec (the loader the
 /// hardware layer takes).
-pub fn load_plant(path: &Path) -> Result<Box<dyn CablePlant>, String> {
+pub fn load_plant(path: &Path) -> Result<Box<dyn CablePlant>, PlantLoadError> {
     SimPlant::load(path)
         .map(|p| Box::new(p) as Box<dyn CablePlant>)
-        .map_err(|e| e.to_string())
+        .map_err(PlantLoadError::Plant)
 }
 
 /// Why a measured run could not be exported.
@@ -783,5 +788,37 @@ mod tests {
         sc.actuation = g;
         let text = sc.to_toml().expect("toml");
         crate::sim::Scenario::from_toml(&text, "grid.toml").expect("a valid schedule");
+    }
+
+    /// A camera stream that cannot be created fails the plant's load,
+    /// naming the stream's file; a plant file that is not there fails as
+    /// the plant's own error.
+    #[test]
+    fn plant_load_errors_name_the_file() {
+        let plant = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/loop/plant_soft.toml");
+        let tracker = std::env::temp_dir()
+            .join(format!("srcbot_no_such_dir_{}", std::process::id()))
+            .join("camera.csv");
+        let e = load_plant_with_tracker(&plant, &tracker).unwrap_err();
+        assert!(
+            matches!(&e, PlantLoadError::TrackerOut { path, err }
+                if *path == tracker && err.kind() == std::io::ErrorKind::NotFound),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string()
+                .starts_with(&format!("{}: ", tracker.display())),
+            "{e}"
+        );
+        let missing = plant.with_file_name("no_such_plant.toml");
+        let e = load_plant(&missing).unwrap_err();
+        assert!(matches!(e, PlantLoadError::Plant(_)), "{e:?}");
+        assert!(
+            e.to_string().starts_with(&format!(
+                "the emulated robot stopped: {}: cannot read the file: ",
+                missing.display()
+            )),
+            "{e}"
+        );
     }
 }

@@ -252,7 +252,8 @@ pub fn parse_spec(spec: &str) -> Result<InterfaceSpec, TransportError> {
 
 /// Builds a plant from its file (the caller knows how: the simulator lives
 /// outside this module).
-pub type PlantLoader<'a> = &'a dyn Fn(&Path) -> Result<Box<dyn super::plant::CablePlant>, String>;
+pub type PlantLoader<'a> =
+    &'a dyn Fn(&Path) -> Result<Box<dyn super::plant::CablePlant>, super::plant::PlantLoadError>;
 
 /// Opens a transport from a spec: `emulator` (V1.62 motors 1, 2, 3 on the
 /// wall clock), `emulator:v1_62`, `emulator:v3_5`, or a CAN interface name
@@ -260,10 +261,9 @@ pub type PlantLoader<'a> = &'a dyn Fn(&Path) -> Result<Box<dyn super::plant::Cab
 /// [`open_transport_with`].
 pub fn open_transport(spec: &str) -> Result<Box<dyn Transport>, TransportError> {
     open_transport_with(spec, &EMULATOR_DEFAULT_IDS, &|p| {
-        Err(format!(
-            "plant `{}`: this command cannot build an emulated robot",
-            p.display()
-        ))
+        Err(super::plant::PlantLoadError::Unsupported {
+            path: p.to_path_buf(),
+        })
     })
 }
 

@@ -18,6 +18,29 @@ use std::time::Duration;
 #[error("the emulated robot stopped: {0}")]
 pub struct PlantError(pub String);
 
+/// Why a plant was not built from its file (a [`super::cli::PlantLoader`]).
+#[derive(Debug, thiserror::Error)]
+pub enum PlantLoadError {
+    /// The plant's scenario does not load or its model does not start.
+    #[error("{0}")]
+    Plant(PlantError),
+    /// The command has no way to build a plant.
+    #[error("plant `{}`: this command cannot build an emulated robot", path.display())]
+    Unsupported {
+        /// The plant file named in the spec.
+        path: std::path::PathBuf,
+    },
+    /// The file the plant's camera stream goes to cannot be created or
+    /// written.
+    #[error("{}: {err}", path.display())]
+    TrackerOut {
+        /// The stream's file.
+        path: std::path::PathBuf,
+        /// The operating system's error.
+        err: std::io::Error,
+    },
+}
+
 /// A robot whose cables the emulated motors wind; see the module docs.
 pub trait CablePlant: Send {
     /// Number of cables (each wound by the motor of the same index).

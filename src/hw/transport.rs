@@ -36,7 +36,7 @@ pub enum TransportError {
     BadSpec(String),
     /// The emulated robot behind the emulator could not be built.
     #[error("{0}")]
-    Plant(String),
+    Plant(super::plant::PlantLoadError),
 }
 
 impl From<std::io::Error> for TransportError {
