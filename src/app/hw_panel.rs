@@ -147,6 +147,45 @@ pub struct HwPanel {
     logged_rows: usize,
 }
 
+/// Why a position stream was not attached ([`HwPanel::start_tracker`]).
+#[derive(Debug, thiserror::Error)]
+pub enum TrackerStartError {
+    /// The source is neither a file path nor `udp://HOST:PORT`.
+    #[error("{0}")]
+    Source(crate::hw::tracker::SourceError),
+    /// The reader did not start (the UDP address cannot be bound, or its
+    /// thread cannot start).
+    #[error("tracker {text}: {err}")]
+    Start {
+        /// The source as given.
+        text: String,
+        /// The operating system's error.
+        err: std::io::Error,
+    },
+}
+
+/// Why a measured run was not exported ([`HwPanel::export_measured`]).
+#[derive(Debug, thiserror::Error)]
+pub enum MeasuredExportError {
+    /// No connection was made, so there is no telemetry.
+    #[error("no hardware session recorded yet: connect first")]
+    NoSession,
+    /// There is no nominal model and the built-in default is missing.
+    #[error("no default scenario")]
+    NoDefaultScenario,
+    /// Building or writing the run failed.
+    #[error("{0}")]
+    Export(crate::loopback::ExportError),
+}
+
+// By hand rather than `#[from]`, which would also make the export error the
+// source and print its text twice in an error chain.
+impl From<crate::loopback::ExportError> for MeasuredExportError {
+    fn from(e: crate::loopback::ExportError) -> Self {
+        MeasuredExportError::Export(e)
+    }
+}
+
 impl HwPanel {
     pub fn new(config_path: Option<PathBuf>) -> HwPanel {
         HwPanel {
@@ -176,13 +215,16 @@ impl HwPanel {
     }
 
     /// Starts reading a position stream (a file path or `udp://HOST:PORT`).
-    pub fn start_tracker(&mut self, source: &str) -> Result<(), String> {
-        let src: TrackerSource = source.trim().parse()?;
+    pub fn start_tracker(&mut self, source: &str) -> Result<(), TrackerStartError> {
+        let src: TrackerSource = source.trim().parse().map_err(TrackerStartError::Source)?;
         let r = match self.nominal.as_ref() {
             Some(sc) => TrackerReader::start_for_robot(src, sc.robot.guiders),
             None => TrackerReader::start(src),
         }
-        .map_err(|e| format!("tracker {source}: {e}"))?;
+        .map_err(|err| TrackerStartError::Start {
+            text: source.to_owned(),
+            err,
+        })?;
         self.tracker = Some(r);
         Ok(())
     }
@@ -194,7 +236,7 @@ impl HwPanel {
 
     /// Writes the measured run of the current (or last) connection to `dir`
     /// (`scenario.toml`, `measured.csv`, `telemetry.csv`); returns a summary.
-    pub fn export_measured(&mut self, dir: &Path) -> Result<String, String> {
+    pub fn export_measured(&mut self, dir: &Path) -> Result<String, MeasuredExportError> {
         // After the session, the whole stream: a followed file is read to
         // its end (its writer, an emulated camera, has stopped with the
         // robot).
@@ -206,11 +248,12 @@ impl HwPanel {
         let log = self
             .telemetry
             .as_ref()
-            .ok_or("no hardware session recorded yet: connect first")?;
+            .ok_or(MeasuredExportError::NoSession)?;
         let rows = log.rows();
         let nominal = match &self.nominal {
             Some(s) => s.clone(),
-            None => crate::sim::scenario::builtin("default").ok_or("no default scenario")?,
+            None => crate::sim::scenario::builtin("default")
+                .ok_or(MeasuredExportError::NoDefaultScenario)?,
         };
         let positions = self
             .tracker
@@ -229,9 +272,8 @@ impl HwPanel {
             &positions,
             offset,
             self.config.as_ref().map(|c| c.sensor_resolution()),
-        )
-        .map_err(|e| e.to_string())?;
-        run.write(dir).map_err(|e| e.to_string())?;
+        )?;
+        run.write(dir)?;
         Ok(format!(
             "wrote {}: {} cycles, {} actuation entries, {} tracker samples{}{}",
             dir.display(),
@@ -566,7 +608,7 @@ impl HwPanel {
                 let src = self.tracker_source.clone();
                 *status = match self.start_tracker(&src) {
                     Ok(()) => format!("reading positions from {src}"),
-                    Err(e) => e,
+                    Err(e) => e.to_string(),
                 };
             }
         });
@@ -599,5 +641,38 @@ impl HwPanel {
 impl Drop for HwPanel {
     fn drop(&mut self) {
         self.disconnect();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A UDP source without a port is refused before anything starts; an
+    /// export before any connection says to connect first.
+    #[test]
+    fn tracker_and_export_errors_say_why() {
+        let mut panel = HwPanel::new(None);
+        let e = panel.start_tracker(" udp://localhost ").unwrap_err();
+        assert!(
+            matches!(
+                &e,
+                TrackerStartError::Source(crate::hw::tracker::SourceError::BadUdp { .. })
+            ),
+            "{e:?}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "`udp://localhost`: expected udp://HOST:PORT (invalid socket address syntax)"
+        );
+        assert!(panel.tracker().is_none());
+        let e = panel
+            .export_measured(Path::new("never_written"))
+            .unwrap_err();
+        assert!(matches!(e, MeasuredExportError::NoSession), "{e:?}");
+        assert_eq!(
+            e.to_string(),
+            "no hardware session recorded yet: connect first"
+        );
     }
 }

@@ -86,13 +86,16 @@ impl MeasuredPanel {
     /// Loads `path` for a robot of `guiders` guiders; on success the comparator
     /// to send to the sim thread. On failure the panel keeps its old run and
     /// shows the error.
-    pub fn open(&mut self, path: &Path, guiders: usize) -> Result<Comparator, String> {
+    pub fn open(
+        &mut self,
+        path: &Path,
+        guiders: usize,
+    ) -> Result<Comparator, crate::discrepancy::MeasuredError> {
         match MeasuredRun::load(path, guiders) {
             Ok(run) => Ok(self.attach(Arc::new(run))),
             Err(e) => {
-                let msg = e.to_string();
-                self.error = Some(msg.clone());
-                Err(msg)
+                self.error = Some(e.to_string());
+                Err(e)
             }
         }
     }

@@ -170,24 +170,54 @@ fn parse_window_size(s: &str) -> Result<[u32; 2], crate::viz::ViewArgError> {
 pub const HARDWARE_CONNECT_LIMIT: Duration = Duration::from_secs(5);
 
 /// The interface spec of `--hardware` with `--plant` folded in.
-pub fn hardware_spec(hardware: &str, plant: Option<&std::path::Path>) -> Result<String, String> {
+pub fn hardware_spec(
+    hardware: &str,
+    plant: Option<&std::path::Path>,
+) -> Result<String, HardwareSpecError> {
     let Some(p) = plant else {
         return Ok(hardware.to_owned());
     };
-    let spec = crate::hw::cli::parse_spec(hardware).map_err(|e| e.to_string())?;
+    let spec = crate::hw::cli::parse_spec(hardware).map_err(HardwareSpecError::Spec)?;
     match spec {
-        crate::hw::cli::InterfaceSpec::Emulator { plant: Some(_), .. } => Err(format!(
-            "--plant {} and a plant in --hardware {hardware}: give one",
-            p.display()
-        )),
+        crate::hw::cli::InterfaceSpec::Emulator { plant: Some(_), .. } => {
+            Err(HardwareSpecError::TwoPlants {
+                plant: p.to_path_buf(),
+                hardware: hardware.to_owned(),
+            })
+        }
         crate::hw::cli::InterfaceSpec::Emulator { .. } => {
             Ok(format!("{}:plant={}", hardware.trim(), p.display()))
         }
-        crate::hw::cli::InterfaceSpec::Can(_) => Err(format!(
-            "--plant {}: a plant stands behind emulated motors only (use --hardware emulator)",
-            p.display()
-        )),
+        crate::hw::cli::InterfaceSpec::Can(_) => Err(HardwareSpecError::PlantOnCan {
+            plant: p.to_path_buf(),
+        }),
     }
+}
+
+/// Why `--hardware` and `--plant` do not make an interface spec
+/// ([`hardware_spec`]).
+#[derive(Debug, thiserror::Error)]
+pub enum HardwareSpecError {
+    /// `--hardware` is no interface spec.
+    #[error("{0}")]
+    Spec(crate::hw::transport::TransportError),
+    /// `--plant` is given and `--hardware` names a plant too.
+    #[error("--plant {} and a plant in --hardware {hardware}: give one", plant.display())]
+    TwoPlants {
+        /// The file of `--plant`.
+        plant: std::path::PathBuf,
+        /// `--hardware` as given.
+        hardware: String,
+    },
+    /// `--plant` is given with a CAN interface.
+    #[error(
+        "--plant {}: a plant stands behind emulated motors only (use --hardware emulator)",
+        plant.display()
+    )]
+    PlantOnCan {
+        /// The file of `--plant`.
+        plant: std::path::PathBuf,
+    },
 }
 
 /// Sim time a headless hardware session on the sim's clock may run past the
@@ -275,21 +305,23 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         None => None,
     };
     let script = match &opts.script {
-        Some(p) => script::Script::load(p).map_err(AppError::Input)?,
+        Some(p) => script::Script::load(p).map_err(|e| AppError::Input(e.to_string()))?,
         None => script::Script::default(),
     };
     script
         .check_cables(scenario.robot.cable_count())
-        .map_err(AppError::Input)?;
+        .map_err(|e| AppError::Input(e.to_string()))?;
     script
         .check_guiders(scenario.robot.guiders)
-        .map_err(AppError::Input)?;
+        .map_err(|e| AppError::Input(e.to_string()))?;
     // A broken hardware config is found now, not at the first Connect.
     if let Some(p) = &opts.hardware_config {
         crate::hw::config::HardwareConfig::load(p).map_err(|e| AppError::Input(e.to_string()))?;
     }
     let hardware = match (&opts.hardware, &opts.plant) {
-        (Some(h), p) => Some(hardware_spec(h, p.as_deref()).map_err(AppError::Input)?),
+        (Some(h), p) => {
+            Some(hardware_spec(h, p.as_deref()).map_err(|e| AppError::Input(e.to_string()))?)
+        }
         (None, Some(p)) => {
             return Err(AppError::Input(format!(
                 "--plant {}: needs --hardware emulator",
@@ -304,7 +336,8 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         Some(Ok(crate::hw::cli::InterfaceSpec::Emulator { plant, .. })) => plant,
         _ => None,
     };
-    outputs::check(opts, &script.screenshots(), plant.as_deref()).map_err(AppError::Input)?;
+    outputs::check(opts, &script.screenshots(), plant.as_deref())
+        .map_err(|e| AppError::Input(e.to_string()))?;
     if let (Some(t), None) = (&opts.tracker, &hardware) {
         return Err(AppError::Input(format!(
             "--tracker {t}: needs --hardware (the tracker's positions belong to a hardware session)"
@@ -392,10 +425,10 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
         let s = driver::Session::load(p).map_err(|e| AppError::Input(e.to_string()))?;
         script
             .check_guiders(s.scenario.robot.guiders)
-            .map_err(AppError::Input)?;
+            .map_err(|e| AppError::Input(e.to_string()))?;
         script
             .check_cables(s.scenario.robot.cable_count())
-            .map_err(AppError::Input)?;
+            .map_err(|e| AppError::Input(e.to_string()))?;
         sim.send(sim_thread::SimMessage::Replay {
             session: Box::new(s),
             step: 0,
@@ -448,7 +481,9 @@ pub fn run(opts: &AppOptions) -> Result<(), AppError> {
     }
     // After the connect, which (re)creates a plant's tracker file.
     if let Some(t) = &opts.tracker {
-        ui.hardware.start_tracker(t).map_err(AppError::Input)?;
+        ui.hardware
+            .start_tracker(t)
+            .map_err(|e| AppError::Input(e.to_string()))?;
     }
     let finish = Finish {
         exit_after: opts.exit_after,
@@ -623,5 +658,31 @@ mod tests {
         let msg = e.to_string();
         assert!(msg.contains("--size <SIZE>"), "{msg}");
         assert!(msg.contains("height"), "{msg}");
+    }
+
+    /// `--plant` with a CAN interface, or beside a plant in `--hardware`,
+    /// is refused naming both flags.
+    #[test]
+    fn a_plant_needs_an_emulator_without_one() {
+        let p = std::path::Path::new("p.toml");
+        assert_eq!(
+            hardware_spec("emulator", Some(p)).unwrap(),
+            "emulator:plant=p.toml"
+        );
+        let e = hardware_spec("can0", Some(p)).unwrap_err();
+        assert!(
+            matches!(&e, HardwareSpecError::PlantOnCan { plant } if plant == p),
+            "{e:?}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "--plant p.toml: a plant stands behind emulated motors only (use --hardware emulator)"
+        );
+        let e = hardware_spec("emulator:plant=q.toml", Some(p)).unwrap_err();
+        assert!(matches!(e, HardwareSpecError::TwoPlants { .. }), "{e:?}");
+        assert_eq!(
+            e.to_string(),
+            "--plant p.toml and a plant in --hardware emulator:plant=q.toml: give one"
+        );
     }
 }

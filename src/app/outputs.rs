@@ -17,7 +17,7 @@ pub fn check(
     opts: &AppOptions,
     screenshots: &[PathBuf],
     plant: Option<&Path>,
-) -> Result<(), String> {
+) -> Result<(), crate::files::OutputClash> {
     let mut inputs: Vec<(String, PathBuf)> = Vec::new();
     let mut add = |flag: &str, p: Option<&Path>| {
         if let Some(p) = p {
@@ -84,7 +84,6 @@ pub fn check(
         }
     }
     crate::files::check_outputs(&as_refs(&files), &as_refs(&folders), &as_refs(&inputs))
-        .map_err(|e| e.to_string())
 }
 
 fn as_refs(v: &[(String, PathBuf)]) -> Vec<(&str, &Path)> {

@@ -20,6 +20,7 @@
 //! quit = true
 //! ```
 
+use crate::files::FileError;
 use serde::{Deserialize, Serialize};
 
 use super::panels::Intent;
@@ -206,46 +207,63 @@ impl Script {
     /// and ≥ 0, forces finite and ≥ 0 N, drag anchors finite, drag guiders
     /// ≥ 1 (see [`Script::check_guiders`] for the robot's top), arrays of
     /// exactly three numbers.
-    pub fn from_toml(text: &str, file: &str) -> Result<Script, String> {
-        use crate::files::{key_line, line_col, location};
+    pub fn from_toml(text: &str, file: &str) -> Result<Script, FileError> {
+        use crate::files::{key_line, line_col};
         let text = &*crate::text::source_text(text);
         let mut s: Script = toml::from_str(text).map_err(|e| {
+            // Without a span the place reads `0:0`.
             let (line, col) = e.span().map_or((0, 0), |sp| line_col(text, sp.start));
-            format!(
-                "{file}:{line}:{col}: {}",
-                crate::text::plain_words(e.message().trim_end())
-            )
+            FileError {
+                file: file.to_owned(),
+                line: Some(line),
+                column: Some(col),
+                message: crate::text::plain_words(e.message().trim_end()),
+            }
         })?;
-        crate::sim::scenario::shape_error(text, file, &s, &[]).map_err(|e| e.to_string())?;
-        let at = |i: usize, key: &str| location(key_line(text, "action", i, key), None);
+        crate::sim::scenario::shape_error(text, file, &s, &[])?;
+        let at = |i: usize, key: &str, message: String| FileError {
+            file: file.to_owned(),
+            line: key_line(text, "action", i, key),
+            column: None,
+            message,
+        };
         for (i, a) in s.action.iter().enumerate() {
             if let Act::Forces(f) = &a.act
                 && let Some(bad) = f.iter().find(|x| !(x.is_finite() && **x >= 0.0))
             {
-                return Err(format!(
-                    "{file}{}: action {} (t = {}): force {} N: expected forces ≥ 0 N (cables only pull)",
-                    at(i, "forces"),
-                    i + 1,
-                    crate::text::num(a.t),
-                    crate::text::num(*bad)
+                return Err(at(
+                    i,
+                    "forces",
+                    format!(
+                        "action {} (t = {}): force {} N: expected forces ≥ 0 N (cables only pull)",
+                        i + 1,
+                        crate::text::num(a.t),
+                        crate::text::num(*bad)
+                    ),
                 ));
             }
             if let Act::Drag(d) = &a.act {
                 if let Some(bad) = d.anchor.iter().find(|x| !x.is_finite()) {
-                    return Err(format!(
-                        "{file}{}: action {} (t = {}): drag anchor {}: expected a finite point in m",
-                        at(i, "drag"),
-                        i + 1,
-                        crate::text::num(a.t),
-                        crate::text::num(*bad)
+                    return Err(at(
+                        i,
+                        "drag",
+                        format!(
+                            "action {} (t = {}): drag anchor {}: expected a finite point in m",
+                            i + 1,
+                            crate::text::num(a.t),
+                            crate::text::num(*bad)
+                        ),
                     ));
                 }
                 if d.guider == 0 {
-                    return Err(format!(
-                        "{file}{}: action {} (t = {}): drag guider 0: expected a guider from 1 (bottom)",
-                        at(i, "drag"),
-                        i + 1,
-                        crate::text::num(a.t)
+                    return Err(at(
+                        i,
+                        "drag",
+                        format!(
+                            "action {} (t = {}): drag guider 0: expected a guider from 1 (bottom)",
+                            i + 1,
+                            crate::text::num(a.t)
+                        ),
                     ));
                 }
             }
@@ -268,7 +286,10 @@ impl Script {
         s.file = file.to_owned();
         for (i, a) in s.action.iter().enumerate() {
             if !a.t.is_finite() || a.t < 0.0 {
-                return Err(format!("{file}: action {}: t must be ≥ 0 s", i + 1));
+                return Err(FileError::whole(
+                    file,
+                    format!("action {}: t must be ≥ 0 s", i + 1),
+                ));
             }
         }
         // Sort by time; the lines follow their actions.
@@ -282,18 +303,21 @@ impl Script {
     }
 
     /// Refuses drags of guiders the robot (of `n` guiders) does not have.
-    pub fn check_guiders(&self, n: usize) -> Result<(), String> {
+    pub fn check_guiders(&self, n: usize) -> Result<(), FileError> {
         for (a, line) in self.action.iter().zip(&self.lines) {
             if let Act::Drag(d) = &a.act
                 && d.guider > n
             {
-                return Err(format!(
-                    "{}{}: action at t = {}: drag guider {}: expected a guider from 1 (bottom) to {n} (top)",
-                    self.file,
-                    crate::files::location(*line, None),
-                    crate::text::num(a.t),
-                    d.guider
-                ));
+                return Err(FileError {
+                    file: self.file.clone(),
+                    line: *line,
+                    column: None,
+                    message: format!(
+                        "action at t = {}: drag guider {}: expected a guider from 1 (bottom) to {n} (top)",
+                        crate::text::num(a.t),
+                        d.guider
+                    ),
+                });
             }
         }
         Ok(())
@@ -301,17 +325,20 @@ impl Script {
 
     /// Checks that every `forces` action has one force per cable of a
     /// robot with `cables` cables; the error names file:line:column.
-    pub fn check_cables(&self, cables: usize) -> Result<(), String> {
+    pub fn check_cables(&self, cables: usize) -> Result<(), FileError> {
         for (a, at) in self.action.iter().zip(&self.forces_at) {
             if let Act::Forces(f) = &a.act
                 && f.len() != cables
             {
-                return Err(format!(
-                    "{}{}: `forces` has {} elements: expected {cables} (one per cable)",
-                    self.file,
-                    crate::files::location(at.0, at.1),
-                    f.len()
-                ));
+                return Err(FileError {
+                    file: self.file.clone(),
+                    line: at.0,
+                    column: at.1,
+                    message: format!(
+                        "`forces` has {} elements: expected {cables} (one per cable)",
+                        f.len()
+                    ),
+                });
             }
         }
         Ok(())
@@ -348,10 +375,11 @@ impl Script {
     }
 
     /// Loads a script file.
-    pub fn load(path: &std::path::Path) -> Result<Script, String> {
+    pub fn load(path: &std::path::Path) -> Result<Script, FileError> {
+        let file = path.display().to_string();
         let text =
-            crate::files::read_input(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        Self::from_toml(&text, &path.display().to_string())
+            crate::files::read_input(path).map_err(|e| FileError::whole(&file, e.to_string()))?;
+        Self::from_toml(&text, &file)
     }
 
     /// Runs the actions due at sim time `t`.
@@ -393,8 +421,10 @@ mod tests {
     #[test]
     fn bad_scripts_say_where() {
         let e = Script::from_toml("[[action]]\nt = 1\ndrg = 3\n", "s.toml").unwrap_err();
-        assert!(e.starts_with("s.toml:3:"), "{e}");
-        let e = Script::from_toml("[[action]]\nt = 1\n", "s.toml").unwrap_err();
+        assert_eq!((e.file.as_str(), e.line), ("s.toml", Some(3)), "{e}");
+        let e = Script::from_toml("[[action]]\nt = 1\n", "s.toml")
+            .unwrap_err()
+            .to_string();
         assert!(
             e.starts_with("s.toml:1:1: action at t = 1: expected exactly one of drag,"),
             "{e}"
@@ -404,7 +434,8 @@ mod tests {
             "[[action]]\nt = 1\nquit = true\n[[action]]\nt = 2\ndrag = { guider = 1, anchor = [0, 0, 0] }\nforces = [1, 2, 3]\n",
             "s.toml",
         )
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(
             e.starts_with(
                 "s.toml:7:1: `forces` in an action that sets `drag`: expected exactly one of"
@@ -413,7 +444,8 @@ mod tests {
         );
         let e = Script::from_toml("[[action]]\nt = 1\ndrg = 3\n", "s.toml").unwrap_err();
         assert!(
-            e.contains("unknown field `drg`, expected one of `t`, `drag`"),
+            e.message
+                .contains("unknown field `drg`, expected one of `t`, `drag`"),
             "{e}"
         );
         let s = Script::from_toml(
@@ -422,5 +454,34 @@ mod tests {
         )
         .unwrap();
         assert_eq!(s.action[0].t, 1.0, "sorted by time");
+    }
+
+    /// A drag of a guider above the robot's top and a `forces` action of
+    /// the wrong length are refused at their lines.
+    #[test]
+    fn actions_are_checked_against_the_robot() {
+        let s = Script::from_toml(
+            "[[action]]\nt = 1\ndrag = { guider = 6, anchor = [0, 0, 0] }\n\
+             [[action]]\nt = 2\nforces = [1, 2]\n",
+            "s.toml",
+        )
+        .unwrap();
+        let e = s.check_guiders(5).unwrap_err();
+        assert_eq!((e.line, e.column), (Some(2), None), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "s.toml:2: action at t = 1: drag guider 6: expected a guider from 1 (bottom) to 5 (top)"
+        );
+        let e = s.check_cables(3).unwrap_err();
+        assert_eq!((e.line, e.column), (Some(6), Some(10)), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "s.toml:6:10: `forces` has 2 elements: expected 3 (one per cable)"
+        );
+        let e = Script::from_toml("[[action]]\nt = -1\nquit = true\n", "s.toml").unwrap_err();
+        assert_eq!(
+            e,
+            FileError::whole("s.toml", "action 1: t must be ≥ 0 s".into())
+        );
     }
 }

@@ -142,7 +142,7 @@ impl AppUi {
     /// Loads a measured run and plays it with the sim from the start (the
     /// run's plan is re-simulated from t = 0). A bad file leaves everything
     /// as it was and says why in the panel and the status line.
-    pub fn open_measured(&mut self, path: &Path) -> Result<(), String> {
+    pub fn open_measured(&mut self, path: &Path) -> Result<(), crate::discrepancy::MeasuredError> {
         match self.measured.open(path, self.guiders()) {
             Ok(comparator) => {
                 self.sim
@@ -152,7 +152,7 @@ impl AppUi {
                 Ok(())
             }
             Err(e) => {
-                self.status = e.clone();
+                self.status = e.to_string();
                 Err(e)
             }
         }

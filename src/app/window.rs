@@ -264,23 +264,47 @@ impl WindowApp {
     }
 }
 
+/// Why a screenshot was not saved ([`save_color_image`]); the caller puts
+/// the path before the message.
+#[derive(Debug, thiserror::Error)]
+pub enum ScreenshotError {
+    /// The pixels do not fill the image's width × height.
+    #[error("screenshot has the wrong size")]
+    WrongSize,
+    /// The file name has no image extension (`.png`).
+    #[error("expected a file name ending in .png")]
+    NoImageName,
+    /// Encoding the image failed.
+    #[error("{0}")]
+    Encode(image::ImageError),
+    /// Writing the file failed.
+    #[error("{0}")]
+    Write(std::io::Error),
+    /// The file was refused as an output.
+    #[error("{0}")]
+    Output(crate::files::OutputError),
+}
+
 /// Writes an egui screenshot as PNG.
-pub fn save_color_image(img: &egui::ColorImage, path: &std::path::Path) -> Result<(), String> {
+pub fn save_color_image(
+    img: &egui::ColorImage,
+    path: &std::path::Path,
+) -> Result<(), ScreenshotError> {
     let [w, h] = img.size;
     let mut buf = Vec::with_capacity(w * h * 4);
     for c in &img.pixels {
         buf.extend_from_slice(&c.to_srgba_unmultiplied());
     }
-    let im = image::RgbaImage::from_raw(w as u32, h as u32, buf)
-        .ok_or_else(|| "screenshot has the wrong size".to_string())?;
-    let format = image::ImageFormat::from_path(path)
-        .map_err(|_| "expected a file name ending in .png".to_string())?;
+    let im =
+        image::RgbaImage::from_raw(w as u32, h as u32, buf).ok_or(ScreenshotError::WrongSize)?;
+    let format = image::ImageFormat::from_path(path).map_err(|_| ScreenshotError::NoImageName)?;
     let mut bytes = std::io::Cursor::new(Vec::new());
-    im.write_to(&mut bytes, format).map_err(|e| e.to_string())?;
+    im.write_to(&mut bytes, format)
+        .map_err(ScreenshotError::Encode)?;
     // Through a temporary file renamed into place: no half-written image.
     crate::files::write_atomic(path, &[], |w| w.write_all(bytes.get_ref())).map_err(|e| match e {
-        crate::files::OutputError::Io { err, .. } => err.to_string(),
-        other => other.to_string(),
+        crate::files::OutputError::Io { err, .. } => ScreenshotError::Write(err),
+        other => ScreenshotError::Output(other),
     })
 }
 
@@ -342,5 +366,29 @@ impl ApplicationHandler for WindowApp {
             self.next_frame = now + FRAME;
         }
         el.set_control_flow(ControlFlow::WaitUntil(self.next_frame));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pixels that do not fill the size, and a name that is no image file,
+    /// are refused before anything is written.
+    #[test]
+    fn a_bad_screenshot_is_refused() {
+        let short = egui::ColorImage {
+            size: [3, 3],
+            source_size: egui::Vec2::splat(3.0),
+            pixels: vec![egui::Color32::BLACK; 4],
+        };
+        let e = save_color_image(&short, std::path::Path::new("never.png")).unwrap_err();
+        assert!(matches!(e, ScreenshotError::WrongSize), "{e:?}");
+        assert_eq!(e.to_string(), "screenshot has the wrong size");
+        let img = egui::ColorImage::filled([2, 2], egui::Color32::BLACK);
+        let e = save_color_image(&img, std::path::Path::new("never.txt")).unwrap_err();
+        assert!(matches!(e, ScreenshotError::NoImageName), "{e:?}");
+        assert_eq!(e.to_string(), "expected a file name ending in .png");
+        assert!(!std::path::Path::new("never.png").exists());
     }
 }

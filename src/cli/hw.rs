@@ -63,7 +63,7 @@ pub fn hw(command: HwCommand) -> Result<()> {
 /// Lists the motors that answer on the interface.
 fn probe(can: Option<String>, emulator: bool, plant: Option<PathBuf>) -> Result<()> {
     let spec = transport_spec(can, emulator)?;
-    let spec = srcbot::app::hardware_spec(&spec, plant.as_deref()).map_err(anyhow::Error::msg)?;
+    let spec = srcbot::app::hardware_spec(&spec, plant.as_deref())?;
     let mut t = srcbot::hw::cli::open_transport_with(
         &spec,
         &srcbot::hw::cli::EMULATOR_DEFAULT_IDS,

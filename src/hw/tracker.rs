@@ -92,26 +92,46 @@ type Header = (Vec<(usize, usize)>, Vec<usize>);
 /// What the tracker's header must look like, for its warning.
 const HEADER_FORM: &str = "header not `t,g<i>_x,g<i>_y,g<i>_z,...`";
 
+/// Why a tracker header line was refused ([`parse_header`]): the reason
+/// of the warning for the lines skipped under it.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum HeaderError {
+    /// The first column is not `t`.
+    #[error("{HEADER_FORM}")]
+    NoTime,
+    /// A column is no column name of the grammar.
+    #[error("{HEADER_FORM}: {0}")]
+    Column(crate::csvio::ColumnError),
+    /// A column names something other than a guider's x, y or z.
+    #[error("{HEADER_FORM}: column `{0}` is no position")]
+    NotPosition(String),
+    /// A column appears twice.
+    #[error("{HEADER_FORM}: column `{0}` appears twice")]
+    Twice(String),
+    /// No guider is named, or a guider lacks one of x, y and z.
+    #[error("{HEADER_FORM}: expected x, y and z of each guider named")]
+    Incomplete,
+}
+
 /// The columns of a header line ([`crate::csvio::Column`]): `t`, then
-/// position columns, each guider with all three. The error is the warning's
-/// reason.
-fn parse_header(line: &str) -> Result<Header, String> {
+/// position columns, each guider with all three.
+fn parse_header(line: &str) -> Result<Header, HeaderError> {
     use crate::csvio::{Column, GuiderField};
     let mut cols = Vec::new();
     let mut fields = line.split(',').map(str::trim);
     if fields.next() != Some("t") {
-        return Err(HEADER_FORM.to_owned());
+        return Err(HeaderError::NoTime);
     }
     for f in fields {
         let (g, a) = match Column::parse(f) {
             Ok(Column::Guider(g, GuiderField::X)) => (g, 0),
             Ok(Column::Guider(g, GuiderField::Y)) => (g, 1),
             Ok(Column::Guider(g, GuiderField::Z)) => (g, 2),
-            Ok(_) => return Err(format!("{HEADER_FORM}: column `{f}` is no position")),
-            Err(e) => return Err(format!("{HEADER_FORM}: {e}")),
+            Ok(_) => return Err(HeaderError::NotPosition(f.to_owned())),
+            Err(e) => return Err(HeaderError::Column(e)),
         };
         if cols.contains(&(g, a)) {
-            return Err(format!("{HEADER_FORM}: column `{f}` appears twice"));
+            return Err(HeaderError::Twice(f.to_owned()));
         }
         cols.push((g, a));
     }
@@ -120,9 +140,7 @@ fn parse_header(line: &str) -> Result<Header, String> {
     guiders.dedup();
     // Every guider needs x, y and z.
     if guiders.is_empty() || cols.len() != 3 * guiders.len() {
-        return Err(format!(
-            "{HEADER_FORM}: expected x, y and z of each guider named"
-        ));
+        return Err(HeaderError::Incomplete);
     }
     Ok((cols, guiders))
 }
@@ -226,7 +244,7 @@ impl TrackerParser {
                     self.columns = Some(c);
                     self.guiders = g;
                 }
-                Err(why) => self.skip(&why, l, |b| &mut b.no_header),
+                Err(why) => self.skip(&why.to_string(), l, |b| &mut b.no_header),
             }
             return;
         }
@@ -301,16 +319,35 @@ pub enum TrackerSource {
     Udp(SocketAddr),
 }
 
+/// Why a tracker source was refused ([`TrackerSource`]'s `FromStr`).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum SourceError {
+    /// The text is empty.
+    #[error("empty tracker source")]
+    Empty,
+    /// The address after `udp://` is not `HOST:PORT`.
+    #[error("`{text}`: expected udp://HOST:PORT ({err})")]
+    BadUdp {
+        /// The source as written.
+        text: String,
+        /// Why the address does not parse.
+        err: std::net::AddrParseError,
+    },
+}
+
 impl std::str::FromStr for TrackerSource {
-    type Err = String;
+    type Err = SourceError;
     /// `udp://HOST:PORT` (listen there) or a file path.
-    fn from_str(s: &str) -> Result<Self, String> {
+    fn from_str(s: &str) -> Result<Self, SourceError> {
         match s.strip_prefix("udp://") {
             Some(a) => a
                 .parse()
                 .map(TrackerSource::Udp)
-                .map_err(|e| format!("`{s}`: expected udp://HOST:PORT ({e})")),
-            None if s.is_empty() => Err("empty tracker source".into()),
+                .map_err(|err| SourceError::BadUdp {
+                    text: s.to_owned(),
+                    err,
+                }),
+            None if s.is_empty() => Err(SourceError::Empty),
             None => Ok(TrackerSource::File(PathBuf::from(s))),
         }
     }
@@ -693,16 +730,50 @@ mod tests {
     #[test]
     fn headers_need_three_coordinates_per_guider() {
         assert!(parse_header("t,g5_x,g5_y,g5_z").is_ok());
-        assert!(parse_header("t,g5_x,g5_y").is_err());
-        assert!(parse_header("t,g5_x,g5_y,g5_z,g5_x").is_err());
-        assert!(parse_header("t,g0_x,g0_y,g0_z").is_err());
-        assert!(parse_header("time,g5_x,g5_y,g5_z").is_err());
+        let e = parse_header("t,g5_x,g5_y").unwrap_err();
+        assert_eq!(e, HeaderError::Incomplete);
+        assert_eq!(
+            e.to_string(),
+            "header not `t,g<i>_x,g<i>_y,g<i>_z,...`: expected x, y and z of each guider named"
+        );
+        let e = parse_header("t,g5_x,g5_y,g5_z,g5_x").unwrap_err();
+        assert_eq!(e, HeaderError::Twice("g5_x".into()));
+        assert_eq!(
+            e.to_string(),
+            "header not `t,g<i>_x,g<i>_y,g<i>_z,...`: column `g5_x` appears twice"
+        );
+        assert!(matches!(
+            parse_header("t,g0_x,g0_y,g0_z"),
+            Err(HeaderError::Column(_))
+        ));
+        let e = parse_header("time,g5_x,g5_y,g5_z").unwrap_err();
+        assert_eq!(e, HeaderError::NoTime);
+        assert_eq!(e.to_string(), "header not `t,g<i>_x,g<i>_y,g<i>_z,...`");
+    }
+
+    #[test]
+    fn a_udp_source_needs_host_and_port() {
+        let e = "udp://localhost".parse::<TrackerSource>().unwrap_err();
+        assert!(
+            matches!(&e, SourceError::BadUdp { text, .. } if text == "udp://localhost"),
+            "{e:?}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "`udp://localhost`: expected udp://HOST:PORT (invalid socket address syntax)"
+        );
+        assert_eq!("".parse::<TrackerSource>(), Err(SourceError::Empty));
+        assert_eq!(SourceError::Empty.to_string(), "empty tracker source");
+        assert_eq!(
+            "udp://127.0.0.1:9000".parse::<TrackerSource>(),
+            Ok(TrackerSource::Udp("127.0.0.1:9000".parse().unwrap()))
+        );
     }
 
     #[test]
     fn a_guider_number_is_digits_only() {
         // `+5` parses as an integer, but a column's number is digits.
-        let e = parse_header("t,g+5_x,g+5_y,g+5_z").unwrap_err();
+        let e = parse_header("t,g+5_x,g+5_y,g+5_z").unwrap_err().to_string();
         assert!(e.contains("column `g+5_x`"), "{e}");
         assert!(
             e.contains("the guider number `+5` is not decimal digits"),
@@ -713,6 +784,7 @@ mod tests {
         assert!(p.samples().is_empty(), "no sample under a refused header");
         assert_eq!(p.bad_lines().no_header, 2);
         let e = parse_header("t,g5_x,g5_y,g5_theta").unwrap_err();
-        assert!(e.contains("`g5_theta` is no position"), "{e}");
+        assert_eq!(e, HeaderError::NotPosition("g5_theta".into()));
+        assert!(e.to_string().contains("`g5_theta` is no position"), "{e}");
     }
 }
