@@ -4,8 +4,8 @@
 //! cannot drift apart), the modules inside `src/sim`, `src/hw`, `src/app`
 //! and `src/discrepancy` import each other without a cycle, the leaves of
 //! `src/sim` (plain data and numerical kernels) import none of the others,
-//! the model imports nothing of what runs on it, and `src/sim` uses no UI,
-//! GPU or rerun crate.
+//! the model imports nothing of what runs on it, `src/sim` uses no UI,
+//! GPU or rerun crate, and no function returns `Result<_, String>`.
 //!
 //! The check reads every path in the non-test code of a file (`use` lines
 //! and paths in expressions alike): `super::NAME` and `crate::sim::NAME`
@@ -511,4 +511,68 @@ fn sim_knows_nothing_of_render_app_hw_or_rerun() {
     for external in ["wgpu::", "winit::", "egui", "rerun::"] {
         assert!(!code.contains(external), "src/sim uses {external}");
     }
+}
+
+/// The `Result` types in `code` whose error type is `String`: each
+/// `Result<`, its generic arguments read to the matching `>`, and the last
+/// top-level argument compared with `String`.
+fn string_error_results(code: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut from = 0;
+    while let Some(i) = code[from..].find("Result<") {
+        let start = from + i + "Result<".len();
+        let mut depth = 1;
+        let mut end = start;
+        for (j, c) in code[start..].char_indices() {
+            match c {
+                '<' => depth += 1,
+                '>' => depth -= 1,
+                _ => {}
+            }
+            if depth == 0 {
+                end = start + j;
+                break;
+            }
+        }
+        let args = &code[start..end];
+        let mut level = 0;
+        let mut last = 0;
+        for (j, c) in args.char_indices() {
+            match c {
+                '<' | '(' | '[' => level += 1,
+                '>' | ')' | ']' => level -= 1,
+                ',' if level == 0 => last = j + 1,
+                _ => {}
+            }
+        }
+        if last > 0 && args[last..].trim() == "String" {
+            out.push(format!("Result<{args}>"));
+        }
+        from = end.max(start);
+    }
+    out
+}
+
+#[test]
+fn the_string_error_reader_sees_one() {
+    let code = "fn a() -> Result<Vec<(u8, String)>, String> {}\nfn b() -> io::Result<String> {}\nfn c() -> Result<String, Error> {}";
+    assert_eq!(
+        string_error_results(code),
+        ["Result<Vec<(u8, String)>, String>"]
+    );
+}
+
+/// ARCHITECTURE.md: "no library function returns `Result<_, String>`";
+/// only the command-line edges (`src/main.rs`, `src/cli/`,
+/// `discrepancy/cli.rs`) use `anyhow`, and none of them a `String` error.
+#[test]
+fn no_library_function_returns_a_string_error() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut found = Vec::new();
+    for p in rust_files(&root) {
+        for r in string_error_results(&source(&p)) {
+            found.push(format!("{}: {r}", p.display()));
+        }
+    }
+    assert!(found.is_empty(), "{found:#?}");
 }
