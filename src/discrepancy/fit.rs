@@ -171,8 +171,8 @@ pub fn minimize_1d(
     minimize_1d_from(residual, x0, bounds, scale, tol, 0.25 * scale)
 }
 
-/// [`minimize_1d`] with the bracketing walk's first step `step` (same unit,
-/// > 0) instead of a quarter of `scale`: for a start known to be near the
+/// [`minimize_1d`] with the bracketing walk's first step `step` (positive,
+/// same unit) instead of a quarter of `scale`: for a start known to be near the
 /// minimum (a fit refitted on a finer model, whose interval sets the step),
 /// the bracket is then a few intervals wide and Brent's search needs fewer
 /// evaluations to reach `tol`. `scale` still sets the interval's
