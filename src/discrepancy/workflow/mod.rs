@@ -212,29 +212,8 @@ fn run_at(
     // REFIT_RMS_FACTOR of explaining the run; the rest of the library's
     // sizes are searched with the terms (`joint_search`).
     let far_rms = REFIT_RMS_FACTOR * AGREE_RMS * ctx.noise.rms_allowance();
-    let mut cands = search_sets(
-        &ctx,
-        m,
-        &screen,
-        &testable,
-        &x_base,
-        &base_pred,
-        &base,
-        opts,
-        progress,
-        SetRules {
-            sizes: 1..=if may_discover { 1 } else { usize::MAX },
-            ..SetRules::library()
-        },
-    );
-    let mut library_next = if may_discover { 2 } else { usize::MAX };
-    while may_discover
-        && library_next <= opts.max_effects.min(testable.len())
-        && !best_explains(&cands)
-        && best_linear_library(&ctx, &screen, &testable, &x_base, library_next)
-            .is_some_and(|(_, rms)| rms <= far_rms)
-    {
-        cands = search_sets(
+    let library_sizes = |prior: Vec<Candidate>, sizes: std::ops::RangeInclusive<usize>| {
+        search_sets(
             &ctx,
             m,
             &screen,
@@ -245,11 +224,21 @@ fn run_at(
             opts,
             progress,
             SetRules {
-                prior: cands,
-                sizes: library_next..=library_next,
+                prior,
+                sizes,
                 ..SetRules::library()
             },
-        );
+        )
+    };
+    let mut cands = library_sizes(Vec::new(), 1..=if may_discover { 1 } else { usize::MAX });
+    let mut library_next = if may_discover { 2 } else { usize::MAX };
+    while may_discover
+        && library_next <= opts.max_effects.min(testable.len())
+        && !best_explains(&cands)
+        && best_linear_library(&ctx, &screen, &testable, &x_base, library_next)
+            .is_some_and(|(_, rms)| rms <= far_rms)
+    {
+        cands = library_sizes(cands, library_next..=library_next);
         library_next += 1;
     }
     if opts.cancel.is_cancelled() {
