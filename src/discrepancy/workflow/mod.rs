@@ -882,12 +882,7 @@ fn search_sets(
         for c in cands.iter_mut() {
             judge(c, &snapshot, opts, ctx);
         }
-        let best = cands.iter().filter(|c| c.significant).min_by(|a, b| {
-            a.delta_bic
-                .total_cmp(&b.delta_bic)
-                .then_with(|| a.effects.cmp(&b.effects))
-        });
-        let done = match best {
+        let done = match best_significant(&cands) {
             Some(c) => c.explains,
             None => nominal_white,
         };
@@ -925,6 +920,20 @@ fn joint_search(
     let has_term = |set: &[usize]| set.iter().any(|&e| e >= first_term);
     let penalty =
         |set: &[usize]| discover::ebic_price(t, set.iter().filter(|&&e| e >= first_term).count());
+    let search = |testable: &[usize], rules: SetRules| {
+        search_sets(
+            ctx,
+            m,
+            &ext.screen,
+            testable,
+            &ext.x_base,
+            base_pred,
+            base,
+            opts,
+            progress,
+            rules,
+        )
+    };
     let mut all = prior;
     // The screening ΔBIC of the best set once one with terms explains.
     let mut term_explains: Option<f64> = None;
@@ -935,16 +944,8 @@ fn joint_search(
                     .is_some_and(|(d, _)| d <= lin)
             });
             if fit {
-                all = search_sets(
-                    ctx,
-                    m,
-                    &ext.screen,
+                all = search(
                     library_testable,
-                    &ext.x_base,
-                    base_pred,
-                    base,
-                    opts,
-                    progress,
                     SetRules {
                         prior: all,
                         sizes: size..=size,
@@ -956,16 +957,8 @@ fn joint_search(
         if term_explains.is_some() || best_explains(&all) || opts.cancel.is_cancelled() {
             break;
         }
-        all = search_sets(
-            ctx,
-            m,
-            &ext.screen,
+        all = search(
             &ext.testable,
-            &ext.x_base,
-            base_pred,
-            base,
-            opts,
-            progress,
             SetRules {
                 prior: all,
                 eligible: &has_term,
@@ -975,15 +968,7 @@ fn joint_search(
             },
         );
         if best_explains(&all) {
-            term_explains = all
-                .iter()
-                .filter(|c| c.significant)
-                .min_by(|a, b| {
-                    a.delta_bic
-                        .total_cmp(&b.delta_bic)
-                        .then_with(|| a.effects.cmp(&b.effects))
-                })
-                .map(|c| c.screening_delta_bic);
+            term_explains = best_significant(&all).map(|c| c.screening_delta_bic);
         }
     }
     all
@@ -1067,17 +1052,18 @@ fn best_linear_library(
         .min_by(|a, b| a.0.total_cmp(&b.0))
 }
 
+/// The significant candidate of lowest ΔBIC (ties broken by the names).
+fn best_significant(cands: &[Candidate]) -> Option<&Candidate> {
+    cands.iter().filter(|c| c.significant).min_by(|a, b| {
+        a.delta_bic
+            .total_cmp(&b.delta_bic)
+            .then_with(|| a.effects.cmp(&b.effects))
+    })
+}
+
 /// Whether the best significant candidate explains the run.
 fn best_explains(cands: &[Candidate]) -> bool {
-    cands
-        .iter()
-        .filter(|c| c.significant)
-        .min_by(|a, b| {
-            a.delta_bic
-                .total_cmp(&b.delta_bic)
-                .then_with(|| a.effects.cmp(&b.effects))
-        })
-        .is_some_and(|c| c.explains)
+    best_significant(cands).is_some_and(|c| c.explains)
 }
 
 /// The chosen set refitted on the scenario's own model, when the search ran
