@@ -11,7 +11,8 @@
 //! while the recording is on and does nothing once the recorder closed (it
 //! never keeps a recording open).
 
-use rerun::{RecordingStream, Scalars};
+use re_sdk::RecordingStream;
+use re_sdk_types::archetypes::Scalars;
 
 use super::RrError;
 use crate::hw::telemetry::{TelemetryRow, state_code};

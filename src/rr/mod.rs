@@ -25,10 +25,12 @@ pub mod viewer;
 
 use std::path::{Path, PathBuf};
 
-use rerun::{
-    Arrows3D, Color, Cylinders3D, LineStrips3D, Mesh3D, Points3D, RecordingStream,
-    RecordingStreamBuilder, Scalars, SeriesLines, Transform3D, ViewCoordinates,
+use re_sdk::{RecordingStream, RecordingStreamBuilder};
+use re_sdk_types::archetypes::{
+    Arrows3D, Cylinders3D, LineStrips3D, Mesh3D, Points3D, Scalars, SeriesLines, Transform3D,
+    ViewCoordinates,
 };
+use re_sdk_types::components::Color;
 
 use crate::render::{cable_color, guider_color};
 use crate::sim::{ExternalForce, Inputs, Model, Observation};
@@ -38,7 +40,7 @@ pub use paths::{MeasuredPaths, RobotPaths};
 pub use thread::LoggerThread;
 
 /// Default viewer URL (the SDK's default, `rerun+http://127.0.0.1:9876/proxy`).
-pub const DEFAULT_URL: &str = rerun::DEFAULT_CONNECT_URL;
+pub const DEFAULT_URL: &str = re_sdk::DEFAULT_CONNECT_URL;
 /// Default logging period, s of simulated time.
 pub const DEFAULT_LOG_EVERY: f64 = 0.01;
 
@@ -67,10 +69,10 @@ pub enum RrError {
     Write { path: PathBuf, reason: String },
     /// The SDK refused a log call.
     #[error("logging to rerun: {0}")]
-    Log(rerun::RecordingStreamError),
+    Log(re_sdk::RecordingStreamError),
     /// Flushing did not complete.
     #[error("flushing the recording: {0}")]
-    Flush(rerun::sink::SinkFlushError),
+    Flush(re_sdk::sink::SinkFlushError),
     /// The logger thread could not start or stopped.
     #[error("rerun logger thread: {0}")]
     Thread(String),
@@ -81,14 +83,14 @@ pub enum RrError {
 
 // By hand rather than `#[from]`: the SDK's error is in the message, and as a
 // source too it would print twice in an error chain.
-impl From<rerun::RecordingStreamError> for RrError {
-    fn from(e: rerun::RecordingStreamError) -> Self {
+impl From<re_sdk::RecordingStreamError> for RrError {
+    fn from(e: re_sdk::RecordingStreamError) -> Self {
         RrError::Log(e)
     }
 }
 
-impl From<rerun::sink::SinkFlushError> for RrError {
-    fn from(e: rerun::sink::SinkFlushError) -> Self {
+impl From<re_sdk::sink::SinkFlushError> for RrError {
+    fn from(e: re_sdk::sink::SinkFlushError) -> Self {
         RrError::Flush(e)
     }
 }
@@ -272,7 +274,7 @@ impl Recorder {
         let robot = RobotPaths::new(&options.root)?;
         let measured = MeasuredPaths::new(&options.measured_root)?;
         let limiter = RateLimiter::new(options.log_every)?;
-        let app_id = rerun::ApplicationId::try_new(options.application_id.clone())
+        let app_id = re_sdk::ApplicationId::try_new(options.application_id.clone())
             .map_err(|e| RrError::BadAppId(e.to_string()))?;
         let mut streams = Vec::new();
         let mut pending = Vec::new();
@@ -307,7 +309,7 @@ impl Recorder {
                     match viewer::probe(&uri) {
                         Ok(()) => {
                             let rec = builder
-                                .batcher_config(rerun::log::ChunkBatcherConfig::LOW_LATENCY)
+                                .batcher_config(re_sdk::log::ChunkBatcherConfig::LOW_LATENCY)
                                 .buffered()?;
                             rec.set_sink(Box::new(viewer::ViewerSink::new(uri)));
                             streams.push(rec);
@@ -384,14 +386,14 @@ impl Recorder {
         self.limiter.reset();
     }
 
-    fn log<AS: ?Sized + rerun::AsComponents>(&self, path: &str, what: &AS) -> Result<(), RrError> {
+    fn log<AS: ?Sized + re_sdk::AsComponents>(&self, path: &str, what: &AS) -> Result<(), RrError> {
         for rec in &self.streams {
             rec.log(path, what)?;
         }
         Ok(())
     }
 
-    fn log_static<AS: ?Sized + rerun::AsComponents>(
+    fn log_static<AS: ?Sized + re_sdk::AsComponents>(
         &self,
         path: &str,
         what: &AS,
@@ -506,9 +508,9 @@ impl Recorder {
         for (i, p) in obs.world_from_guider.iter().take(n).enumerate() {
             let m = &p.rotation;
             let col = |c: usize| {
-                rerun::datatypes::Vec3D::new(m[(0, c)] as f32, m[(1, c)] as f32, m[(2, c)] as f32)
+                re_sdk_types::datatypes::Vec3D::new(m[(0, c)] as f32, m[(1, c)] as f32, m[(2, c)] as f32)
             };
-            let mat = rerun::datatypes::Mat3x3::from([col(0), col(1), col(2)]);
+            let mat = re_sdk_types::datatypes::Mat3x3::from([col(0), col(1), col(2)]);
             self.log(
                 &r.guider(i + 1),
                 &Transform3D::from_translation_mat3x3(f32x3(&p.translation), mat),

@@ -1,5 +1,5 @@
 //! Reading `.rrd` recordings back with the SDK's chunk store
-//! ([`rerun::ChunkStore::from_rrd_reader`]), for `srcbot rrd …` and tests.
+//! ([`re_chunk_store::ChunkStore::from_rrd_reader`]), for `srcbot rrd …` and tests.
 //!
 //! A missing, truncated or corrupt file is an [`RrError::Read`] naming the
 //! file and what is wrong with it; nothing here panics on file contents.
@@ -8,8 +8,9 @@ use std::collections::BTreeSet;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use rerun::external::arrow::array::{Array, ArrayRef, Float64Array};
-use rerun::{ChunkStore, ChunkStoreConfig, StoreKind};
+use re_chunk_store::{ChunkStore, ChunkStoreConfig};
+use re_sdk::StoreKind;
+use re_sdk::external::arrow::array::{Array, ArrayRef, Float64Array};
 
 use super::RrError;
 use super::paths::{SIM_TIME, STEP};
@@ -266,7 +267,7 @@ fn check_arrow_sizes(msg: &[u8]) -> Result<(), ArrowSizeError> {
         pos += len;
         // A header that is not a valid flatbuffer is left to the decoder,
         // which rejects it.
-        let Ok(m) = rerun::external::arrow::ipc::root_as_message(meta) else {
+        let Ok(m) = re_sdk::external::arrow::ipc::root_as_message(meta) else {
             break;
         };
         let body = m.bodyLength();
@@ -572,13 +573,13 @@ impl Recording {
     }
 }
 
-fn entity_string(p: &rerun::EntityPath) -> String {
+fn entity_string(p: &re_sdk::EntityPath) -> String {
     p.to_string().trim_start_matches('/').to_string()
 }
 
 /// An error and its causes on one line, leaving out causes that the message
 /// before already quotes (the SDK's errors often embed their source).
-fn error_chain(e: &rerun::external::anyhow::Error) -> String {
+fn error_chain(e: &anyhow::Error) -> String {
     let mut out: Vec<String> = Vec::new();
     for cause in e.chain() {
         let msg = cause.to_string();
@@ -592,8 +593,8 @@ fn error_chain(e: &rerun::external::anyhow::Error) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rerun::external::arrow::ipc::writer::StreamWriter;
-    use rerun::external::arrow::record_batch::RecordBatch;
+    use re_sdk::external::arrow::ipc::writer::StreamWriter;
+    use re_sdk::external::arrow::record_batch::RecordBatch;
     use std::sync::Arc;
 
     fn push_varint(out: &mut Vec<u8>, mut v: u64) {
@@ -664,7 +665,7 @@ mod tests {
         let meta_len = |at: usize| u32::from_le_bytes(ipc[at..at + 4].try_into().unwrap()) as usize;
         let first = 8 + meta_len(4);
         let batch_meta = first + 8..first + 8 + meta_len(first + 4);
-        let body = rerun::external::arrow::ipc::root_as_message(&ipc[batch_meta.clone()])
+        let body = re_sdk::external::arrow::ipc::root_as_message(&ipc[batch_meta.clone()])
             .unwrap()
             .bodyLength();
         assert!(body > 0, "the batch has a body");
@@ -679,7 +680,7 @@ mod tests {
                 b
             })
             .find(|b| {
-                rerun::external::arrow::ipc::root_as_message(&b[batch_meta.clone()])
+                re_sdk::external::arrow::ipc::root_as_message(&b[batch_meta.clone()])
                     .is_ok_and(|m| m.bodyLength() == huge)
             })
             .expect("bodyLength found");

@@ -19,9 +19,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, mpsc};
 use std::time::Duration;
 
-use rerun::external::re_log_types::LogMsg;
-use rerun::external::re_uri::ProxyUri;
-use rerun::sink::{GrpcSink, GrpcSinkConnectionState, LogSink, SinkFlushError};
+use re_sdk::external::re_log_types::LogMsg;
+use re_sdk::external::re_uri::ProxyUri;
+use re_sdk::sink::{GrpcSink, GrpcSinkConnectionState, LogSink, SinkFlushError};
 
 use super::RrError;
 
@@ -131,7 +131,7 @@ enum Unusable {
     Closed,
     /// The connection failed.
     #[error("connection lost ({0})")]
-    Lost(rerun::sink::GrpcSinkConnectionFailure),
+    Lost(re_sdk::sink::GrpcSinkConnectionFailure),
 }
 
 /// Whether the gRPC sink can take messages; `Err` says why not.
@@ -254,8 +254,8 @@ impl LogSink for ViewerSink {
         }
     }
 
-    fn default_batcher_config(&self) -> rerun::log::ChunkBatcherConfig {
-        rerun::log::ChunkBatcherConfig::LOW_LATENCY
+    fn default_batcher_config(&self) -> re_sdk::log::ChunkBatcherConfig {
+        re_sdk::log::ChunkBatcherConfig::LOW_LATENCY
     }
 }
 

@@ -508,7 +508,7 @@ fn sim_knows_nothing_of_render_app_hw_or_rerun() {
         .unwrap()
         .map(|e| source(&e.unwrap().path()))
         .collect();
-    for external in ["wgpu::", "winit::", "egui", "rerun::"] {
+    for external in ["wgpu::", "winit::", "egui", "re_sdk", "re_chunk_store"] {
         assert!(!code.contains(external), "src/sim uses {external}");
     }
 }

@@ -320,7 +320,7 @@ fn a_nominal_robot_on_v1_62_motors_agrees() {
 /// measured tensions.
 #[test]
 fn a_hardware_session_is_recorded_cycle_by_cycle() {
-    use rerun::external::arrow::array::{Array, Float64Array};
+    use re_sdk::external::arrow::array::{Array, Float64Array};
     let dir = tmpdir("rrd");
     let plant = dir.join("plant.toml");
     std::fs::write(&plant, "name = \"nominal robot\"\n").unwrap();
