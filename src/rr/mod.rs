@@ -508,7 +508,11 @@ impl Recorder {
         for (i, p) in obs.world_from_guider.iter().take(n).enumerate() {
             let m = &p.rotation;
             let col = |c: usize| {
-                re_sdk_types::datatypes::Vec3D::new(m[(0, c)] as f32, m[(1, c)] as f32, m[(2, c)] as f32)
+                re_sdk_types::datatypes::Vec3D::new(
+                    m[(0, c)] as f32,
+                    m[(1, c)] as f32,
+                    m[(2, c)] as f32,
+                )
             };
             let mat = re_sdk_types::datatypes::Mat3x3::from([col(0), col(1), col(2)]);
             self.log(
